@@ -1,0 +1,256 @@
+"""The headless command line, over the core and the plugins only.
+
+Every command turns bad input into one line on stderr naming the file and the
+problem, and exit status 2; outputs are written atomically, so a failure or
+Ctrl+C leaves no half-written file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from appedit_viz import __version__
+from appedit_viz.core.atomic import write_text_atomic
+from appedit_viz.core.editfile import load_edit_file
+from appedit_viz.core.errors import Cancelled, InputError
+from appedit_viz.core.graph import GraphSettings
+from appedit_viz.core.interchange import write_arrays_npz
+from appedit_viz.core.knn import BACKENDS
+from appedit_viz.core.propagation import PropagationSettings, Propagator
+from appedit_viz.core.solve import DEFAULT_TOL, SOLVERS
+from appedit_viz.materials import check_material, load_material, save_material
+from appedit_viz.plugins import REGISTRY, demo_generator
+
+EXIT_INPUT = 2
+
+
+class ProgressPrinter:
+    """Progress lines on stderr, at most a few per second per stage."""
+
+    def __init__(self, quiet: bool = False):
+        self.quiet = quiet
+        self._last: dict[str, float] = {}
+        self._message: dict[str, str] = {}
+
+    def __call__(self, stage: str, fraction: float, message: str) -> None:
+        if self.quiet:
+            return
+        now = time.monotonic()
+        new_message = message != self._message.get(stage)
+        if new_message or fraction >= 1.0 or now - self._last.get(stage, 0.0) > 0.5:
+            print(f"[{stage}] {100 * fraction:5.1f}% {message}", file=sys.stderr, flush=True)
+            self._last[stage] = now
+            self._message[stage] = message
+
+
+# -- commands -------------------------------------------------------------------
+def cmd_propagate(args) -> int:
+    dataset, model = load_material(args.input)
+    edit_file = load_edit_file(args.edits, model, dataset.n_samples)
+    file_settings = edit_file.settings
+    settings = _settings(args, file_settings, Path(args.edits))
+    prop = Propagator(dataset, model, settings)
+    edited, influence, report = prop.run(edit_file.constraints, ProgressPrinter(args.quiet))
+    save_material(args.out, edited)
+    if args.influence:
+        write_arrays_npz(args.influence, influence=influence.values.astype(np.float32),
+                         names=np.array(influence.names))
+    if args.report:
+        write_text_atomic(args.report, json.dumps(report, indent=2) + "\n")
+    _print_summary(report, args.out)
+    return 0
+
+
+def _settings(args, file_settings: dict, source: Path) -> PropagationSettings:
+    """Command-line flags override the edit file, which overrides defaults."""
+    def pick(name, default):
+        flag = getattr(args, name, None)
+        return flag if flag is not None else file_settings.get(name, default)
+
+    try:
+        graph = GraphSettings(
+            neighbors=int(pick("neighbors", 10)), alpha=float(pick("alpha", 0.0)),
+            transfer=str(pick("transfer", "gaussian")), sigma=float(pick("sigma", 1.0)),
+            knn=getattr(args, "knn", None) or "auto",
+        )
+        solver = {"cg": "jacobi"}.get(pick("solver", "amg"), pick("solver", "amg"))
+        if solver not in SOLVERS:
+            raise ValueError(f"unknown solver '{solver}' (choose cg, amg or direct)")
+        tol = float(pick("tol", DEFAULT_TOL))
+        if not 0 < tol < 1:
+            raise ValueError(f"tol must be in (0, 1), got {tol}")
+    except (TypeError, ValueError) as err:
+        raise InputError(str(err), source) from None
+    return PropagationSettings(graph=graph, solver=solver, tol=tol)
+
+
+def _print_summary(report: dict, out) -> None:
+    t = report["timings"]
+    print(f"{report['samples']} samples, nnz(A) = {report['nnz_A']}, "
+          f"{report['components']} component(s), "
+          f"{report['components_without_constraints']} without constraints "
+          f"({report['unchanged_samples']} samples left unchanged)")
+    for c in report["constraints"]:
+        print(f"  {c['name']}: {c['samples']} painted, {c['iterations']} iterations, "
+              f"relative residual {c['relative_residual']:.2e}")
+    print("timings: " + ", ".join(f"{k} {v:.2f} s" for k, v in t.items()))
+    print(f"wrote {out}")
+
+
+def cmd_graph(args) -> int:
+    dataset, model = load_material(args.input)
+    settings = _settings(args, {}, Path(args.input))
+    prop = Propagator(dataset, model, settings)
+    graph = prop.graph(ProgressPrinter(args.quiet))
+    stats = {"samples": dataset.n_samples, "nnz_A": graph.nnz_system, **graph.stats,
+             "timings": {k: round(v, 4) for k, v in prop.timings.items()}}
+    if args.json:
+        print(json.dumps(stats, indent=2))
+        return 0
+    print(f"samples            {stats['samples']}")
+    print(f"nnz(A)             {stats['nnz_A']}")
+    print(f"degree min/mean/max {stats['degree_min']} / {stats['degree_mean']:.2f} / "
+          f"{stats['degree_max']}")
+    print(f"max in-degree      {stats['in_degree_max']}")
+    print(f"components         {stats['components']} (smallest {stats['smallest_component']}, "
+          f"largest {stats['largest_component']})")
+    print(f"k-th neighbour distance median {stats['kth_distance_median']:.4f}, "
+          f"99.9% {stats['kth_distance_p999']:.4f}")
+    print("timings: " + ", ".join(f"{k} {v:.2f} s" for k, v in prop.timings.items()))
+    return 0
+
+
+def cmd_info(args) -> int:
+    dataset, model = load_material(args.input)
+    print(f"file        {args.input}")
+    print(f"model       {model.name} ({model.description})")
+    print(f"samples     {dataset.n_samples}")
+    print(f"frames      {dataset.n_frames}")
+    layout = (f"grid {dataset.grid_shape[0]} x {dataset.grid_shape[1]}" if dataset.grid_shape
+              else f"mesh, {len(dataset.faces)} faces" if dataset.faces is not None
+              else "points")
+    print(f"layout      {layout}")
+    print("parameters  name      group   min        max        valid range")
+    for j, p in enumerate(model.parameters()):
+        col = dataset.params[:, j]
+        print(f"            {p.name:9s} {p.group:7s} {col.min():<10.4g} {col.max():<10.4g} "
+              f"[{p.low:g}, {p.high:g}]")
+    if dataset.extras:
+        print(f"extras      {', '.join(sorted(dataset.extras))}")
+    return 0
+
+
+def cmd_demo(args) -> int:
+    make = demo_generator(args.name)
+    options = {}
+    if args.seed is not None:
+        options["seed"] = args.seed
+    if args.size is not None:
+        options["size"] = args.size
+    dataset = make(**options)
+    check_material(dataset)
+    save_material(args.out, dataset)
+    print(f"wrote {args.out}: demo '{args.name}', {dataset.n_samples} samples, "
+          f"model {dataset.model}")
+    return 0
+
+
+def cmd_plugins(args) -> int:
+    rows = REGISTRY.info()
+    print(f"{'kind':7s} {'name':14s} {'package':22s} {'version':9s} entry point")
+    for r in rows:
+        status = f"  FAILED: {r.error}" if r.error else ""
+        print(f"{r.kind:7s} {r.name:14s} {r.distribution:22s} {r.version:9s} {r.target}{status}")
+    return 0
+
+
+def cmd_headless_demo(args) -> int:
+    """Propagate the built-in demo and print the report (the run command's fallback)."""
+    from appedit_viz.demo_session import run_headless_demo
+
+    return run_headless_demo(args.out_dir, quiet=args.quiet)
+
+
+# -- parser ---------------------------------------------------------------------
+def _graph_flags(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--neighbors", type=int, help="neighbours per sample (default 10)")
+    p.add_argument("--alpha", type=float, help="locality in space and time, 0..1 (default 0)")
+    p.add_argument("--transfer", choices=["gaussian", "constant"], help="edge transfer function")
+    p.add_argument("--sigma", type=float, help="width of the gaussian transfer (default 1)")
+    p.add_argument("--knn", choices=BACKENDS, help="neighbour search backend (default auto)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="appedit-viz",
+        description="Appearance-driven editing of spatially- and time-varying materials.",
+    )
+    parser.add_argument("--version", action="version", version=f"appedit-viz {__version__}")
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
+    sub = parser.add_subparsers(dest="command")
+
+    p = sub.add_parser("propagate", help="propagate painted edits to similar samples")
+    p.add_argument("input")
+    p.add_argument("--edits", required=True, help="EDITS.json: constraints and their edits")
+    p.add_argument("--out", required=True, help="edited material")
+    p.add_argument("--influence", help="write the influence functions (.npz)")
+    p.add_argument("--report", help="write a JSON report")
+    _graph_flags(p)
+    p.add_argument("--solver", choices=["cg", "amg", "direct"],
+                   help="cg: Jacobi-preconditioned CG (the paper's); amg: multigrid-"
+                        "preconditioned CG (default)")
+    p.add_argument("--tol", type=float, help=f"relative residual (default {DEFAULT_TOL:g})")
+    p.set_defaults(func=cmd_propagate)
+
+    p = sub.add_parser("graph", help="appearance-graph statistics (the paper's Table 1)")
+    p.add_argument("input")
+    _graph_flags(p)
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=cmd_graph)
+
+    p = sub.add_parser("info", help="describe a material file")
+    p.add_argument("input")
+    p.set_defaults(func=cmd_info)
+
+    p = sub.add_parser("demo", help="write a built-in demo material")
+    p.add_argument("name")
+    p.add_argument("--out", required=True)
+    p.add_argument("--seed", type=int)
+    p.add_argument("--size", type=int)
+    p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser("plugins", help="list installed plugins and their versions")
+    p.set_defaults(func=cmd_plugins)
+
+    p = sub.add_parser("headless-demo", help="propagate the built-in demo and print the report")
+    p.add_argument("--out-dir", default=None, help="where to write the demo files")
+    p.set_defaults(func=cmd_headless_demo)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        args = parser.parse_args(["headless-demo"] + (["-q"] if args.quiet else []))
+    try:
+        return args.func(args)
+    except InputError as err:
+        print(f"appedit-viz: error: {err}", file=sys.stderr)
+        return EXIT_INPUT
+    except Cancelled:
+        print("appedit-viz: cancelled", file=sys.stderr)
+        return 130
+    except KeyboardInterrupt:
+        print("appedit-viz: interrupted; no output was written", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,149 @@
+"""The BRDF model interface every reflectance plugin implements.
+
+A model declares a parameter schema (names, groups, valid ranges, defaults,
+units) and evaluates ``rho(params, wi, wo)`` vectorised over samples and
+directions. Directions are unit vectors in each sample's local shading frame
+(z is the normal). Propagation never looks inside a model: it only needs
+``evaluate`` for features and the schema for edits.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from appedit_viz.core.errors import InputError
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One scalar BRDF parameter: its valid range, default and unit."""
+
+    name: str
+    group: str
+    low: float
+    high: float
+    default: float
+    unit: str = ""
+    doc: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.low <= self.default <= self.high:
+            raise ValueError(f"{self.name}: default {self.default} outside [{self.low}, {self.high}]")
+
+
+class BRDFModel:
+    """Base class of BRDF plugins.
+
+    Subclasses set ``name`` and implement ``parameters`` and ``evaluate``.
+    ``interactive`` is False for models that the viewer cannot shade
+    (their edits are applied off-line).
+    """
+
+    name: str = ""
+    description: str = ""
+    interactive: bool = True
+
+    # -- schema ---------------------------------------------------------------
+    def parameters(self) -> tuple[ParamSpec, ...]:
+        raise NotImplementedError
+
+    @classmethod
+    def for_param_names(cls, names: Sequence[str]) -> BRDFModel:
+        """The instance of this model whose schema has exactly ``names``.
+
+        Models with a variable layout (several lobes, curve resolutions)
+        override this; the default has a single layout.
+        """
+        model = cls()
+        expected = model.param_names
+        if tuple(names) != expected:
+            raise InputError(
+                f"param_names {list(names)} do not match model '{cls.name}', "
+                f"which expects {list(expected)}"
+            )
+        return model
+
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        return tuple(p.name for p in self.parameters())
+
+    @property
+    def n_params(self) -> int:
+        return len(self.parameters())
+
+    @property
+    def groups(self) -> dict[str, tuple[int, ...]]:
+        """Group name -> column indices, in schema order."""
+        out: dict[str, list[int]] = {}
+        for i, p in enumerate(self.parameters()):
+            out.setdefault(p.group, []).append(i)
+        return {k: tuple(v) for k, v in out.items()}
+
+    @property
+    def lows(self) -> np.ndarray:
+        return np.array([p.low for p in self.parameters()], dtype=np.float64)
+
+    @property
+    def highs(self) -> np.ndarray:
+        return np.array([p.high for p in self.parameters()], dtype=np.float64)
+
+    @property
+    def defaults(self) -> np.ndarray:
+        return np.array([p.default for p in self.parameters()], dtype=np.float64)
+
+    def columns(self, key: str) -> tuple[int, ...]:
+        """Columns addressed by a parameter name or a group name."""
+        names = self.param_names
+        if key in names:
+            return (names.index(key),)
+        groups = self.groups
+        if key in groups:
+            return groups[key]
+        raise KeyError(key)
+
+    def check_params(self, params: np.ndarray) -> str | None:
+        """A one-line description of the first invalid value, or None."""
+        params = np.asarray(params)
+        if params.ndim != 2 or params.shape[1] != self.n_params:
+            return f"params has shape {params.shape}, expected (N, {self.n_params})"
+        bad = ~np.isfinite(params)
+        if bad.any():
+            i, j = np.argwhere(bad)[0]
+            return f"non-finite value in parameter '{self.param_names[j]}' of sample {i}"
+        tol = 1e-9 * np.maximum(1.0, np.abs(self.highs))
+        low_bad = params < self.lows - tol
+        high_bad = params > self.highs + tol
+        if low_bad.any() or high_bad.any():
+            i, j = np.argwhere(low_bad | high_bad)[0]
+            p = self.parameters()[j]
+            return (
+                f"parameter '{p.name}' of sample {i} is {params[i, j]:g}, "
+                f"outside its valid range [{p.low:g}, {p.high:g}]"
+            )
+        return None
+
+    def clamp(self, params: np.ndarray) -> np.ndarray:
+        return np.clip(params, self.lows, self.highs)
+
+    # -- evaluation -------------------------------------------------------------
+    def evaluate(self, params: np.ndarray, wi: np.ndarray, wo: np.ndarray) -> np.ndarray:
+        """rho for each sample and direction pair, RGB, shape (N, S, 3).
+
+        ``params`` is (N, P); ``wi`` and ``wo`` are unit vectors of shape
+        (S, 3) shared by all samples, or (N, S, 3) per sample. Values are
+        non-negative; directions below the surface give 0.
+        """
+        raise NotImplementedError
+
+    def __repr__(self) -> str:
+        return f"<{type(self).__name__} '{self.name}' {self.n_params} params>"
+
+
+def local_cosines(wi: np.ndarray, wo: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """cos(theta_i), cos(theta_o) and the unit half vector, broadcast to (..., S)."""
+    h = wi + wo
+    h = h / np.maximum(np.linalg.norm(h, axis=-1, keepdims=True), 1e-12)
+    return wi[..., 2], wo[..., 2], h

@@ -1,0 +1,193 @@
+"""Edits (paper Sec. 5.2, influence function decomposition).
+
+A constraint carries operations on parameters or parameter groups. For each
+operation the propagated value at sample i is ``e_i = sum_c g_c u_ci``; a
+constraint without an operation on a parameter has g = 0 there, which is how
+"change this but not that" works. ``scale`` propagates in log space
+(``p * s**u``), ``offset`` linearly (``p + u * o``). Results are clamped to
+the model's valid range. Changing edit values never re-solves.
+
+Models may add operations (hue, glossiness ...) by returning ``Operation``
+objects from ``edit_operations()``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from appedit_viz.core.brdf import BRDFModel
+
+
+class Operation:
+    """How one kind of edit is encoded into g and applied with e = sum g u."""
+
+    name: str = ""
+
+    def encode(self, model: BRDFModel, columns: tuple[int, ...], value: np.ndarray) -> np.ndarray:
+        """User value (already broadcast to len(columns)) -> propagated g."""
+        return value
+
+    def apply(
+        self, model: BRDFModel, params: np.ndarray, columns: tuple[int, ...], e: np.ndarray
+    ) -> None:
+        """Change ``params[:, columns]`` in place given e (N, len(columns))."""
+        raise NotImplementedError
+
+    def check(self, value: np.ndarray) -> str | None:
+        return None
+
+
+class Scale(Operation):
+    name = "scale"
+
+    def check(self, value):
+        return None if np.all(value > 0) else "scale factors must be positive"
+
+    def encode(self, model, columns, value):
+        return np.log(value)
+
+    def apply(self, model, params, columns, e):
+        params[:, columns] *= np.exp(e)
+
+
+class Offset(Operation):
+    name = "offset"
+
+    def apply(self, model, params, columns, e):
+        params[:, columns] += e
+
+
+BASE_OPERATIONS: dict[str, Operation] = {"scale": Scale(), "offset": Offset()}
+
+
+def operations_of(model: BRDFModel) -> dict[str, Operation]:
+    """The base operations plus any the model adds, in application order."""
+    ops = dict(BASE_OPERATIONS)
+    extra = getattr(model, "edit_operations", None)
+    if callable(extra):
+        ops.update({op.name: op for op in extra()})
+    return ops
+
+
+@dataclass
+class ParamEdit:
+    """One operation of one constraint on one parameter or group."""
+
+    key: str
+    op: str
+    value: np.ndarray  # one value per addressed column
+
+    def to_json(self):
+        v = self.value.tolist()
+        return v[0] if len(v) == 1 else v
+
+
+@dataclass
+class Constraint:
+    """A named set of painted samples and the edit they ask for."""
+
+    name: str
+    samples: np.ndarray
+    edits: list[ParamEdit] = field(default_factory=list)
+
+    def __post_init__(self):
+        self.samples = np.unique(np.asarray(self.samples, dtype=np.int64))
+
+    def edit_json(self) -> dict:
+        out: dict[str, dict] = {}
+        for e in self.edits:
+            out.setdefault(e.key, {})[e.op] = e.to_json()
+        return out
+
+
+def parse_edit(model: BRDFModel, spec: Mapping) -> list[ParamEdit]:
+    """``{"kd": {"scale": [0.5, 0.5, 0.5]}, "alpha": {"scale": 2}}`` -> ParamEdits.
+
+    Raises ValueError with a one-line message on unknown keys, operations or
+    malformed values.
+    """
+    if not isinstance(spec, Mapping):
+        raise ValueError("'edit' must be an object of {parameter or group: {operation: value}}")
+    ops = operations_of(model)
+    edits: list[ParamEdit] = []
+    touched: set[tuple[str, int]] = set()
+    for key, operations in spec.items():
+        try:
+            columns = model.columns(key)
+        except KeyError:
+            raise ValueError(
+                f"unknown edit key '{key}' for model '{model.name}' "
+                f"(parameters: {', '.join(model.param_names)}; groups: {', '.join(model.groups)})"
+            ) from None
+        if not isinstance(operations, Mapping) or not operations:
+            raise ValueError(f"edit of '{key}' must be an object of {{operation: value}}")
+        for op_name, raw in operations.items():
+            if op_name not in ops:
+                raise ValueError(
+                    f"unknown operation '{op_name}' on '{key}' (known: {', '.join(ops)})"
+                )
+            value = _broadcast(raw, len(columns), f"{op_name} of '{key}'")
+            problem = ops[op_name].check(value)
+            if problem:
+                raise ValueError(f"{op_name} of '{key}': {problem}")
+            for col in columns:
+                if (op_name, col) in touched:
+                    name = model.param_names[col]
+                    raise ValueError(f"parameter '{name}' gets '{op_name}' twice")
+                touched.add((op_name, col))
+            edits.append(ParamEdit(key, op_name, value))
+    return edits
+
+
+def _broadcast(raw, n: int, what: str) -> np.ndarray:
+    try:
+        value = np.asarray(raw, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be a number or a list of numbers") from None
+    if value.ndim == 0:
+        value = np.full(n, float(value))
+    if value.shape != (n,):
+        raise ValueError(f"{what} needs 1 or {n} values, got {value.size}")
+    if not np.isfinite(value).all():
+        raise ValueError(f"{what} must be finite")
+    return value
+
+
+class EditPlan:
+    """The g matrices of every operation, so re-applying edits is two matmuls."""
+
+    def __init__(self, model: BRDFModel, constraints: Sequence[Constraint]):
+        self.model = model
+        self.ops = operations_of(model)
+        n_c, n_p = len(constraints), model.n_params
+        self.g: dict[str, np.ndarray] = {}
+        self.used: dict[str, np.ndarray] = {}
+        for c, con in enumerate(constraints):
+            for e in con.edits:
+                cols = model.columns(e.key)
+                op = self.ops[e.op]
+                g = self.g.setdefault(e.op, np.zeros((n_c, n_p)))
+                self.used.setdefault(e.op, np.zeros(n_p, dtype=bool))[list(cols)] = True
+                g[c, list(cols)] = op.encode(model, cols, e.value)
+
+    def apply(self, params: np.ndarray, influence: np.ndarray) -> np.ndarray:
+        """Edited copy of ``params`` (N, P) given influences (C, N)."""
+        out = np.array(params, dtype=np.float64, copy=True)
+        u = np.asarray(influence, dtype=np.float64)
+        for name, op in self.ops.items():
+            if name not in self.g:
+                continue
+            cols = tuple(int(i) for i in np.flatnonzero(self.used[name]))
+            e = u.T @ self.g[name][:, cols]
+            op.apply(self.model, out, cols, e)
+        # Clamp only what changed, so unedited samples stay bit-exact.
+        changed = out != params
+        return np.where(changed, self.model.clamp(out), params)
+
+
+def apply_edits(model, params, influence, constraints) -> np.ndarray:
+    """``e_i = sum_c g_c u_ci`` applied to every sample's parameters."""
+    return EditPlan(model, constraints).apply(params, influence)

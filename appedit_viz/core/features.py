@@ -1,0 +1,138 @@
+"""Appearance features (paper Sec. 4, Eq. 1 and 2).
+
+Each sample's feature vector is ``sqrt(rho(wi_s, wo_s) * cos(theta_i_s))`` per
+RGB channel over S random direction pairs, so that squared Euclidean
+distance is a Monte Carlo estimate of the cosine-weighted L2 distance between
+BRDFs. PCA keeps the leading components; the result is scaled so the largest
+pairwise distance in the dataset is about 1.
+
+Memory stays O(N x dims): the (N, 3S) matrix is never held; it is produced
+in chunks twice, once to accumulate the covariance and once to project.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from appedit_viz.core.brdf import BRDFModel
+from appedit_viz.core.progress import Progress, as_progress
+
+DEFAULT_DIRECTIONS = 100
+DEFAULT_COMPONENTS = 15
+DEFAULT_SEED = 20070805  # fixed so features (and graphs) are reproducible
+CHUNK_VALUES = 4_000_000  # floats per chunk of the raw feature matrix (~32 MB)
+
+
+def sample_direction_pairs(n: int = DEFAULT_DIRECTIONS, seed: int = DEFAULT_SEED):
+    """``n`` (wi, wo) pairs, each uniform by solid angle over the upper hemisphere."""
+    rng = np.random.default_rng(seed)
+
+    def hemisphere(m: int) -> np.ndarray:
+        cos_t = rng.random(m)
+        sin_t = np.sqrt(1.0 - cos_t**2)
+        phi = 2.0 * np.pi * rng.random(m)
+        return np.stack([sin_t * np.cos(phi), sin_t * np.sin(phi), cos_t], axis=1)
+
+    return hemisphere(n), hemisphere(n)
+
+
+def raw_features(model: BRDFModel, params: np.ndarray, wi: np.ndarray, wo: np.ndarray):
+    """The unreduced feature matrix (N, 3S) for a chunk of samples (Eq. 1)."""
+    rho = model.evaluate(params, wi, wo)  # (N, S, 3)
+    weighted = np.maximum(rho, 0.0) * wi[None, :, 2, None]
+    return np.sqrt(weighted).reshape(len(params), -1)
+
+
+@dataclass
+class Features:
+    """Reduced, normalised appearance features and how they were made."""
+
+    vectors: np.ndarray  # (N, D) float32
+    mean: np.ndarray  # (3S,) of the raw features
+    basis: np.ndarray  # (3S, D) principal directions
+    scale: float  # raw PCA coordinates are divided by this
+    explained: np.ndarray  # (D,) fraction of variance per kept component
+    n_directions: int
+    seed: int
+
+    @property
+    def n_components(self) -> int:
+        return int(self.vectors.shape[1])
+
+
+def compute_features(
+    model: BRDFModel,
+    params: np.ndarray,
+    n_directions: int = DEFAULT_DIRECTIONS,
+    n_components: int = DEFAULT_COMPONENTS,
+    seed: int = DEFAULT_SEED,
+    progress: Progress | None = None,
+) -> Features:
+    """Features of every sample, reduced by PCA and normalised (Eq. 2)."""
+    prog = as_progress(progress)
+    params = np.asarray(params, dtype=np.float64)
+    n = len(params)
+    wi, wo = sample_direction_pairs(n_directions, seed)
+    dim = 3 * n_directions
+    chunk = max(1, CHUNK_VALUES // dim)
+    starts = range(0, n, chunk)
+    # The raw matrix is kept only if small; otherwise it is recomputed chunkwise.
+    keep = n * dim <= 4 * CHUNK_VALUES
+    kept: list[np.ndarray] = []
+
+    total = np.zeros(dim)
+    gram = np.zeros((dim, dim))
+    for k, s in enumerate(starts):
+        block = raw_features(model, params[s : s + chunk], wi, wo)
+        total += block.sum(axis=0)
+        gram += block.T @ block
+        if keep:
+            kept.append(block)
+        prog.report("features", 0.5 * (k + 1) / len(starts), "evaluating BRDFs")
+    mean = total / n
+    cov = gram / n - np.outer(mean, mean)
+    evals, evecs = np.linalg.eigh(cov)
+    order = np.argsort(evals)[::-1]
+    d = max(1, min(n_components, dim, n))
+    basis = evecs[:, order[:d]]
+    evals = np.maximum(evals[order], 0.0)
+    explained = evals[:d] / max(evals.sum(), 1e-300)
+
+    vectors = np.empty((n, d), dtype=np.float64)
+    for k, s in enumerate(starts):
+        block = kept[k] if keep else raw_features(model, params[s : s + chunk], wi, wo)
+        vectors[s : s + chunk] = (block - mean) @ basis
+        prog.report("features", 0.5 + 0.5 * (k + 1) / len(starts), "projecting")
+    scale = estimate_diameter(vectors)
+    if scale > 0:
+        vectors /= scale
+    return Features(
+        vectors=vectors.astype(np.float32), mean=mean, basis=basis, scale=float(scale or 1.0),
+        explained=explained, n_directions=n_directions, seed=seed,
+    )
+
+
+def estimate_diameter(points: np.ndarray, sweeps: int = 4) -> float:
+    """Largest pairwise distance, estimated by repeated farthest-point sweeps.
+
+    Start at the point farthest from the centroid, jump to the point farthest
+    from it, and repeat. The result is a lower bound on the true diameter D
+    and at least D / 2 (triangle inequality); in practice it is within a few
+    percent, which is all the paper's normalisation ("maximum distance is 1")
+    needs. Cost O(N x D x sweeps), no pairwise matrix.
+    """
+    if len(points) < 2:
+        return 0.0
+    centre = points.mean(axis=0)
+    current = int(np.argmax(((points - centre) ** 2).sum(axis=1)))
+    best = 0.0
+    for _ in range(sweeps):
+        d2 = ((points - points[current]) ** 2).sum(axis=1)
+        far = int(np.argmax(d2))
+        if d2[far] <= best * best:
+            break
+        best = float(np.sqrt(d2[far]))
+        current = far
+    return best

@@ -1,0 +1,175 @@
+"""The whole pipeline as one batch-runnable object (the "Logic" of the editor).
+
+``Propagator`` owns a dataset and caches what depends only on it: features
+(per dataset), graphs and their Laplacians (per graph settings), and the last
+influence functions (warm start for the next solve). The CLI runs it once;
+the GUI keeps one per open document.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from appedit_viz.core.brdf import BRDFModel
+from appedit_viz.core.dataset import MaterialDataset
+from appedit_viz.core.edits import Constraint, EditPlan
+from appedit_viz.core.features import (
+    DEFAULT_COMPONENTS,
+    DEFAULT_DIRECTIONS,
+    DEFAULT_SEED,
+    Features,
+    compute_features,
+)
+from appedit_viz.core.graph import AppearanceGraph, GraphSettings, build_graph
+from appedit_viz.core.progress import Progress, as_progress
+from appedit_viz.core.solve import DEFAULT_TOL, PreviewCallback, SolveResult, solve
+from appedit_viz.core.system import InfluenceSystem, build_system
+
+
+@dataclass
+class PropagationSettings:
+    """Everything the result depends on besides data and constraints."""
+
+    graph: GraphSettings = field(default_factory=GraphSettings)
+    solver: str = "amg"
+    tol: float = DEFAULT_TOL
+    maxiter: int | None = None
+    n_directions: int = DEFAULT_DIRECTIONS
+    n_components: int = DEFAULT_COMPONENTS
+    feature_seed: int = DEFAULT_SEED
+
+
+@dataclass
+class Influence:
+    """Influence functions of all constraints over all samples."""
+
+    values: np.ndarray  # (C, N) float64, 0 in unconstrained components
+    names: list[str]
+    system: InfluenceSystem
+    result: SolveResult
+
+
+class Propagator:
+    """Features -> graph -> influence functions -> edited parameters."""
+
+    def __init__(
+        self, dataset: MaterialDataset, model: BRDFModel,
+        settings: PropagationSettings | None = None,
+    ):
+        self.dataset = dataset
+        self.model = model
+        self.settings = settings or PropagationSettings()
+        self.timings: dict[str, float] = {}
+        self._features: Features | None = None
+        self._graphs: dict[GraphSettings, tuple[AppearanceGraph, object]] = {}
+        self._last: Influence | None = None
+
+    # -- stages ---------------------------------------------------------------
+    def features(self, progress: Progress | None = None) -> Features:
+        if self._features is None:
+            t0 = time.perf_counter()
+            s = self.settings
+            self._features = compute_features(
+                self.model, self.dataset.params, s.n_directions, s.n_components,
+                s.feature_seed, progress=progress,
+            )
+            self.timings["features"] = time.perf_counter() - t0
+        return self._features
+
+    def graph(self, progress: Progress | None = None) -> AppearanceGraph:
+        key = self.settings.graph
+        if key not in self._graphs:
+            feats = self.features(progress).vectors
+            t0 = time.perf_counter()
+            g = build_graph(
+                feats, key, self.dataset.positions, self.dataset.sample_times(), progress
+            )
+            self._graphs = {k: v for k, v in list(self._graphs.items())[-3:]}  # keep a few
+            self._graphs[key] = (g, g.laplacian())
+            self.timings["graph"] = time.perf_counter() - t0
+        return self._graphs[key][0]
+
+    def influence(
+        self,
+        constraints: Sequence[Constraint],
+        preview: PreviewCallback | None = None,
+        progress: Progress | None = None,
+        warm_start: bool = True,
+    ) -> Influence:
+        """Solve A u_c = w_c for every constraint (one system, all columns)."""
+        prog = as_progress(progress)
+        graph = self.graph(prog)
+        lap = self._graphs[self.settings.graph][1]
+        system = build_system(graph, [c.samples for c in constraints], lap)
+        x0 = self._warm_start(system, constraints) if warm_start else None
+        prog.report("solve", 0.0, f"solving {len(constraints)} influence function(s)")
+        t0 = time.perf_counter()
+        s = self.settings
+        result = solve(system.matrix, system.rhs, s.solver, s.tol, s.maxiter, x0, preview, prog)
+        self.timings["solve"] = time.perf_counter() - t0
+        values = system.scatter(result.solution)
+        np.clip(values, 0.0, 1.0, out=values)  # exact solution lies in [0, 1]
+        inf = Influence(values, [c.name for c in constraints], system, result)
+        self._last = inf
+        prog.report("solve", 1.0, "solved")
+        return inf
+
+    def _warm_start(self, system: InfluenceSystem, constraints) -> np.ndarray | None:
+        """Previous influences of constraints with the same name, where shapes allow."""
+        last = self._last
+        if last is None or last.values.shape[1] != system.n_samples:
+            return None
+        x0 = np.zeros_like(system.rhs)
+        for c, con in enumerate(constraints):
+            if con.name in last.names:
+                x0[:, c] = last.values[last.names.index(con.name), system.kept]
+        return x0
+
+    def apply(self, constraints: Sequence[Constraint], influence: Influence) -> np.ndarray:
+        """Edited parameters: e_i = sum_c g_c u_ci applied; no solve."""
+        t0 = time.perf_counter()
+        out = EditPlan(self.model, constraints).apply(self.dataset.params, influence.values)
+        self.timings["edit"] = time.perf_counter() - t0
+        return out
+
+    def run(
+        self, constraints: Sequence[Constraint], progress: Progress | None = None
+    ) -> tuple[MaterialDataset, Influence, dict]:
+        """The batch path: edited dataset, influence and a report."""
+        influence = self.influence(constraints, progress=progress)
+        edited = self.dataset.with_params(self.apply(constraints, influence))
+        return edited, influence, self.report(influence)
+
+    def report(self, influence: Influence) -> dict:
+        graph = self.graph()
+        system, result = influence.system, influence.result
+        return {
+            "samples": self.dataset.n_samples,
+            "model": self.model.name,
+            "nnz_A": graph.nnz_system,
+            "components": graph.n_components,
+            "components_without_constraints": int(len(system.unconstrained_components)),
+            "unchanged_samples": system.unconstrained_samples,
+            "graph": {
+                "neighbors": graph.settings.neighbors, "alpha": graph.settings.alpha,
+                "transfer": graph.settings.transfer, **graph.stats,
+            },
+            "solver": self.settings.solver,
+            "tol": self.settings.tol,
+            "timings": {k: round(v, 6) for k, v in self.timings.items()
+                        if k in ("features", "graph", "solve", "edit")},
+            "constraints": [
+                {
+                    "name": name,
+                    "samples": int(system.rhs[:, c].sum()),
+                    "iterations": int(result.iterations[c]),
+                    "relative_residual": float(result.residuals[c]),
+                }
+                for c, name in enumerate(influence.names)
+            ],
+            "converged": result.converged,
+        }

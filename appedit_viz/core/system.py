@@ -1,0 +1,92 @@
+"""The linear system of Eq. 4 for the influence functions of Sec. 5.2.
+
+``A = diag(w + sum_j z_ij) - Z`` with ``w_i = 1`` on painted samples. A graph
+component with no paint makes A singular there; such components are removed
+from the system and keep their parameters (their influence is 0).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from appedit_viz.core.graph import AppearanceGraph
+
+
+@dataclass
+class InfluenceSystem:
+    """A u_c = w_c for every constraint c, restricted to the painted components."""
+
+    matrix: sp.csr_matrix  # (M, M) SPD, M = len(kept)
+    rhs: np.ndarray  # (M, C) indicator of each constraint's samples
+    kept: np.ndarray  # sample indices in the system, ascending
+    n_samples: int
+    unconstrained_components: np.ndarray  # labels of components without paint
+    unconstrained_samples: int
+
+    @property
+    def n_constraints(self) -> int:
+        return int(self.rhs.shape[1])
+
+    def scatter(self, solution: np.ndarray, dtype=np.float64) -> np.ndarray:
+        """(M, C) solution -> (C, N) influence over all samples, 0 outside."""
+        out = np.zeros((solution.shape[1], self.n_samples), dtype=dtype)
+        out[:, self.kept] = solution.T
+        return out
+
+    def gather(self, influence: np.ndarray) -> np.ndarray:
+        """(C, N) influence -> (M, C) start vector for a warm-started solve."""
+        return np.ascontiguousarray(np.asarray(influence, dtype=np.float64)[:, self.kept].T)
+
+
+def check_disjoint(constraint_samples: Sequence[np.ndarray], n_samples: int) -> None:
+    """Each sample index in range and in at most one constraint."""
+    seen = np.full(n_samples, -1, dtype=np.int64)
+    for c, s in enumerate(constraint_samples):
+        s = np.asarray(s, dtype=np.int64)
+        if s.size and (s.min() < 0 or s.max() >= n_samples):
+            raise ValueError(f"constraint {c} has sample indices outside [0, {n_samples - 1}]")
+        clash = seen[s] >= 0
+        if clash.any():
+            i = int(s[np.argmax(clash)])
+            raise ValueError(f"sample {i} is in constraints {seen[i]} and {c}")
+        seen[s] = c
+
+
+def build_system(
+    graph: AppearanceGraph,
+    constraint_samples: Sequence[np.ndarray],
+    laplacian: sp.csr_matrix | None = None,
+) -> InfluenceSystem:
+    """Assemble A and the right-hand sides; ``laplacian`` may be passed in cached."""
+    n = graph.n_samples
+    check_disjoint(constraint_samples, n)
+    if not constraint_samples:
+        raise ValueError("at least one constraint is needed")
+    painted = np.zeros(n, dtype=bool)
+    for s in constraint_samples:
+        painted[np.asarray(s, dtype=np.int64)] = True
+    labels = graph.components
+    painted_components = np.unique(labels[painted])
+    keep_mask = np.isin(labels, painted_components)
+    kept = np.flatnonzero(keep_mask)
+    all_components = np.arange(graph.n_components)
+    unconstrained = np.setdiff1d(all_components, painted_components)
+
+    lap = graph.laplacian() if laplacian is None else laplacian
+    lap_kept = lap[kept][:, kept] if len(kept) < n else lap
+    # Components are closed under Z, so restricting rows and columns loses no edge.
+    matrix = (lap_kept + sp.diags(painted[kept].astype(np.float64))).tocsr()
+    position = np.full(n, -1, dtype=np.int64)
+    position[kept] = np.arange(len(kept))
+    rhs = np.zeros((len(kept), len(constraint_samples)))
+    for c, s in enumerate(constraint_samples):
+        rhs[position[np.asarray(s, dtype=np.int64)], c] = 1.0
+    return InfluenceSystem(
+        matrix=matrix, rhs=rhs, kept=kept, n_samples=n,
+        unconstrained_components=unconstrained,
+        unconstrained_samples=int(n - len(kept)),
+    )

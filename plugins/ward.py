@@ -1,0 +1,48 @@
+"""Isotropic Ward BRDF.
+
+| parameter | group | range        | default | unit                     |
+|-----------|-------|--------------|---------|--------------------------|
+| kd_r/g/b  | kd    | [0, 1]       | 0.5     | diffuse albedo           |
+| ks_r/g/b  | ks    | [0, 1]       | 0.05    | specular albedo          |
+| alpha     | alpha | [0.005, 1]   | 0.15    | RMS slope (lobe width)   |
+
+rho = kd / pi + ks * exp(-tan^2(theta_h) / alpha^2)
+      / (4 pi alpha^2 sqrt(cos theta_i cos theta_o))
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from appedit_viz.core.brdf import BRDFModel, ParamSpec, local_cosines
+
+PARAMETERS = (
+    ParamSpec("kd_r", "kd", 0.0, 1.0, 0.5, "albedo", "diffuse red"),
+    ParamSpec("kd_g", "kd", 0.0, 1.0, 0.5, "albedo", "diffuse green"),
+    ParamSpec("kd_b", "kd", 0.0, 1.0, 0.5, "albedo", "diffuse blue"),
+    ParamSpec("ks_r", "ks", 0.0, 1.0, 0.05, "albedo", "specular red"),
+    ParamSpec("ks_g", "ks", 0.0, 1.0, 0.05, "albedo", "specular green"),
+    ParamSpec("ks_b", "ks", 0.0, 1.0, 0.05, "albedo", "specular blue"),
+    ParamSpec("alpha", "alpha", 0.005, 1.0, 0.15, "slope", "RMS slope: lobe width"),
+)
+
+
+class WardModel(BRDFModel):
+    name = "ward"
+    description = "isotropic Ward (1992): Lambertian diffuse + Gaussian specular lobe"
+
+    def parameters(self):
+        return PARAMETERS
+
+    def evaluate(self, params, wi, wo):
+        params = np.asarray(params, dtype=np.float64)
+        kd, ks, alpha = params[:, None, 0:3], params[:, None, 3:6], params[:, None, 6]
+        wi, wo = np.broadcast_arrays(np.asarray(wi, float), np.asarray(wo, float))
+        ci, co, h = local_cosines(wi, wo)
+        above = (ci > 0) & (co > 0)
+        hz2 = np.clip(h[..., 2] ** 2, 1e-12, 1.0)
+        tan2 = (1.0 - hz2) / hz2
+        denom = 4.0 * np.pi * alpha**2 * np.sqrt(np.clip(ci * co, 1e-12, None))
+        lobe = np.exp(-tan2 / alpha**2) / denom  # (N, S)
+        rho = kd / np.pi + ks * lobe[..., None]
+        return np.where(above[..., None], rho, 0.0)
