@@ -170,6 +170,24 @@ def cmd_plugins(args) -> int:
     return 0
 
 
+def cmd_gui(args) -> int:
+    """Open the main window (the GUI lives in appedit_viz.qt, imported only here)."""
+    try:
+        from appedit_viz.qt.app import run_gui
+    except ImportError as err:
+        raise InputError(f"the GUI cannot start: {err} (install with: pip install -e '.[gui]')")
+    return run_gui(
+        path=getattr(args, "input", None), session=getattr(args, "session", None),
+        layout=getattr(args, "layout", None), screenshot=getattr(args, "screenshot", None),
+    )
+
+
+def cmd_bench(args) -> int:
+    from appedit_viz.bench import run_bench
+
+    return run_bench(args)
+
+
 def cmd_headless_demo(args) -> int:
     """Propagate the built-in demo and print the report (the run command's fallback)."""
     from appedit_viz.demo_session import run_headless_demo
@@ -228,17 +246,45 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plugins", help="list installed plugins and their versions")
     p.set_defaults(func=cmd_plugins)
 
+    p = sub.add_parser("open", help="open a material in the application")
+    p.add_argument("input")
+    p.set_defaults(func=cmd_gui)
+
+    p = sub.add_parser("gui", help="open the application (optionally take a screenshot and exit)")
+    p.add_argument("input", nargs="?", help="material file (default: the built-in demo)")
+    p.add_argument("--session", help="session file to restore")
+    p.add_argument("--layout", help="named layout or layout file")
+    p.add_argument("--screenshot", help="save a screenshot of the whole window here and exit")
+    p.set_defaults(func=cmd_gui)
+
+    p = sub.add_parser("bench", help="benchmark against the paper's plain algorithm")
+    p.add_argument("--sizes", nargs="*", help="demo datasets or sample counts")
+    p.add_argument("--large", action="store_true", help="include the 495k-sample dataset")
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--out", help="write the table (markdown) here, e.g. docs/performance.md")
+    p.set_defaults(func=cmd_bench)
+
     p = sub.add_parser("headless-demo", help="propagate the built-in demo and print the report")
     p.add_argument("--out-dir", default=None, help="where to write the demo files")
     p.set_defaults(func=cmd_headless_demo)
     return parser
 
 
+def _gui_available() -> bool:
+    """A display and the GUI package: then no argument opens the window."""
+    import importlib.util
+    import os
+
+    has_display = bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    return has_display and importlib.util.find_spec("appedit_viz.qt.app") is not None
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
-        args = parser.parse_args(["headless-demo"] + (["-q"] if args.quiet else []))
+        args = parser.parse_args(["gui" if _gui_available() else "headless-demo"]
+                                 + (["-q"] if args.quiet else []))
     try:
         return args.func(args)
     except InputError as err:
