@@ -175,7 +175,8 @@ def cmd_gui(args) -> int:
     try:
         from appedit_viz.qt.app import run_gui
     except ImportError as err:
-        raise InputError(f"the GUI cannot start: {err} (install with: pip install -e '.[gui]')")
+        hint = "install with: pip install -e '.[gui]'"
+        raise InputError(f"the GUI cannot start: {err} ({hint})") from None
     return run_gui(
         path=getattr(args, "input", None), session=getattr(args, "session", None),
         layout=getattr(args, "layout", None), screenshot=getattr(args, "screenshot", None),

@@ -26,6 +26,7 @@ import numpy as np
 from appedit_viz.core.brdf import BRDFModel, ParamSpec
 from appedit_viz.core.errors import InputError
 
+
 def lobe_parameters(k: int) -> tuple[ParamSpec, ...]:
     s = "" if k == 1 else str(k)
     ks = "ks" if k == 1 else f"ks{k}"
@@ -80,7 +81,8 @@ class LafortuneModel(BRDFModel):
         above = (wi[..., 2] > 0) & (wo[..., 2] > 0)
         planar = wi[..., 0] * wo[..., 0] + wi[..., 1] * wo[..., 1]
         normal = wi[..., 2] * wo[..., 2]
-        rho = np.broadcast_to(params[:, None, 0:3] / np.pi, above.shape + (3,)).copy()
+        shape = np.broadcast_shapes((len(params), 1), above.shape)
+        rho = np.broadcast_to(params[:, None, 0:3] / np.pi, shape + (3,)).copy()
         for k in range(self.lobes):
             base = 3 + 6 * k
             ks = params[:, None, base : base + 3]

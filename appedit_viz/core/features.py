@@ -97,6 +97,8 @@ def compute_features(
     order = np.argsort(evals)[::-1]
     d = max(1, min(n_components, dim, n))
     basis = evecs[:, order[:d]]
+    # Fix each eigenvector's sign (largest entry positive): reproducible coordinates.
+    basis = basis * np.sign(basis[np.abs(basis).argmax(axis=0), np.arange(d)])
     evals = np.maximum(evals[order], 0.0)
     explained = evals[:d] / max(evals.sum(), 1e-300)
 

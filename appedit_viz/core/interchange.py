@@ -61,6 +61,11 @@ def _load_arrays(path: Path) -> dict[str, np.ndarray]:
     if path.is_dir():
         raise InputError("is a folder, not an .npz file", path)
     try:
+        with open(path, "rb") as fh:
+            magic = fh.read(4)
+        if magic != b"PK\x03\x04":
+            kind = "empty" if not magic else "not a zip archive"
+            raise InputError(f"not an .npz archive ({kind})", path)
         with np.load(path, allow_pickle=False) as data:
             if not isinstance(data, np.lib.npyio.NpzFile):
                 raise InputError("not an .npz archive (a single .npy array)", path)
@@ -71,10 +76,12 @@ def _load_arrays(path: Path) -> dict[str, np.ndarray]:
         raise InputError("permission denied", path) from None
     except ValueError as err:
         if "pickle" in str(err).lower():
-            raise InputError("contains Python objects (pickles), which are not read", path) from None
+            problem = "contains Python objects (pickles), which are not read"
+            raise InputError(problem, path) from None
         raise InputError(f"not a readable .npz archive ({err})", path) from None
     except (zipfile.BadZipFile, OSError, EOFError) as err:
-        raise InputError(f"not a readable .npz archive ({type(err).__name__}: {err})", path) from None
+        problem = f"not a readable .npz archive ({type(err).__name__}: {err})"
+        raise InputError(problem, path) from None
 
 
 def dataset_arrays(dataset: MaterialDataset) -> dict[str, np.ndarray]:

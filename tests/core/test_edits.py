@@ -1,0 +1,62 @@
+"""Edits: scale in log space, offset, clamping, 'change this but not that'."""
+
+import numpy as np
+import pytest
+
+from appedit_builtins.ward import WardModel
+from appedit_viz.core.edits import Constraint, EditPlan, parse_edit
+
+MODEL = WardModel()
+
+
+def plan(*edits):
+    cons = [Constraint(f"c{i}", [i], parse_edit(MODEL, e)) for i, e in enumerate(edits)]
+    return EditPlan(MODEL, cons)
+
+
+def test_scale_propagates_in_log_space_and_offset_linearly():
+    params = np.tile(MODEL.defaults, (3, 1))
+    u = np.array([[0.0, 0.5, 1.0]])
+    out = plan({"kd": {"scale": [0.5, 1.0, 1.5], "offset": 0.1}}).apply(params, u)
+    np.testing.assert_allclose(out[:, 0], 0.5 * 0.5 ** u[0] + 0.1 * u[0])
+    np.testing.assert_allclose(out[:, 2], 0.5 * 1.5 ** u[0] + 0.1 * u[0])
+    np.testing.assert_allclose(out[:, 3:], params[:, 3:])  # ks and alpha untouched
+
+
+def test_constraints_combine_by_their_influences():
+    params = np.tile(MODEL.defaults, (2, 1))
+    u = np.array([[0.25, 1.0], [0.75, 0.0]])
+    out = plan({"alpha": {"scale": 2.0}}, {"alpha": {"scale": 0.5}}).apply(params, u)
+    expected = 0.15 * np.exp(0.25 * np.log(2) + 0.75 * np.log(0.5))
+    np.testing.assert_allclose(out[0, 6], expected)
+    np.testing.assert_allclose(out[1, 6], 0.3)
+
+
+def test_a_constraint_without_an_operation_keeps_the_parameter():
+    params = np.tile(MODEL.defaults, (2, 1))
+    u = np.array([[0.5, 0.5], [0.5, 0.5]])
+    out = plan({"ks": {"scale": 3.0}}, {}).apply(params, u)
+    np.testing.assert_allclose(out[:, 3], 0.05 * 3.0**0.5)
+    assert np.array_equal(out[:, :3], params[:, :3])
+
+
+def test_results_are_clamped_and_untouched_samples_stay_bit_exact():
+    params = np.tile(MODEL.defaults, (2, 1))
+    params[1, 0] = 0.123456789123
+    out = plan({"kd": {"offset": 5.0}}).apply(params, np.array([[1.0, 0.0]]))
+    assert out[0, 0] == 1.0
+    assert out[1].tobytes() == params[1].tobytes()
+
+
+@pytest.mark.parametrize("spec, message", [
+    ({"kq": {"scale": 1}}, "unknown edit key 'kq'"),
+    ({"kd": {"twist": 1}}, "unknown operation 'twist'"),
+    ({"kd": {"scale": [1, 2]}}, "needs 1 or 3 values"),
+    ({"kd": {"scale": -1}}, "must be positive"),
+    ({"kd": {"scale": "x"}}, "must be a number"),
+    ({"kd": 3}, "must be an object"),
+    ({"kd": {"scale": 2}, "kd_r": {"scale": 2}}, "gets 'scale' twice"),
+])
+def test_bad_edits_are_rejected_with_a_clear_message(spec, message):
+    with pytest.raises(ValueError, match=message):
+        parse_edit(MODEL, spec)

@@ -1,0 +1,85 @@
+"""The NPZ interchange: round trip, strict reading, atomic writing."""
+
+import numpy as np
+import pytest
+
+from appedit_viz.core.dataset import MaterialDataset
+from appedit_viz.core.errors import InputError
+from appedit_viz.core.interchange import read_npz, write_npz
+
+
+def test_round_trip_keeps_every_key_bit_exact(tmp_path, patches_small):
+    path = tmp_path / "m.npz"
+    write_npz(path, patches_small)
+    back = read_npz(path)
+    assert back.model == "ward" and back.param_names == patches_small.param_names
+    assert back.params.tobytes() == patches_small.params.tobytes()
+    assert back.grid_shape == (64, 64)
+    assert np.array_equal(back.extras["labels"], patches_small.extras["labels"])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.npz"]  # no temporary left
+
+
+def test_time_varying_keys_round_trip(tmp_path):
+    n = 6
+    ds = MaterialDataset("ward", ("kd_r", "kd_g", "kd_b", "ks_r", "ks_g", "ks_b", "alpha"),
+                         np.full((n, 7), 0.2), np.zeros((n, 3)), frame=np.repeat([0, 1, 2], 2),
+                         frame_times=np.array([0.0, 0.5, 2.0]))
+    write_npz(tmp_path / "t.npz", ds)
+    back = read_npz(tmp_path / "t.npz")
+    assert back.n_frames == 3 and np.array_equal(back.frame, ds.frame)
+    assert list(back.frame_samples(1)) == [2, 3]
+
+
+def write_raw(path, **arrays):
+    np.savez(path, **arrays)
+    return path
+
+
+def base(n=4):
+    return {"model": np.array("ward"),
+            "param_names": np.array(["kd_r", "kd_g", "kd_b", "ks_r", "ks_g", "ks_b", "alpha"]),
+            "params": np.full((n, 7), 0.2), "positions": np.zeros((n, 3))}
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda a: a.pop("params"), "missing key"),
+    (lambda a: a.update(positions=np.zeros((3, 3))), "positions has shape"),
+    (lambda a: a.update(model=np.array(["a", "b"])), "0-d string"),
+    (lambda a: a.update(params=np.full((4, 6), 0.2)), "6 columns but 7 param_names"),
+    (lambda a: a.update(frame=np.zeros(4, int)), "given together"),
+    (lambda a: a.update(faces=np.array([[0, 1, 9]])), "faces index"),
+    (lambda a: a.update(grid_shape=np.array([3, 3])), "does not hold"),
+    (lambda a: a.update(params=np.array([["a"] * 7] * 4)), "must be numeric"),
+])
+def test_malformed_files_name_the_file_and_the_problem(tmp_path, change, message):
+    arrays = base()
+    change(arrays)
+    path = write_raw(tmp_path / "bad.npz", **arrays)
+    with pytest.raises(InputError, match=message) as err:
+        read_npz(path)
+    assert str(err.value).startswith(str(path)) and "\n" not in str(err.value)
+
+
+def test_not_an_npz(tmp_path):
+    (tmp_path / "x.npz").write_text("hello")
+    with pytest.raises(InputError, match="not an .npz archive"):
+        read_npz(tmp_path / "x.npz")
+    with pytest.raises(InputError, match="no such file"):
+        read_npz(tmp_path / "missing.npz")
+    obj = tmp_path / "obj.npz"
+    np.savez(obj, model=np.array("ward"), params=np.array([{"a": 1}], dtype=object))
+    with pytest.raises(InputError, match="pickles"):
+        read_npz(obj)
+
+
+def test_a_failed_write_leaves_no_file(tmp_path, patches_small, monkeypatch):
+    target = tmp_path / "out.npz"
+
+    def boom(fh, **arrays):
+        fh.write(b"partial")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(np, "savez_compressed", boom)
+    with pytest.raises(OSError):
+        write_npz(target, patches_small)
+    assert list(tmp_path.iterdir()) == []

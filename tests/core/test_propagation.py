@@ -1,0 +1,99 @@
+"""End-to-end propagation on a material with known regions (the paper's Fig. 3, 6)."""
+
+import numpy as np
+import pytest
+
+from appedit_builtins.demo_patches import make_patches
+from appedit_builtins.ward import WardModel
+from appedit_viz.core.edits import Constraint, parse_edit
+from appedit_viz.core.graph import GraphSettings
+from appedit_viz.core.propagation import PropagationSettings, Propagator
+
+
+@pytest.fixture(scope="module")
+def material():
+    return make_patches(size=80, seed=11, count=10, noise=0.04)
+
+
+def strokes(ds, model):
+    patch, labels = ds.extras["patch"], ds.extras["labels"]
+    paint = np.flatnonzero(patch == 0)[::3][:20]
+    background = np.flatnonzero(labels == 0)[::211][:20]
+    edit = parse_edit(model, {"kd": {"scale": [1.5, 1.0, 0.5]}, "alpha": {"scale": 0.5}})
+    return [Constraint("paint", paint, edit), Constraint("background", background, [])]
+
+
+def test_painting_one_patch_reaches_every_patch_of_its_material(material):
+    model = WardModel()
+    prop = Propagator(material, model, PropagationSettings(tol=1e-10))
+    cons = strokes(material, model)
+    edited, inf, report = prop.run(cons)
+    labels, patch = material.extras["labels"], material.extras["patch"]
+    reached = inf.values[0] > 0.5
+    for cls in (0, 1):
+        accuracy = np.mean(reached[labels == cls] == (cls == 1))
+        assert accuracy >= 0.98, (cls, accuracy)
+    for k in range(patch.max() + 1):
+        assert inf.values[0][patch == k].mean() > 0.9
+    # The edit is applied through the influence: kd_r of paint samples grows, others keep.
+    paint = labels == 1
+    ratio = edited.params[:, 0] / material.params[:, 0]
+    assert np.median(ratio[paint]) > 1.45
+    np.testing.assert_allclose(np.median(ratio[~paint]), 1.0, atol=0.02)
+    assert report["samples"] == material.n_samples
+    assert all(c["relative_residual"] <= 1e-10 * 1.01 for c in report["constraints"])
+
+
+def test_alpha_confines_the_edit_to_the_painted_patch():
+    # Locality needs spatial gaps that outweigh appearance noise between neighbours
+    # (the paper's alpha is set interactively for that reason): 2 % noise here.
+    material = make_patches(size=80, seed=11, count=10, noise=0.02)
+    model = WardModel()
+    settings = PropagationSettings(graph=GraphSettings(alpha=0.3), tol=1e-10)
+    prop = Propagator(material, model, settings)
+    _, inf, _ = prop.run(strokes(material, model))
+    patch = material.extras["patch"]
+    u = inf.values[0]
+    assert u[patch == 0].mean() > 0.9
+    others = [u[patch == k].mean() for k in range(1, patch.max() + 1)]
+    assert max(others) < 0.1, others
+
+
+def test_unpainted_components_keep_their_parameters_exactly():
+    ds = make_patches(size=48, seed=2, count=6, noise=0.0)  # two exact materials
+    model = WardModel()
+    prop = Propagator(ds, model)
+    paint = np.flatnonzero(ds.extras["patch"] == 0)[:5]
+    edit = parse_edit(model, {"kd": {"offset": 0.2}})
+    edited, inf, report = prop.run([Constraint("paint", paint, edit)])
+    assert report["components_without_constraints"] >= 1
+    background = ds.extras["labels"] == 0
+    assert np.array_equal(edited.params[background], ds.params[background])
+    assert np.all(inf.values[0][background] == 0)
+
+
+def test_changing_edit_values_does_not_resolve(material):
+    model = WardModel()
+    prop = Propagator(material, model)
+    cons = strokes(material, model)
+    inf = prop.influence(cons)
+    solve_time = prop.timings["solve"]
+    first = prop.apply(cons, inf)
+    cons[0].edits = parse_edit(model, {"kd": {"scale": 0.5}})
+    second = prop.apply(cons, inf)
+    assert prop.timings["solve"] == solve_time
+    paint = material.extras["labels"] == 1
+    assert np.median(second[paint, 1] / material.params[paint, 1]) < 0.55
+    assert not np.allclose(first, second)
+
+
+def test_a_new_stroke_warm_starts_from_the_previous_solution(material):
+    model = WardModel()
+    prop = Propagator(material, model, PropagationSettings(solver="jacobi", tol=1e-8))
+    cons = strokes(material, model)
+    cold = prop.influence(cons).result.iterations.sum()
+    more = np.flatnonzero(material.extras["patch"] == 1)[:10]
+    cons[0] = Constraint("paint", np.concatenate([cons[0].samples, more]), cons[0].edits)
+    warm = prop.influence(cons).result.iterations.sum()
+    fresh = prop.influence(cons, warm_start=False).result.iterations.sum()
+    assert warm < fresh and cold > 0
