@@ -104,5 +104,5 @@ def _drop_self(idx: np.ndarray, dist: np.ndarray, k: int) -> tuple[np.ndarray, n
 
 def recall(approx: np.ndarray, exact: np.ndarray) -> float:
     """Fraction of the exact neighbours that the approximate lists contain."""
-    hits = sum(len(np.intersect1d(a, e)) for a, e in zip(approx, exact))
+    hits = sum(len(np.intersect1d(a, e)) for a, e in zip(approx, exact, strict=True))
     return hits / exact.size
