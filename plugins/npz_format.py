@@ -18,4 +18,4 @@ class NpzFormat(DatasetFormat):
         return read_npz(path)
 
     def write(self, path: Path, dataset, **options):
-        write_npz(path, dataset, compressed=options.get("compressed", True))
+        write_npz(path, dataset, compressed=options.get("compressed"))

@@ -105,9 +105,20 @@ def dataset_arrays(dataset: MaterialDataset) -> dict[str, np.ndarray]:
     return out
 
 
-def write_npz(path: str | os.PathLike, dataset: MaterialDataset, compressed: bool = True) -> None:
-    """Write atomically: a temporary file in the same folder, renamed when complete."""
+COMPRESS_LIMIT = 64 * 2**20  # zlib runs at ~10 MB/s: larger files are stored plainly
+
+
+def write_npz(
+    path: str | os.PathLike, dataset: MaterialDataset, compressed: bool | None = None
+) -> None:
+    """Write atomically: a temporary file in the same folder, renamed when complete.
+
+    ``compressed=None`` compresses files below ``COMPRESS_LIMIT`` only, so saving
+    a 240 MB curve dataset takes a second rather than half a minute.
+    """
     arrays = dataset_arrays(dataset)
+    if compressed is None:
+        compressed = sum(a.nbytes for a in arrays.values()) < COMPRESS_LIMIT
     save = np.savez_compressed if compressed else np.savez
     with atomic_path(path, suffix=".npz") as tmp, open(tmp, "wb") as fh:
         save(fh, **arrays)
