@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from appedit_builtins.colour_edits import albedo_operations, glossiness_by_power
 from appedit_viz.core.brdf import BRDFModel, ParamSpec
 from appedit_viz.core.errors import InputError
 
@@ -94,3 +95,24 @@ class LafortuneModel(BRDFModel):
             rho += ks * ((n + 2.0) / (2.0 * np.pi) * lobe)[..., None]
         return np.where(above[..., None], rho, 0.0)
 
+    def edit_operations(self):
+        """glossiness multiplies every exponent by s^2 (lobe width ~ 1/sqrt(n))."""
+        return (glossiness_by_power("n", 2.0), *albedo_operations())
+
+    def sample_valid(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """Random parameters whose directional albedo is <= 1.
+
+        A lobe with |(cxy, cxy, cz) / d_max| <= 1 integrates to at most
+        ks (n + 2) / (n + 1), so kd + sum of those bounds <= 1 per channel.
+        """
+        kd = rng.uniform(0.0, 1.0, (n, 3))
+        share = rng.dirichlet(np.ones(self.lobes + 1), n)[:, : self.lobes, None]
+        budget = (1.0 - kd)[:, None, :] * share
+        cols = [kd]
+        for k in range(self.lobes):
+            cz = rng.uniform(0.3, 1.0, (n, 1))
+            cxy = -cz * rng.uniform(0.7, 1.0, (n, 1))
+            exponent = np.exp(rng.uniform(np.log(0.5), np.log(1e4), (n, 1)))
+            ks = rng.uniform(0.0, 1.0, (n, 3)) * budget[:, k] * (exponent + 1) / (exponent + 2)
+            cols += [ks, cxy, cz, exponent]
+        return np.hstack(cols)

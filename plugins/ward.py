@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from appedit_builtins.colour_edits import albedo_operations, glossiness_by_power
 from appedit_viz.core.brdf import BRDFModel, ParamSpec, local_cosines
 
 PARAMETERS = (
@@ -46,3 +47,19 @@ class WardModel(BRDFModel):
         lobe = np.exp(-tan2 / alpha**2) / denom  # (N, S)
         rho = kd / np.pi + ks * lobe[..., None]
         return np.where(above[..., None], rho, 0.0)
+
+    def edit_operations(self):
+        """glossiness divides alpha; colour and specular edits on kd and ks."""
+        return (glossiness_by_power("alpha", -1.0), *albedo_operations())
+
+    @classmethod
+    def sample_valid(cls, rng: np.random.Generator, n: int) -> np.ndarray:
+        """Random parameters with kd + ks <= 1 per channel.
+
+        Ward's lobe integrates to about ks * cos(theta_i) (less at large
+        alpha), so this keeps the directional albedo <= 1.
+        """
+        kd = rng.uniform(0.0, 1.0, (n, 3))
+        ks = rng.uniform(0.0, 1.0, (n, 3)) * (1.0 - kd)
+        alpha = np.exp(rng.uniform(np.log(0.005), 0.0, (n, 1)))
+        return np.hstack([kd, ks, alpha])

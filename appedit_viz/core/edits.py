@@ -37,6 +37,11 @@ class Operation:
         raise NotImplementedError
 
     def check(self, value: np.ndarray) -> str | None:
+        """A problem with the user's value, or None."""
+        return None
+
+    def accepts(self, model: BRDFModel, columns: tuple[int, ...]) -> str | None:
+        """Why this operation cannot act on these columns of ``model``, or None."""
         return None
 
 
@@ -130,7 +135,7 @@ def parse_edit(model: BRDFModel, spec: Mapping) -> list[ParamEdit]:
                     f"unknown operation '{op_name}' on '{key}' (known: {', '.join(ops)})"
                 )
             value = _broadcast(raw, len(columns), f"{op_name} of '{key}'")
-            problem = ops[op_name].check(value)
+            problem = ops[op_name].check(value) or ops[op_name].accepts(model, columns)
             if problem:
                 raise ValueError(f"{op_name} of '{key}': {problem}")
             for col in columns:

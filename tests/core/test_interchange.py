@@ -83,3 +83,12 @@ def test_a_failed_write_leaves_no_file(tmp_path, patches_small, monkeypatch):
     with pytest.raises(OSError):
         write_npz(target, patches_small)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_outputs_get_the_usual_permissions(tmp_path, patches_small):
+    import os
+
+    mask = os.umask(0)
+    os.umask(mask)
+    write_npz(tmp_path / "p.npz", patches_small)
+    assert (tmp_path / "p.npz").stat().st_mode & 0o777 == 0o666 & ~mask

@@ -1,0 +1,508 @@
+"""A folder of SVBRDF texture maps (capture and PBR pipelines) as a material.
+
+| option   | type | default | meaning                                                  |
+|----------|------|---------|----------------------------------------------------------|
+| max_size | int  | none    | box-filter the maps so that neither side exceeds this    |
+
+Maps are found by name, case-insensitively, from the last word of the file
+name backwards (``Metal030_1K_Color.jpg``: "color"):
+
+| role      | names                                             | decoded as        |
+|-----------|---------------------------------------------------|-------------------|
+| base      | color, colour, basecolor, albedo, base            | sRGB colour       |
+| diffuse   | diffuse, diff                                     | sRGB colour       |
+| specular  | specular, spec, reflection                        | sRGB colour (F0)  |
+| metal     | metalness, metallic, metal                        | linear            |
+| rough     | roughness, rough                                  | linear            |
+| gloss     | glossiness, gloss (rough = 1 - gloss)             | linear            |
+| normal    | normal, normals, nrm, nor, normalgl, normaldx     | linear, tangent   |
+| ignored   | displacement, height, ambientocclusion, ao, ...   |                   |
+
+PNG, JPEG, TIFF, TGA, BMP (Pillow; 16-bit PNGs decoded here at full
+precision) and EXR (the OpenEXR package; float maps are taken as linear).
+The output model is ``cook_torrance`` (kd_r kd_g kd_b ks_r ks_g ks_b rough
+f0). Metalness workflow: F0 = mix(0.04, base, metal), kd = base (1 - metal).
+Specular workflow: kd = diffuse, F0 = specular (0.04 without a map). Both:
+f0 = max(luminance(F0), 0.01), ks = clip(F0 / f0, 0, 1), rough =
+clip(roughness^2, 0.01, 1) (0.2 without a map). Samples are texels,
+row-major from the top row; positions (u, v, 0) scaled to the aspect; a
+normal map becomes ``extras["normals"]`` (OpenGL convention; DX maps flip y).
+
+Writing makes 16-bit PNGs: ``diffuse.png`` (kd, sRGB), ``specular.png`` (F0,
+sRGB, for other tools), ``roughness.png`` (sqrt(rough)), ``ks.png``,
+``f0.png`` (linear) and ``normal.png``, then ``appedit_maps.json``, which
+tells the reader to take ks and f0 from their own maps. Round trips are
+exact to the 16-bit quantisation (|error| < 2e-5), not bit-exact; other
+extras and the positions are not kept (they are regenerated from the grid).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import struct
+import zlib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from appedit_viz.core.atomic import atomic_path, write_text_atomic
+from appedit_viz.core.dataset import MaterialDataset
+from appedit_viz.core.errors import InputError
+from appedit_viz.core.formats import DatasetFormat
+
+MODEL = "cook_torrance"
+PARAM_NAMES = ("kd_r", "kd_g", "kd_b", "ks_r", "ks_g", "ks_b", "rough", "f0")
+SIDECAR = "appedit_maps.json"
+IMAGE_EXTENSIONS = (".exr", ".png", ".tif", ".tiff", ".tga", ".bmp", ".jpg", ".jpeg")
+ROLE_WORDS = {
+    "base": ("basecolor", "basecolour", "color", "colour", "albedo", "base"),
+    "diffuse": ("diffuse", "diff"),
+    "specular": ("specular", "spec", "reflection"),
+    "metal": ("metalness", "metallic", "metal"),
+    "rough": ("roughness", "rough"),
+    "gloss": ("glossiness", "gloss"),
+    "normal": ("normalgl", "normaldx", "normal", "normals", "nrm", "nor"),
+    "ignored": ("displacement", "disp", "height", "bump", "ambientocclusion", "occlusion",
+                "ao", "opacity", "alpha", "emission", "emissive", "cavity", "preview", "mask"),
+}
+WORD_ROLE = {w: role for role, words in ROLE_WORDS.items() for w in words}
+COLOUR_ROLES = ("base", "diffuse", "specular")  # sRGB-coded when stored as integers
+SCALAR_ROLES = ("metal", "rough", "gloss", "f0")
+LUMA = np.array([0.2126, 0.7152, 0.0722])  # Rec. 709 / sRGB primaries
+DEFAULT_F0, DEFAULT_ROUGH = 0.04, 0.2
+
+
+class TextureMapFormat(DatasetFormat):
+    name = "texture_maps"
+    description = "folder of SVBRDF maps (base colour/diffuse, metalness/specular, roughness, ...)"
+    extensions = ("",)
+    priority = 5
+    can_write = True
+
+    def identify(self, path: Path) -> bool:
+        """A map folder, or a new/empty folder to write (frames go to ``sequence``)."""
+        path = Path(path)
+        if not path.exists():
+            return path.suffix == ""
+        if not path.is_dir():
+            return False
+        if (path / SIDECAR).is_file() or not any(path.iterdir()):
+            return True
+        return any(map_role(p)[0] in ("base", "diffuse") for p in image_files(path))
+
+    def read(self, path: Path, **options) -> MaterialDataset:
+        _check_options(options, path)
+        params, normals = read_map_set(Path(path), max_size=options.get("max_size"))
+        return grid_dataset(params, normals)
+
+    def write(self, path: Path, dataset: MaterialDataset, **options) -> None:
+        path = Path(path)
+        if dataset.n_frames > 1:  # a new folder was claimed here: frames need a sequence
+            from appedit_builtins.sequence import write_sequence
+
+            write_sequence(path, dataset)
+            return
+        write_map_set(path, dataset_grid(dataset, path), _grid_normals(dataset))
+
+
+def _check_options(options: dict, path: Path) -> None:
+    unknown = set(options) - {"max_size"}
+    if unknown:
+        raise InputError(f"unknown option(s) {', '.join(sorted(unknown))} (known: max_size)",
+                         path)
+    check_max_size(options.get("max_size"), path)
+
+
+def check_max_size(value, path: Path) -> None:
+    if value is None:
+        return
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise InputError(f"max_size must be a positive integer, not {value!r}", path)
+
+
+# -- finding maps ---------------------------------------------------------------
+
+def image_files(folder: Path) -> list[Path]:
+    """Image files directly in ``folder``, sorted by name."""
+    return sorted(p for p in folder.iterdir()
+                  if p.is_file() and p.suffix.lower() in IMAGE_EXTENSIONS)
+
+
+def map_role(path: Path) -> tuple[str | None, str]:
+    """(role or None, normal convention "gl"/"dx") from the file name."""
+    words = [w for w in re.split(r"[^a-z0-9]+", path.stem.lower()) if w]
+    for word in reversed(words):
+        role = WORD_ROLE.get(word)
+        if role:
+            dx = role == "normal" and (word == "normaldx" or "dx" in words)
+            return role, "dx" if dx else "gl"
+    return None, "gl"
+
+
+def find_maps(folder: Path) -> dict[str, tuple[Path, str]]:
+    """Role -> (file, convention); InputError when two files claim one role."""
+    found: dict[str, list[tuple[int, Path, str]]] = {}
+    for p in image_files(folder):
+        role, conv = map_role(p)
+        if role and role != "ignored":
+            rank = IMAGE_EXTENSIONS.index(p.suffix.lower()) + (10 if conv == "dx" else 0)
+            found.setdefault(role, []).append((rank, p, conv))
+    out = {}
+    for role, cands in found.items():
+        cands.sort(key=lambda c: c[0])
+        if len(cands) > 1 and cands[0][0] == cands[1][0]:
+            raise InputError(f"two {role} maps: {cands[0][1].name} and {cands[1][1].name}",
+                             folder)
+        out[role] = (cands[0][1], cands[0][2])
+    return out
+
+
+# -- reading images ----------------------------------------------------------------
+
+def read_image(path: Path) -> tuple[np.ndarray, bool]:
+    """(H, W, C) float64 in [0, 1] (or linear floats) and whether it was integer-coded."""
+    if not path.is_file():
+        raise InputError("no such image", path)
+    try:
+        if path.suffix.lower() == ".exr":
+            data = _read_exr(path)
+        elif path.suffix.lower() == ".png" and _png_is_16bit(path):
+            data = read_png16(path)
+        else:
+            import imageio.v3 as iio
+
+            data = iio.imread(path)
+    except InputError as err:
+        raise err.with_path(path) from None
+    except Exception as err:  # decoders raise many types on truncated or foreign files
+        raise InputError(f"cannot be read as an image ({type(err).__name__}: {err})",
+                         path) from None
+    return _normalise(np.asarray(data), path)
+
+
+def _normalise(data: np.ndarray, path: Path) -> tuple[np.ndarray, bool]:
+    if data.ndim == 2:
+        data = data[:, :, None]
+    if data.ndim != 3 or data.shape[2] > 4 or data.size == 0:
+        raise InputError(f"unexpected image shape {data.shape}", path)
+    data = data[:, :, :3] if data.shape[2] >= 3 else data[:, :, :1]
+    coded = data.dtype.kind in "ub"
+    if coded:
+        out = data.astype(np.float64) / (1 if data.dtype == bool else np.iinfo(data.dtype).max)
+    else:
+        out = data.astype(np.float64)
+    if not np.isfinite(out).all():
+        raise InputError("the image has non-finite values", path)
+    return out, coded
+
+
+def _read_exr(path: Path) -> np.ndarray:
+    try:
+        import OpenEXR
+    except ImportError:
+        raise InputError("reading EXR needs the OpenEXR package (pip install OpenEXR)") from None
+    with OpenEXR.File(str(path), separate_channels=True) as exr:
+        channels = {k.split(".")[-1].upper(): v.pixels for k, v in exr.channels().items()}
+    for names in (("R", "G", "B"), ("Y",)):
+        if all(n in channels for n in names):
+            return np.stack([channels[n] for n in names], axis=-1)
+    if len(channels) == 1:
+        return next(iter(channels.values()))
+    raise InputError(f"EXR channels {sorted(channels)} hold no R, G, B or Y")
+
+
+def _png_is_16bit(path: Path) -> bool:
+    with open(path, "rb") as fh:
+        head = fh.read(29)
+    return head[:8] == b"\x89PNG\r\n\x1a\n" and len(head) == 29 and head[24] == 16
+
+
+PNG_CHANNELS = {0: 1, 2: 3, 4: 2, 6: 4}
+
+
+def read_png16(path: Path) -> np.ndarray:
+    """A 16-bit PNG as uint16 (H, W, C): Pillow would cut colour ones to 8 bits."""
+    blob = path.read_bytes()
+    pos, idat, header = 8, [], None
+    while pos + 8 <= len(blob):
+        length, kind = struct.unpack(">I4s", blob[pos:pos + 8])
+        chunk = blob[pos + 8:pos + 8 + length]
+        if len(chunk) != length:
+            raise InputError("truncated PNG chunk")
+        if kind == b"IHDR":
+            header = struct.unpack(">IIBBBBB", chunk)
+        elif kind == b"IDAT":
+            idat.append(chunk)
+        elif kind == b"IEND":
+            break
+        pos += 12 + length
+    else:
+        raise InputError("truncated PNG (no IEND chunk)")
+    if header is None or header[3] not in PNG_CHANNELS or header[6] != 0:
+        raise InputError("unsupported 16-bit PNG (palette or interlaced)")
+    width, height, channels = header[0], header[1], PNG_CHANNELS[header[3]]
+    raw = np.frombuffer(zlib.decompress(b"".join(idat)), dtype=np.uint8)
+    stride = width * channels * 2
+    if raw.size != height * (stride + 1):
+        raise InputError(f"PNG data holds {raw.size} bytes, expected {height * (stride + 1)}")
+    rows = _unfilter(raw.reshape(height, stride + 1), channels * 2)
+    return rows.view(">u2").reshape(height, width, channels).astype(np.uint16)
+
+
+def _unfilter(rows: np.ndarray, bpp: int) -> np.ndarray:
+    """Undo PNG's per-row filters (None, Sub, Up, Average, Paeth)."""
+    out = np.zeros((rows.shape[0], rows.shape[1] - 1), dtype=np.uint8)
+    prev = np.zeros(rows.shape[1] - 1, dtype=np.int64)
+    for i, row in enumerate(rows):
+        kind, line = int(row[0]), row[1:].astype(np.int64)
+        if kind == 1:
+            line = np.cumsum(line.reshape(-1, bpp), axis=0).ravel()
+        elif kind == 2:
+            line = line + prev
+        elif kind in (3, 4):
+            line = _unfilter_slow(line, prev, bpp, kind)
+        elif kind != 0:
+            raise InputError(f"bad PNG filter type {kind} in row {i}")
+        out[i] = line % 256
+        prev = out[i].astype(np.int64)
+    return out
+
+
+def _unfilter_slow(line: np.ndarray, prev: np.ndarray, bpp: int, kind: int) -> np.ndarray:
+    cur = np.zeros_like(line)
+    for x in range(0, len(line), bpp):
+        a = cur[x - bpp:x] if x else np.zeros(bpp, dtype=np.int64)
+        b = prev[x:x + bpp]
+        if kind == 3:
+            cur[x:x + bpp] = (line[x:x + bpp] + (a + b) // 2) % 256
+            continue
+        c = prev[x - bpp:x] if x else np.zeros(bpp, dtype=np.int64)
+        p = a + b - c
+        pa, pb, pc = np.abs(p - a), np.abs(p - b), np.abs(p - c)
+        pred = np.where((pa <= pb) & (pa <= pc), a, np.where(pb <= pc, b, c))
+        cur[x:x + bpp] = (line[x:x + bpp] + pred) % 256
+    return cur
+
+
+# -- colour and resampling --------------------------------------------------------------
+
+def srgb_to_linear(v: np.ndarray) -> np.ndarray:
+    return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
+
+
+def linear_to_srgb(v: np.ndarray) -> np.ndarray:
+    v = np.clip(v, 0.0, 1.0)
+    return np.where(v <= 0.0031308, v * 12.92, 1.055 * v ** (1 / 2.4) - 0.055)
+
+
+def box_downsample(a: np.ndarray, max_size: int | None) -> np.ndarray:
+    """Average k x k blocks so that no side exceeds ``max_size`` (partial blocks dropped)."""
+    if max_size is None or max(a.shape[:2]) <= max_size:
+        return a
+    k = -(-max(a.shape[:2]) // int(max_size))
+    rows, cols = a.shape[0] // k, a.shape[1] // k
+    if rows == 0 or cols == 0:
+        raise InputError(f"max_size {max_size} leaves no texels of a {a.shape[:2]} map")
+    a = a[:rows * k, :cols * k]
+    return a.reshape(rows, k, cols, k, *a.shape[2:]).mean(axis=(1, 3))
+
+
+# -- map set -> parameters -------------------------------------------------------
+
+@dataclass
+class MapImage:
+    values: np.ndarray  # (H, W, C) linear
+    path: Path
+
+
+def _load_role(path: Path, role: str, max_size: int | None) -> MapImage:
+    data, coded = read_image(path)
+    if role in COLOUR_ROLES:
+        data = np.repeat(data, 3, axis=2) if data.shape[2] == 1 else data
+        if coded:
+            data = srgb_to_linear(data)
+    elif role in SCALAR_ROLES:
+        data = data.mean(axis=2, keepdims=True)
+    return MapImage(box_downsample(data, max_size), path)
+
+
+def _check_sizes(images: dict[str, MapImage], folder: Path) -> tuple[int, int]:
+    first = next(iter(images.values()))
+    shape = first.values.shape[:2]
+    for img in images.values():
+        if img.values.shape[:2] != shape:
+            raise InputError(f"map is {img.values.shape[1]}x{img.values.shape[0]} but "
+                             f"{first.path.name} is {shape[1]}x{shape[0]}", img.path)
+    return shape
+
+
+def read_map_set(folder: Path, max_size: int | None = None) -> tuple[np.ndarray,
+                                                                      np.ndarray | None]:
+    """(rows, cols, 8) cook_torrance parameters and (rows, cols, 3) normals or None."""
+    if not folder.is_dir():
+        raise InputError("no such folder of texture maps", folder)
+    sidecar = folder / SIDECAR
+    if sidecar.is_file():
+        return _read_written(folder, _load_sidecar(sidecar), max_size)
+    maps = find_maps(folder)
+    if "base" not in maps and "diffuse" not in maps:
+        raise InputError("no base colour or diffuse map (looked for *color*, *albedo*, "
+                         "*basecolor*, *diffuse* images)", folder)
+    images = {role: _load_role(p, role, max_size) for role, (p, _) in maps.items()}
+    _check_sizes(images, folder)
+    params = _params(images)
+    normals = None
+    if "normal" in images:
+        normals = decode_normals(images["normal"].values, maps["normal"][1] == "dx")
+    return params, normals
+
+
+def _params(images: dict[str, MapImage]) -> np.ndarray:
+    shape = next(iter(images.values())).values.shape[:2]
+    if "diffuse" in images or ("specular" in images and "metal" not in images):
+        kd = images.get("diffuse", images.get("base")).values
+        spec = images["specular"].values if "specular" in images else None
+        f0c = np.full(shape + (3,), DEFAULT_F0) if spec is None else spec
+    else:
+        base = images["base"].values
+        metal = images["metal"].values if "metal" in images else np.zeros(shape + (1,))
+        f0c = DEFAULT_F0 + (base - DEFAULT_F0) * metal
+        kd = base * (1.0 - metal)
+    if "rough" in images:
+        rough = images["rough"].values[:, :, 0] ** 2
+    elif "gloss" in images:
+        rough = (1.0 - images["gloss"].values[:, :, 0]) ** 2
+    else:
+        rough = np.full(shape, DEFAULT_ROUGH)
+    return assemble(kd, f0c, rough)
+
+
+def assemble(kd: np.ndarray, f0c: np.ndarray, rough: np.ndarray) -> np.ndarray:
+    """Cook-Torrance parameters from diffuse colour, F0 colour and Beckmann slope."""
+    f0 = np.maximum(np.clip(f0c, 0, 1) @ LUMA, 0.01)
+    ks = np.clip(f0c / f0[..., None], 0.0, 1.0)
+    return np.concatenate([np.clip(kd, 0, 1), ks, np.clip(rough, 0.01, 1)[..., None],
+                           np.clip(f0, 0.01, 1)[..., None]], axis=-1)
+
+
+def decode_normals(values: np.ndarray, directx: bool) -> np.ndarray:
+    n = values[:, :, :3] * 2.0 - 1.0
+    if directx:
+        n[:, :, 1] *= -1.0
+    length = np.linalg.norm(n, axis=2, keepdims=True)
+    flat = length[..., 0] < 1e-8
+    n[flat] = (0.0, 0.0, 1.0)
+    length[flat] = 1.0
+    return n / length
+
+
+def grid_dataset(params: np.ndarray, normals: np.ndarray | None = None) -> MaterialDataset:
+    """One sample per texel, row-major from the top row."""
+    rows, cols = params.shape[:2]
+    uv, positions = texel_uv(rows, cols)
+    extras = {} if normals is None else {"normals": normals.reshape(-1, 3)}
+    return MaterialDataset(model=MODEL, param_names=PARAM_NAMES,
+                           params=params.reshape(-1, len(PARAM_NAMES)), positions=positions,
+                           grid_shape=(rows, cols), uv=uv, extras=extras)
+
+
+def texel_uv(rows: int, cols: int) -> tuple[np.ndarray, np.ndarray]:
+    """Texel-centre uv (v up, row 0 at the top) and (u, v, 0) scaled to the aspect."""
+    r, c = np.meshgrid(np.arange(rows), np.arange(cols), indexing="ij")
+    uv = np.column_stack([(c.ravel() + 0.5) / cols, 1.0 - (r.ravel() + 0.5) / rows])
+    scale = np.array([cols, rows]) / max(rows, cols)
+    return uv, np.column_stack([uv * scale, np.zeros(len(uv))])
+
+
+# -- the written layout (16-bit PNG + sidecar) -----------------------------------------
+
+WRITTEN = {"kd": "diffuse.png", "specular": "specular.png", "rough": "roughness.png",
+           "ks": "ks.png", "f0": "f0.png", "normal": "normal.png"}
+
+
+def _load_sidecar(path: Path) -> dict:
+    try:
+        meta = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise InputError(f"unreadable sidecar ({err})", path) from None
+    if not isinstance(meta, dict) or not isinstance(meta.get("maps"), dict):
+        raise InputError("sidecar has no 'maps' object", path)
+    if tuple(meta.get("param_names", ())) != PARAM_NAMES:
+        raise InputError(f"sidecar param_names must be {list(PARAM_NAMES)}", path)
+    return meta
+
+
+def _read_written(folder: Path, meta: dict, max_size: int | None):
+    maps = meta["maps"]
+    missing = [k for k in ("kd", "ks", "rough", "f0") if k not in maps]
+    if missing:
+        raise InputError(f"sidecar lists no map for {', '.join(missing)}", folder / SIDECAR)
+    roles = {"kd": "diffuse", "ks": "ks", "rough": "rough", "f0": "f0", "normal": "normal"}
+    images = {k: _load_role(folder / maps[k], roles[k], max_size) for k in roles if k in maps}
+    _check_sizes(images, folder)
+    ks = images["ks"].values
+    ks = np.repeat(ks, 3, axis=2) if ks.shape[2] == 1 else ks
+    params = np.concatenate([np.clip(images["kd"].values, 0, 1), np.clip(ks, 0, 1),
+                             np.clip(images["rough"].values[..., :1] ** 2, 0.01, 1),
+                             np.clip(images["f0"].values[..., :1], 0.01, 1)], axis=-1)
+    normals = decode_normals(images["normal"].values, False) if "normal" in images else None
+    return params, normals
+
+
+def dataset_grid(ds: MaterialDataset, path: Path) -> np.ndarray:
+    """The (rows, cols, 8) parameter grid of a single-frame cook_torrance texture."""
+    if ds.model != MODEL or ds.param_names != PARAM_NAMES:
+        raise InputError(f"texture maps hold {MODEL} {list(PARAM_NAMES)}, not {ds.model} "
+                         f"{list(ds.param_names)}", path)
+    if ds.grid_shape is None or ds.n_frames != 1:
+        raise InputError("texture maps need a single-frame grid (grid_shape rows x cols)", path)
+    return ds.params.reshape(*ds.grid_shape, len(PARAM_NAMES))
+
+
+def _grid_normals(ds: MaterialDataset) -> np.ndarray | None:
+    n = ds.extras.get("normals")
+    if n is None or n.shape != (ds.n_samples, 3) or ds.grid_shape is None:
+        return None
+    return n.reshape(*ds.grid_shape, 3)
+
+
+def write_png16(path: Path, values: np.ndarray) -> None:
+    """Values in [0, 1] (H, W) or (H, W, 3) as a 16-bit PNG, atomically."""
+    v = np.clip(values, 0.0, 1.0)
+    codes = np.round(v * 65535).astype(">u2")
+    height, width = codes.shape[:2]
+    colour = codes.ndim == 3
+    raw = np.zeros((height, 1 + codes[0].size * 2), dtype=np.uint8)
+    raw[:, 1:] = codes.reshape(height, -1).view(np.uint8)
+    ihdr = struct.pack(">IIBBBBB", width, height, 16, 2 if colour else 0, 0, 0, 0)
+    blob = (b"\x89PNG\r\n\x1a\n" + _chunk(b"IHDR", ihdr)
+            + _chunk(b"IDAT", zlib.compress(raw.tobytes(), 6)) + _chunk(b"IEND", b""))
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(blob)
+
+
+def _chunk(kind: bytes, data: bytes) -> bytes:
+    crc = zlib.crc32(kind + data) & 0xFFFFFFFF
+    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", crc)
+
+
+def write_map_set(folder: Path, params: np.ndarray, normals: np.ndarray | None = None) -> None:
+    """The 16-bit PNG maps, then the sidecar (written last: the commit point)."""
+    kd, ks, rough, f0 = params[..., 0:3], params[..., 3:6], params[..., 6], params[..., 7]
+    folder.mkdir(parents=True, exist_ok=True)
+    write_png16(folder / WRITTEN["kd"], linear_to_srgb(kd))
+    write_png16(folder / WRITTEN["specular"], linear_to_srgb(ks * f0[..., None]))
+    write_png16(folder / WRITTEN["rough"], np.sqrt(rough))
+    write_png16(folder / WRITTEN["ks"], ks)
+    write_png16(folder / WRITTEN["f0"], f0)
+    maps = {k: v for k, v in WRITTEN.items() if k != "normal"}
+    if normals is not None:
+        write_png16(folder / WRITTEN["normal"], (normals + 1.0) / 2.0)
+        maps["normal"] = WRITTEN["normal"]
+    meta = {"written_by": "appedit-viz texture_maps", "version": 1, "model": MODEL,
+            "param_names": list(PARAM_NAMES), "shape": list(params.shape[:2]), "maps": maps,
+            "encoding": "16-bit PNG; diffuse and specular sRGB; roughness = sqrt(rough); "
+                        "ks, f0 linear; normal = (n + 1) / 2, OpenGL convention"}
+    write_text_atomic(folder / SIDECAR, json.dumps(meta, indent=2) + "\n")
