@@ -1,0 +1,377 @@
+"""The document: one open material, its constraints and edits, and what to show.
+
+This is the application's single source of truth. Views read it and listen
+to its signals; every user change goes through a command (``execute``) so it
+can be undone. Long computations (features, graph, solves) run elsewhere and
+hand their results back with ``set_influence``. No Qt here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from appedit_viz.core.brdf import BRDFModel
+from appedit_viz.core.dataset import MaterialDataset
+from appedit_viz.core.edits import Constraint, EditPlan, parse_edit
+from appedit_viz.core.graph import AppearanceGraph
+from appedit_viz.core.propagation import PropagationSettings, Propagator
+from appedit_viz.model.commands import (
+    AddConstraint,
+    Command,
+    MaskChange,
+    RemoveConstraint,
+    SetConstraintAttr,
+    SetEdit,
+    UndoStack,
+)
+from appedit_viz.model.events import Signal
+from appedit_viz.model.selection import Selection
+
+PALETTE = (
+    (0.89, 0.10, 0.11), (0.22, 0.49, 0.72), (0.30, 0.69, 0.29), (0.60, 0.31, 0.64),
+    (1.00, 0.50, 0.00), (1.00, 1.00, 0.20), (0.65, 0.34, 0.16), (0.97, 0.51, 0.75),
+)
+EditSpec = dict[str, dict[str, float | list[float]]]
+
+
+@dataclass(eq=False)
+class ConstraintState:
+    """A named, coloured set of painted samples and the edit it asks for.
+
+    ``cid`` is stable across renames and is the name the core sees, so warm
+    starts and influence rows follow the constraint, not its label.
+    """
+
+    cid: int
+    name: str
+    colour: tuple[float, float, float]
+    mask: np.ndarray
+    edits: EditSpec = field(default_factory=dict)
+
+    @property
+    def samples(self) -> np.ndarray:
+        return np.flatnonzero(self.mask)
+
+    @property
+    def count(self) -> int:
+        return int(np.count_nonzero(self.mask))
+
+    def to_core(self, model: BRDFModel) -> Constraint:
+        return Constraint(str(self.cid), self.samples, parse_edit(model, self.edits))
+
+
+@dataclass
+class SolveRequest:
+    """A snapshot of what a solve needs, taken on the main thread."""
+
+    revision: int
+    cids: list[int]
+    constraints: list[Constraint]
+
+
+class Document:
+    """Dataset + model + propagator + constraints + display state, evented."""
+
+    def __init__(
+        self, dataset: MaterialDataset, model: BRDFModel, source: str | None = None,
+        settings: PropagationSettings | None = None, undo_limit: int = 200,
+    ) -> None:
+        self.dataset = dataset
+        self.model = model
+        self.source = source
+        self.propagator = Propagator(dataset, model, settings)
+        self.constraints: list[ConstraintState] = []
+        self.active = -1
+        self.light = np.array([0.3, 0.4, 0.866])
+        self.light /= np.linalg.norm(self.light)
+        self.light_intensity = 3.0
+        self.show_original = False
+        self.frame = 0
+        self.undo = UndoStack(undo_limit)
+        self._influence: dict[int, np.ndarray] = {}
+        self._final: dict[int, np.ndarray] = {}  # the last finished solve (previews excluded)
+        self._next_cid = 0
+        self._edited: np.ndarray | None = None
+        self._rows: np.ndarray | None = None
+        self.mask_revision = 0
+        self._stroke: list[tuple[int, np.ndarray, bool]] | None = None
+        self._stroke_erase = False
+        self.events = _DocumentEvents()
+        self.selection = Selection(dataset.n_samples)  # shared by every linked view
+
+    # -- queries ----------------------------------------------------------------
+    @property
+    def n_samples(self) -> int:
+        return self.dataset.n_samples
+
+    def index_of(self, cid: int) -> int:
+        for i, c in enumerate(self.constraints):
+            if c.cid == cid:
+                return i
+        raise KeyError(cid)
+
+    def constraint(self, cid: int) -> ConstraintState:
+        return self.constraints[self.index_of(cid)]
+
+    @property
+    def active_constraint(self) -> ConstraintState | None:
+        return self.constraints[self.active] if 0 <= self.active < len(self.constraints) else None
+
+    def labels(self) -> np.ndarray:
+        """Index of the constraint each sample is painted into, or -1."""
+        out = np.full(self.n_samples, -1, dtype=np.int64)
+        for i, c in enumerate(self.constraints):
+            out[c.mask] = i
+        return out
+
+    def influence_matrix(self) -> np.ndarray | None:
+        """(C, N) influences aligned to the current constraints (0 where unsolved)."""
+        if not self._influence or not self.constraints:
+            return None
+        out = np.zeros((len(self.constraints), self.n_samples))
+        for i, c in enumerate(self.constraints):
+            row = self._influence.get(c.cid)
+            if row is not None:
+                out[i] = row
+        return out
+
+    def influence_of(self, cid: int) -> np.ndarray | None:
+        return self._influence.get(cid)
+
+    def edited_params(self) -> np.ndarray:
+        """Parameters with every edit applied (cached until edits or influences change).
+
+        Only samples with some non-zero influence can change (e = 0 leaves a
+        sample bit-exact), so only those rows go through the edit plan.
+        """
+        if self._edited is None:
+            inf = self.influence_matrix()
+            rows = self.edit_rows()
+            out = self.dataset.params
+            if inf is not None and rows.size:
+                plan = EditPlan(self.model, [c.to_core(self.model) for c in self.constraints])
+                if rows.size == self.n_samples:  # no gather/scatter copies
+                    out = plan.apply(out, inf)
+                else:
+                    out = out.copy()
+                    out[rows] = plan.apply(out[rows], inf[:, rows])
+            self._edited = out
+        return self._edited
+
+    def edit_rows(self) -> np.ndarray:
+        """Samples with a non-zero influence of some constraint: the only ones edits touch."""
+        if self._rows is None:
+            inf = self.influence_matrix()
+            self._rows = (np.empty(0, dtype=np.int64) if inf is None
+                          else np.flatnonzero((inf != 0).any(axis=0)))
+        return self._rows
+
+    def displayed_params(self) -> np.ndarray:
+        return self.dataset.params if self.show_original else self.edited_params()
+
+    def edited_dataset(self) -> MaterialDataset:
+        return self.dataset.with_params(self.edited_params())
+
+    def graph(self) -> AppearanceGraph:
+        return self.propagator.graph()
+
+    # -- commands -----------------------------------------------------------------
+    def execute(self, command: Command) -> None:
+        command.redo(self)
+        self.undo.push(command)
+
+    def do_undo(self) -> bool:
+        return self.undo.undo(self)
+
+    def do_redo(self) -> bool:
+        return self.undo.redo(self)
+
+    def add_constraint(self, name: str | None = None, edits: EditSpec | None = None,
+                       colour: tuple[float, float, float] | None = None) -> ConstraintState:
+        cid = self._next_cid
+        self._next_cid += 1
+        state = ConstraintState(
+            cid, name or f"edit {cid + 1}",
+            tuple(colour) if colour else PALETTE[cid % len(PALETTE)],
+            np.zeros(self.n_samples, dtype=bool), dict(edits or {}),
+        )
+        if edits:
+            parse_edit(self.model, state.edits)  # raises ValueError on a bad spec
+        self.execute(AddConstraint(state, len(self.constraints)))
+        return state
+
+    def remove_constraint(self, cid: int) -> None:
+        self.execute(RemoveConstraint(self.constraint(cid), self.index_of(cid)))
+
+    def rename_constraint(self, cid: int, name: str) -> None:
+        old = self.constraint(cid).name
+        if name and name != old:
+            self.execute(SetConstraintAttr(cid, "name", old, name))
+
+    def recolour_constraint(self, cid: int, colour: tuple[float, float, float]) -> None:
+        old = self.constraint(cid).colour
+        colour = tuple(float(v) for v in colour)
+        if colour != old:
+            self.execute(SetConstraintAttr(cid, "colour", old, colour))
+
+    def set_edit(self, cid: int, key: str, op: str, value: list[float] | float | None,
+                 merge: bool = False) -> None:
+        """Set (or with None remove) one operation; ``merge`` folds slider drags into one step."""
+        c = self.constraint(cid)
+        old = c.edits.get(key, {}).get(op)
+        new = None if value is None else [float(v) for v in np.atleast_1d(value)]
+        if new is not None and len(new) == 1:
+            new = new[0]  # one value for the whole group, as in edit files
+        if new == old:
+            return
+        trial = {k: dict(v) for k, v in c.edits.items()}
+        if new is None:
+            trial.get(key, {}).pop(op, None)
+        else:
+            trial.setdefault(key, {})[op] = new
+        parse_edit(self.model, {k: v for k, v in trial.items() if v})
+        self.execute(SetEdit(cid, key, op, old, new, merge))
+
+    def set_active(self, index: int) -> None:
+        index = int(index) if self.constraints else -1
+        if index != self.active:
+            self.active = index
+            self.events.active.emit(index)
+
+    # -- strokes: press opens, release closes one undo step ---------------------------
+    def begin_stroke(self, erase: bool = False) -> None:
+        self._stroke = []
+        self._stroke_erase = erase
+        self.events.stroke.emit("begin")
+
+    @property
+    def stroke_active(self) -> bool:
+        return self._stroke is not None
+
+    def stroke_paint(self, indices: np.ndarray) -> int:
+        """Add (or erase) samples to the active constraint; returns how many changed."""
+        target = self.active_constraint
+        if self._stroke is None or target is None:
+            return 0
+        idx = np.unique(np.asarray(indices, dtype=np.int64))
+        changes: list[tuple[int, np.ndarray, bool]] = []
+        if self._stroke_erase:
+            changes.append((target.cid, idx[target.mask[idx]], False))
+        else:
+            for c in self.constraints:
+                if c is not target:
+                    changes.append((c.cid, idx[c.mask[idx]], False))
+            changes.append((target.cid, idx[~target.mask[idx]], True))
+        changes = [ch for ch in changes if ch[1].size]
+        if not changes:
+            return 0
+        MaskChange(changes).redo(self)
+        self._stroke.extend(changes)
+        return int(sum(ch[1].size for ch in changes))
+
+    def end_stroke(self) -> bool:
+        """Close the stroke; True if it made an undo step (a no-op click does not)."""
+        changes, self._stroke = self._stroke, None
+        if changes:
+            self.undo.push(MaskChange(changes, erase=self._stroke_erase))
+        self.events.stroke.emit("end" if changes else "noop")
+        return bool(changes)
+
+    def cancel_stroke(self) -> None:
+        changes, self._stroke = self._stroke, None
+        if changes:
+            MaskChange(changes).undo(self)
+        self.events.stroke.emit("cancel")
+
+    # -- results from workers ------------------------------------------------------------
+    def solve_request(self) -> SolveRequest | None:
+        """What to solve now, or None when nothing is painted."""
+        painted = [c for c in self.constraints if c.count]
+        if not painted:
+            return None
+        return SolveRequest(self.mask_revision, [c.cid for c in painted],
+                            [c.to_core(self.model) for c in painted])
+
+    def set_influence(self, cids: list[int], values: np.ndarray, revision: int | None = None,
+                      final: bool = True) -> bool:
+        """Store influences (C, N) for ``cids``; stale results (older revision) are dropped."""
+        if revision is not None and revision != self.mask_revision:
+            return False
+        if final:
+            self._influence = {}
+        for cid, row in zip(cids, values, strict=True):
+            self._influence[cid] = np.asarray(row, dtype=np.float64)
+        if final:
+            self._final = dict(self._influence)
+        self._edited = self._rows = None
+        self.events.influence.emit(final)
+        return True
+
+    def revert_preview(self) -> None:
+        """Drop partial (preview) influences: back to the last finished solve."""
+        if self._influence.keys() != self._final.keys() or any(
+                self._influence[k] is not self._final[k] for k in self._final):
+            self._influence = dict(self._final)
+            self._edited = self._rows = None
+            self.events.influence.emit(True)
+
+    def clear_influence(self) -> None:
+        self._influence = {}
+        self._final = {}
+        self._edited = self._rows = None
+        self.events.influence.emit(True)
+
+    # -- display state -----------------------------------------------------------------
+    def set_light(self, direction: np.ndarray) -> None:
+        d = np.asarray(direction, dtype=np.float64)
+        n = np.linalg.norm(d)
+        if n == 0 or not np.isfinite(n):
+            raise ValueError("light direction must be a non-zero finite vector")
+        self.light = d / n
+        self.events.light.emit()
+
+    def set_frame(self, frame: int) -> None:
+        """Show another frame of time-varying data (views follow the display event)."""
+        frame = int(frame)
+        if not 0 <= frame < self.dataset.n_frames:
+            raise ValueError(f"frame {frame} outside [0, {self.dataset.n_frames - 1}]")
+        if frame != self.frame:
+            self.frame = frame
+            self.events.display.emit()
+
+    def set_show_original(self, flag: bool) -> None:
+        if bool(flag) != self.show_original:
+            self.show_original = bool(flag)
+            self.events.display.emit()
+
+    # -- hooks used by commands ------------------------------------------------------------
+    def _masks_changed(self, cids: list[int]) -> None:
+        self.mask_revision += 1
+        self.events.samples.emit(cids)
+
+    def _edits_changed(self, cid: int) -> None:
+        self._edited = None
+        self.events.edits.emit(cid)
+
+    def _constraints_changed(self) -> None:
+        self._edited = self._rows = None
+        self.mask_revision += 1
+        if self.active >= len(self.constraints):
+            self.active = len(self.constraints) - 1
+        self.events.constraints.emit()
+
+
+class _DocumentEvents:
+    """One signal per kind of change; views connect to the ones they draw."""
+
+    def __init__(self) -> None:
+        self.constraints = Signal("constraints")  # added, removed, renamed, recoloured
+        self.samples = Signal("samples")  # painted masks changed (cids)
+        self.edits = Signal("edits")  # an edit value changed (cid)
+        self.influence = Signal("influence")  # new influences (final: bool)
+        self.active = Signal("active")  # active constraint index
+        self.light = Signal("light")
+        self.display = Signal("display")  # before/after, frame
+        self.stroke = Signal("stroke")  # "begin", "end" (made an undo step), "noop", "cancel"

@@ -1,0 +1,1 @@
+"""The Qt application: main window, docks, views, panels and workers."""

@@ -1,0 +1,439 @@
+"""The main window and ``run_gui``: the paper's workflow with the mouse.
+
+The window owns one document at a time; the model view and the panels bind
+to it, the propagation controller runs the graph and the solves in workers.
+Actions are declared once in ``ACTIONS`` (menus and shortcuts come from it).
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import sys
+import time
+from pathlib import Path
+
+from PyQt6.QtCore import QByteArray, QSettings, Qt, QTimer, pyqtSignal
+from PyQt6.QtGui import QAction, QKeySequence
+from PyQt6.QtWidgets import (
+    QApplication,
+    QDockWidget,
+    QFileDialog,
+    QLabel,
+    QMainWindow,
+    QMessageBox,
+    QProgressBar,
+    QPushButton,
+    QScrollArea,
+)
+
+from appedit_viz.core.atomic import atomic_path, write_text_atomic
+from appedit_viz.core.errors import InputError
+from appedit_viz.materials import save_material
+from appedit_viz.model.autosave import Autosave
+from appedit_viz.model.document import Document
+from appedit_viz.model.session import load_session, open_source, save_session
+from appedit_viz.qt.model_view import ModelView
+from appedit_viz.qt.panels import ConstraintPanel, EditPanel
+from appedit_viz.qt.workers import PropagationController
+
+SK = QKeySequence.StandardKey
+MAX_RECENT = 8
+LAYOUT_DIR = Path(__file__).resolve().parents[2] / "layouts"
+MATERIAL_FILTER = "Materials (*.npz *.vtk *.vtp *.obj *.png *.jpg *.json);;All files (*)"
+
+# (menu, attribute, text, shortcut, method, checkable)
+ACTIONS = (
+    ("&File", "open_action", "&Open...", SK.Open, "open_dialog", False),
+    ("&File", "open_session_action", "Open &Session...", "Ctrl+Shift+O", "open_session_dialog",
+     False),
+    ("&File", "save_action", "&Save Session", SK.Save, "save_session", False),
+    ("&File", "save_as_action", "Save Session &As...", SK.SaveAs, "save_session_as", False),
+    ("&File", "export_action", "&Export Edited Material...", "Ctrl+E", "export_dialog", False),
+    ("&File", "save_layout_action", "Save &Layout...", None, "save_layout_dialog", False),
+    ("&File", "quit_action", "&Quit", SK.Quit, "close", False),
+    ("&Edit", "undo_action", "&Undo", SK.Undo, "undo", False),
+    ("&Edit", "redo_action", "&Redo", SK.Redo, "redo", False),
+    ("&Edit", "add_constraint_action", "&Add Constraint", "Ctrl+N", "add_constraint", False),
+    ("&Edit", "propagate_action", "&Propagate Now", "F5", "propagate", False),
+    ("&Edit", "cancel_action", "&Cancel Computation", None, "cancel_jobs", False),
+    ("&Paint", "erase_action", "&Erase Mode", "E", "toggle_erase", True),
+    ("&Paint", "cancel_stroke_action", "&Cancel Stroke", "Esc", "cancel_stroke", False),
+    ("&Paint", "navigate_action", "&Navigate (mouse moves the camera)", "N", "toggle_navigate",
+     True),
+    ("&Paint", "smaller_action", "Brush &Smaller", "[", "brush_smaller", False),
+    ("&Paint", "larger_action", "Brush &Larger", "]", "brush_larger", False),
+    ("&View", "original_action", "Show &Original (before/after)", "B", "toggle_original", True),
+    ("&View", "reset_camera_action", "&Reset Camera", "R", "reset_camera", False),
+)
+
+
+class MainWindow(QMainWindow):
+    """The application window; other tools follow ``document_changed``."""
+
+    document_changed = pyqtSignal(object)  # the new Document, after views were bound
+
+    def __init__(self, settings: QSettings | None = None, autosave: Autosave | None = None):
+        super().__init__()
+        self.setObjectName("appeditMainWindow")
+        self.setWindowTitle("appedit-viz")
+        self.settings = settings or QSettings("appedit-viz", "appedit-viz")
+        self.autosave = autosave or Autosave()
+        self.doc: Document | None = None
+        self.session_path: Path | None = None
+        self.view = ModelView(self)
+        self.setCentralWidget(self.view)
+        self.controller = PropagationController(self)
+        self.constraints_panel = ConstraintPanel()
+        self.edit_panel = EditPanel()
+        self._dock("constraintsDock", "Constraints", self.constraints_panel)
+        scroll = QScrollArea()
+        scroll.setWidgetResizable(True)
+        scroll.setWidget(self.edit_panel)
+        self._dock("editDock", "Edit", scroll)
+        self._build_status()
+        self._build_actions()
+        self._autosave_timer = QTimer(self)
+        self._autosave_timer.setSingleShot(True)
+        self._autosave_timer.setInterval(1000)
+        self._autosave_timer.timeout.connect(self.write_autosave)
+        self.controller.status.connect(self.show_status)
+        self.controller.busy.connect(self._busy)
+        self.view.message.connect(self.show_status)
+        self.setAcceptDrops(True)
+        self.resize(1400, 900)
+
+    # -- construction ------------------------------------------------------------------
+    def _dock(self, name: str, title: str, widget) -> QDockWidget:
+        dock = QDockWidget(title, self)
+        dock.setObjectName(name)  # stable: saveState/restoreState and layouts rely on it
+        dock.setWidget(widget)
+        self.addDockWidget(Qt.DockWidgetArea.RightDockWidgetArea, dock)
+        return dock
+
+    def _build_status(self) -> None:
+        self.status_label = QLabel()
+        self.progress = QProgressBar()
+        self.progress.setMaximumWidth(220)
+        self.progress.setRange(0, 100)
+        self.cancel_button = QPushButton("Cancel")
+        self.cancel_button.clicked.connect(self.cancel_jobs)
+        bar = self.statusBar()
+        bar.addWidget(self.status_label, 1)
+        bar.addPermanentWidget(self.progress)
+        bar.addPermanentWidget(self.cancel_button)
+        self._busy("", -1.0)
+
+    def _build_actions(self) -> None:
+        menus = {}
+        for menu, attr, text, shortcut, method, checkable in ACTIONS:
+            if menu not in menus:
+                menus[menu] = self.menuBar().addMenu(menu)
+            act = QAction(text, self)
+            if shortcut is not None:
+                act.setShortcut(QKeySequence(shortcut))
+            act.setCheckable(checkable)
+            slot = getattr(self, method)
+            if checkable:
+                act.toggled.connect(slot)
+            else:
+                act.triggered.connect(lambda _=False, s=slot: s())
+            menus[menu].addAction(act)
+            setattr(self, attr, act)
+            if menu == "&File" and attr == "open_session_action":
+                self.recent_menu = menus[menu].addMenu("Open &Recent")
+        self._fill_recent()
+
+    # -- documents ----------------------------------------------------------------------
+    def set_document(self, doc: Document, view_state: dict | None = None) -> None:
+        self.controller.cancel_all()
+        self.doc = doc
+        self.view.set_document(doc)
+        self.constraints_panel.set_document(doc)
+        self.edit_panel.set_document(doc)
+        if view_state and view_state.get("camera"):
+            self.view.set_camera_state(view_state["camera"])
+        for sig in (doc.events.samples, doc.events.edits, doc.events.constraints,
+                    doc.events.light):
+            sig.connect(lambda *_: self._autosave_timer.start())
+        doc.undo.changed.connect(self._undo_changed)
+        self._undo_changed()
+        self.original_action.setChecked(doc.show_original)
+        name = Path(doc.source).name if doc.source and not doc.source.startswith("demo:") \
+            else (doc.source or "untitled")
+        self.setWindowTitle(f"appedit-viz - {name} ({doc.n_samples} samples, {doc.model.name})")
+        self.controller.set_document(doc)
+        self.document_changed.emit(doc)
+
+    def open_path(self, path: str | Path, remember: bool = True) -> bool:
+        """Open a material or a session (``.json``); errors go to a message box."""
+        try:
+            if str(path).endswith(".json"):
+                doc, view = load_session(path)
+                self.session_path = Path(path)
+            else:
+                doc, view = open_source(str(path)), {}
+                self.session_path = None
+        except InputError as err:
+            QMessageBox.warning(self, "Cannot open", str(err))
+            return False
+        self.set_document(doc, view)
+        if remember:
+            self._add_recent(str(Path(path).resolve()))
+        return True
+
+    def open_dialog(self) -> None:
+        path, _ = QFileDialog.getOpenFileName(self, "Open material", "", MATERIAL_FILTER)
+        if path:
+            self.open_path(path)
+
+    def open_session_dialog(self) -> None:
+        path, _ = QFileDialog.getOpenFileName(self, "Open session", "", "Sessions (*.json)")
+        if path:
+            self.open_path(path)
+
+    def view_state(self) -> dict:
+        return {"camera": self.view.camera_state(), "brush_radius": self.view.radius}
+
+    def save_session(self, path: str | Path | None = None) -> bool:
+        if self.doc is None:
+            return False
+        target = Path(path) if path else self.session_path
+        if target is None:
+            return self.save_session_as()
+        if self.doc.source is None:
+            self.show_status("this material has no file: export it first, then save a session")
+            return False
+        save_session(target, self.doc, self.view_state())
+        self.session_path = target
+        self._add_recent(str(target.resolve()))
+        self.show_status(f"session saved to {target}")
+        return True
+
+    def save_session_as(self) -> bool:
+        path, _ = QFileDialog.getSaveFileName(self, "Save session", "", "Sessions (*.json)")
+        return self.save_session(path) if path else False
+
+    def export(self, path: str | Path) -> None:
+        save_material(path, self.doc.edited_dataset())
+        self.show_status(f"edited material written to {path}")
+
+    def export_dialog(self) -> None:
+        path, _ = QFileDialog.getSaveFileName(self, "Export edited material", "",
+                                              "Materials (*.npz);;All files (*)")
+        if path:
+            try:
+                self.export(path)
+            except InputError as err:
+                QMessageBox.warning(self, "Cannot export", str(err))
+
+    # -- recent files, drag and drop ------------------------------------------------------
+    def recent_files(self) -> list[str]:
+        value = self.settings.value("recentFiles", [])
+        return [value] if isinstance(value, str) else list(value or [])
+
+    def _add_recent(self, path: str) -> None:
+        files = [path] + [p for p in self.recent_files() if p != path]
+        self.settings.setValue("recentFiles", files[:MAX_RECENT])
+        self._fill_recent()
+
+    def _fill_recent(self) -> None:
+        self.recent_menu.clear()
+        for p in self.recent_files():
+            act = self.recent_menu.addAction(p)
+            act.triggered.connect(lambda _=False, p=p: self.open_path(p))
+        self.recent_menu.setEnabled(bool(self.recent_files()))
+
+    def dragEnterEvent(self, ev) -> None:  # noqa: N802 (Qt API)
+        if ev.mimeData().hasUrls():
+            ev.acceptProposedAction()
+
+    def dropEvent(self, ev) -> None:  # noqa: N802 (Qt API)
+        for url in ev.mimeData().urls():
+            if url.isLocalFile():
+                self.open_path(url.toLocalFile())
+                ev.acceptProposedAction()
+                return
+
+    # -- actions ---------------------------------------------------------------------
+    def undo(self) -> None:
+        if self.doc is not None and not self.doc.stroke_active:
+            self.doc.do_undo()
+
+    def redo(self) -> None:
+        if self.doc is not None and not self.doc.stroke_active:
+            self.doc.do_redo()
+
+    def _undo_changed(self) -> None:
+        u = self.doc.undo
+        self.undo_action.setEnabled(u.can_undo)
+        self.redo_action.setEnabled(u.can_redo)
+        self.undo_action.setText(f"&Undo {u.undo_label}".rstrip())
+        self.redo_action.setText(f"&Redo {u.redo_label}".rstrip())
+
+    def add_constraint(self) -> None:
+        if self.doc is not None:
+            self.doc.add_constraint()
+
+    def propagate(self) -> None:
+        self.controller.solve_now()
+
+    def cancel_jobs(self) -> None:
+        self.controller.cancel_all()
+
+    def cancel_stroke(self) -> None:
+        self.view.cancel_stroke()
+
+    def toggle_erase(self, on: bool) -> None:
+        self.view.set_erase_mode(on)
+
+    def toggle_navigate(self, on: bool) -> None:
+        self.view.navigate_mode = bool(on)
+        self.view.brush.hide()
+
+    def brush_smaller(self) -> None:
+        self.view.set_radius(self.view.radius / 1.25)
+
+    def brush_larger(self) -> None:
+        self.view.set_radius(self.view.radius * 1.25)
+
+    def toggle_original(self, on: bool) -> None:
+        if self.doc is not None:
+            self.doc.set_show_original(on)
+
+    def reset_camera(self) -> None:
+        self.view.reset_camera()
+
+    # -- status, autosave, layouts ------------------------------------------------------------
+    def show_status(self, text: str) -> None:
+        self.status_label.setText(text)
+
+    def _busy(self, stage: str, fraction: float) -> None:
+        idle = fraction < 0
+        self.progress.setVisible(not idle)
+        self.cancel_button.setVisible(not idle)
+        if not idle:
+            self.progress.setValue(int(100 * fraction))
+            self.progress.setFormat(f"{stage} %p%")
+
+    def idle(self) -> bool:
+        return self.controller.ready and not self.controller.busy_now()
+
+    def write_autosave(self) -> None:
+        if self.doc is not None:
+            try:
+                self.autosave.write(self.doc, self.view_state())
+            except OSError as err:
+                self.show_status(f"autosave failed: {err}")
+
+    def offer_recovery(self) -> bool:
+        """Ask to reopen an autosave left by a crashed instance; True if recovered."""
+        orphans = self.autosave.orphans()
+        if not orphans:
+            return False
+        newest = orphans[0]
+        answer = QMessageBox.question(
+            self, "Recover unsaved work?",
+            f"appedit-viz did not exit cleanly last time.\nRecover the autosaved session "
+            f"from {time.ctime(newest.stat().st_mtime)}?",
+            QMessageBox.StandardButton.Yes | QMessageBox.StandardButton.No,
+        )
+        recovered = (answer == QMessageBox.StandardButton.Yes
+                     and self.open_path(newest, remember=False))
+        self.session_path = None  # save asks for a real place, never the autosave
+        for p in orphans:
+            Autosave.remove(p)
+        return bool(recovered)
+
+    def layout_state(self) -> dict:
+        state = bytes(self.saveState().toBase64()).decode("ascii")
+        return {"format": "appedit-viz-layout", "version": 1, "dock_state": state}
+
+    def apply_layout(self, name_or_path: str) -> None:
+        p = Path(name_or_path)
+        if not p.exists():
+            p = LAYOUT_DIR / f"{name_or_path}.json"
+        try:
+            data = json.loads(p.read_text(encoding="utf-8"))
+            state = QByteArray(base64.b64decode(data["dock_state"]))
+        except FileNotFoundError:
+            raise InputError("no such layout (a file, or a name in layouts/)", name_or_path) \
+                from None
+        except (ValueError, KeyError, TypeError) as err:
+            raise InputError(f"not a layout file ({err})", p) from None
+        if not self.restoreState(state):
+            raise InputError("the layout does not fit this window", p)
+
+    def save_layout_dialog(self) -> None:
+        path, _ = QFileDialog.getSaveFileName(self, "Save layout", str(LAYOUT_DIR), "*.json")
+        if path:
+            write_text_atomic(path, json.dumps(self.layout_state(), indent=1) + "\n")
+
+    def screenshot(self, path: str | Path) -> None:
+        """A grab of the whole window (the VTK view included), written atomically."""
+        self.view.plotter.render()
+        QApplication.processEvents()
+        pixmap = self.grab()
+        with atomic_path(path, suffix=".png") as tmp:
+            if not pixmap.save(str(tmp), "PNG"):
+                raise InputError("could not write the screenshot", path)
+
+    def closeEvent(self, ev) -> None:  # noqa: N802 (Qt API)
+        self.controller.cancel_all()
+        self.controller.wait()
+        self._autosave_timer.stop()
+        self.autosave.discard()  # a clean exit leaves nothing to recover
+        self.settings.setValue("windowState", self.saveState())
+        self.view.plotter.close()
+        super().closeEvent(ev)
+
+
+def run_gui(path: str | None = None, session: str | None = None, layout: str | None = None,
+            screenshot: str | None = None) -> int:
+    """Open the window (on FILE, a session or the demo); with ``screenshot``, grab and exit."""
+    if session:
+        doc, view = load_session(session)
+    else:
+        doc, view = open_source(path if path else "demo:patches"), {}
+    app = QApplication.instance() or QApplication(sys.argv[:1])
+    window = MainWindow()
+    if not screenshot:
+        saved = window.settings.value("windowState")
+        if saved is not None:
+            window.restoreState(saved)
+    if layout:
+        window.apply_layout(layout)
+    window.set_document(doc, view)
+    window.session_path = Path(session) if session else None
+    window.show()
+    if screenshot:
+        return _screenshot_and_exit(app, window, screenshot)
+    window.offer_recovery()
+    return app.exec()
+
+
+def _screenshot_and_exit(app: QApplication, window: MainWindow, out: str,
+                         timeout: float = 300.0) -> int:
+    """Wait until the graph is built, solves are done and the view has rendered."""
+    start = time.monotonic()
+    result = {"code": 1}
+
+    def poll() -> None:
+        if window.idle():
+            window.view.refresh()
+            QTimer.singleShot(300, finish)
+        elif time.monotonic() - start > timeout:
+            print(f"appedit-viz: gave up waiting after {timeout:.0f} s", file=sys.stderr)
+            app.exit(1)
+        else:
+            QTimer.singleShot(100, poll)
+
+    def finish() -> None:
+        window.screenshot(out)
+        result["code"] = 0
+        window.close()
+        app.exit(0)
+
+    QTimer.singleShot(200, poll)
+    app.exec()
+    return result["code"]

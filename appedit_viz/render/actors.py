@@ -1,0 +1,108 @@
+"""VTK/pyvista actors for the model view: a textured plane, a coloured mesh or points.
+
+Colours come from ``render.shading``; the actors only show them, unlit (the
+shading is ours, VTK's lighting is off), and update in place on change.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pyvista as pv
+import vtk
+from vtkmodules.util.numpy_support import numpy_to_vtk
+
+from appedit_viz.render.geometry import SurfaceGeometry
+
+
+class MaterialActor:
+    """The material's surface in a pyvista plotter, with per-sample colours."""
+
+    def __init__(self, plotter: pv.BasePlotter, geometry: SurfaceGeometry):
+        self.plotter = plotter
+        self.geometry = geometry
+        self._rgb = np.zeros((geometry.n, 3), dtype=np.uint8)
+        if geometry.kind == "grid":
+            self.actor = self._add_plane()
+        else:
+            self.actor = self._add_mesh()
+
+    def _add_plane(self) -> vtk.vtkActor:
+        rows, cols = self.geometry.grid_shape
+        w, h = self.geometry.extent
+        plane = pv.PolyData(np.array([[0, 0, 0], [w, 0, 0], [w, h, 0], [0, h, 0]], float),
+                            faces=np.array([4, 0, 1, 2, 3]))
+        plane.active_texture_coordinates = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float)
+        self._image = vtk.vtkImageData()
+        self._image.SetDimensions(cols, rows, 1)
+        self._texels = np.zeros((rows * cols, 3), dtype=np.uint8)
+        arr = numpy_to_vtk(self._texels, deep=False)
+        arr.SetName("rgb")
+        self._image.GetPointData().SetScalars(arr)
+        texture = vtk.vtkTexture()
+        texture.SetInputData(self._image)
+        texture.InterpolateOff()
+        texture.SetColorModeToDirectScalars()
+        self._plane = plane
+        return self.plotter.add_mesh(plane, texture=pv.Texture(texture), lighting=False,
+                                     name="material", pickable=False)
+
+    def _add_mesh(self) -> vtk.vtkActor:
+        g = self.geometry
+        if g.kind == "mesh":
+            faces = np.column_stack([np.full(len(g.faces), 3), g.faces]).ravel()
+            mesh = pv.PolyData(g.points, faces=faces)
+        else:
+            mesh = pv.PolyData(g.points)
+        mesh.point_data["rgb"] = self._rgb
+        self._mesh = mesh
+        return self.plotter.add_mesh(
+            mesh, scalars="rgb", rgb=True, lighting=False, name="material", pickable=False,
+            point_size=4 if g.kind == "points" else 5.0,
+            render_points_as_spheres=g.kind == "points",
+        )
+
+    def set_colours(self, rgb: np.ndarray) -> None:
+        """Per displayed sample sRGB uint8 (n, 3); updates the VTK data in place."""
+        if self.geometry.kind == "grid":
+            rows, cols = self.geometry.grid_shape
+            # image row 0 is at the top; VTK texture row 0 at the bottom
+            self._texels[:] = rgb.reshape(rows, cols, 3)[::-1].reshape(-1, 3)
+            self._image.GetPointData().GetScalars().Modified()
+            self._image.Modified()
+        else:
+            self._mesh.point_data["rgb"][:] = rgb
+            self._mesh.point_data.GetArray("rgb").Modified()
+            self._mesh.Modified()
+
+    def texel_rgb(self) -> np.ndarray:
+        """The colours as shown, in displayed-sample order (for tests)."""
+        if self.geometry.kind == "grid":
+            rows, cols = self.geometry.grid_shape
+            return self._texels.reshape(rows, cols, 3)[::-1].reshape(-1, 3).copy()
+        return np.asarray(self._mesh.point_data["rgb"]).copy()
+
+
+class BrushCursor:
+    """The brush radius drawn as a 2-D circle over the view."""
+
+    def __init__(self, renderer: vtk.vtkRenderer):
+        self.source = vtk.vtkRegularPolygonSource()
+        self.source.SetNumberOfSides(48)
+        self.source.GeneratePolygonOff()
+        mapper = vtk.vtkPolyDataMapper2D()
+        mapper.SetInputConnection(self.source.GetOutputPort())
+        self.actor = vtk.vtkActor2D()
+        self.actor.SetMapper(mapper)
+        self.actor.GetProperty().SetLineWidth(1.5)
+        self.actor.GetProperty().SetColor(1.0, 1.0, 1.0)
+        self.actor.VisibilityOff()
+        renderer.AddViewProp(self.actor)
+
+    def show(self, x: float, y: float, radius: float, colour=(1.0, 1.0, 1.0)) -> None:
+        self.source.SetCenter(x, y, 0.0)
+        self.source.SetRadius(radius)
+        self.actor.GetProperty().SetColor(*colour)
+        self.actor.VisibilityOn()
+
+    def hide(self) -> None:
+        self.actor.VisibilityOff()

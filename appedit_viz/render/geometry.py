@@ -1,0 +1,71 @@
+"""Where the displayed samples sit in the 3-D scene, per kind of dataset.
+
+Texture-like data (``grid_shape``) becomes a plane of texels, image
+convention (row 0 at the top); mesh data (``faces``) keeps its positions with
+area-weighted vertex normals; anything else is a point cloud facing +z.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from appedit_viz.core.dataset import MaterialDataset
+
+
+@dataclass
+class SurfaceGeometry:
+    kind: str  # "grid", "mesh" or "points"
+    samples: np.ndarray  # dataset indices of the displayed samples
+    points: np.ndarray  # (n, 3) world position of each displayed sample
+    normals: np.ndarray  # (n, 3)
+    grid_shape: tuple[int, int] | None = None
+    faces: np.ndarray | None = None  # into the displayed samples
+    extent: tuple[float, float] = (1.0, 1.0)  # plane width, height (grid)
+
+    @property
+    def n(self) -> int:
+        return len(self.samples)
+
+
+def geometry_for(dataset: MaterialDataset, frame: int = 0) -> SurfaceGeometry:
+    samples = dataset.frame_samples(frame)
+    if dataset.grid_shape is not None:
+        return _grid(dataset.grid_shape, samples)
+    if dataset.faces is not None and len(dataset.faces):
+        return _mesh(dataset.positions, dataset.faces, samples)
+    pts = dataset.positions[samples]
+    return SurfaceGeometry("points", samples, pts, np.tile([0.0, 0.0, 1.0], (len(pts), 1)))
+
+
+def _grid(shape: tuple[int, int], samples: np.ndarray) -> SurfaceGeometry:
+    rows, cols = shape
+    side = max(rows, cols)
+    w, h = cols / side, rows / side
+    local = np.arange(rows * cols)
+    r, c = np.divmod(local, cols)
+    pts = np.column_stack([(c + 0.5) / cols * w, h - (r + 0.5) / rows * h, np.zeros(len(local))])
+    normals = np.tile([0.0, 0.0, 1.0], (len(local), 1))
+    return SurfaceGeometry("grid", samples, pts, normals, grid_shape=shape, extent=(w, h))
+
+
+def _mesh(positions: np.ndarray, faces: np.ndarray, samples: np.ndarray) -> SurfaceGeometry:
+    """Faces are kept only where all three corners are displayed."""
+    pos = np.full(len(positions), -1, dtype=np.int64)
+    pos[samples] = np.arange(len(samples))
+    f = pos[faces]
+    f = f[(f >= 0).all(axis=1)]
+    pts = positions[samples]
+    return SurfaceGeometry("mesh", samples, pts, vertex_normals(pts, f), faces=f)
+
+
+def vertex_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    a, b, c = (points[faces[:, k]] for k in range(3))
+    fn = np.cross(b - a, c - a)  # length = 2 * area: area weighting for free
+    out = np.zeros_like(points)
+    for k in range(3):
+        np.add.at(out, faces[:, k], fn)
+    norm = np.linalg.norm(out, axis=1, keepdims=True)
+    out = np.where(norm > 0, out / np.maximum(norm, 1e-300), [0.0, 0.0, 1.0])
+    return out

@@ -1,0 +1,115 @@
+"""Relighting samples through their BRDF plugin, in numpy.
+
+``colour_i = rho_i(wi, wo) * cos(theta_i) * intensity`` for one directional
+light, then tone mapped (exposure, clip) to 8-bit sRGB. Directions go into
+each sample's local frame (z = normal). ``Shader`` caches the last colours
+and re-shades only the samples whose parameters changed, so an edit change
+stays interactive on large data.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from appedit_viz.core.brdf import BRDFModel
+
+
+def tangent_frames(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Orthonormal (t, b, n) per row; any tangent will do for isotropic models."""
+    n = normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+    helper = np.where(np.abs(n[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    t = np.cross(helper, n)
+    t /= np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-12)
+    return t, np.cross(n, t), n
+
+
+def to_local(frames: tuple[np.ndarray, np.ndarray, np.ndarray], w: np.ndarray) -> np.ndarray:
+    """World directions (N, 3) or (3,) -> local (N, 3)."""
+    t, b, n = frames
+    w = np.broadcast_to(w, n.shape)
+    return np.stack([np.einsum("ij,ij->i", w, a) for a in (t, b, n)], axis=1)
+
+
+def radiance(model: BRDFModel, params: np.ndarray, wi: np.ndarray, wo: np.ndarray,
+             intensity: float = 1.0) -> np.ndarray:
+    """Linear RGB (N, 3) float32 for local light/view directions (N, 3)."""
+    rho = model.evaluate(params, wi[:, None, :], wo[:, None, :])[:, 0, :]
+    cos_i = np.clip(wi[:, 2], 0.0, None)
+    return (rho * (cos_i * intensity)[:, None]).astype(np.float32)
+
+
+def srgb8(linear: np.ndarray, exposure: float = 1.0) -> np.ndarray:
+    """Clip to [0, 1] after exposure, apply the sRGB transfer curve, quantise."""
+    x = np.clip(np.asarray(linear, dtype=np.float32) * np.float32(exposure), 0.0, 1.0)
+    low = x * np.float32(12.92)
+    high = np.float32(1.055) * np.power(x, np.float32(1 / 2.4)) - np.float32(0.055)
+    return np.rint(np.where(x <= 0.0031308, low, high) * 255).astype(np.uint8)
+
+
+def overlay(rgb: np.ndarray, labels: np.ndarray, colours: np.ndarray,
+            opacity: float = 0.45) -> np.ndarray:
+    """Blend constraint colours (C, 3 in [0, 1]) over samples with label >= 0."""
+    out = rgb.copy()
+    painted = labels >= 0
+    if painted.any() and len(colours):
+        tint = np.asarray(colours, dtype=np.float32)[labels[painted]] * 255
+        mixed = (1 - opacity) * rgb[painted].astype(np.float32) + opacity * tint
+        out[painted] = np.rint(mixed).astype(np.uint8)
+    return out
+
+
+class Shader:
+    """Colours of a fixed set of samples under a movable light and eye."""
+
+    def __init__(self, model: BRDFModel, positions: np.ndarray, normals: np.ndarray,
+                 intensity: float = 3.0, exposure: float = 1.0):
+        self.model = model
+        self.positions = np.asarray(positions, dtype=np.float64)
+        self.frames = tangent_frames(np.asarray(normals, dtype=np.float64))
+        self.intensity = float(intensity)
+        self.exposure = float(exposure)
+        self._wi = self._wo = None
+        self._params: np.ndarray | None = None
+        self._rgb: np.ndarray | None = None
+        self.last_shaded = 0  # how many samples the last call re-shaded
+
+    def set_light(self, direction: np.ndarray) -> None:
+        d = np.asarray(direction, dtype=np.float64)
+        self._wi = to_local(self.frames, d / np.linalg.norm(d))
+        self._rgb = None
+
+    def set_eye(self, eye: np.ndarray) -> None:
+        """Per-sample view directions towards the camera position."""
+        v = np.asarray(eye, dtype=np.float64)[None, :] - self.positions
+        v /= np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-12)
+        self._wo = to_local(self.frames, v)
+        self._rgb = None
+
+    def colours(self, params: np.ndarray, candidates: np.ndarray | None = None) -> np.ndarray:
+        """sRGB uint8 (N, 3); only rows that differ from the previous call are shaded.
+
+        ``candidates`` (indices) limits the comparison to rows that may have
+        changed, which keeps large data interactive; rows outside it must be
+        unchanged since the previous call.
+        """
+        if self._wi is None or self._wo is None:
+            raise RuntimeError("set_light and set_eye before shading")
+        if self._rgb is None or self._params is None or self._params.shape != params.shape:
+            rows = np.arange(len(params))
+            self._rgb = np.empty((len(params), 3), dtype=np.uint8)
+            self._params = np.array(params, copy=True)
+        elif candidates is None or len(candidates) == len(params):
+            rows = np.flatnonzero((params != self._params).any(axis=1))
+        else:
+            rows = candidates[(params[candidates] != self._params[candidates]).any(axis=1)]
+        if rows.size > len(params) // 2:  # most rows: shade all, no fancy-index copies
+            self._params[:] = params
+            self._rgb[:] = srgb8(radiance(self.model, params, self._wi, self._wo,
+                                          self.intensity), self.exposure)
+        elif rows.size:
+            self._params[rows] = params[rows]
+            lin = radiance(self.model, params[rows], self._wi[rows], self._wo[rows],
+                           self.intensity)
+            self._rgb[rows] = srgb8(lin, self.exposure)
+        self.last_shaded = int(rows.size)
+        return self._rgb

@@ -1,0 +1,195 @@
+"""Document, strokes and the undo stack: exact restore, no-op clicks, deltas only."""
+
+from __future__ import annotations
+
+import numpy as np
+from modelhelpers import paint
+
+from appedit_viz.model.commands import MaskChange
+from appedit_viz.model.events import Signal
+
+
+def snapshot(doc):
+    return [(c.cid, c.name, c.colour, c.samples.tolist(), repr(c.edits)) for c in doc.constraints]
+
+
+def test_signal_block_replays_once():
+    sig, calls = Signal(), []
+    sig.connect(lambda v: calls.append(v))
+    with sig.blocked():
+        sig.emit(1)
+        sig.emit(2)
+    sig.emit(3)
+    assert calls == [2, 3]
+
+
+def test_stroke_is_one_undo_step_and_undo_redo_restore_exactly(doc):
+    a = doc.add_constraint("paint")
+    before = snapshot(doc)
+    doc.begin_stroke()
+    for chunk in (np.arange(0, 10), np.arange(5, 20), np.arange(30, 33)):
+        doc.stroke_paint(chunk)
+    assert doc.end_stroke()
+    assert a.count == 23
+    assert len(doc.undo) == 2  # add constraint + one stroke, not three
+    after = snapshot(doc)
+    doc.do_undo()
+    assert snapshot(doc) == before
+    doc.do_redo()
+    assert snapshot(doc) == after
+
+
+def test_noop_click_adds_no_undo_step(doc):
+    doc.add_constraint()
+    paint(doc, [1, 2, 3])
+    n = len(doc.undo)
+    assert not paint(doc, [1, 2])  # already painted
+    assert not paint(doc, [50], erase=True)  # nothing to erase there
+    assert len(doc.undo) == n
+
+
+def test_undo_stores_only_changed_indices(doc):
+    doc.add_constraint()
+    paint(doc, np.arange(100))
+    paint(doc, np.arange(90, 110))
+    cmd = doc.undo._done[-1]
+    assert isinstance(cmd, MaskChange)
+    assert cmd.n_changed == 10
+    assert all(idx.dtype == np.int64 for _, idx, _ in cmd.changes)
+
+
+def test_paint_steals_from_other_constraints_and_undo_gives_back(doc):
+    a = doc.add_constraint("a")
+    paint(doc, np.arange(20))
+    b = doc.add_constraint("b")
+    paint(doc, np.arange(10, 30))
+    assert a.count == 10 and b.count == 20
+    assert not (a.mask & b.mask).any()
+    doc.do_undo()
+    assert a.samples.tolist() == list(range(20)) and b.count == 0
+
+
+def test_erase_then_undo_restores(doc):
+    doc.add_constraint()
+    paint(doc, np.arange(40))
+    before = snapshot(doc)
+    paint(doc, np.arange(10, 20), erase=True)
+    assert doc.constraints[0].count == 30
+    doc.do_undo()
+    assert snapshot(doc) == before
+
+
+def test_cancelled_stroke_leaves_no_trace(doc):
+    doc.add_constraint()
+    paint(doc, [1, 2])
+    before, steps, rev = snapshot(doc), len(doc.undo), doc.mask_revision
+    doc.begin_stroke()
+    doc.stroke_paint(np.arange(100, 140))
+    doc.cancel_stroke()
+    assert snapshot(doc) == before and len(doc.undo) == steps and doc.mask_revision > rev
+
+
+def test_edit_slider_drag_merges_into_one_step(doc):
+    a = doc.add_constraint()
+    steps = len(doc.undo)
+    for v in (1.1, 1.3, 1.6):
+        doc.set_edit(a.cid, "kd", "scale", v, merge=True)
+    doc.undo.seal()
+    doc.set_edit(a.cid, "kd", "scale", 2.0, merge=True)
+    assert len(doc.undo) == steps + 2
+    assert a.edits == {"kd": {"scale": 2.0}}
+    doc.do_undo()
+    assert a.edits == {"kd": {"scale": 1.6}}
+    doc.do_undo()
+    assert a.edits == {}
+
+
+def test_bad_edit_is_refused_without_undo_step(doc):
+    a = doc.add_constraint()
+    steps = len(doc.undo)
+    try:
+        doc.set_edit(a.cid, "kd", "scale", -1.0)
+    except ValueError as err:
+        assert "positive" in str(err)
+    else:
+        raise AssertionError("negative scale accepted")
+    assert len(doc.undo) == steps and a.edits == {}
+
+
+def test_constraint_add_remove_rename_recolour_undo(doc):
+    a = doc.add_constraint("a")
+    paint(doc, np.arange(5))
+    b = doc.add_constraint("b")
+    doc.rename_constraint(a.cid, "renamed")
+    doc.recolour_constraint(b.cid, (0.1, 0.2, 0.3))
+    doc.remove_constraint(a.cid)
+    assert [c.name for c in doc.constraints] == ["b"]
+    doc.do_undo()
+    assert [c.name for c in doc.constraints] == ["renamed", "b"]
+    assert doc.constraints[0].samples.tolist() == [0, 1, 2, 3, 4]
+    doc.do_undo()
+    assert b.colour != (0.1, 0.2, 0.3)
+    doc.do_undo()
+    assert a.name == "a"
+
+
+def test_undo_stack_is_bounded(patches):
+    from appedit_viz.model.document import Document
+    from appedit_viz.plugins import brdf_model
+
+    d = Document(patches, brdf_model("ward", patches.param_names), undo_limit=5)
+    d.add_constraint()
+    for i in range(12):
+        paint(d, [i])
+    assert len(d.undo) == 5
+
+
+def test_edits_reapply_without_solving(doc):
+    labels = doc.dataset.extras["labels"]
+    a = doc.add_constraint("paint", {"kd": {"scale": 0.5}})
+    paint(doc, np.flatnonzero(labels == 1)[:10])
+    req = doc.solve_request()
+    values = doc.propagator.influence(req.constraints).values
+    assert doc.set_influence(req.cids, values, req.revision)
+    solves = doc.propagator.timings["solve"]
+    edited = doc.edited_params()
+    paint_rows = labels == 1
+    np.testing.assert_allclose(edited[paint_rows, :3], doc.dataset.params[paint_rows, :3] * 0.5,
+                               rtol=1e-6)
+    np.testing.assert_array_equal(edited[~paint_rows], doc.dataset.params[~paint_rows])
+    doc.set_edit(a.cid, "kd", "scale", 0.25)
+    np.testing.assert_allclose(doc.edited_params()[paint_rows, :3],
+                               doc.dataset.params[paint_rows, :3] * 0.25, rtol=1e-6)
+    assert doc.propagator.timings["solve"] == solves  # no new solve
+
+
+def test_stale_solve_result_is_dropped(doc):
+    doc.add_constraint()
+    paint(doc, [0, 1])
+    req = doc.solve_request()
+    paint(doc, [2, 3])  # newer stroke
+    assert not doc.set_influence(req.cids, np.ones((1, doc.n_samples)), req.revision)
+    assert doc.influence_matrix() is None
+
+
+def test_selection_modes(doc):
+    sel = doc.selection
+    hits = []
+    sel.changed.connect(lambda: hits.append(1))
+    sel.update([1, 2, 3])
+    sel.update([3, 4], "add")
+    sel.update([1], "remove")
+    sel.update([1], "remove")  # no change, no event
+    assert sel.indices.tolist() == [2, 3, 4] and len(hits) == 3
+
+
+def test_revert_preview_restores_the_last_finished_solve(doc):
+    doc.add_constraint()
+    paint(doc, [0, 1])
+    req = doc.solve_request()
+    final = np.full((1, doc.n_samples), 0.25)
+    doc.set_influence(req.cids, final, req.revision)
+    doc.set_influence(req.cids, np.full((1, doc.n_samples), 0.9), req.revision, final=False)
+    assert doc.influence_matrix()[0, 5] == 0.9
+    doc.revert_preview()
+    np.testing.assert_array_equal(doc.influence_matrix(), final)

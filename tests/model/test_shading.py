@@ -1,0 +1,119 @@
+"""Shading against the plugins' own evaluate(), tone mapping, picking, geometry."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from appedit_viz.model.editschema import edit_schema
+from appedit_viz.plugins import brdf_model
+from appedit_viz.render.geometry import geometry_for, vertex_normals
+from appedit_viz.render.picking import brush_pick, front_facing, project
+from appedit_viz.render.shading import Shader, overlay, radiance, srgb8, tangent_frames, to_local
+
+
+def test_radiance_is_rho_times_cosine_times_intensity():
+    model = brdf_model("ward")
+    rng = np.random.default_rng(1)
+    params = model.clamp(model.defaults * rng.lognormal(0, 0.3, (20, 7)))
+    wi = np.tile(np.array([0.3, 0.2, 0.9]) / np.linalg.norm([0.3, 0.2, 0.9]), (20, 1))
+    wo = np.tile([0.0, 0.0, 1.0], (20, 1))
+    rho = model.evaluate(params, wi[0:1], wo[0:1])[:, 0, :]
+    np.testing.assert_allclose(radiance(model, params, wi, wo, 2.5), rho * wi[0, 2] * 2.5,
+                               rtol=1e-6)
+    below = wi * [1, 1, -1]
+    assert np.all(radiance(model, params, below, wo) == 0)
+
+
+def test_srgb_curve_known_values():
+    out = srgb8(np.array([[0.0, 0.0031308, 0.2140], [0.5, 1.0, 7.0]]))
+    assert out.tolist() == [[0, 10, 127], [188, 255, 255]]
+
+
+def test_shader_local_frame_on_a_tilted_normal_matches_evaluate():
+    model = brdf_model("ward")
+    n = np.array([[0.0, 1.0, 1.0]]) / np.sqrt(2)
+    shader = Shader(model, np.zeros((1, 3)), n, intensity=1.0)
+    light = np.array([0.0, 1.0, 0.2])
+    shader.set_light(light)
+    shader.set_eye(np.array([0.0, 3.0, 3.0]))  # eye along the normal
+    frames = tangent_frames(n)
+    wi = to_local(frames, light / np.linalg.norm(light))
+    assert np.isclose(wi[0, 2], np.dot(n[0], light / np.linalg.norm(light)))
+    expected = srgb8(radiance(model, model.defaults[None], wi, np.array([[0.0, 0.0, 1.0]])))
+    np.testing.assert_array_equal(shader.colours(model.defaults[None]), expected)
+
+
+def test_shader_reshades_only_changed_rows():
+    model = brdf_model("ward")
+    n = 1000
+    params = np.tile(model.defaults, (n, 1))
+    shader = Shader(model, np.random.default_rng(0).random((n, 3)), np.tile([0, 0, 1.0], (n, 1)))
+    shader.set_light([0.2, 0.1, 1.0])
+    shader.set_eye([0.5, 0.5, 3.0])
+    first = shader.colours(params).copy()
+    assert shader.last_shaded == n
+    params[:10, 0] = 0.9
+    second = shader.colours(params)
+    assert shader.last_shaded == 10
+    assert np.any(second[:10] != first[:10]) and np.array_equal(second[10:], first[10:])
+
+
+@pytest.mark.skipif(not __import__("os").environ.get("APPEDIT_PERF"),
+                    reason="timing at 250k samples: set APPEDIT_PERF=1")
+def test_reshading_250k_after_an_edit_is_under_100ms():
+    model = brdf_model("ward")
+    n = 250_000
+    rng = np.random.default_rng(0)
+    params = model.clamp(model.defaults * rng.lognormal(0, 0.2, (n, 7)))
+    shader = Shader(model, rng.random((n, 3)), np.tile([0, 0, 1.0], (n, 1)))
+    shader.set_light([0.2, 0.1, 1.0])
+    shader.set_eye([0.5, 0.5, 3.0])
+    shader.colours(params)
+    params[: n // 4, :3] *= 0.5
+    t = time.perf_counter()
+    shader.colours(params)
+    assert time.perf_counter() - t < 0.1
+
+
+def test_overlay_blends_constraint_colours():
+    rgb = np.full((3, 3), 100, dtype=np.uint8)
+    out = overlay(rgb, np.array([-1, 0, 1]), np.array([[1.0, 0, 0], [0, 0, 1.0]]), 0.5)
+    assert out.tolist() == [[100, 100, 100], [178, 50, 50], [50, 50, 178]]
+
+
+def test_projection_and_brush_pick():
+    pts = np.array([[0.0, 0, 0], [0.1, 0, 0], [1.0, 0, 0], [0.0, 0, 0]])
+    disp = project(pts, np.eye(4), (200, 100))
+    np.testing.assert_allclose(disp[:, :2], [[100, 50], [110, 50], [200, 50], [100, 50]])
+    facing = np.array([True, True, True, False])
+    assert brush_pick(disp, (100, 50), 15, facing).tolist() == [0, 1]
+    zbuf = np.full((100, 200), 0.2)
+    assert brush_pick(disp, (100, 50), 15, facing, zbuf).tolist() == []  # hidden behind
+    assert brush_pick(disp, (130, 50), 5, facing).tolist() == []
+    assert brush_pick(disp, (130, 50), 5, facing, pitch=20).tolist() == [1]  # big texels
+    normals = np.array([[0, 0, 1.0], [0, 0, -1.0]])
+    assert front_facing(np.zeros((2, 3)), normals, np.array([0, 0, 5.0])).tolist() == [True,
+                                                                                         False]
+
+
+def test_grid_geometry_is_image_convention(patches):
+    g = geometry_for(patches)
+    rows, cols = patches.grid_shape
+    assert g.kind == "grid" and g.n == rows * cols
+    assert g.points[0, 1] > g.points[cols, 1]  # row 0 at the top
+    assert g.points[1, 0] > g.points[0, 0]
+
+
+def test_vertex_normals_of_a_flat_mesh():
+    pts = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0.0]])
+    faces = np.array([[0, 1, 2], [1, 3, 2]])
+    np.testing.assert_allclose(vertex_normals(pts, faces), np.tile([0, 0, 1.0], (4, 1)))
+
+
+def test_edit_schema_offers_operations_only_where_they_act():
+    schema = {g.group: [o.op for o in g.ops] for g in edit_schema(brdf_model("ward"))}
+    assert schema["kd"][:2] == ["scale", "offset"]
+    assert "glossiness" in schema["alpha"] and "glossiness" not in schema["kd"]

@@ -1,0 +1,77 @@
+"""Helpers for the GUI tests: coordinates, real mouse strokes, window grabs."""
+
+from __future__ import annotations
+
+import numpy as np
+from PyQt6.QtCore import QPoint, QPointF, Qt
+from PyQt6.QtTest import QTest
+
+
+def widget_of(win):
+    return win.view.plotter.interactor
+
+
+def display_of(win, samples: np.ndarray) -> np.ndarray:
+    """VTK display coordinates of dataset samples (grid data: sample = displayed index)."""
+    return win.view._projection()[samples, :2]
+
+
+def to_qt(win, xy) -> QPoint:
+    """VTK display pixel (origin bottom-left) -> widget coordinates."""
+    w = widget_of(win)
+    s = w.devicePixelRatioF()
+    return QPoint(int(round(xy[0] / s)), int(round(w.height() - 1 - xy[1] / s)))
+
+
+def centre_of(win, mask: np.ndarray) -> np.ndarray:
+    return display_of(win, np.flatnonzero(mask)).mean(axis=0)
+
+
+def stroke(qtbot, win, points, button=Qt.MouseButton.LeftButton,
+           modifier=Qt.KeyboardModifier.NoModifier, release: bool = True) -> None:
+    """A real press / moves / release on the interactor widget."""
+    w = widget_of(win)
+    pts = [to_qt(win, p) for p in points]
+    qtbot.mousePress(w, button, modifier, pts[0])
+    for p in pts[1:]:
+        QTest.mouseMove(w, p)
+        qtbot.wait(5)
+    if release:
+        qtbot.mouseRelease(w, button, modifier, pts[-1])
+
+
+def grab(win) -> np.ndarray:
+    """The whole window as an (h, w, 3) uint8 array, VTK content included (no brush)."""
+    win.view.brush.hide()
+    win.view.plotter.render()
+    from PyQt6.QtWidgets import QApplication
+
+    QApplication.processEvents()
+    img = win.grab().toImage().convertToFormat(img_format())
+    h, w = img.height(), img.width()
+    buf = np.frombuffer(img.constBits().asstring(h * img.bytesPerLine()), dtype=np.uint8)
+    return buf.reshape(h, img.bytesPerLine())[:, : w * 3].reshape(h, w, 3).copy()
+
+
+def img_format():
+    from PyQt6.QtGui import QImage
+
+    return QImage.Format.Format_RGB888
+
+
+def pixel(win, image: np.ndarray, xy, r: int = 2) -> np.ndarray:
+    """Mean colour of a (2r+1)^2 block of ``image`` at VTK display point ``xy``."""
+    p = widget_of(win).mapTo(win, to_qt(win, xy))
+    block = image[p.y() - r: p.y() + r + 1, p.x() - r: p.x() + r + 1].reshape(-1, 3)
+    return block.astype(float).mean(axis=0)
+
+
+def pointf(p: QPoint) -> QPointF:
+    return QPointF(p)
+
+
+def view_part(win, image: np.ndarray) -> np.ndarray:
+    """The model view's rectangle of a window grab."""
+    w = widget_of(win)
+    tl = w.mapTo(win, QPoint(0, 0))
+    return image[tl.y(): tl.y() + w.height(), tl.x(): tl.x() + w.width()]
