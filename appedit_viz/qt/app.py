@@ -7,13 +7,12 @@ Actions are declared once in ``ACTIONS`` (menus and shortcuts come from it).
 
 from __future__ import annotations
 
-import base64
 import json
 import sys
 import time
 from pathlib import Path
 
-from PyQt6.QtCore import QByteArray, QSettings, Qt, QTimer, pyqtSignal
+from PyQt6.QtCore import QSettings, Qt, QTimer, pyqtSignal
 from PyQt6.QtGui import QAction, QKeySequence
 from PyQt6.QtWidgets import (
     QApplication,
@@ -33,6 +32,12 @@ from appedit_viz.materials import save_material
 from appedit_viz.model.autosave import Autosave
 from appedit_viz.model.document import Document
 from appedit_viz.model.session import load_session, open_source, save_session
+from appedit_viz.qt.analysis import layouts
+from appedit_viz.qt.analysis.docks import (
+    analysis_view_state,
+    install_analysis_docks,
+    restore_analysis_view_state,
+)
 from appedit_viz.qt.model_view import ModelView
 from appedit_viz.qt.panels import ConstraintPanel, EditPanel
 from appedit_viz.qt.workers import PropagationController
@@ -93,6 +98,9 @@ class MainWindow(QMainWindow):
         self._dock("editDock", "Edit", scroll)
         self._build_status()
         self._build_actions()
+        self.analysis_docks = install_analysis_docks(self, None)
+        self.menus["&View"].addSeparator()
+        self.menus["&View"].addActions(layouts.layout_menu_actions(self))
         self._autosave_timer = QTimer(self)
         self._autosave_timer.setSingleShot(True)
         self._autosave_timer.setInterval(1000)
@@ -142,6 +150,7 @@ class MainWindow(QMainWindow):
             setattr(self, attr, act)
             if menu == "&File" and attr == "open_session_action":
                 self.recent_menu = menus[menu].addMenu("Open &Recent")
+        self.menus = menus
         self._fill_recent()
 
     # -- documents ----------------------------------------------------------------------
@@ -164,6 +173,10 @@ class MainWindow(QMainWindow):
         self.setWindowTitle(f"appedit-viz - {name} ({doc.n_samples} samples, {doc.model.name})")
         self.controller.set_document(doc)
         self.document_changed.emit(doc)
+        try:
+            restore_analysis_view_state(self, view_state)
+        except ValueError as err:
+            self.show_status(f"analysis settings of the session ignored: {err}")
 
     def open_path(self, path: str | Path, remember: bool = True) -> bool:
         """Open a material or a session (``.json``); errors go to a message box."""
@@ -193,7 +206,8 @@ class MainWindow(QMainWindow):
             self.open_path(path)
 
     def view_state(self) -> dict:
-        return {"camera": self.view.camera_state(), "brush_radius": self.view.radius}
+        return {"camera": self.view.camera_state(), "brush_radius": self.view.radius,
+                **analysis_view_state(self)}
 
     def save_session(self, path: str | Path | None = None) -> bool:
         if self.doc is None:
@@ -350,19 +364,8 @@ class MainWindow(QMainWindow):
         return {"format": "appedit-viz-layout", "version": 1, "dock_state": state}
 
     def apply_layout(self, name_or_path: str) -> None:
-        p = Path(name_or_path)
-        if not p.exists():
-            p = LAYOUT_DIR / f"{name_or_path}.json"
-        try:
-            data = json.loads(p.read_text(encoding="utf-8"))
-            state = QByteArray(base64.b64decode(data["dock_state"]))
-        except FileNotFoundError:
-            raise InputError("no such layout (a file, or a name in layouts/)", name_or_path) \
-                from None
-        except (ValueError, KeyError, TypeError) as err:
-            raise InputError(f"not a layout file ({err})", p) from None
-        if not self.restoreState(state):
-            raise InputError("the layout does not fit this window", p)
+        """A named layout of ``layouts/`` or a layout file (dock state and view settings)."""
+        layouts.apply_layout(self, name_or_path)
 
     def save_layout_dialog(self) -> None:
         path, _ = QFileDialog.getSaveFileName(self, "Save layout", str(LAYOUT_DIR), "*.json")
@@ -397,12 +400,15 @@ def run_gui(path: str | None = None, session: str | None = None, layout: str | N
         doc, view = open_source(path if path else "demo:patches"), {}
     app = QApplication.instance() or QApplication(sys.argv[:1])
     window = MainWindow()
-    if not screenshot:
-        saved = window.settings.value("windowState")
-        if saved is not None:
-            window.restoreState(saved)
     if layout:
         window.apply_layout(layout)
+    elif screenshot:
+        layouts.reset_layout(window)  # screenshots show the default layout, not the last one
+    else:
+        layouts.restore_last_layout(window)
+        saved = window.settings.value("windowState")
+        if saved is not None:
+            window.restoreState(saved)  # the exact arrangement the user left
     window.set_document(doc, view)
     window.session_path = Path(session) if session else None
     window.show()

@@ -1,0 +1,159 @@
+"""The hub the analysis views share: document, inspection, parameters, graph cache.
+
+It re-emits what the views need as Qt signals (document switched, graph
+ready, frame changed) so a view connects once, and it owns the few actions
+that change the document on behalf of the analysis tools (selection to
+constraint, frame, graph settings). Views read from it; they never hold
+each other.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from PyQt6.QtCore import QObject, pyqtSignal
+
+from appedit_viz.analysis.graph_tools import GraphCache
+from appedit_viz.analysis.inspection import Inspection
+from appedit_viz.analysis.params import AnalysisParams
+from appedit_viz.analysis.selecting import normalise_mode
+from appedit_viz.analysis.timeline import Timeline
+from appedit_viz.core.graph import AppearanceGraph
+from appedit_viz.model.document import Document
+
+
+class AnalysisContext(QObject):
+    document_changed = pyqtSignal()
+    graph_changed = pyqtSignal()  # a (new) graph is ready in the propagator
+    frame_changed = pyqtSignal(int)
+    inspection_changed = pyqtSignal()
+    params_changed = pyqtSignal(str)  # which tool's parameters changed
+
+    def __init__(self, controller, parent: QObject | None = None):
+        super().__init__(parent)
+        self.controller = controller
+        self.doc: Document | None = None
+        self.cache: GraphCache | None = None
+        self.timeline = Timeline(1)
+        self.params = AnalysisParams()
+        self.inspection = Inspection()
+        self.inspection.changed.connect(self.inspection_changed.emit)
+        controller.graph_ready.connect(self._graph_ready)
+
+    # -- document -----------------------------------------------------------------
+    def set_document(self, doc: Document) -> None:
+        self.doc = doc
+        self.cache = GraphCache(doc.propagator)
+        self.timeline = Timeline(doc.dataset.n_frames, frame=doc.frame,
+                                 fps=self.params.time.fps, loop=self.params.time.loop)
+        self.inspection.current = None
+        self.inspection.component = None
+        g = doc.propagator.settings.graph
+        self.params.graph.alpha, self.params.graph.neighbors = g.alpha, g.neighbors
+        self.params.graph.transfer = g.transfer
+        self.params.graph.solver = doc.propagator.settings.solver
+        self.document_changed.emit()
+        if self.graph_ready():
+            self._graph_ready()
+
+    def graph_ready(self) -> bool:
+        return (self.doc is not None and self.controller.doc is self.doc
+                and self.controller.ready)
+
+    def graph(self) -> AppearanceGraph | None:
+        """The current graph, or None while it is being built (never blocks)."""
+        return self.doc.graph() if self.graph_ready() else None
+
+    def _graph_ready(self) -> None:
+        if self.cache is not None and self.controller.doc is self.doc:
+            self.cache.remember()
+            if self.inspection.current is not None:
+                self.inspection.probe(self.doc.graph(), self.inspection.sample)
+            self.graph_changed.emit()
+
+    # -- frames ---------------------------------------------------------------------
+    def set_frame(self, frame: int) -> None:
+        f = self.timeline.clamp(frame)
+        self.timeline.frame = f
+        if self.doc is not None and f != self.doc.frame:
+            self.doc.set_frame(f)  # the model view follows the document's display event
+            self.frame_changed.emit(f)
+
+    # -- inspection ------------------------------------------------------------------
+    def probe(self, sample: int) -> bool:
+        g = self.graph()
+        if g is None:
+            return False
+        self.inspection.probe(g, int(sample))
+        return True
+
+    def select_component(self, label: int) -> None:
+        g = self.graph()
+        if g is None:
+            return
+        self.inspection.component = int(label)
+        self.doc.selection.update(np.flatnonzero(g.components == label), "replace")
+        self.inspection_changed.emit()
+
+    # -- selection -------------------------------------------------------------------
+    def select(self, mask: np.ndarray, mode: str) -> None:
+        self.doc.selection.update(np.flatnonzero(mask), normalise_mode(mode))
+
+    def selection_to_new_constraint(self) -> int:
+        """A new constraint painted with the selection (undo: stroke, then add)."""
+        if self.doc is None or not self.doc.selection.mask.any():
+            return 0
+        self.doc.add_constraint()
+        return self.selection_to_active()
+
+    def selection_to_active(self) -> int:
+        """Paint the selection into the active constraint as one undoable stroke."""
+        doc = self.doc
+        if doc is None or doc.active_constraint is None or not doc.selection.mask.any():
+            return 0
+        doc.begin_stroke()
+        changed = doc.stroke_paint(doc.selection.indices)
+        doc.end_stroke()
+        return changed
+
+    # -- graph ------------------------------------------------------------------------
+    def set_graph(self, alpha: float, neighbors: int, transfer: str) -> bool:
+        """Switch the graph; True if it came from the cache (no rebuild needed).
+
+        Running jobs are cancelled first so no solve reads a half-switched
+        propagator; a missing graph is built by the controller's worker, which
+        reports progress and re-solves when it is ready.
+        """
+        if self.doc is None or self.cache is None:
+            return False
+        settings = self.cache.settings_for(alpha, neighbors, transfer)
+        self.params.graph.alpha, self.params.graph.neighbors = float(alpha), int(neighbors)
+        self.params.graph.transfer = transfer
+        if settings == self.doc.propagator.settings.graph and self.controller.ready:
+            return True
+        self.controller.cancel_all()
+        self.controller.wait()
+        if self.cache.select(settings):
+            self.controller.ready = True
+            self._graph_ready()
+            self.controller.solve_now()
+            return True
+        self.controller.ready = False
+        self.controller.build_graph()
+        return False
+
+    def set_solver(self, solver: str) -> None:
+        if self.doc is None or solver == self.doc.propagator.settings.solver:
+            return
+        self.controller.cancel_all()
+        self.controller.wait()
+        self.doc.propagator.settings.solver = solver
+        self.params.graph.solver = solver
+        self.controller.solve_now()
+
+    # -- parameters -------------------------------------------------------------------
+    def apply_params(self, data: dict) -> None:
+        """Merge partial JSON settings (a layout's or a session's) and tell the views."""
+        new = self.params.merged(data)
+        for key in data:
+            setattr(self.params, key, getattr(new, key))
+            self.params_changed.emit(key)
