@@ -55,14 +55,22 @@ class Scale(Operation):
         return np.log(value)
 
     def apply(self, model, params, columns, e):
-        params[:, columns] *= np.exp(e)
+        params[:, column_index(columns)] *= np.exp(e)
 
 
 class Offset(Operation):
     name = "offset"
 
     def apply(self, model, params, columns, e):
-        params[:, columns] += e
+        params[:, column_index(columns)] += e
+
+
+def column_index(columns: tuple[int, ...]) -> slice | list[int]:
+    """A slice for consecutive columns (a view: no gather and scatter), else a list."""
+    cols = list(columns)
+    if cols and cols == list(range(cols[0], cols[-1] + 1)):
+        return slice(cols[0], cols[-1] + 1)
+    return cols
 
 
 BASE_OPERATIONS: dict[str, Operation] = {"scale": Scale(), "offset": Offset()}
@@ -179,18 +187,30 @@ class EditPlan:
                 g[c, list(cols)] = op.encode(model, cols, e.value)
 
     def apply(self, params: np.ndarray, influence: np.ndarray) -> np.ndarray:
-        """Edited copy of ``params`` (N, P) given influences (C, N)."""
-        out = np.array(params, dtype=np.float64, copy=True)
+        """Edited copy of ``params`` (N, P) given influences (C, N).
+
+        Work is proportional to the edited columns only: untouched columns are
+        copied, never recomputed or re-clamped.
+        """
+        params = np.asarray(params, dtype=np.float64)
+        out = params.copy()
         u = np.asarray(influence, dtype=np.float64)
+        touched = np.zeros(self.model.n_params, dtype=bool)
         for name, op in self.ops.items():
             if name not in self.g:
                 continue
             cols = tuple(int(i) for i in np.flatnonzero(self.used[name]))
             e = u.T @ self.g[name][:, cols]
             op.apply(self.model, out, cols, e)
+            touched[list(cols)] = True
         # Clamp only what changed, so unedited samples stay bit-exact.
-        changed = out != params
-        return np.where(changed, self.model.clamp(out), params)
+        cols = np.flatnonzero(touched)
+        if cols.size:
+            index = column_index(tuple(cols.tolist()))
+            new, old = out[:, index], params[:, index]
+            clamped = np.clip(new, self.model.lows[index], self.model.highs[index])
+            out[:, index] = np.where(new != old, clamped, old)
+        return out
 
 
 def apply_edits(model, params, influence, constraints) -> np.ndarray:
