@@ -400,6 +400,7 @@ def run_gui(path: str | None = None, session: str | None = None, layout: str | N
         doc, view = open_source(path if path else "demo:patches"), {}
     app = QApplication.instance() or QApplication(sys.argv[:1])
     window = MainWindow()
+    window.set_document(doc, view)
     if layout:
         window.apply_layout(layout)
     elif screenshot:
@@ -409,7 +410,6 @@ def run_gui(path: str | None = None, session: str | None = None, layout: str | N
         saved = window.settings.value("windowState")
         if saved is not None:
             window.restoreState(saved)  # the exact arrangement the user left
-    window.set_document(doc, view)
     window.session_path = Path(session) if session else None
     window.show()
     if screenshot:

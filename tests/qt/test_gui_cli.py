@@ -67,3 +67,19 @@ def test_bad_file_is_a_one_line_error(tmp_path):
     assert proc.returncode != 0
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and str(bad) in lines[0]
+
+
+@pytest.mark.parametrize("layout", ["painting", "graph-analysis", "time-varying"])
+def test_every_named_layout_opens_from_the_command_line(tmp_path, layout):
+    """--layout on a time-varying material: the docks of the layout are in the picture."""
+    from appedit_builtins.demo_steel import make_steel
+    from appedit_viz.core.interchange import write_npz
+
+    material = tmp_path / "steel.npz"
+    write_npz(material, make_steel(size=24, frames=4))
+    out = tmp_path / f"{layout}.png"
+    proc = run_cli("gui", str(material), "--layout", layout, "--screenshot", str(out),
+                   tmp_path=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    img = read_png(out)
+    assert img.shape[0] > 500 and img[..., :3].std() > 10  # a real picture, not blank

@@ -52,6 +52,8 @@ class TimeSlider(QWidget):
 
     def _document(self) -> None:
         doc, tl, p = self.ctx.doc, self.ctx.timeline, self.ctx.params.time
+        if doc is None:  # a layout applied before any document opened
+            return
         tl.set_fps(p.fps)
         tl.loop = p.loop
         for w in (self.slider, self.fps, self.loop):
