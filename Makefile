@@ -16,6 +16,7 @@ $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q -e ".[gui,test]"
+	$(BIN)/appedit-viz -q warm-up
 	touch $(STAMP)
 
 run: $(STAMP)

@@ -189,6 +189,17 @@ def cmd_bench(args) -> int:
     return run_bench(args)
 
 
+def cmd_warm_up(args) -> int:
+    """Compile the approximate neighbour search now (numba caches it per machine)."""
+    from appedit_viz.core.knn import warm_up
+
+    t0 = time.perf_counter()
+    compiled = warm_up(ProgressPrinter(args.quiet))
+    state = "compiled" if compiled else "already compiled"
+    print(f"neighbour search {state} ({time.perf_counter() - t0:.1f} s)")
+    return 0
+
+
 def cmd_headless_demo(args) -> int:
     """Propagate the built-in demo and print the report (the run command's fallback)."""
     from appedit_viz.demo_session import run_headless_demo
@@ -264,6 +275,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--out", help="write the table (markdown) here, e.g. docs/performance.md")
     p.set_defaults(func=cmd_bench)
+
+    p = sub.add_parser("warm-up", help="compile the approximate neighbour search once (set-up)")
+    p.set_defaults(func=cmd_warm_up)
 
     p = sub.add_parser("headless-demo", help="propagate the built-in demo and print the report")
     p.add_argument("--out-dir", default=None, help="where to write the demo files")

@@ -7,7 +7,10 @@ BRDFs. PCA keeps the leading components; the result is scaled so the largest
 pairwise distance in the dataset is about 1.
 
 Memory stays O(N x dims): the (N, 3S) matrix is never held; it is produced
-in chunks twice, once to accumulate the covariance and once to project.
+in chunks, once for the covariance and once to project. Above
+``PCA_SAMPLES`` samples the covariance comes from a fixed random subset of
+that size (its leading directions are then accurate to a fraction of a
+percent), so the BRDFs are evaluated about once per sample, not twice.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ DEFAULT_DIRECTIONS = 100
 DEFAULT_COMPONENTS = 15
 DEFAULT_SEED = 20070805  # fixed so features (and graphs) are reproducible
 CHUNK_VALUES = 4_000_000  # floats per chunk of the raw feature matrix (~32 MB)
+PCA_SAMPLES = 50_000  # covariance from at most this many samples
 
 
 def sample_direction_pairs(n: int = DEFAULT_DIRECTIONS, seed: int = DEFAULT_SEED):
@@ -78,21 +82,26 @@ def compute_features(
     dim = 3 * n_directions
     chunk = max(1, CHUNK_VALUES // dim)
     starts = range(0, n, chunk)
+    subset = _pca_subset(n, seed)
     # The raw matrix is kept only if small; otherwise it is recomputed chunkwise.
-    keep = n * dim <= 4 * CHUNK_VALUES
+    keep = subset is None and n * dim <= 4 * CHUNK_VALUES
     kept: list[np.ndarray] = []
+    pca_params = params if subset is None else params[subset]
+    m = len(pca_params)
 
     total = np.zeros(dim)
     gram = np.zeros((dim, dim))
-    for k, s in enumerate(starts):
-        block = raw_features(model, params[s : s + chunk], wi, wo)
+    pca_starts = range(0, m, chunk)
+    for k, s in enumerate(pca_starts):
+        block = raw_features(model, pca_params[s : s + chunk], wi, wo)
         total += block.sum(axis=0)
         gram += block.T @ block
         if keep:
             kept.append(block)
-        prog.report("features", 0.5 * (k + 1) / len(starts), "evaluating BRDFs")
-    mean = total / n
-    cov = gram / n - np.outer(mean, mean)
+        prog.report("features", (k + 1) / len(pca_starts) * m / (m + n),
+                    "evaluating BRDFs")
+    mean = total / m
+    cov = gram / m - np.outer(mean, mean)
     evals, evecs = np.linalg.eigh(cov)
     order = np.argsort(evals)[::-1]
     d = max(1, min(n_components, dim, n))
@@ -106,7 +115,8 @@ def compute_features(
     for k, s in enumerate(starts):
         block = kept[k] if keep else raw_features(model, params[s : s + chunk], wi, wo)
         vectors[s : s + chunk] = (block - mean) @ basis
-        prog.report("features", 0.5 + 0.5 * (k + 1) / len(starts), "projecting")
+        done = (m + min(s + chunk, n)) / (m + n)
+        prog.report("features", done, "projecting")
     scale = estimate_diameter(vectors)
     if scale > 0:
         vectors /= scale
@@ -114,6 +124,14 @@ def compute_features(
         vectors=vectors.astype(np.float32), mean=mean, basis=basis, scale=float(scale or 1.0),
         explained=explained, n_directions=n_directions, seed=seed,
     )
+
+
+def _pca_subset(n: int, seed: int) -> np.ndarray | None:
+    """Sorted random sample indices for the covariance, or None to use all."""
+    if n <= PCA_SAMPLES:
+        return None
+    rng = np.random.default_rng(seed)
+    return np.sort(rng.choice(n, size=PCA_SAMPLES, replace=False))
 
 
 def estimate_diameter(points: np.ndarray, sweeps: int = 4) -> float:

@@ -15,7 +15,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-from appedit_viz.core.knn import nearest_neighbors
+from appedit_viz.core.knn import search
 from appedit_viz.core.progress import Progress, as_progress
 
 TRANSFERS = ("gaussian", "constant")
@@ -109,13 +109,12 @@ def build_graph(
     prog = as_progress(progress)
     t0 = time.perf_counter()
     coords = joint_coordinates(features, positions, times, settings.alpha)
-    idx, dist = nearest_neighbors(
-        coords, settings.neighbors, settings.knn, settings.seed, progress=prog
-    )
+    idx, dist, backend = search(coords, settings.neighbors, settings.knn, settings.seed, prog)
     t_knn = time.perf_counter() - t0
     prog.report("graph", 0.8, "assembling the graph")
     graph = graph_from_neighbors(idx, dist, settings)
-    graph.stats.update(knn_seconds=t_knn, seconds=time.perf_counter() - t0)
+    graph.stats.update(knn_backend=backend, knn_seconds=t_knn,
+                       seconds=time.perf_counter() - t0)
     prog.report("graph", 1.0, "graph ready")
     return graph
 

@@ -1,11 +1,19 @@
 """k-nearest-neighbour backends behind one interface.
 
-``exact``: scipy's kd-tree, exact, fast at low dimension and small N, but its
-pruning degrades as the intrinsic dimension rises (11 s at 240k x 15-D here).
-``pynndescent``: approximate nearest-neighbour descent, about 5x faster at
-240k (recall about 0.99), but numba compiles it on its first use on a
-machine (about 2 minutes, cached afterwards); the progress report says so.
-``auto`` picks the exact tree below ``AUTO_EXACT_LIMIT`` samples.
+``exact``: scipy's kd-tree, exact. Queries run in the tree's leaf order, so
+consecutive queries touch the same nodes and points: 3-6x faster than
+querying in file order (240k x 15-D: 1.8 s instead of 11 s here). Its
+pruning still degrades as the intrinsic dimension rises.
+``approx``: the same tree with ``(1 + eps)``-approximate pruning
+(eps = 0.25; recall 0.998-0.999 on the demos, about 1.5x faster again).
+``pynndescent``: approximate nearest-neighbour descent (recall about 0.99),
+insensitive to the dimension, but numba compiles it on its first use on a
+machine (about a minute, cached afterwards; ``warm_up`` pays it early and
+the progress report says so).
+``auto``: the exact tree below ``AUTO_EXACT_LIMIT`` samples; above, the
+approximate tree, or pynndescent if the estimated intrinsic dimension exceeds
+``AUTO_TREE_MAX_DIMENSION`` (the demos measure 4-7; the issue's 15-D
+clusters were where the tree collapsed).
 """
 
 from __future__ import annotations
@@ -18,8 +26,10 @@ from scipy.spatial import cKDTree
 
 from appedit_viz.core.progress import Progress, as_progress
 
-BACKENDS = ("auto", "exact", "pynndescent")
+BACKENDS = ("auto", "exact", "approx", "pynndescent")
 AUTO_EXACT_LIMIT = 60_000
+AUTO_TREE_MAX_DIMENSION = 9.0  # intrinsic dimension above which auto uses pynndescent
+APPROX_EPS = 0.25
 DESCENT_BUILD_NEIGHBORS = 16  # build a wider graph, keep the nearest k: recall 0.99 -> 0.998
 
 
@@ -29,8 +39,20 @@ def nearest_neighbors(
     backend: str = "auto",
     seed: int = 0,
     progress: Progress | None = None,
+    build_neighbors: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The ``k`` nearest other samples of every sample: (indices, distances), (N, k)."""
+    """The ``k`` nearest other samples of every sample: (indices, distances), (N, k).
+
+    ``build_neighbors``: list length pynndescent builds before keeping the
+    nearest k (default ``DESCENT_BUILD_NEIGHBORS``); the kd-tree ignores it.
+    """
+    idx, dist, _ = search(points, k, backend, seed, progress, build_neighbors)
+    return idx, dist
+
+
+def search(points, k: int, backend: str = "auto", seed: int = 0,
+           progress: Progress | None = None, build_neighbors: int | None = None):
+    """``nearest_neighbors`` plus the name of the backend that ``auto`` picked."""
     if backend not in BACKENDS:
         raise ValueError(f"unknown kNN backend '{backend}', choose from {', '.join(BACKENDS)}")
     points = np.ascontiguousarray(points, dtype=np.float32)
@@ -38,19 +60,57 @@ def nearest_neighbors(
     if n < 2:
         raise ValueError("a graph needs at least 2 samples")
     k = min(k, n - 1)
-    if backend == "auto":
-        backend = "exact" if n < AUTO_EXACT_LIMIT else "pynndescent"
     prog = as_progress(progress)
-    if backend == "exact":
-        prog.report("graph", 0.0, "exact kd-tree neighbour search")
-        tree = cKDTree(points)
-        dist, idx = tree.query(points, k=k + 1, workers=-1)
+    tree = None
+    if backend == "auto":
+        backend, tree = choose_backend(points, k)
+    if backend in ("exact", "approx"):
+        prog.report("graph", 0.0, f"{backend} kd-tree neighbour search")
+        dist, idx = _tree_query(points, k, tree, APPROX_EPS if backend == "approx" else 0.0)
     else:
-        dist, idx = _descent(points, k, seed, prog)
-    return _drop_self(idx, dist, k)
+        dist, idx = _descent(points, k, seed, prog, build_neighbors)
+    return (*_drop_self(idx, dist, k), backend)
 
 
-def _descent(points: np.ndarray, k: int, seed: int, prog: Progress):
+def choose_backend(points: np.ndarray, k: int) -> tuple[str, cKDTree | None]:
+    """The backend ``auto`` means for these points, and the probe's tree to reuse.
+
+    Deterministic (never timed, so the graph does not depend on the machine's
+    load): below ``AUTO_EXACT_LIMIT`` the exact tree; above it the approximate
+    tree, unless the data's intrinsic dimension, estimated on a fixed probe,
+    is above ``AUTO_TREE_MAX_DIMENSION``, where kd-tree pruning collapses.
+    """
+    if len(points) < AUTO_EXACT_LIMIT:
+        return "exact", None
+    tree = cKDTree(points)
+    if intrinsic_dimension(points, k, tree) <= AUTO_TREE_MAX_DIMENSION:
+        return "approx", tree
+    return "pynndescent", None
+
+
+def intrinsic_dimension(points: np.ndarray, k: int = 10, tree: cKDTree | None = None,
+                        probes: int = 2000) -> float:
+    """Levina-Bickel maximum-likelihood estimate over evenly spaced probe samples."""
+    tree = cKDTree(points) if tree is None else tree
+    probe = np.linspace(0, len(points) - 1, min(probes, len(points))).astype(np.int64)
+    dist, _ = tree.query(points[probe], k=k + 1)
+    dist = np.maximum(dist[:, 1:].astype(np.float64), 1e-12)
+    log_ratio = np.log(dist[:, -1:] / dist[:, :-1]).mean(axis=1)
+    return float(1.0 / max(log_ratio.mean(), 1e-12))
+
+
+def _tree_query(points: np.ndarray, k: int, tree: cKDTree | None, eps: float):
+    """kd-tree query in leaf order (cache-friendly), results in the points' order."""
+    tree = cKDTree(points) if tree is None else tree
+    order = tree.indices
+    dist, idx = tree.query(points[order], k=k + 1, eps=eps, workers=-1)
+    out_dist, out_idx = np.empty_like(dist), np.empty_like(idx)
+    out_dist[order], out_idx[order] = dist, idx
+    return out_dist, out_idx
+
+
+def _descent(points: np.ndarray, k: int, seed: int, prog: Progress,
+             build_neighbors: int | None = None):
     warm = descent_compiled()
     prog.report(
         "graph", 0.0,
@@ -59,7 +119,7 @@ def _descent(points: np.ndarray, k: int, seed: int, prog: Progress):
     )
     from pynndescent import NNDescent  # heavy: imports numba
 
-    build = min(max(k + 1, DESCENT_BUILD_NEIGHBORS), len(points) - 1)
+    build = min(max(k + 1, build_neighbors or DESCENT_BUILD_NEIGHBORS), len(points) - 1)
     index = NNDescent(
         points, n_neighbors=build, random_state=seed, low_memory=True, compressed=False,
         n_jobs=-1, verbose=False,
@@ -106,3 +166,16 @@ def recall(approx: np.ndarray, exact: np.ndarray) -> float:
     """Fraction of the exact neighbours that the approximate lists contain."""
     hits = sum(len(np.intersect1d(a, e)) for a, e in zip(approx, exact, strict=True))
     return hits / exact.size
+
+
+def warm_up(progress: Progress | None = None) -> bool:
+    """Pay numba's one-off compile of pynndescent now (cached per machine).
+
+    Call it at install time or from a worker when the app opens, so the cost
+    never lands inside a user's first graph build. Returns whether it had
+    to compile.
+    """
+    compiled = descent_compiled()
+    points = np.random.default_rng(0).random((2000, 8)).astype(np.float32)
+    _descent(points, 10, 0, as_progress(progress))
+    return not compiled

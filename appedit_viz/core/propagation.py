@@ -2,8 +2,11 @@
 
 ``Propagator`` owns a dataset and caches what depends only on it: features
 (per dataset), graphs and their Laplacians (per graph settings), and the last
-influence functions (warm start for the next solve). The CLI runs it once;
-the GUI keeps one per open document.
+influence functions (warm start for the next solve). With the ``amg``
+solver it also keeps, per graph, a ``LaplacianMultigrid`` (RCM ordering,
+aggregation, coarse Laplacians), so a stroke pays only for its own solve;
+``prepare()`` builds all of it ahead of the first stroke. The CLI runs it
+once; the GUI keeps one per open document.
 """
 
 from __future__ import annotations
@@ -26,7 +29,13 @@ from appedit_viz.core.features import (
 )
 from appedit_viz.core.graph import AppearanceGraph, GraphSettings, build_graph
 from appedit_viz.core.progress import Progress, as_progress
-from appedit_viz.core.solve import DEFAULT_TOL, PreviewCallback, SolveResult, solve
+from appedit_viz.core.solve import (
+    DEFAULT_TOL,
+    LaplacianMultigrid,
+    PreviewCallback,
+    SolveResult,
+    solve,
+)
 from appedit_viz.core.system import InfluenceSystem, build_system
 
 
@@ -67,6 +76,7 @@ class Propagator:
         self._features: Features | None = None
         self._graphs: dict[GraphSettings, tuple[AppearanceGraph, object]] = {}
         self._last: Influence | None = None
+        self._multigrid: dict[GraphSettings, LaplacianMultigrid] = {}
 
     # -- stages ---------------------------------------------------------------
     def features(self, progress: Progress | None = None) -> Features:
@@ -93,6 +103,24 @@ class Propagator:
             self.timings["graph"] = time.perf_counter() - t0
         return self._graphs[key][0]
 
+    def multigrid(self, progress: Progress | None = None) -> LaplacianMultigrid:
+        """The per-graph part of the ``amg`` solve, built once and kept."""
+        key = self.settings.graph
+        if key not in self._multigrid:
+            self.graph(progress)
+            t0 = time.perf_counter()
+            mg = LaplacianMultigrid(self._graphs[key][1], progress=progress)
+            self._multigrid = {k: v for k, v in self._multigrid.items() if k in self._graphs}
+            self._multigrid[key] = mg
+            self.timings["solver_setup"] = time.perf_counter() - t0
+        return self._multigrid[key]
+
+    def prepare(self, progress: Progress | None = None) -> None:
+        """Everything that does not depend on the paint, before the first stroke."""
+        self.graph(progress)
+        if self.settings.solver == "amg":
+            self.multigrid(progress)
+
     def influence(
         self,
         constraints: Sequence[Constraint],
@@ -109,7 +137,11 @@ class Propagator:
         prog.report("solve", 0.0, f"solving {len(constraints)} influence function(s)")
         t0 = time.perf_counter()
         s = self.settings
-        result = solve(system.matrix, system.rhs, s.solver, s.tol, s.maxiter, x0, preview, prog)
+        if s.solver == "amg":
+            result = self._multigrid_solve(system, x0, preview, prog)
+        else:
+            result = solve(system.matrix, system.rhs, s.solver, s.tol, s.maxiter, x0, preview,
+                           prog)
         self.timings["solve"] = time.perf_counter() - t0
         values = system.scatter(result.solution)
         np.clip(values, 0.0, 1.0, out=values)  # exact solution lies in [0, 1]
@@ -117,6 +149,30 @@ class Propagator:
         self._last = inf
         prog.report("solve", 1.0, "solved")
         return inf
+
+    def _multigrid_solve(self, system: InfluenceSystem, x0, preview, prog) -> SolveResult:
+        """The cached multigrid on the full sample set, reported on ``system.kept``.
+
+        Unpainted components have a zero right-hand side and start, so CG
+        leaves them exactly at 0 and the residual equals the kept system's.
+        """
+        mg = self.multigrid(prog)
+        kept, n = system.kept, system.n_samples
+        paint = np.zeros(n)
+        rhs = np.zeros((n, system.n_constraints))
+        rhs[kept] = system.rhs
+        paint[kept] = system.rhs.sum(axis=1)
+        start = None
+        if x0 is not None:
+            start = np.zeros_like(rhs)
+            start[kept] = x0
+        everything = len(kept) == n  # then x is already in kept order: no gather
+        wrapped = None if preview is None else (
+            lambda it, x, res: preview(it, x if everything else x[kept], res))
+        s = self.settings
+        result = mg.solve(paint, rhs, s.tol, s.maxiter, start, wrapped, prog)
+        result.solution = result.solution[kept]
+        return result
 
     def _warm_start(self, system: InfluenceSystem, constraints) -> np.ndarray | None:
         """Previous influences of constraints with the same name, where shapes allow."""
@@ -161,7 +217,7 @@ class Propagator:
             "solver": self.settings.solver,
             "tol": self.settings.tol,
             "timings": {k: round(v, 6) for k, v in self.timings.items()
-                        if k in ("features", "graph", "solve", "edit")},
+                        if k in ("features", "graph", "solver_setup", "solve", "edit")},
             "constraints": [
                 {
                     "name": name,

@@ -8,10 +8,17 @@ smoothed aggregation, the multigrid the paper names as future work).
 
 Every iteration can report a preview and honours cancellation; a previous
 solution can be passed as the start (warm start after a new stroke).
+
+Interactive use goes through ``LaplacianMultigrid``: only the diagonal of A
+depends on the paint, so the reverse Cuthill-McKee ordering, the aggregation
+and prolongators and the coarse Laplacians are built once per graph, and a
+stroke costs only the Galerkin product of the (sparse) paint diagonal and a
+block V-cycle in float32 per CG iteration (one SpMM for all constraints).
 """
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -19,6 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.linalg import lapack, pinvh
+from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from appedit_viz.core.progress import Progress, as_progress
 
@@ -93,10 +102,14 @@ def relative_residuals(matrix, solution, rhs) -> np.ndarray:
 
 
 def block_pcg(matrix, rhs, precondition, tol, maxiter, x0, preview, prog):
-    """Preconditioned CG, one independent recurrence per column, in lockstep."""
+    """Preconditioned CG, one independent recurrence per column, in lockstep.
+
+    Converged columns drop out; while all columns are active the block is
+    updated in place, without the copies that column selection costs.
+    """
     n, c = rhs.shape
     x = np.zeros((n, c)) if x0 is None else np.array(x0, dtype=np.float64, copy=True)
-    r = rhs - matrix @ x
+    r = rhs - matrix @ x if x0 is not None else rhs.copy()
     bnorm = np.linalg.norm(rhs, axis=0)
     bnorm[bnorm == 0] = 1.0
     iterations = np.zeros(c, dtype=np.int64)
@@ -110,22 +123,260 @@ def block_pcg(matrix, rhs, precondition, tol, maxiter, x0, preview, prog):
     for it in range(1, maxiter + 1):
         prog.check()
         a = np.flatnonzero(active)
-        ap = matrix @ p[:, a]
-        step = rz[a] / np.einsum("ij,ij->j", p[:, a], ap)
-        x[:, a] += p[:, a] * step
-        r[:, a] -= ap * step
+        if len(a) == c:
+            rel = _cg_step_all(matrix, x, r, p, rz)
+        else:
+            rel = _cg_step_some(matrix, x, r, p, rz, a)
+        rel /= bnorm[a]
         iterations[a] += 1
-        rel = np.linalg.norm(r[:, a], axis=0) / bnorm[a]
         current[a] = rel
         if preview is not None:
             preview(it, x, current.copy())
-        still = rel > tol
-        active[a[~still]] = False
+        active[a[rel <= tol]] = False
         if not active.any():
             break
         a = np.flatnonzero(active)
-        z_a = precondition(r[:, a])
-        rz_new = np.einsum("ij,ij->j", r[:, a], z_a)
-        p[:, a] = z_a + p[:, a] * (rz_new / rz[a])
+        z_a = precondition(r if len(a) == c else r[:, a])
+        r_a = r if len(a) == c else r[:, a]
+        rz_new = np.einsum("ij,ij->j", r_a, z_a)
+        beta = rz_new / rz[a]
+        if len(a) == c:
+            p *= beta
+            p += z_a
+        else:
+            p[:, a] = z_a + p[:, a] * beta
         rz[a] = rz_new
     return x, iterations
+
+
+def _cg_step_all(matrix, x, r, p, rz) -> np.ndarray:
+    """x += alpha p, r -= alpha A p for every column, in place; returns ||r||."""
+    ap = matrix @ p
+    step = rz / np.einsum("ij,ij->j", p, ap)
+    x += p * step
+    ap *= step
+    r -= ap
+    return np.sqrt(np.einsum("ij,ij->j", r, r))
+
+
+def _cg_step_some(matrix, x, r, p, rz, a) -> np.ndarray:
+    """The same step on the active columns ``a`` only."""
+    ap = matrix @ p[:, a]
+    step = rz[a] / np.einsum("ij,ij->j", p[:, a], ap)
+    x[:, a] += p[:, a] * step
+    r[:, a] -= ap * step
+    return np.linalg.norm(r[:, a], axis=0)
+
+
+# -- multigrid reused across strokes ----------------------------------------------
+JACOBI_OMEGA = 2.0 / 3.0  # damping of the smoother (Gershgorin: rho(D^-1 A) <= 2 at level 0)
+
+
+@dataclass
+class _Level:
+    """One level of the V-cycle for the current paint."""
+
+    a: sp.csr_matrix  # float32 operator
+    scaled_inv_diag: np.ndarray  # omega / diag(a), (n, 1) float32
+    p: sp.csr_matrix | None = None  # prolongator to this level from the next coarser one
+    r: sp.csr_matrix | None = None  # p.T
+
+
+class LaplacianMultigrid:
+    """What the solve of ``(L + diag(w)) X = B`` needs that depends only on L.
+
+    Built once per graph (0.5-1 s per 100k samples here): an RCM ordering (cache
+    locality of the mat-vecs), pyamg's smoothed aggregation of L plus a small
+    shift, and the coarse Laplacians ``P^T L P``. ``prepare(w)`` then forms
+    the exact Galerkin hierarchy of ``L + diag(w)`` cheaply, because
+    ``P^T diag(w) P`` only touches the aggregates near painted samples.
+    """
+
+    def __init__(self, laplacian: sp.csr_matrix, max_coarse: int = 400,
+                 reorder: bool = True, sweeps: int = 1, progress: Progress | None = None):
+        prog = as_progress(progress)
+        t0 = time.perf_counter()
+        lap = sp.csr_matrix(laplacian, dtype=np.float64)
+        n = lap.shape[0]
+        self.sweeps = sweeps
+        prog.report("solver", 0.0, "ordering the graph for locality")
+        self.perm = (reverse_cuthill_mckee(lap, symmetric_mode=True).astype(np.int64)
+                     if reorder else np.arange(n))
+        lap = lap[self.perm][:, self.perm].tocsr()
+        lap.sort_indices()
+        self.laplacian = lap
+        self._diag_pos = _diagonal_positions(lap)
+        self._lap32 = lap.astype(np.float32)
+        prog.report("solver", 0.2, "aggregating the graph (multigrid set-up)")
+        self.prolongators = _aggregation_prolongators(lap, max_coarse)
+        prog.report("solver", 0.8, "coarse Laplacians")
+        self.coarse_laplacians: list[sp.csr_matrix] = []
+        current = lap
+        for p in self.prolongators:
+            current = (p.T @ current @ p).tocsr()
+            self.coarse_laplacians.append(current)
+        self._r64 = [p.T.tocsr() for p in self.prolongators]
+        self._r = [r.astype(np.float32) for r in self._r64]
+        self._lap_diag = lap.diagonal()
+        self._inverse = np.argsort(self.perm)
+        self._p32 = [p.astype(np.float32) for p in self.prolongators]
+        self.setup_seconds = time.perf_counter() - t0
+        prog.report("solver", 1.0, f"multigrid ready ({len(self.prolongators) + 1} levels)")
+
+    @property
+    def n(self) -> int:
+        return int(self.laplacian.shape[0])
+
+    def operator(self, paint: np.ndarray, dtype=np.float64) -> sp.csr_matrix:
+        """``L + diag(w)`` in RCM order: new values on L's (shared) index arrays."""
+        base = self.laplacian if dtype == np.float64 else self._lap32
+        data = base.data.copy()
+        data[self._diag_pos] += np.asarray(paint, dtype=np.float64)[self.perm].astype(dtype)
+        return sp.csr_matrix((data, base.indices, base.indptr), shape=base.shape, copy=False)
+
+    def prepare(self, paint: np.ndarray) -> tuple[sp.csr_matrix, list[_Level], np.ndarray]:
+        """Fine operator (float64), the V-cycle levels and the coarsest inverse.
+
+        ``P^T diag(w) P`` is formed from the painted rows of P only, so this
+        costs two copies of L's values plus work proportional to the paint.
+        """
+        w = np.asarray(paint, dtype=np.float64)[self.perm]
+        fine = self.operator(paint)
+        levels = [_make_level(self.operator(paint, np.float32), self._lap_diag + w)]
+        rows = np.flatnonzero(w)
+        p_rows = self.prolongators[0][rows] if self.prolongators else None
+        shift = None
+        for i, lap in enumerate(self.coarse_laplacians):
+            if i == 0:
+                shift = (p_rows.T @ sp.diags(w[rows]) @ p_rows).tocsr()
+            else:
+                shift = (self._r64[i] @ shift @ self.prolongators[i]).tocsr()
+            levels[-1].p, levels[-1].r = self._p32[i], self._r[i]
+            levels.append(_make_level((lap + shift).astype(np.float32)))
+        return fine, levels, coarse_inverse(levels[-1].a.toarray().astype(np.float64))
+
+    def solve(self, paint: np.ndarray, rhs: np.ndarray, tol: float = DEFAULT_TOL,
+              maxiter: int | None = None, x0: np.ndarray | None = None,
+              preview: PreviewCallback | None = None,
+              progress: Progress | None = None) -> SolveResult:
+        """CG on ``(L + diag(paint)) X = rhs`` (rows in the caller's order)."""
+        t0 = time.perf_counter()
+        fine, levels, coarsest = self.prepare(paint)
+        setup = time.perf_counter() - t0
+        rhs = np.asarray(rhs, dtype=np.float64).reshape(self.n, -1)
+        start = None if x0 is None else np.asarray(x0, dtype=np.float64).reshape(rhs.shape)
+        inverse = self._inverse
+        wrapped = None
+        if preview is not None:
+            def wrapped(it, x, res):
+                preview(it, x[inverse], res)
+        x, iterations = block_pcg(
+            fine, rhs[self.perm], lambda r: v_cycle(levels, coarsest, r, self.sweeps), tol,
+            maxiter or max(1000, 10 * int(np.sqrt(self.n))),
+            None if start is None else start[self.perm], wrapped, as_progress(progress),
+        )
+        res = relative_residuals(fine, x, rhs[self.perm])
+        return SolveResult(x[inverse], iterations, res, bool(np.all(res <= tol * 10)),
+                           time.perf_counter() - t0, setup)
+
+
+def coarse_inverse(dense: np.ndarray) -> np.ndarray:
+    """Inverse of the coarsest operator (float32), by Cholesky: a few ms at 400 x 400.
+
+    A component without paint makes it singular; then Cholesky fails and the
+    pseudo-inverse is used, which maps that component's zero residual to 0.
+    """
+    with _one_blas_thread():
+        c, info = lapack.dpotrf(dense, lower=1)
+        if info == 0:
+            inv, info = lapack.dpotri(c, lower=1)
+        if info != 0:
+            return pinvh(dense).astype(np.float32)
+    inv = np.tril(inv) + np.tril(inv, -1).T  # potri fills the lower triangle only
+    return inv.astype(np.float32)
+
+
+_BLAS = None
+
+
+def _one_blas_thread():
+    """One BLAS thread for tiny dense work: on a busy machine a second thread that is
+    not scheduled turns a 0.3 ms factorisation into 250 ms (measured)."""
+    global _BLAS
+    try:
+        from threadpoolctl import ThreadpoolController
+    except ImportError:  # optional: without it, tiny dense calls just risk the stall
+        return contextlib.nullcontext()
+    if _BLAS is None:
+        _BLAS = ThreadpoolController()
+    return _BLAS.limit(limits=1, user_api="blas")
+
+
+def _diagonal_positions(matrix: sp.csr_matrix) -> np.ndarray:
+    """Index into ``matrix.data`` of each diagonal entry (all must be stored)."""
+    rows = np.repeat(np.arange(matrix.shape[0]), np.diff(matrix.indptr))
+    pos = np.flatnonzero(rows == matrix.indices)
+    if len(pos) != matrix.shape[0]:
+        raise ValueError("every diagonal entry of the Laplacian must be stored")
+    return pos
+
+
+def _aggregation_prolongators(lap: sp.csr_matrix, max_coarse: int) -> list[sp.csr_matrix]:
+    """Smoothed-aggregation prolongators of L plus a small shift (pyamg)."""
+    import pyamg
+
+    diag = lap.diagonal()
+    shifted = (lap + sp.diags(1e-2 * max(float(diag.mean()), 1e-12) * np.ones(lap.shape[0])))
+    ml = pyamg.smoothed_aggregation_solver(
+        shifted.tocsr(), symmetry="hermitian", max_coarse=max_coarse, keep=False,
+        improve_candidates=None,
+    )
+    return [level.P.tocsr() for level in ml.levels[:-1]]
+
+
+def _make_level(a: sp.csr_matrix, diag: np.ndarray | None = None) -> _Level:
+    """Damped Jacobi for ``a``; ``diag`` given means the fine level, where ``rho <= 2``.
+
+    Coarse Galerkin operators need not be diagonally dominant, so there
+    ``rho(D^-1 A)`` is estimated (a few power steps on the small matrix) and
+    the damping reduced if it exceeds 2, keeping the V-cycle positive definite.
+    """
+    fine = diag is not None
+    diag = (a.diagonal() if diag is None else diag).astype(np.float64)
+    safe = np.where(diag > 0, diag, 1.0)
+    omega = JACOBI_OMEGA
+    if not fine and a.shape[0] > 1:
+        omega *= min(1.0, 2.0 / (1.1 * _jacobi_radius(a, safe)))
+    return _Level(a, (omega / safe).astype(np.float32)[:, None])
+
+
+def _jacobi_radius(a: sp.csr_matrix, diag: np.ndarray, steps: int = 15) -> float:
+    """Power-iteration estimate of the spectral radius of ``D^-1 A``."""
+    v = np.random.default_rng(0).random(a.shape[0]) + 0.5
+    rho = 0.0
+    for _ in range(steps):
+        w = (a @ v) / diag
+        rho = float(np.linalg.norm(w) / max(np.linalg.norm(v), 1e-300))
+        v = w
+    return rho
+
+
+def v_cycle(levels: list[_Level], coarsest: np.ndarray, b: np.ndarray,
+            sweeps: int = 1) -> np.ndarray:
+    """One symmetric V(sweeps, sweeps) cycle with damped Jacobi on an (n, C) block."""
+    dtype = b.dtype
+    rhs = [np.ascontiguousarray(b, dtype=np.float32)]
+    xs: list[np.ndarray] = []
+    for lev in levels[:-1]:
+        x = lev.scaled_inv_diag * rhs[-1]  # the first sweep from 0 needs no product
+        for _ in range(sweeps - 1):
+            x += lev.scaled_inv_diag * (rhs[-1] - lev.a @ x)
+        xs.append(x)
+        rhs.append(lev.r @ (rhs[-1] - lev.a @ x))
+    x = coarsest @ rhs[-1]
+    for lev, b_l, x_l in zip(levels[-2::-1], rhs[-2::-1], xs[::-1], strict=True):
+        x_l += lev.p @ x
+        for _ in range(sweeps):
+            x_l += lev.scaled_inv_diag * (b_l - lev.a @ x_l)
+        x = x_l
+    return x.astype(dtype)

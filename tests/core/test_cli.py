@@ -164,3 +164,12 @@ def test_the_headless_demo_recovers_the_ground_truth(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "accuracy against the ground truth 1.000" in r.stdout or "0.99" in r.stdout
     assert (tmp_path / "patches_edited.npz").exists()
+
+
+def test_warm_up_compiles_the_neighbour_search_once():
+    r = run("warm-up")
+    assert r.returncode == 0, r.stderr
+    assert "compiled" in r.stdout
+    from appedit_viz.core.knn import descent_compiled
+
+    assert descent_compiled()

@@ -1,0 +1,193 @@
+"""The benchmark's correctness: the optimised path agrees with the plain baseline.
+
+No timed assertions: speed is what the benchmark itself reports.
+"""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from appedit_viz import bench
+from appedit_viz.core import baseline
+from appedit_viz.core.errors import InputError
+from appedit_viz.core.graph import GraphSettings, graph_from_neighbors
+from appedit_viz.core.propagation import PropagationSettings, Propagator
+from appedit_viz.core.solve import LaplacianMultigrid, coarse_inverse
+from appedit_viz.materials import check_material
+
+
+@pytest.fixture(scope="module")
+def case():
+    ds = bench.clustered_standin(2500, seed=4)
+    return bench.Case("tiny", "stand-in", ds, check_material(ds))
+
+
+@pytest.fixture(scope="module")
+def strokes(case):
+    return bench.make_strokes(case.dataset, count=3)
+
+
+def direct(laplacian, strokes):
+    """Exact influences (C, N) by sparse LU, every component painted."""
+    n = laplacian.shape[0]
+    paint, rhs = np.zeros(n), np.zeros((n, len(strokes)))
+    for c, s in enumerate(strokes):
+        paint[s], rhs[s, c] = 1.0, 1.0
+    return spla.splu((laplacian + sp.diags(paint)).tocsc()).solve(rhs).T
+
+
+def test_standin_is_clustered_valid_and_reproducible(case):
+    again = bench.clustered_standin(2500, seed=4)
+    np.testing.assert_array_equal(case.dataset.params, again.params)
+    assert case.model.check_params(case.dataset.params) is None
+    # Voronoi cells of the texture are shuffled in file order, not contiguous.
+    cells = case.dataset.extras["cell"]
+    assert np.mean(cells[1:] == cells[:-1]) < 0.2
+    assert len(np.unique(cells)) >= 30
+
+
+def test_strokes_are_disjoint_dabs_and_the_added_stroke_extends_constraint_0(case, strokes):
+    assert [len(s) for s in strokes] == [10, 10, 10]
+    assert len(np.unique(np.concatenate(strokes))) == 30
+    ref = np.ones((3, case.dataset.n_samples))
+    more = bench.added_stroke(case, strokes, ref)
+    assert set(strokes[0]) < set(more[0]) and len(more[0]) == 20
+    assert len(np.unique(np.concatenate(more))) == 40
+    assert all(np.array_equal(a, b) for a, b in zip(more[1:], strokes[1:], strict=True))
+
+
+def test_baseline_solves_the_papers_system(case, strokes):
+    feats = baseline.features(case.model, case.dataset.params)
+    z = baseline.weights(*baseline.neighbors(feats, 10))
+    assert abs(z - z.T).max() == 0 and np.diff(z.indptr).min() >= 10
+    u, iterations = baseline.solve(z, strokes, tol=1e-12)
+    exact = direct(bench.baseline_laplacian(z), strokes)
+    np.testing.assert_allclose(u, exact, atol=1e-8)
+    assert min(iterations) > 5
+
+
+def test_optimised_propagation_matches_the_baseline(case, strokes):
+    """Same features, graph and influences as the plain algorithm, to 1e-6."""
+    ds, model = case.dataset, case.model
+    prop = Propagator(ds, model, PropagationSettings(solver="amg", tol=1e-10))
+    inf = prop.influence(bench.make_constraints(model, strokes))
+    feats = baseline.features(model, ds.params)
+    u, _ = baseline.solve(baseline.weights(*baseline.neighbors(feats, 10)), strokes, tol=1e-10)
+    assert np.abs(inf.values - np.clip(u, 0, 1)).max() < 1e-6
+    assert np.all(inf.result.residuals <= 1e-10)
+
+
+def test_multigrid_meets_tol_agrees_with_lu_and_reuses_its_setup(case, strokes):
+    prop = Propagator(case.dataset, case.model)
+    lap = prop.graph().laplacian()
+    mg = LaplacianMultigrid(lap, max_coarse=50)
+    assert len(mg.prolongators) >= 1
+    exact = direct(lap, strokes)
+    for strokes_now in (strokes, strokes[:2]):  # two paints, one hierarchy
+        n = lap.shape[0]
+        paint, rhs = np.zeros(n), np.zeros((n, len(strokes_now)))
+        for c, s in enumerate(strokes_now):
+            paint[s], rhs[s, c] = 1.0, 1.0
+        r = mg.solve(paint, rhs, tol=1e-9)
+        assert np.all(r.residuals <= 1e-9) and r.converged
+        want = exact if len(strokes_now) == 3 else direct(lap, strokes_now)
+        np.testing.assert_allclose(r.solution.T, want, atol=1e-6)
+
+
+def test_multigrid_keeps_an_unpainted_component_at_zero():
+    """Two disjoint blobs, paint in one: the other stays exactly 0 and the solve converges."""
+    rng = np.random.default_rng(0)
+    pts = np.vstack([rng.normal(size=(400, 3)), 50 + rng.normal(size=(400, 3))])
+    idx, dist = baseline.neighbors(pts.astype(np.float32), 8)
+    g = graph_from_neighbors(idx, dist.astype(np.float32), GraphSettings(sigma=2.0))
+    assert g.n_components == 2
+    lap = g.laplacian()
+    paint, rhs = np.zeros(800), np.zeros((800, 1))
+    paint[:5], rhs[:5, 0] = 1.0, 1.0
+    r = LaplacianMultigrid(lap, max_coarse=20).solve(paint, rhs, tol=1e-10)
+    assert np.all(r.solution[400:] == 0.0)
+    np.testing.assert_allclose(r.solution[:400, 0], 1.0, atol=1e-6)  # one constraint: u = 1
+
+
+def test_coarse_inverse_handles_a_singular_block():
+    lap = np.array([[1.0, -1.0], [-1.0, 1.0]])
+    spd = np.array([[2.0, -1.0], [-1.0, 2.0]])
+    block = np.block([[spd, np.zeros((2, 2))], [np.zeros((2, 2)), lap]])
+    inv = coarse_inverse(block)
+    np.testing.assert_allclose(inv[:2, :2], np.linalg.inv(spd), atol=1e-6)
+    assert np.all(np.isfinite(inv))
+
+
+@pytest.fixture(scope="module")
+def measured(case):
+    """The real measurement of the tiny case, minus the two propagate subprocesses."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(bench, "run_process", lambda code, argv, folder: (1.0, 100.0))
+        mp.setattr(bench, "_param_difference", lambda a, b: 0.0)
+        return bench.bench_case(case, 1, lambda msg: None)
+
+
+def test_bench_case_figures_are_complete_and_accurate(case, measured):
+    m = measured["median"]
+    for key in ("ours.features", "ours.graph", "ours.solver_setup", "ours.solve", "ours.added",
+                "ours.edit_value", "ours.alpha_graph", "base.features", "base.graph",
+                "base.solve", "ours.e2e", "base.e2e", "knn.exact", "knn.descent16",
+                "solver.jacobi", "solver.pyamg", "solver.mg5", "solver.mg8"):
+        assert key in m and np.isfinite(m[key]) and m[key] >= 0, key
+    assert m["ours.solve.error"] < 1e-3 and m["ours.added.error"] < 1e-3
+    assert m["solver.mg8.error"] < 1e-6
+    assert m["knn.descent16.recall"] > 0.95
+    assert np.isfinite(m["ours.added.visual"]) and m["ours.added.visual"] <= m["ours.added"]
+    assert measured["info"]["nnz_A"] > case.dataset.n_samples * 10
+
+
+def test_bench_report_has_every_field_and_is_written(tmp_path, monkeypatch, measured):
+    monkeypatch.setattr(bench, "bench_case", lambda case, repeats, log: measured)
+    out = tmp_path / "perf.md"
+    args = SimpleNamespace(sizes=["1200"], large=False, repeats=1, out=str(out), quiet=True)
+    assert bench.run_bench(args) == 0
+    text = out.read_text()
+    for heading in ("## Data", "## Table 1", "## The interactive loop", "## kNN backends",
+                    "## Solvers"):
+        assert heading in text
+    assert "cores" in text and "Command: `appedit-viz bench --sizes 1200 --repeats 1" in text
+    assert "| tiny | stand-in | 2500 |" in text
+    assert text.count("| tiny |") == 29  # one row per figure
+
+
+def test_child_process_peak_is_its_own_not_the_parents(tmp_path):
+    ballast = np.ones(64 * 2**20 // 8)  # make this process visibly larger than a bare python
+    seconds, mb = bench.run_process("x = bytearray(40 * 2**20); x[::4096] = b'1' * len(x[::4096])",
+                                    [], tmp_path)
+    assert seconds > 0 and 40 <= mb < 40 + 200 and ballast.sum() > 0
+    with pytest.raises(RuntimeError, match="failed"):
+        bench.run_process("raise SystemExit(3)", ["x"], tmp_path)
+
+
+def test_bad_arguments_are_one_line_input_errors():
+    with pytest.raises(InputError, match="repeats"):
+        bench.run_bench(SimpleNamespace(sizes=["1000"], large=False, repeats=0, out=None,
+                                        quiet=True))
+    with pytest.raises(InputError, match="unknown dataset 'nope'"):
+        bench.load_case("nope")
+
+
+def test_a_demo_that_fails_falls_back_to_the_standin(monkeypatch):
+    import appedit_viz.plugins as plugins
+
+    def broken(name):
+        def make():
+            raise RuntimeError("not written yet")
+        return make
+
+    monkeypatch.setattr(plugins, "demo_generator", broken)
+    messages = []
+    monkeypatch.setitem(bench.PAPER_SIZES, "maple", 1500)
+    case = bench.load_case("maple", messages.append)
+    assert case.dataset.n_samples == 1500
+    assert "unavailable" in case.source and "not written yet" in messages[0]
