@@ -16,8 +16,18 @@ Frame times come from ``times.json`` (a list, or ``{"times": [...]}``) or
 ``times.txt`` (one number per line), else 0, 1, ..., F-1. Every frame must
 have the same size. Samples are frame-major; ``grid_shape`` is the
 per-frame shape. Writing uses the image layout (16-bit PNG) when ks = 0 and
-rough, f0 are the defaults everywhere, else map-set subfolders; then
+rough, f0 are the defaults everywhere, else map-set subfolders (each with
+its own exact ``appedit_params.npz``, see ``texture_maps``); then
 ``times.json`` (written last).
+
+Bit-exact round trips: the image layout also gets ``appedit_params.npz`` in
+the sequence folder: the float64 parameters (F, rows, cols, 8), normals and
+per-sample extras, and the sha256 of every frame image. A frame whose image
+still has its sha256 takes its exact parameters; an edited frame is decoded.
+Normals and extras are kept only when every frame matched. The npz is
+ignored (all frames decoded) when it is truncated or corrupt, lists other
+frames than the folder holds, has other shapes, or ``max_size`` shrinks the
+frames.
 """
 
 from __future__ import annotations
@@ -29,18 +39,26 @@ from pathlib import Path
 import numpy as np
 
 from appedit_builtins.texture_maps import (
+    EXACT,
     MODEL,
     PARAM_NAMES,
+    Grids,
     TextureMapFormat,
     _check_options,
     box_downsample,
+    exact_extras,
+    exact_params,
+    fits,
     image_files,
     linear_to_srgb,
+    load_exact,
     map_role,
     read_image,
-    read_map_set,
+    read_map_set_extras,
+    sample_extras,
     srgb_to_linear,
     texel_uv,
+    write_exact,
     write_map_set,
     write_png16,
 )
@@ -89,18 +107,48 @@ class SequenceFormat(DatasetFormat):
         max_size = options.get("max_size")
         folders = frame_folders(path)
         if folders:
-            frames = [read_map_set(f, max_size=max_size) for f in folders]
+            frames = [read_map_set_extras(f, max_size=max_size) for f in folders]
             names = folders
         else:
             names = frame_images(path)
             if not names:
                 raise InputError("no frames: neither map-set subfolders nor images", path)
-            frames = [(_image_params(p, max_size), None) for p in names]
+            frames = read_image_frames(path, names, max_size)
         _check_frames([f[0] for f in frames], names)
         return sequence_dataset(frames, read_times(path, len(frames)))
 
     def write(self, path: Path, dataset: MaterialDataset, **options) -> None:
         write_sequence(Path(path), dataset)
+
+
+def read_image_frames(folder: Path, names: list[Path], max_size: int | None) -> list[Grids]:
+    """Each frame from the exact npz while its image is unchanged, else decoded."""
+    loaded = load_exact(folder / EXACT)
+    if loaded is None or [p.name for p in names] != list(loaded[1]):
+        return [(_image_params(p, max_size), None, {}) for p in names]
+    arrays, fresh = loaded
+    params = arrays.get("params")
+    shape = params.shape[1:3] if params is not None and params.ndim == 4 else (0, 0)
+    params = exact_params(arrays, (len(names), *shape, len(PARAM_NAMES)))
+    if params is None or not fits(shape, max_size):
+        return [(_image_params(p, max_size), None, {}) for p in names]
+    frames = [(params[f], None, {}) if fresh[p.name] else (_image_params(p, max_size), None, {})
+              for f, p in enumerate(names)]
+    return _with_frame_extras(frames, arrays, shape) if all(fresh.values()) else frames
+
+
+def _with_frame_extras(frames: list[Grids], arrays: dict[str, np.ndarray],
+                       shape: tuple[int, int]) -> list[Grids]:
+    """Split the npz's normals (F, rows, cols, 3) and extras (F * n, ...) over the frames."""
+    n = shape[0] * shape[1]
+    normals = arrays.get("normals")
+    extras = exact_extras(arrays, len(frames) * n)
+    if extras is None or (normals is not None and (normals.shape != (len(frames), *shape, 3)
+                                                   or normals.dtype.kind != "f")):
+        return frames
+    return [(grid, None if normals is None else normals[f],
+             {k: v[f * n:(f + 1) * n] for k, v in extras.items()})
+            for f, (grid, _, _) in enumerate(frames)]
 
 
 def _image_params(path: Path, max_size: int | None) -> np.ndarray:
@@ -150,17 +198,18 @@ def _parse_times(path: Path) -> np.ndarray:
         raise InputError(f"times are not a list of numbers ({err})") from None
 
 
-def sequence_dataset(frames: list[tuple[np.ndarray, np.ndarray | None]],
-                     times: np.ndarray) -> MaterialDataset:
+def sequence_dataset(frames: list[Grids], times: np.ndarray) -> MaterialDataset:
+    """Frames (params, normals, extras) stacked frame-major; extras all frames share."""
     rows, cols = frames[0][0].shape[:2]
     uv, positions = texel_uv(rows, cols)
     n = rows * cols
-    extras = {}
-    if all(normals is not None for _, normals in frames):
-        extras["normals"] = np.concatenate([normals.reshape(-1, 3) for _, normals in frames])
+    shared = set.intersection(*(set(extras) for _, _, extras in frames))
+    extras = {k: np.concatenate([e[k] for _, _, e in frames]) for k in sorted(shared)}
+    if all(normals is not None for _, normals, _ in frames):
+        extras["normals"] = np.concatenate([normals.reshape(-1, 3) for _, normals, _ in frames])
     return MaterialDataset(
         model=MODEL, param_names=PARAM_NAMES,
-        params=np.concatenate([g.reshape(-1, len(PARAM_NAMES)) for g, _ in frames]),
+        params=np.concatenate([g.reshape(-1, len(PARAM_NAMES)) for g, _, _ in frames]),
         positions=np.tile(positions, (len(frames), 1)),
         frame=np.repeat(np.arange(len(frames)), n), frame_times=times,
         grid_shape=(rows, cols), uv=np.tile(uv, (len(frames), 1)), extras=extras,
@@ -178,17 +227,43 @@ def write_sequence(folder: Path, ds: MaterialDataset) -> None:
                         and np.all(p[:, 7] == DEFAULT_F0))
     _check_target(folder, diffuse_only, ds.n_frames)
     folder.mkdir(parents=True, exist_ok=True)
-    normals = ds.extras.get("normals")
-    for f in range(ds.n_frames):
-        idx = ds.frame_samples(f)
-        grid = p[idx].reshape(*ds.grid_shape, len(PARAM_NAMES))
-        if diffuse_only:
-            write_png16(folder / f"frame_{f:04d}.png", linear_to_srgb(grid[..., :3]))
-        else:
-            n = None if normals is None else normals[idx].reshape(*ds.grid_shape, 3)
-            write_map_set(folder / f"frame_{f:04d}", grid, n)
+    (folder / EXACT).unlink(missing_ok=True)  # never paired with new frames after a crash
+    if diffuse_only:
+        _write_image_frames(folder, ds)
+    else:
+        _write_map_frames(folder, ds)
     times = {"times": [float(t) for t in ds.frame_times]}
     write_text_atomic(folder / "times.json", json.dumps(times, indent=2) + "\n")
+
+
+def _frame_order(ds: MaterialDataset) -> np.ndarray:
+    """Sample indices frame by frame, the order a read gives back."""
+    return np.concatenate([ds.frame_samples(f) for f in range(ds.n_frames)])
+
+
+def _write_image_frames(folder: Path, ds: MaterialDataset) -> None:
+    """16-bit sRGB images, then the exact npz with every image's sha256."""
+    order = _frame_order(ds)
+    grids = ds.params[order].reshape(ds.n_frames, *ds.grid_shape, len(PARAM_NAMES))
+    digests = {f"frame_{f:04d}.png": write_png16(folder / f"frame_{f:04d}.png",
+                                                 linear_to_srgb(grid[..., :3]))
+               for f, grid in enumerate(grids)}
+    arrays = {"params": grids, **sample_extras(ds, order)}
+    normals = ds.extras.get("normals")
+    if normals is not None and normals.shape == (ds.n_samples, 3):
+        arrays["normals"] = np.asarray(normals)[order].reshape(ds.n_frames, *ds.grid_shape, 3)
+    write_exact(folder / EXACT, digests, arrays)
+
+
+def _write_map_frames(folder: Path, ds: MaterialDataset) -> None:
+    normals = ds.extras.get("normals")
+    if normals is not None and normals.shape != (ds.n_samples, 3):
+        normals = None
+    for f in range(ds.n_frames):
+        idx = ds.frame_samples(f)
+        grid = ds.params[idx].reshape(*ds.grid_shape, len(PARAM_NAMES))
+        n = None if normals is None else normals[idx].reshape(*ds.grid_shape, 3)
+        write_map_set(folder / f"frame_{f:04d}", grid, n, sample_extras(ds, idx))
 
 
 def _check_model(ds: MaterialDataset, folder: Path) -> None:

@@ -30,14 +30,23 @@ normal map becomes ``extras["normals"]`` (OpenGL convention; DX maps flip y).
 
 Writing makes 16-bit PNGs: ``diffuse.png`` (kd, sRGB), ``specular.png`` (F0,
 sRGB, for other tools), ``roughness.png`` (sqrt(rough)), ``ks.png``,
-``f0.png`` (linear) and ``normal.png``, then ``appedit_maps.json``, which
-tells the reader to take ks and f0 from their own maps. Round trips are
-exact to the 16-bit quantisation (|error| < 2e-5), not bit-exact; other
-extras and the positions are not kept (they are regenerated from the grid).
+``f0.png`` (linear) and ``normal.png``, then ``appedit_params.npz`` (the
+float64 parameters, the normals and other per-texel extras, exactly, with
+the sha256 of every map written), then ``appedit_maps.json`` (the commit
+point), which tells the reader to take ks and f0 from their own maps.
+
+Reading a folder with ``appedit_maps.json`` takes the exact arrays, so round
+trips are bit-exact, when the npz loads, every map it lists still has its
+sha256, the shapes agree with the sidecar and ``max_size`` does not shrink
+the maps. Otherwise (a map edited in another tool, a truncated or corrupt
+npz) the maps are decoded (|error| < 2e-5 from 16-bit quantisation): the
+npz is only ever a copy of what the maps hold, so damage to it costs the
+last bits, never the material. Positions are regenerated from the grid.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import re
 import struct
@@ -55,6 +64,7 @@ from appedit_viz.core.formats import DatasetFormat
 MODEL = "cook_torrance"
 PARAM_NAMES = ("kd_r", "kd_g", "kd_b", "ks_r", "ks_g", "ks_b", "rough", "f0")
 SIDECAR = "appedit_maps.json"
+EXACT = "appedit_params.npz"  # float64 copy of what the maps hold, with their sha256
 IMAGE_EXTENSIONS = (".exr", ".png", ".tif", ".tiff", ".tga", ".bmp", ".jpg", ".jpeg")
 ROLE_WORDS = {
     "base": ("basecolor", "basecolour", "color", "colour", "albedo", "base"),
@@ -94,8 +104,7 @@ class TextureMapFormat(DatasetFormat):
 
     def read(self, path: Path, **options) -> MaterialDataset:
         _check_options(options, path)
-        params, normals = read_map_set(Path(path), max_size=options.get("max_size"))
-        return grid_dataset(params, normals)
+        return grid_dataset(*read_map_set_extras(Path(path), options.get("max_size")))
 
     def write(self, path: Path, dataset: MaterialDataset, **options) -> None:
         path = Path(path)
@@ -104,7 +113,8 @@ class TextureMapFormat(DatasetFormat):
 
             write_sequence(path, dataset)
             return
-        write_map_set(path, dataset_grid(dataset, path), _grid_normals(dataset))
+        write_map_set(path, dataset_grid(dataset, path), _grid_normals(dataset),
+                      sample_extras(dataset, np.arange(dataset.n_samples)))
 
 
 def _check_options(options: dict, path: Path) -> None:
@@ -338,14 +348,28 @@ def _check_sizes(images: dict[str, MapImage], folder: Path) -> tuple[int, int]:
     return shape
 
 
+Grids = tuple[np.ndarray, "np.ndarray | None", dict[str, np.ndarray]]
+
+
 def read_map_set(folder: Path, max_size: int | None = None) -> tuple[np.ndarray,
                                                                       np.ndarray | None]:
     """(rows, cols, 8) cook_torrance parameters and (rows, cols, 3) normals or None."""
+    return read_map_set_extras(folder, max_size)[:2]
+
+
+def read_map_set_extras(folder: Path, max_size: int | None = None) -> Grids:
+    """Parameters, normals and per-texel extras (only the exact sidecar keeps extras)."""
     if not folder.is_dir():
         raise InputError("no such folder of texture maps", folder)
     sidecar = folder / SIDECAR
     if sidecar.is_file():
-        return _read_written(folder, _load_sidecar(sidecar), max_size)
+        meta = _load_sidecar(sidecar)
+        exact = _exact_map_set(folder, meta, max_size)
+        return exact if exact is not None else (*_read_written(folder, meta, max_size), {})
+    return (*_read_decoded(folder, max_size), {})
+
+
+def _read_decoded(folder: Path, max_size: int | None) -> tuple[np.ndarray, np.ndarray | None]:
     maps = find_maps(folder)
     if "base" not in maps and "diffuse" not in maps:
         raise InputError("no base colour or diffuse map (looked for *color*, *albedo*, "
@@ -398,11 +422,14 @@ def decode_normals(values: np.ndarray, directx: bool) -> np.ndarray:
     return n / length
 
 
-def grid_dataset(params: np.ndarray, normals: np.ndarray | None = None) -> MaterialDataset:
+def grid_dataset(params: np.ndarray, normals: np.ndarray | None = None,
+                 extras: dict[str, np.ndarray] | None = None) -> MaterialDataset:
     """One sample per texel, row-major from the top row."""
     rows, cols = params.shape[:2]
     uv, positions = texel_uv(rows, cols)
-    extras = {} if normals is None else {"normals": normals.reshape(-1, 3)}
+    extras = dict(extras or {})
+    if normals is not None:
+        extras["normals"] = normals.reshape(-1, 3)
     return MaterialDataset(model=MODEL, param_names=PARAM_NAMES,
                            params=params.reshape(-1, len(PARAM_NAMES)), positions=positions,
                            grid_shape=(rows, cols), uv=uv, extras=extras)
@@ -468,8 +495,8 @@ def _grid_normals(ds: MaterialDataset) -> np.ndarray | None:
     return n.reshape(*ds.grid_shape, 3)
 
 
-def write_png16(path: Path, values: np.ndarray) -> None:
-    """Values in [0, 1] (H, W) or (H, W, 3) as a 16-bit PNG, atomically."""
+def write_png16(path: Path, values: np.ndarray) -> str:
+    """Values in [0, 1] (H, W) or (H, W, 3) as a 16-bit PNG, atomically; its sha256."""
     v = np.clip(values, 0.0, 1.0)
     codes = np.round(v * 65535).astype(">u2")
     height, width = codes.shape[:2]
@@ -481,6 +508,7 @@ def write_png16(path: Path, values: np.ndarray) -> None:
             + _chunk(b"IDAT", zlib.compress(raw.tobytes(), 6)) + _chunk(b"IEND", b""))
     with atomic_path(path) as tmp:
         tmp.write_bytes(blob)
+    return hashlib.sha256(blob).hexdigest()
 
 
 def _chunk(kind: bytes, data: bytes) -> bytes:
@@ -488,21 +516,119 @@ def _chunk(kind: bytes, data: bytes) -> bytes:
     return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", crc)
 
 
-def write_map_set(folder: Path, params: np.ndarray, normals: np.ndarray | None = None) -> None:
-    """The 16-bit PNG maps, then the sidecar (written last: the commit point)."""
+def write_map_set(folder: Path, params: np.ndarray, normals: np.ndarray | None = None,
+                  extras: dict[str, np.ndarray] | None = None) -> None:
+    """The 16-bit PNG maps, the exact npz, then the sidecar (written last: the commit point).
+
+    A stale npz goes first, so a crash half-way never pairs it with new maps.
+    """
     kd, ks, rough, f0 = params[..., 0:3], params[..., 3:6], params[..., 6], params[..., 7]
     folder.mkdir(parents=True, exist_ok=True)
-    write_png16(folder / WRITTEN["kd"], linear_to_srgb(kd))
-    write_png16(folder / WRITTEN["specular"], linear_to_srgb(ks * f0[..., None]))
-    write_png16(folder / WRITTEN["rough"], np.sqrt(rough))
-    write_png16(folder / WRITTEN["ks"], ks)
-    write_png16(folder / WRITTEN["f0"], f0)
-    maps = {k: v for k, v in WRITTEN.items() if k != "normal"}
+    (folder / EXACT).unlink(missing_ok=True)
+    images = {"kd": linear_to_srgb(kd), "specular": linear_to_srgb(ks * f0[..., None]),
+              "rough": np.sqrt(rough), "ks": ks, "f0": f0}
     if normals is not None:
-        write_png16(folder / WRITTEN["normal"], (normals + 1.0) / 2.0)
-        maps["normal"] = WRITTEN["normal"]
+        images["normal"] = (normals + 1.0) / 2.0
+    maps = {k: WRITTEN[k] for k in images}
+    digests = {WRITTEN[k]: write_png16(folder / WRITTEN[k], v) for k, v in images.items()}
+    arrays = {"params": np.asarray(params, dtype=np.float64), **(extras or {})}
+    if normals is not None:
+        arrays["normals"] = np.asarray(normals)
+    write_exact(folder / EXACT, digests, arrays)
     meta = {"written_by": "appedit-viz texture_maps", "version": 1, "model": MODEL,
             "param_names": list(PARAM_NAMES), "shape": list(params.shape[:2]), "maps": maps,
+            "exact": EXACT,
             "encoding": "16-bit PNG; diffuse and specular sRGB; roughness = sqrt(rough); "
                         "ks, f0 linear; normal = (n + 1) / 2, OpenGL convention"}
     write_text_atomic(folder / SIDECAR, json.dumps(meta, indent=2) + "\n")
+
+
+# -- the exact sidecar: float64 arrays + the sha256 of the maps they came with ------
+
+EXTRA_PREFIX = "extra_"
+
+
+def sample_extras(ds: MaterialDataset, idx: np.ndarray) -> dict[str, np.ndarray]:
+    """Per-sample extras (but normals) of samples ``idx``, keyed for the npz.
+
+    Object arrays would need pickle (never loaded) and other-shaped extras
+    have no texel to belong to; both are dropped.
+    """
+    return {EXTRA_PREFIX + k: np.asarray(v)[idx] for k, v in ds.extras.items()
+            if k != "normals" and np.ndim(v) >= 1 and len(v) == ds.n_samples
+            and np.asarray(v).dtype.kind in "biufcU"}
+
+
+def write_exact(path: Path, digests: dict[str, str], arrays: dict[str, np.ndarray]) -> None:
+    """``arrays`` plus ``map_names``/``map_sha256`` as one npz, atomically."""
+    names = sorted(digests)
+    payload = {**arrays, "map_names": np.array(names, dtype=str),
+               "map_sha256": np.array([digests[n] for n in names], dtype=str)}
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        np.savez_compressed(fh, **payload)  # deflate: 92 MB -> 3.4 MB on Metal030 1K
+
+
+def file_sha256(path: Path) -> str | None:
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError:
+        return None
+
+
+def load_exact(path: Path) -> tuple[dict[str, np.ndarray], dict[str, bool]] | None:
+    """(arrays, map name -> its sha256 still matches), or None if absent or unreadable."""
+    if not path.is_file():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            arrays = {k: npz[k] for k in npz.files}
+    except Exception:  # truncated zip, bad CRC, bad header, pickled data: decode the maps
+        return None
+    names, digests = arrays.pop("map_names", None), arrays.pop("map_sha256", None)
+    if (names is None or digests is None or names.ndim != 1 or names.shape != digests.shape
+            or names.dtype.kind != "U" or digests.dtype.kind != "U"):
+        return None
+    fresh = {str(n): Path(str(n)).name == str(n) and file_sha256(path.parent / str(n)) == str(d)
+             for n, d in zip(names, digests, strict=True)}
+    return arrays, fresh
+
+
+def exact_params(arrays: dict[str, np.ndarray], shape: tuple[int, ...]) -> np.ndarray | None:
+    """``arrays["params"]`` if it is finite float64 of ``shape``, else None."""
+    p = arrays.get("params")
+    ok = p is not None and p.dtype == np.float64 and p.shape == shape and np.isfinite(p).all()
+    return p if ok else None
+
+
+def exact_extras(arrays: dict[str, np.ndarray], n: int) -> dict[str, np.ndarray] | None:
+    """The per-sample extras (prefix removed) if every one has ``n`` rows, else None."""
+    extras = {k[len(EXTRA_PREFIX):]: v for k, v in arrays.items() if k.startswith(EXTRA_PREFIX)}
+    return extras if all(v.ndim >= 1 and len(v) == n for v in extras.values()) else None
+
+
+def fits(shape: tuple[int, int], max_size: int | None) -> bool:
+    """True when ``max_size`` leaves a grid of ``shape`` as it is."""
+    return max_size is None or max(shape) <= max_size
+
+
+def _exact_map_set(folder: Path, meta: dict, max_size: int | None) -> Grids | None:
+    """The npz's arrays when they are still what the maps hold, else None (decode)."""
+    shape = meta.get("shape")
+    if not (isinstance(shape, list) and len(shape) == 2
+            and all(isinstance(v, int) and v > 0 for v in shape)) or not fits(shape, max_size):
+        return None
+    loaded = load_exact(folder / EXACT)
+    if loaded is None:
+        return None
+    arrays, fresh = loaded
+    if not all(fresh.values()) or not {str(v) for v in meta["maps"].values()} <= set(fresh):
+        return None
+    rows, cols = shape
+    params = exact_params(arrays, (rows, cols, len(PARAM_NAMES)))
+    extras = exact_extras(arrays, rows * cols)
+    normals = arrays.get("normals")
+    good_normals = (normals is None) == ("normal" not in meta["maps"]) and (
+        normals is None or (normals.shape == (rows, cols, 3) and normals.dtype.kind == "f"))
+    if params is None or extras is None or not good_normals:
+        return None
+    return params, normals, extras

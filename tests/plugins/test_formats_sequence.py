@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import imageio.v3 as iio
 import numpy as np
 import pytest
 
+from appedit_builtins.cook_torrance import CookTorranceModel
 from appedit_builtins.sequence import SequenceFormat, natural_key
-from appedit_builtins.texture_maps import srgb_to_linear
+from appedit_builtins.texture_maps import EXACT, srgb_to_linear
+from appedit_viz.core.edits import Constraint, EditPlan, parse_edit
 from appedit_viz.core.errors import InputError
 from appedit_viz.materials import load_material, save_material
 from appedit_viz.plugins import format_for
@@ -82,9 +85,10 @@ def test_round_trip_keeps_the_layout(tmp_path, layout):
     written = sorted(p.name for p in (tmp_path / "out").iterdir())
     frames = ["frame_0000.png", "frame_0001.png"] if layout == "images" else [
         "frame_0000", "frame_0001"]
-    assert written == frames + ["times.json"]
+    exact = ["appedit_params.npz"] if layout == "images" else []  # maps: one per frame
+    assert written == exact + frames + ["times.json"]
     back, _ = load_material(tmp_path / "out")
-    assert np.abs(back.params - ds.params).max() < 2e-5
+    assert np.array_equal(back.params, ds.params)
     assert np.array_equal(back.frame, ds.frame) and np.array_equal(back.uv, ds.uv)
     np.testing.assert_array_equal(back.frame_times, ds.frame_times)
 
@@ -126,3 +130,73 @@ def test_missing_map_in_one_frame_names_that_frame(tmp_path):
     (seq / "f0" / "roughness.png").write_bytes(b"\x89PNG\r\n\x1a\n broken")
     with pytest.raises(InputError, match=r"f0/roughness\.png: cannot be read as an image"):
         SequenceFormat().read(seq)
+
+
+def unit_normals(n: int, seed: int = 5) -> np.ndarray:
+    v = np.random.default_rng(seed).normal(size=(n, 3))
+    return v / np.linalg.norm(v, axis=1, keepdims=True)
+
+
+def edited(ds, spec: dict, seed: int = 4):
+    """``spec`` propagated with random influences to the first half of the samples."""
+    model = CookTorranceModel()
+    u = np.zeros((1, ds.n_samples))
+    u[0, : ds.n_samples // 2] = np.random.default_rng(seed).uniform(0.1, 1.0, ds.n_samples // 2)
+    params = EditPlan(model, [Constraint("c", [0], parse_edit(model, spec))]).apply(ds.params, u)
+    extras = {"normals": unit_normals(ds.n_samples), "labels": ds.frame.astype(np.uint8) * 3}
+    return replace(ds, params=params, extras=extras)
+
+
+@pytest.mark.parametrize(("layout", "spec"), [("images", {"kd": {"scale": 0.6}}),
+                                              ("maps", {"rough": {"scale": 1.7}})])
+def test_edited_round_trip_is_bit_exact(tmp_path, layout, spec):
+    seq = tmp_path / "seq"
+    if layout == "images":
+        image_frames(seq, ["a0.png", "a1.png", "a2.png"])
+    else:
+        map_frames(seq, ["a0", "a1", "a2"])
+    ds = SequenceFormat().read(seq)
+    ed = edited(ds, spec)
+    assert not np.array_equal(ed.params, ds.params)
+    SequenceFormat().write(tmp_path / "out", ed)
+    assert (tmp_path / "out" / ("" if layout == "images" else "frame_0002") / EXACT).is_file()
+    back = SequenceFormat().read(tmp_path / "out")
+    assert np.array_equal(back.params, ed.params)
+    n = ds.n_samples // 2
+    assert np.array_equal(back.params[n:], ds.params[n:])  # unedited: the source's bits
+    assert np.array_equal(back.extras["normals"], ed.extras["normals"])
+    assert back.extras["labels"].dtype == np.uint8
+    assert np.array_equal(back.extras["labels"], ed.extras["labels"])
+
+
+def test_a_frame_image_edited_elsewhere_is_decoded(tmp_path):
+    seq = tmp_path / "seq"
+    image_frames(seq, ["a0.png", "a1.png"])
+    ds = edited(SequenceFormat().read(seq), {"kd": {"scale": 0.6}})
+    out = tmp_path / "out"
+    SequenceFormat().write(out, ds)
+    new = image_frames(out, ["frame_0001.png"], seed=9)[0]  # 8-bit, other pixels
+    back = SequenceFormat().read(out)
+    assert np.array_equal(back.params[back.frame == 0], ds.params[ds.frame == 0])  # exact
+    np.testing.assert_allclose(back.params[back.frame == 1, :3],
+                               srgb_to_linear(new.reshape(-1, 3) / 255.0), atol=1e-12)
+    assert "normals" not in back.extras  # extras only when every frame matched
+
+
+@pytest.mark.parametrize("damage", ["truncate", "garbage", "rename"])
+def test_damaged_or_stale_npz_decodes_every_frame(tmp_path, damage):
+    seq = tmp_path / "seq"
+    image_frames(seq, ["a0.png", "a1.png"])
+    ds = edited(SequenceFormat().read(seq), {"kd": {"scale": 0.6}})
+    out = tmp_path / "out"
+    SequenceFormat().write(out, ds)
+    npz = out / EXACT
+    if damage == "truncate":
+        npz.write_bytes(npz.read_bytes()[:-40])
+    elif damage == "garbage":
+        npz.write_bytes(b"PK\x03\x04 not a zip")
+    else:  # the npz lists frame_0001.png, which is no longer there
+        (out / "frame_0001.png").rename(out / "frame_0002.png")
+    back = SequenceFormat().read(out)
+    assert not np.array_equal(back.params, ds.params) and "normals" not in back.extras
+    assert np.abs(back.params - ds.params).max() < 2e-5  # the 16-bit images

@@ -2,14 +2,19 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
+import zipfile
+from dataclasses import replace
 from pathlib import Path
 
 import imageio.v3 as iio
 import numpy as np
 import pytest
 
+from appedit_builtins.cook_torrance import CookTorranceModel
 from appedit_builtins.texture_maps import (
+    EXACT,
     LUMA,
     TextureMapFormat,
     map_role,
@@ -17,6 +22,7 @@ from appedit_builtins.texture_maps import (
     srgb_to_linear,
     write_png16,
 )
+from appedit_viz.core.edits import Constraint, EditPlan, parse_edit
 from appedit_viz.core.errors import InputError
 from appedit_viz.materials import check_material, load_material
 from appedit_viz.plugins import format_for
@@ -96,26 +102,138 @@ def test_bad_options_are_input_errors(tmp_path):
         TextureMapFormat().read(tmp_path, size=4)
 
 
-def test_round_trip_through_16bit_pngs_and_sidecar(tmp_path):
-    rng = np.random.default_rng(0)
-    rows, cols = 5, 7
-    (tmp_path / "src").mkdir()
-    write8(tmp_path / "src" / "x_color.png", rng.integers(0, 256, (rows, cols, 3)))
-    write8(tmp_path / "src" / "x_metalness.png", rng.integers(0, 256, (rows, cols)))
-    write8(tmp_path / "src" / "x_roughness.png", rng.integers(0, 256, (rows, cols)))
-    write8(tmp_path / "src" / "x_normal.png", rng.integers(0, 256, (rows, cols, 3)))
+def metal_set(folder: Path, rows: int = 5, cols: int = 7, seed: int = 0) -> None:
+    """A metalness map set whose kd = base (1 - metal) is off the 16-bit grid."""
+    rng = np.random.default_rng(seed)
+    folder.mkdir(parents=True)
+    write8(folder / "x_color.png", rng.integers(0, 256, (rows, cols, 3)))
+    write8(folder / "x_metalness.png", rng.integers(0, 256, (rows, cols)))
+    write8(folder / "x_roughness.png", rng.integers(0, 256, (rows, cols)))
+    write8(folder / "x_normal.png", rng.integers(0, 256, (rows, cols, 3)))
+
+
+def decoded(folder: Path):
+    """What the maps alone give: the npz moved away for the read, then put back."""
+    npz = folder / EXACT
+    npz.rename(folder / "moved.bin")
+    try:
+        return TextureMapFormat().read(folder)
+    finally:
+        (folder / "moved.bin").rename(npz)
+
+
+def test_round_trip_is_bit_exact_through_the_npz(tmp_path):
+    metal_set(tmp_path / "src")
     fmt = TextureMapFormat()
     ds = fmt.read(tmp_path / "src")
     fmt.write(tmp_path / "out", ds)
     meta = json.loads((tmp_path / "out" / "appedit_maps.json").read_text())
-    assert meta["shape"] == [rows, cols]
+    assert meta["shape"] == [5, 7] and meta["exact"] == EXACT
     back = fmt.read(tmp_path / "out")
     assert back.grid_shape == ds.grid_shape
-    err = np.abs(back.params - ds.params).max(axis=0)
-    assert err.max() < 2e-5, err
-    assert np.abs(back.extras["normals"] - ds.extras["normals"]).max() < 5e-5
+    assert np.array_equal(back.params, ds.params)
+    assert np.array_equal(back.extras["normals"], ds.extras["normals"])
     assert np.array_equal(back.uv, ds.uv) and np.array_equal(back.positions, ds.positions)
+    with np.load(tmp_path / "out" / EXACT) as npz:  # one sha256 per map written
+        digests = dict(zip(npz["map_names"], npz["map_sha256"], strict=True))
+    assert sorted(digests) == sorted(meta["maps"].values())
+    for name, digest in digests.items():
+        assert hashlib.sha256((tmp_path / "out" / name).read_bytes()).hexdigest() == digest
+    # the maps alone: 16-bit accurate, and the test data is not on that grid
+    maps_only = decoded(tmp_path / "out")
+    assert not np.array_equal(maps_only.params, ds.params)
+    assert np.abs(maps_only.params - ds.params).max() < 2e-5
+    assert np.abs(maps_only.extras["normals"] - ds.extras["normals"]).max() < 5e-5
     assert iio.imread(tmp_path / "out" / "roughness.png").dtype == np.uint16
+
+
+def test_edited_round_trip_is_bit_exact_and_keeps_extras(tmp_path):
+    metal_set(tmp_path / "src", rows=6, cols=6, seed=3)
+    fmt = TextureMapFormat()
+    ds = fmt.read(tmp_path / "src")
+    model = CookTorranceModel()
+    spec = {"kd": {"scale": 0.7}, "rough": {"scale": 1.3}}
+    con = Constraint("c", [0, 1], parse_edit(model, spec))
+    influence = np.zeros((1, ds.n_samples))
+    influence[0, :20] = np.linspace(1.0, 0.05, 20)  # samples 20.. stay unedited
+    edited = replace(ds, params=EditPlan(model, [con]).apply(ds.params, influence),
+                     extras={**ds.extras, "labels": np.arange(ds.n_samples, dtype=np.int16)})
+    assert not np.array_equal(edited.params[:20], ds.params[:20])
+    fmt.write(tmp_path / "out", edited)
+    back = fmt.read(tmp_path / "out")
+    assert np.array_equal(back.params, edited.params)
+    assert np.array_equal(back.params[20:], ds.params[20:])  # unedited: the source's bits
+    assert np.array_equal(back.extras["normals"], ds.extras["normals"])
+    assert back.extras["labels"].dtype == np.int16
+    assert np.array_equal(back.extras["labels"], np.arange(36))
+
+
+def test_map_edited_in_another_tool_wins(tmp_path):
+    metal_set(tmp_path / "src")
+    fmt = TextureMapFormat()
+    ds = fmt.read(tmp_path / "src")
+    fmt.write(tmp_path / "out", ds)
+    write8(tmp_path / "out" / "roughness.png", np.full((5, 7), 128))  # 8-bit, other pixels
+    back = fmt.read(tmp_path / "out")
+    np.testing.assert_allclose(back.params[:, 6], (128 / 255) ** 2, atol=1e-12)
+    assert np.abs(back.params[:, :6] - ds.params[:, :6]).max() < 2e-5  # decoded, not exact
+    assert not np.array_equal(back.params[:, :6], ds.params[:, :6])
+    assert "labels" not in back.extras and back.extras["normals"].shape == (35, 3)
+
+
+def _truncate(npz: Path) -> None:
+    npz.write_bytes(npz.read_bytes()[:300])
+
+
+def _garble(npz: Path) -> None:
+    """One flipped bit inside the compressed params: a zip CRC (or deflate) error."""
+    with zipfile.ZipFile(npz) as z:
+        info = z.getinfo("params.npy")
+    blob = bytearray(npz.read_bytes())
+    at = info.header_offset  # the local header's own name and extra lengths
+    data = at + 30 + int.from_bytes(blob[at + 26:at + 28], "little") + int.from_bytes(
+        blob[at + 28:at + 30], "little")
+    blob[data + info.compress_size // 2] ^= 0x01
+    npz.write_bytes(bytes(blob))
+
+
+def _other_shape(npz: Path) -> None:
+    with np.load(npz) as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays["params"] = arrays["params"][:4]
+    np.savez(npz, **arrays)
+
+
+def _pickled(npz: Path) -> None:
+    with np.load(npz) as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays["params"] = np.array([object()], dtype=object)
+    np.savez(npz, **arrays)
+
+
+@pytest.mark.parametrize("damage", [_truncate, _garble, _other_shape, _pickled])
+def test_damaged_npz_falls_back_to_the_maps(tmp_path, damage):
+    metal_set(tmp_path / "src")
+    fmt = TextureMapFormat()
+    ds = fmt.read(tmp_path / "src")
+    fmt.write(tmp_path / "out", ds)
+    expected = decoded(tmp_path / "out")
+    damage(tmp_path / "out" / EXACT)
+    back = fmt.read(tmp_path / "out")
+    assert np.array_equal(back.params, expected.params)
+    assert np.array_equal(back.extras["normals"], expected.extras["normals"])
+
+
+def test_max_size_uses_the_npz_only_when_nothing_shrinks(tmp_path):
+    metal_set(tmp_path / "src", rows=4, cols=6)
+    fmt = TextureMapFormat()
+    ds = fmt.read(tmp_path / "src")
+    fmt.write(tmp_path / "out", ds)
+    assert np.array_equal(fmt.read(tmp_path / "out", max_size=6).params, ds.params)
+    small = fmt.read(tmp_path / "out", max_size=3)
+    assert small.grid_shape == (2, 3)
+    kd = ds.params[:, :3].reshape(2, 2, 3, 2, 3).mean(axis=(1, 3)).reshape(-1, 3)
+    assert np.abs(small.params[:, :3] - kd).max() < 2e-5  # box filter of the decoded maps
 
 
 def test_png16_reader_undoes_every_filter(tmp_path):
@@ -192,7 +310,7 @@ def test_writing_another_model_is_an_input_error(tmp_path):
 
 
 @pytest.mark.skipif(not METAL030.is_dir(), reason="shared ambientCG data not available")
-def test_ambientcg_metal030_through_the_real_reader():
+def test_ambientcg_metal030_through_the_real_reader(tmp_path):
     assert format_for(METAL030).name == "texture_maps"
     ds, model = load_material(METAL030)
     assert model.name == "cook_torrance" and ds.grid_shape == (1024, 1024)
@@ -213,3 +331,7 @@ def test_ambientcg_metal030_through_the_real_reader():
     small = TextureMapFormat().read(METAL030, max_size=100)
     assert small.grid_shape == (93, 93)  # 1024 / ceil(1024 / 100) = 93 blocks of 11
     assert check_material(small).name == "cook_torrance"
+    TextureMapFormat().write(tmp_path / "out", small)  # bit-exact through the npz
+    back = TextureMapFormat().read(tmp_path / "out")
+    assert np.array_equal(back.params, small.params)
+    assert np.array_equal(back.extras["normals"], small.extras["normals"])
