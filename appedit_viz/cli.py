@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from appedit_viz import __version__
-from appedit_viz.core.atomic import write_text_atomic
+from appedit_viz.core.atomic import check_writable, write_text_atomic
 from appedit_viz.core.editfile import load_edit_file
 from appedit_viz.core.errors import Cancelled, InputError
 from appedit_viz.core.graph import GraphSettings
@@ -25,7 +25,7 @@ from appedit_viz.core.knn import BACKENDS
 from appedit_viz.core.propagation import PropagationSettings, Propagator
 from appedit_viz.core.solve import DEFAULT_TOL, SOLVERS
 from appedit_viz.materials import check_material, load_material, save_material
-from appedit_viz.plugins import REGISTRY, demo_generator
+from appedit_viz.plugins import REGISTRY, demo_generator, format_for
 
 EXIT_INPUT = 2
 
@@ -51,12 +51,20 @@ class ProgressPrinter:
 
 # -- commands -------------------------------------------------------------------
 def cmd_propagate(args) -> int:
+    writer = format_for(args.out, writing=True)  # fail now, not after the solve
+    check_writable(args.out, folder_ok="" in writer.extensions)
+    for extra in (args.influence, args.report):
+        if extra:
+            check_writable(extra)
     dataset, model = load_material(args.input)
     edit_file = load_edit_file(args.edits, model, dataset.n_samples)
     file_settings = edit_file.settings
     settings = _settings(args, file_settings, Path(args.edits))
     prop = Propagator(dataset, model, settings)
-    edited, influence, report = prop.run(edit_file.constraints, ProgressPrinter(args.quiet))
+    try:
+        edited, influence, report = prop.run(edit_file.constraints, ProgressPrinter(args.quiet))
+    except InputError as err:
+        raise err.with_path(args.input) from None
     save_material(args.out, edited)
     if args.influence:
         write_arrays_npz(args.influence, influence=influence.values.astype(np.float32),
@@ -67,26 +75,54 @@ def cmd_propagate(args) -> int:
     return 0
 
 
+SETTING_TYPES = {"neighbors": int, "alpha": float, "transfer": str, "sigma": float,
+                 "solver": str, "tol": float}
+
+
 def _settings(args, file_settings: dict, source: Path) -> PropagationSettings:
-    """Command-line flags override the edit file, which overrides defaults."""
+    """Command-line flags override the edit file, which overrides defaults.
+
+    Values are type-checked strictly (``true`` is not a neighbour count) and a
+    bad value is blamed on where it came from: the flag or the edit file.
+    """
+    origin: dict[str, tuple[object, str, Path | None]] = {}
+    for name in SETTING_TYPES:
+        if getattr(args, name, None) is not None:
+            origin[name] = (getattr(args, name), f"--{name}", None)
+        elif name in file_settings:
+            origin[name] = (file_settings[name], f"'{name}'", source)
+
     def pick(name, default):
-        flag = getattr(args, name, None)
-        return flag if flag is not None else file_settings.get(name, default)
+        if name not in origin:
+            return default
+        raw, label, path = origin[name]
+        kind = SETTING_TYPES[name]
+        numeric = isinstance(raw, int | float) and not isinstance(raw, bool)
+        ok = {int: isinstance(raw, int) and not isinstance(raw, bool),
+              float: numeric, str: isinstance(raw, str)}[kind]
+        if not ok:
+            raise InputError(f"{label} must be {kind.__name__ if kind is not float else 'a number'}"
+                             f", got {raw!r}", path)
+        return kind(raw)
+
+    def blame(err: ValueError, name: str):
+        _, label, path = origin.get(name, (None, name, None))
+        return InputError(f"{label}: {err}", path)
 
     try:
         graph = GraphSettings(
-            neighbors=int(pick("neighbors", 10)), alpha=float(pick("alpha", 0.0)),
-            transfer=str(pick("transfer", "gaussian")), sigma=float(pick("sigma", 1.0)),
+            neighbors=pick("neighbors", 10), alpha=pick("alpha", 0.0),
+            transfer=pick("transfer", "gaussian"), sigma=pick("sigma", 1.0),
             knn=getattr(args, "knn", None) or "auto",
         )
-        solver = {"cg": "jacobi"}.get(pick("solver", "amg"), pick("solver", "amg"))
-        if solver not in SOLVERS:
-            raise ValueError(f"unknown solver '{solver}' (choose cg, amg or direct)")
-        tol = float(pick("tol", DEFAULT_TOL))
-        if not 0 < tol < 1:
-            raise ValueError(f"tol must be in (0, 1), got {tol}")
-    except (TypeError, ValueError) as err:
-        raise InputError(str(err), source) from None
+    except ValueError as err:
+        raise blame(err, str(err).split()[0]) from None
+    solver = {"cg": "jacobi"}.get(pick("solver", "amg"), pick("solver", "amg"))
+    if solver not in SOLVERS:
+        raise blame(ValueError(f"unknown solver '{solver}' (choose cg, amg or direct)"), "solver")
+    tol = pick("tol", DEFAULT_TOL)
+    if not 0 < tol < 1:
+        raise blame(ValueError(f"must be in (0, 1), got {tol}"), "tol")
     return PropagationSettings(graph=graph, solver=solver, tol=tol)
 
 
@@ -147,6 +183,8 @@ def cmd_info(args) -> int:
 
 
 def cmd_demo(args) -> int:
+    writer = format_for(args.out, writing=True)
+    check_writable(args.out, folder_ok="" in writer.extensions)
     make = demo_generator(args.name)
     options = {}
     if args.seed is not None:
@@ -204,7 +242,7 @@ def cmd_headless_demo(args) -> int:
     """Propagate the built-in demo and print the report (the run command's fallback)."""
     from appedit_viz.demo_session import run_headless_demo
 
-    return run_headless_demo(args.out_dir, quiet=args.quiet)
+    return run_headless_demo(args.out_dir)
 
 
 # -- parser ---------------------------------------------------------------------

@@ -35,7 +35,7 @@ def demo_strokes(dataset) -> list[Constraint]:
     ]
 
 
-def run_headless_demo(out_dir: str | None = None, quiet: bool = False) -> int:
+def run_headless_demo(out_dir: str | None = None) -> int:
     out = Path(out_dir) if out_dir else Path(tempfile.mkdtemp(prefix="appedit-demo-"))
     out.mkdir(parents=True, exist_ok=True)
     dataset = demo_generator("patches")()

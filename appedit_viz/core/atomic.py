@@ -8,6 +8,8 @@ import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
+from appedit_viz.core.errors import InputError
+
 
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[Path]:
@@ -17,11 +19,15 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
     that look at the extension behave.
     """
     target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(
-        prefix=f".{target.name}.", suffix=suffix or "".join(target.suffixes) or ".tmp",
-        dir=target.parent,
-    )
+    check_writable(target, folder_ok=False)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(
+            prefix=f".{target.name}.", suffix=suffix or "".join(target.suffixes) or ".tmp",
+            dir=target.parent,
+        )
+    except OSError as err:
+        raise InputError(f"cannot be written ({err.strerror or err})", target) from None
     os.close(fd)
     tmp_path = Path(tmp)
     os.chmod(tmp_path, 0o666 & ~_umask())  # mkstemp makes 0600; outputs get the usual mode
@@ -32,6 +38,20 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
         with contextlib.suppress(FileNotFoundError):
             tmp_path.unlink()
         raise
+
+
+def check_writable(path: str | os.PathLike, folder_ok: bool = False) -> None:
+    """Raise InputError now if ``path`` cannot be written, before any long work."""
+    target = Path(path)
+    if target.is_dir() and not folder_ok:
+        raise InputError("is a folder, not a file", target)
+    parent = target.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise InputError(f"cannot be created: {parent} is not a folder", target)
+    if not os.access(parent, os.W_OK):
+        raise InputError("cannot be written (permission denied)", target)
 
 
 def _umask() -> int:

@@ -212,7 +212,3 @@ class EditPlan:
             out[:, index] = np.where(new != old, clamped, old)
         return out
 
-
-def apply_edits(model, params, influence, constraints) -> np.ndarray:
-    """``e_i = sum_c g_c u_ci`` applied to every sample's parameters."""
-    return EditPlan(model, constraints).apply(params, influence)

@@ -1,9 +1,16 @@
 """Appearance features (paper Sec. 4, Eq. 1 and 2).
 
-Each sample's feature vector is ``sqrt(rho(wi_s, wo_s) * cos(theta_i_s))`` per
-RGB channel over S random direction pairs, so that squared Euclidean
-distance is a Monte Carlo estimate of the cosine-weighted L2 distance between
-BRDFs. PCA keeps the leading components; the result is scaled so the largest
+Each sample's feature vector holds, per RGB channel and for S random
+direction pairs, either
+
+* ``sqrt(rho * cos(theta_i))`` (``transform="sqrt"``, the default, as the
+  work order specifies): a variance-stabilising transform that compresses
+  highlights and spreads dark colours, or
+* ``rho * sqrt(cos(theta_i))`` (``transform="linear"``): the vector whose
+  squared Euclidean distance is exactly the Monte Carlo estimate of the
+  paper's distance, sum_s (rho_i - rho_j)^2 cos(theta_i) (Sec. 4).
+
+PCA keeps the leading components; the result is scaled so the largest
 pairwise distance in the dataset is about 1.
 
 Memory stays O(N x dims): the (N, 3S) matrix is never held; it is produced
@@ -42,11 +49,23 @@ def sample_direction_pairs(n: int = DEFAULT_DIRECTIONS, seed: int = DEFAULT_SEED
     return hemisphere(n), hemisphere(n)
 
 
-def raw_features(model: BRDFModel, params: np.ndarray, wi: np.ndarray, wo: np.ndarray):
+TRANSFORMS = ("sqrt", "linear")
+
+
+def raw_features(
+    model: BRDFModel, params: np.ndarray, wi: np.ndarray, wo: np.ndarray,
+    transform: str = "sqrt",
+):
     """The unreduced feature matrix (N, 3S) for a chunk of samples (Eq. 1)."""
-    rho = model.evaluate(params, wi, wo)  # (N, S, 3)
-    weighted = np.maximum(rho, 0.0) * wi[None, :, 2, None]
-    return np.sqrt(weighted).reshape(len(params), -1)
+    rho = np.maximum(model.evaluate(params, wi, wo), 0.0)  # (N, S, 3)
+    cos = wi[None, :, 2, None]
+    if transform == "sqrt":
+        out = np.sqrt(rho * cos)
+    elif transform == "linear":
+        out = rho * np.sqrt(cos)
+    else:
+        raise ValueError(f"unknown feature transform '{transform}', choose from {TRANSFORMS}")
+    return out.reshape(len(params), -1)
 
 
 @dataclass
@@ -60,6 +79,7 @@ class Features:
     explained: np.ndarray  # (D,) fraction of variance per kept component
     n_directions: int
     seed: int
+    transform: str = "sqrt"
 
     @property
     def n_components(self) -> int:
@@ -73,8 +93,11 @@ def compute_features(
     n_components: int = DEFAULT_COMPONENTS,
     seed: int = DEFAULT_SEED,
     progress: Progress | None = None,
+    transform: str = "sqrt",
 ) -> Features:
     """Features of every sample, reduced by PCA and normalised (Eq. 2)."""
+    if transform not in TRANSFORMS:
+        raise ValueError(f"unknown feature transform '{transform}', choose from {TRANSFORMS}")
     prog = as_progress(progress)
     params = np.asarray(params, dtype=np.float64)
     n = len(params)
@@ -93,7 +116,7 @@ def compute_features(
     gram = np.zeros((dim, dim))
     pca_starts = range(0, m, chunk)
     for k, s in enumerate(pca_starts):
-        block = raw_features(model, pca_params[s : s + chunk], wi, wo)
+        block = raw_features(model, pca_params[s : s + chunk], wi, wo, transform)
         total += block.sum(axis=0)
         gram += block.T @ block
         if keep:
@@ -113,7 +136,8 @@ def compute_features(
 
     vectors = np.empty((n, d), dtype=np.float64)
     for k, s in enumerate(starts):
-        block = kept[k] if keep else raw_features(model, params[s : s + chunk], wi, wo)
+        block = kept[k] if keep else raw_features(
+            model, params[s : s + chunk], wi, wo, transform)
         vectors[s : s + chunk] = (block - mean) @ basis
         done = (m + min(s + chunk, n)) / (m + n)
         prog.report("features", done, "projecting")
@@ -122,7 +146,7 @@ def compute_features(
         vectors /= scale
     return Features(
         vectors=vectors.astype(np.float32), mean=mean, basis=basis, scale=float(scale or 1.0),
-        explained=explained, n_directions=n_directions, seed=seed,
+        explained=explained, n_directions=n_directions, seed=seed, transform=transform,
     )
 
 

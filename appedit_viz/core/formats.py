@@ -8,7 +8,6 @@ data, never a view) and optionally writes one back. Readers raise
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 from appedit_viz.core.dataset import MaterialDataset
@@ -33,6 +32,3 @@ class DatasetFormat:
     def write(self, path: Path, dataset: MaterialDataset, **options) -> None:
         raise NotImplementedError(f"format '{self.name}' cannot write")
 
-
-def as_path(path: str | os.PathLike) -> Path:
-    return Path(os.fspath(path))

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
+from appedit_viz.core.errors import InputError
 from appedit_viz.core.progress import Progress, as_progress
 
 BACKENDS = ("auto", "exact", "approx", "pynndescent")
@@ -58,7 +59,7 @@ def search(points, k: int, backend: str = "auto", seed: int = 0,
     points = np.ascontiguousarray(points, dtype=np.float32)
     n = len(points)
     if n < 2:
-        raise ValueError("a graph needs at least 2 samples")
+        raise InputError(f"a graph needs at least 2 samples, the data has {n}")
     k = min(k, n - 1)
     prog = as_progress(progress)
     tree = None

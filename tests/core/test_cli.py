@@ -8,6 +8,7 @@ import sys
 import numpy as np
 import pytest
 
+from appedit_viz.core.dataset import MaterialDataset
 from appedit_viz.core.interchange import read_npz, write_npz
 
 CLI = [sys.executable, "-m", "appedit_viz.cli", "-q"]
@@ -173,3 +174,50 @@ def test_warm_up_compiles_the_neighbour_search_once():
     from appedit_viz.core.knn import descent_compiled
 
     assert descent_compiled()
+
+
+def test_unwritable_outputs_fail_before_any_work(tmp_path, material, patches_small):
+    edits, _ = edits_file(tmp_path, patches_small)
+    (tmp_path / "folder").mkdir()
+    (tmp_path / "afile").write_text("x")
+    cases = {
+        "--out": (["--out", tmp_path / "afile" / "o.npz"], "is not a folder"),
+        "--report": (["--out", tmp_path / "o.npz", "--report", tmp_path / "folder"],
+                     "is a folder"),
+        "format": (["--out", tmp_path / "o.obj"], "no installed format can write"),
+    }
+    for flags, message in cases.values():
+        r = run("propagate", material, "--edits", edits, *flags)
+        assert r.returncode == 2 and message in r.stderr, r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1
+        assert "[features]" not in r.stderr  # nothing was computed
+    assert not (tmp_path / "o.npz").exists()
+
+
+@pytest.mark.parametrize("doc, message", [
+    ({"neighbors": True}, "'neighbors' must be int, got True"),
+    ({"neighbors": 10.7}, "'neighbors' must be int"),
+    ({"alpha": "0.3"}, "'alpha' must be a number"),
+    ({"neighbors": 0}, "'neighbors': neighbors must be in [1, 200]"),
+])
+def test_edit_file_settings_are_strictly_typed(tmp_path, material, patches_small, doc, message):
+    edits, _ = edits_file(tmp_path, patches_small, **doc)
+    r = run("propagate", material, "--edits", edits, "--out", tmp_path / "o.npz")
+    assert r.returncode == 2 and message in r.stderr and str(edits) in r.stderr, r.stderr
+
+
+def test_a_bad_flag_is_blamed_on_the_flag(tmp_path, material, patches_small):
+    edits, _ = edits_file(tmp_path, patches_small)
+    r = run("propagate", material, "--edits", edits, "--out", tmp_path / "o.npz",
+            "--neighbors", "0")
+    assert r.returncode == 2 and "--neighbors: neighbors must be in [1, 200]" in r.stderr
+    assert str(edits) not in r.stderr
+
+
+def test_a_single_sample_is_a_clear_error(tmp_path, patches_small):
+    one = tmp_path / "one.npz"
+    write_npz(one, MaterialDataset("ward", patches_small.param_names,
+                                   patches_small.params[:1], patches_small.positions[:1]))
+    (tmp_path / "e.json").write_text(json.dumps({"constraints": [{"samples": [0]}]}))
+    r = run("propagate", one, "--edits", tmp_path / "e.json", "--out", tmp_path / "o.npz")
+    assert r.returncode == 2 and "at least 2 samples" in r.stderr and str(one) in r.stderr

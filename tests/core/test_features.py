@@ -1,6 +1,7 @@
 """Appearance features (Eq. 1, 2): reproducible, model-independent, bounded memory."""
 
 import numpy as np
+import pytest
 
 from appedit_builtins.lafortune import LafortuneModel
 from appedit_builtins.ward import WardModel
@@ -19,6 +20,20 @@ def test_directions_are_seeded_unit_and_uniform_over_the_hemisphere():
     assert abs(wo[:, 0].mean()) < 0.01 and abs(wo[:, 1].mean()) < 0.01
 
 
+def test_linear_features_of_lambertian_samples_are_proportional_to_albedo_differences():
+    """Lambertian rho = kd / pi: linear distances scale with |delta kd|, sqrt ones do not."""
+    kd = np.array([0.1, 0.2, 0.7, 0.8])
+    params = np.column_stack([np.repeat(kd[:, None], 3, 1), np.zeros((4, 3)), np.full(4, 0.2)])
+    wi, wo = feat.sample_direction_pairs()
+    lin = feat.raw_features(WardModel(), params, wi, wo, "linear")
+    dark, light = np.linalg.norm(lin[1] - lin[0]), np.linalg.norm(lin[3] - lin[2])
+    np.testing.assert_allclose(dark, light, rtol=1e-12)
+    root = feat.raw_features(WardModel(), params, wi, wo, "sqrt")
+    assert np.linalg.norm(root[1] - root[0]) > 2 * np.linalg.norm(root[3] - root[2])
+    with pytest.raises(ValueError, match="unknown feature transform"):
+        feat.raw_features(WardModel(), params, wi, wo, "log")
+
+
 def test_features_are_identical_for_two_models_with_the_same_rho():
     rng = np.random.default_rng(0)
     kd = rng.uniform(0.05, 0.9, size=(300, 3))
@@ -29,15 +44,23 @@ def test_features_are_identical_for_two_models_with_the_same_rho():
     np.testing.assert_allclose(a.vectors, b.vectors, atol=1e-6)
 
 
-def test_feature_distance_approximates_the_cosine_weighted_brdf_distance():
-    """With no truncation, ||a_i - a_j|| * scale equals the Eq. 1 distance exactly."""
+@pytest.mark.parametrize("transform", ["sqrt", "linear"])
+def test_feature_distance_is_the_monte_carlo_brdf_distance(transform):
+    """With no truncation, ||a_i - a_j|| * scale is the distance of Eq. 1, by hand."""
     rng = np.random.default_rng(1)
     params = np.hstack([rng.uniform(0.05, 0.9, (40, 6)), rng.uniform(0.05, 0.5, (40, 1))])
     model = WardModel()
-    f = feat.compute_features(model, params, n_directions=10, n_components=30)
+    f = feat.compute_features(model, params, n_directions=10, n_components=30,
+                              transform=transform)
     wi, wo = feat.sample_direction_pairs(10, f.seed)
-    raw = feat.raw_features(model, params, wi, wo)
-    d_raw = np.linalg.norm(raw[:, None] - raw[None], axis=2)
+    rho = model.evaluate(params, wi, wo)  # (N, S, 3)
+    cos = wi[:, 2][None, :, None]
+    if transform == "linear":  # the paper's sum_s (rho_i - rho_j)^2 cos
+        diff = rho[:, None] - rho[None]
+        d_raw = np.sqrt((diff**2 * cos[None]).sum(axis=(2, 3)))
+    else:  # the work order's sqrt(rho cos) features
+        root = np.sqrt(rho * cos)
+        d_raw = np.sqrt(((root[:, None] - root[None]) ** 2).sum(axis=(2, 3)))
     d_feat = np.linalg.norm(f.vectors[:, None] - f.vectors[None], axis=2) * f.scale
     np.testing.assert_allclose(d_feat, d_raw, rtol=1e-4, atol=1e-5)
 
