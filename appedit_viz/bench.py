@@ -319,11 +319,32 @@ def run_ours(s: Samples, case: Case, strokes, refs: Refs | None, info: dict):
     more = make_constraints(model, added_stroke(case, strokes, refs.ours))
     _timed_influence(s, "ours.added", prop, more, refs.added, warm=True)
     changed = make_constraints(model, strokes, value=0.6)
-    s.timed("ours.edit_value", lambda: EditPlan(model, changed).apply(ds.params, inf.values))
+    edited = s.timed("ours.edit_value",
+                     lambda: EditPlan(model, changed).apply(ds.params, inf.values))
+    run_reshade(s, case, EditPlan(model, cons).apply(ds.params, inf.values), edited)
     prop.settings = replace(prop.settings, graph=replace(prop.settings.graph, alpha=0.3))
     s.timed("ours.alpha_graph", prop.graph)
     s.timed("ours.alpha_solver_setup", prop.multigrid)
     return prop, feats, graph
+
+
+def run_reshade(s: Samples, case: Case, before: np.ndarray, after: np.ndarray) -> None:
+    """The model view's re-shade after an edit change: only changed rows, against all rows."""
+    if not case.model.interactive:
+        return
+    from appedit_viz.render.shading import Shader  # numpy only; the view's shading
+
+    def shader() -> Shader:
+        sh = Shader(case.model, case.dataset.positions, np.tile([0.0, 0.0, 1.0], (len(before), 1)))
+        sh.set_light([0.3, 0.2, 1.0])
+        sh.set_eye([0.5, 0.5, 3.0])
+        return sh
+
+    ours = shader()
+    ours.colours(before)
+    s.timed("ours.reshade", ours.colours, after)
+    s.add("ours.reshade.rows", ours.last_shaded)
+    s.timed("base.reshade", shader().colours, after)
 
 
 def run_baseline(s: Samples, case: Case, strokes, refs: Refs | None):
@@ -673,6 +694,10 @@ def _loop_table(results) -> list[str]:
             f"error {m['ours.added.error']:.1e} |",
             f"| {n} | edit value changed (all samples) | {_s(m['ours.edit_value'])} | < 50 ms | "
             "no solve |",
+            *([f"| {n} | re-shade after that edit | {_s(m['ours.reshade'])} | < 100 ms | "
+               f"{m['ours.reshade.rows']:.0f} rows changed; shading every sample: "
+               f"{_s(m['base.reshade'])} ({_ratio(m['ours.reshade'], m['base.reshade'])}) |"]
+              if "ours.reshade" in m else []),
             f"| {n} | new alpha: graph rebuild | {_s(m['ours.alpha_graph'])} | - | "
             f"+ multigrid set-up {_s(m['ours.alpha_solver_setup'])} |",
         ]

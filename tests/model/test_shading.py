@@ -2,10 +2,7 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
-import pytest
 
 from appedit_viz.model.editschema import edit_schema
 from appedit_viz.plugins import brdf_model
@@ -59,23 +56,6 @@ def test_shader_reshades_only_changed_rows():
     second = shader.colours(params)
     assert shader.last_shaded == 10
     assert np.any(second[:10] != first[:10]) and np.array_equal(second[10:], first[10:])
-
-
-@pytest.mark.skipif(not __import__("os").environ.get("APPEDIT_PERF"),
-                    reason="timing at 250k samples: set APPEDIT_PERF=1")
-def test_reshading_250k_after_an_edit_is_under_100ms():
-    model = brdf_model("ward")
-    n = 250_000
-    rng = np.random.default_rng(0)
-    params = model.clamp(model.defaults * rng.lognormal(0, 0.2, (n, 7)))
-    shader = Shader(model, rng.random((n, 3)), np.tile([0, 0, 1.0], (n, 1)))
-    shader.set_light([0.2, 0.1, 1.0])
-    shader.set_eye([0.5, 0.5, 3.0])
-    shader.colours(params)
-    params[: n // 4, :3] *= 0.5
-    t = time.perf_counter()
-    shader.colours(params)
-    assert time.perf_counter() - t < 0.1
 
 
 def test_overlay_blends_constraint_colours():
