@@ -179,17 +179,27 @@ class MainWindow(QMainWindow):
             self.show_status(f"analysis settings of the session ignored: {err}")
 
     def open_path(self, path: str | Path, remember: bool = True) -> bool:
-        """Open a material or a session (``.json``); errors go to a message box."""
+        """Open a material or a session (``.json``); errors go to a message box.
+
+        Anything else that goes wrong is reported too, never raised: an
+        exception escaping a Qt slot would abort the app and lose unsaved work.
+        """
         try:
             if str(path).endswith(".json"):
                 doc, view = load_session(path)
-                self.session_path = Path(path)
             else:
                 doc, view = open_source(str(path)), {}
-                self.session_path = None
         except InputError as err:
             QMessageBox.warning(self, "Cannot open", str(err))
             return False
+        except Exception as err:  # a bug in a reader: report it and keep running
+            import traceback
+
+            traceback.print_exc()
+            QMessageBox.critical(self, "Cannot open",
+                                 f"{path}: unexpected {type(err).__name__}: {err}")
+            return False
+        self.session_path = Path(path) if str(path).endswith(".json") else None
         self.set_document(doc, view)
         if remember:
             self._add_recent(str(Path(path).resolve()))
@@ -341,23 +351,41 @@ class MainWindow(QMainWindow):
                 self.show_status(f"autosave failed: {err}")
 
     def offer_recovery(self) -> bool:
-        """Ask to reopen an autosave left by a crashed instance; True if recovered."""
-        orphans = self.autosave.orphans()
-        if not orphans:
-            return False
-        newest = orphans[0]
-        answer = QMessageBox.question(
-            self, "Recover unsaved work?",
-            f"appedit-viz did not exit cleanly last time.\nRecover the autosaved session "
-            f"from {time.ctime(newest.stat().st_mtime)}?",
-            QMessageBox.StandardButton.Yes | QMessageBox.StandardButton.No,
-        )
-        recovered = (answer == QMessageBox.StandardButton.Yes
-                     and self.open_path(newest, remember=False))
-        self.session_path = None  # save asks for a real place, never the autosave
-        for p in orphans:
-            Autosave.remove(p)
-        return bool(recovered)
+        """Offer every autosave left by a crashed instance, newest first; True if recovered.
+
+        Yes reopens one, Discard deletes it, No keeps it for the next start; a
+        file that fails to open is kept. Once one is recovered the others can
+        only be kept or discarded (opening another would replace it).
+        """
+        from appedit_viz.model.autosave import Choice, describe
+
+        buttons = QMessageBox.StandardButton
+
+        def ask(path: Path, can_recover: bool) -> Choice:
+            if can_recover:
+                text = (f"appedit-viz did not exit cleanly.\nRecover the autosaved session of "
+                        f"{describe(path)}?\n\nNo keeps it for the next start; Discard deletes"
+                        f" it.")
+                answer = QMessageBox.question(self, "Recover unsaved work?", text,
+                                              buttons.Yes | buttons.No | buttons.Discard,
+                                              buttons.Yes)
+            else:
+                text = (f"Another autosaved session was left by a crash: {describe(path)}."
+                        f"\nKeep it to recover at the next start? Discard deletes it.")
+                answer = QMessageBox.question(self, "Another autosave", text,
+                                              buttons.Yes | buttons.Discard, buttons.Yes)
+                answer = buttons.No if answer == buttons.Yes else answer
+            return {buttons.Yes: Choice.RECOVER, buttons.Discard: Choice.DISCARD}.get(
+                answer, Choice.KEEP)
+
+        def reopen(path: Path) -> bool:
+            if not self.open_path(path, remember=False):
+                return False
+            self.session_path = None  # save asks for a real place, never the autosave
+            self.write_autosave()  # the work is ours now, before the orphan goes
+            return True
+
+        return self.autosave.recover(ask, reopen) is not None
 
     def layout_state(self) -> dict:
         state = bytes(self.saveState().toBase64()).decode("ascii")

@@ -149,3 +149,180 @@ def test_clean_exit_and_live_processes_leave_nothing_to_recover(tmp_path, doc, m
     me.discard()
     assert not me.path.exists()
     Autosave(folder).write(doc)  # demo source without a file: still a session
+
+
+# -- every field of a session is checked (issue 4) ------------------------------------------
+
+def good_session(material) -> dict:
+    return {"format": "appedit-viz-session", "version": 1, "dataset": str(material),
+            "n_samples": 1024, "graph": {"neighbors": 8, "alpha": 0.0},
+            "light": [0.0, 0.5, 1.0], "light_intensity": 2.5, "active": 1,
+            "constraints": [
+                {"name": "red", "colour": [1.0, 0.0, 0.0], "samples": [1, 2, 3],
+                 "edits": {"kd": {"scale": 0.5}}},
+                {"name": "keep", "colour": [0.0, 0.5, 1.0], "samples": [10, 11], "edits": {}},
+            ], "view": {}}
+
+
+def set_field(*keys_and_value):
+    """A mutation that sets raw[k1][k2]... = value (or deletes it with DELETE)."""
+    *keys, value = keys_and_value
+
+    def apply(raw):
+        for k in keys[:-1]:
+            raw = raw[k]
+        raw[keys[-1]] = value
+    return apply
+
+
+C0 = ("constraints", 0)
+BAD_FIELDS = {
+    "samples-string": (set_field(*C0, "samples", ["x"]), "constraint 0: 'samples' must hold"),
+    "samples-float": (set_field(*C0, "samples", [1.7]), "got 1.7"),
+    "samples-bool": (set_field(*C0, "samples", [True]), "got True"),
+    "samples-negative": (set_field(*C0, "samples", [-1]), "non-negative integers, got -1"),
+    "samples-not-list": (set_field(*C0, "samples", 3), "'samples' must be a list"),
+    "samples-range": (set_field(*C0, "samples", [1024]), "sample index 1024 is outside"),
+    "samples-shared": (set_field(*C0, "samples", [1, 10]),
+                       "sample 10 is in two constraints, 0 ('red') and 1 ('keep')"),
+    "intensity-string": (set_field("light_intensity", "bright"), "'light_intensity' must be"),
+    "intensity-negative": (set_field("light_intensity", -1.0), "positive number, got -1.0"),
+    "intensity-nan": (set_field("light_intensity", float("nan")), "'light_intensity'"),
+    "active-string": (set_field("active", "x"), "'active' must be a constraint index"),
+    "active-range": (set_field("active", 2), "in [-1, 1], got 2"),
+    "active-bool": (set_field("active", True), "got True"),
+    "colour-name": (set_field(*C0, "colour", "red"), "'colour' must be 3 numbers in [0, 1]"),
+    "colour-range": (set_field(*C0, "colour", [1, 2, 3]), "got [1, 2, 3]"),
+    "colour-short": (set_field(*C0, "colour", [0.1, 0.2]), "'colour' must be 3 numbers"),
+    "name-int": (set_field(*C0, "name", 5), "'name' must be a non-empty string, got 5"),
+    "name-empty": (set_field(*C0, "name", " "), "'name' must be a non-empty string"),
+    "edits-string": (set_field(*C0, "edits", "x"), "'edits' must be an object"),
+    "edits-unknown": (set_field(*C0, "edits", {"nope": {"scale": 1}}), "unknown edit key 'nope'"),
+    "constraint-key": (set_field(*C0, "color", [1, 0, 0]), "unknown key(s) color"),
+    "constraint-list": (set_field("constraints", {}), "'constraints' must be a list"),
+    "top-key": (set_field("lite", 1), "the session has unknown key(s) lite"),
+    "light-string": (set_field("light", ["a", 0, 1]), "'light' must be a list of 3 finite"),
+    "light-zero": (set_field("light", [0, 0, 0]), "'light' must not be the zero vector"),
+    "graph-string": (set_field("graph", "neighbors", "5"), "'graph.neighbors' must be an integer"),
+    "graph-float": (set_field("graph", "neighbors", 5.5), "'graph.neighbors' must be an integer"),
+    "graph-knn": (set_field("graph", "knn", "fast"), "'graph.knn' must be one of"),
+    "graph-range": (set_field("graph", "alpha", 2), "alpha must be in [0, 1]"),
+    "graph-key": (set_field("graph", "k", 3), "'graph' has unknown key(s) k"),
+    "view-list": (set_field("view", []), "'view' must be an object"),
+    "n-samples-string": (set_field("n_samples", "10"), "'n_samples' must be a positive integer"),
+    "n-samples-wrong": (set_field("n_samples", 5), "made for 5 samples, the dataset has 1024"),
+    "version-bool": (set_field("version", True), "bad session version True"),
+    "dataset-int": (set_field("dataset", 5), "names no dataset"),
+}
+
+
+@pytest.mark.parametrize("mutate, problem", BAD_FIELDS.values(), ids=BAD_FIELDS.keys())
+def test_each_bad_field_is_one_line_naming_file_and_field(tmp_path, material, mutate, problem):
+    raw = good_session(material)
+    mutate(raw)
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(raw))
+    with pytest.raises(InputError) as err:
+        load_session(path)
+    msg = str(err.value)
+    assert msg.startswith(f"{path}: ") and problem in msg, msg
+    assert "\n" not in msg
+
+
+def test_the_good_session_and_defaults_load(tmp_path, material):
+    path = tmp_path / "good.json"
+    path.write_text(json.dumps(good_session(material)))
+    doc, _ = load_session(path)
+    assert [c.name for c in doc.constraints] == ["red", "keep"]
+    assert [c.samples.tolist() for c in doc.constraints] == [[1, 2, 3], [10, 11]]
+    assert doc.constraints[1].colour == (0.0, 0.5, 1.0) and doc.active == 1
+    assert doc.light_intensity == 2.5 and doc.propagator.settings.graph.neighbors == 8
+    minimal = {"format": "appedit-viz-session", "version": 1, "dataset": str(material),
+               "active": -1, "constraints": [{"samples": [4]}, {"samples": []}]}
+    path.write_text(json.dumps(minimal))
+    doc, _ = load_session(path)
+    assert doc.active == 0 and [c.count for c in doc.constraints] == [1, 0]
+    assert doc.constraints[0].colour != doc.constraints[1].colour  # palette colours
+
+
+def test_version_0_with_edits_of_unknown_strokes_is_refused(tmp_path, material):
+    path = tmp_path / "old.json"
+    path.write_text(json.dumps({"format": "appedit-viz-session", "version": 0,
+                                "dataset": str(material), "strokes": {"a": [1]},
+                                "edits": {"b": {"kd": {"scale": 0.5}}}}))
+    with pytest.raises(InputError, match="without strokes: b"):
+        load_session(path)
+
+
+def test_gui_with_a_bad_session_exits_2_with_one_line(tmp_path, material):
+    pytest.importorskip("PyQt6")
+    raw = good_session(material)
+    raw["constraints"][0]["samples"] = ["x"]
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(raw))
+    env = dict(os.environ, APPEDIT_VIZ_AUTOSAVE_DIR=str(tmp_path / "autosave"),
+               XDG_CONFIG_HOME=str(tmp_path / "config"), QT_QPA_PLATFORM="offscreen")
+    proc = subprocess.run([sys.executable, "-m", "appedit_viz.cli", "gui", "--session", str(bad),
+                           "--screenshot", str(tmp_path / "x.png")], env=env,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in proc.stderr
+    assert str(bad) in lines[0] and "'samples' must hold" in lines[0]
+    assert not (tmp_path / "x.png").exists()
+
+
+# -- crash recovery keeps what it did not recover -------------------------------------------
+
+def orphan_files(folder, material, n):
+    """n autosaves of dead processes, oldest first (distinct mtimes)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    doc = open_source(str(material))
+    paths = []
+    for i in range(n):
+        proc = subprocess.Popen([sys.executable, "-c", "pass"])
+        proc.wait()
+        p = folder / f"autosave-{proc.pid}.json"
+        save_session(p, doc)
+        os.utime(p, (1_000_000 + i, 1_000_000 + i))
+        paths.append(p)
+    return paths
+
+
+def test_recover_removes_only_recovered_or_discarded(tmp_path, material):
+    from appedit_viz.model.autosave import Choice
+
+    folder = tmp_path / "a"
+    old, mid, new = orphan_files(folder, material, 3)
+    me = Autosave(folder)
+    assert me.orphans() == [new, mid, old]  # newest first
+    asked = []
+
+    def ask(path, can_recover):
+        asked.append((path, can_recover))
+        return {new: Choice.RECOVER, mid: Choice.KEEP, old: Choice.DISCARD}[path]
+
+    assert me.recover(ask, reopen=lambda p: True) == new
+    assert asked == [(new, True), (mid, False), (old, False)]
+    assert not new.exists() and mid.exists() and not old.exists()
+    assert me.orphans() == [mid]
+
+
+def test_failed_recovery_keeps_the_file_and_offers_the_next(tmp_path, material):
+    from appedit_viz.model.autosave import Choice, describe
+
+    folder = tmp_path / "a"
+    old, new = orphan_files(folder, material, 2)
+    me = Autosave(folder)
+    tried = []
+
+    def reopen(path):
+        tried.append(path)
+        return path == old  # the newest one's dataset moved: opening it fails
+
+    assert me.recover(lambda p, can: Choice.RECOVER, reopen) == old
+    assert tried == [new, old] and new.exists() and not old.exists()
+    assert me.recover(lambda p, can: Choice.KEEP, reopen) is None and new.exists()
+    assert "patches.npz, 0 constraints" in describe(new)
+    new.write_text("{")
+    assert "unreadable" in describe(new)

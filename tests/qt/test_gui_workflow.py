@@ -267,6 +267,47 @@ def test_autosave_is_offered_for_recovery(qtbot, window, tmp_path, monkeypatch, 
     assert not window.autosave.path.exists()  # clean exit: nothing left to recover
 
 
+def test_recovery_keeps_an_autosave_it_could_not_open(qtbot, window, tmp_path, monkeypatch,
+                                                     material):
+    """Newest orphan's dataset moved: it stays on disk; the older one is recovered."""
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    from appedit_viz.model.autosave import Autosave
+    from appedit_viz.model.session import open_source, save_session
+
+    moved = tmp_path / "moved.npz"
+    shutil.copy(material, moved)
+    doc = open_source(str(moved))
+    doc.add_constraint("lost")
+    orphans = []
+    for i, source in enumerate((material, moved)):  # oldest first
+        dead = subprocess.Popen([sys.executable, "-c", "pass"])
+        dead.wait()
+        orphans.append(window.autosave.folder / f"autosave-{dead.pid}.json")
+        save_session(orphans[-1], doc if source == moved else open_source(str(material)))
+        os.utime(orphans[-1], (1_000_000 + i, 1_000_000 + i))
+    old, new = orphans
+    moved.unlink()
+    asked, warned = [], []
+    yes = QMessageBox.StandardButton.Yes
+    monkeypatch.setattr(QMessageBox, "question", lambda _w, _t, text, *a: asked.append(text) or yes)
+    monkeypatch.setattr(QMessageBox, "warning", lambda _w, _t, text: warned.append(text))
+    assert window.offer_recovery()
+    assert len(asked) == 2 and "moved.npz, 1 constraint" in asked[0] and "patches.npz" in asked[1]
+    assert len(warned) == 1 and "moved.npz" in warned[0]
+    assert new.exists() and not old.exists()
+    assert window.doc.source == str(material.resolve()) and window.session_path is None
+    assert window.autosave.path.exists()  # the recovered work is autosaved under our pid
+    monkeypatch.setattr(QMessageBox, "question", lambda *a: QMessageBox.StandardButton.No)
+    assert not window.offer_recovery() and new.exists()  # No keeps it for the next start
+    monkeypatch.setattr(QMessageBox, "question", lambda *a: QMessageBox.StandardButton.Discard)
+    assert not window.offer_recovery() and not new.exists()
+    assert Autosave(window.autosave.folder).orphans() == []
+
+
 def test_export_writes_the_edited_material(qtbot, window, tmp_path):
     from appedit_viz.materials import load_material
 
