@@ -34,6 +34,7 @@ from appedit_viz.core.solve import (
     LaplacianMultigrid,
     PreviewCallback,
     SolveResult,
+    rows,
     solve,
 )
 from appedit_viz.core.system import InfluenceSystem, build_system
@@ -168,10 +169,10 @@ class Propagator:
             start[kept] = x0
         everything = len(kept) == n  # then x is already in kept order: no gather
         wrapped = None if preview is None else (
-            lambda it, x, res: preview(it, x if everything else x[kept], res))
+            lambda it, x, res: preview(it, x if everything else rows(x, kept), res))
         s = self.settings
         result = mg.solve(paint, rhs, s.tol, s.maxiter, start, wrapped, prog)
-        result.solution = result.solution[kept]
+        result.solution = result.solution if everything else rows(result.solution, kept)
         return result
 
     def _warm_start(self, system: InfluenceSystem, constraints) -> np.ndarray | None:

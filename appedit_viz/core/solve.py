@@ -12,8 +12,16 @@ solution can be passed as the start (warm start after a new stroke).
 Interactive use goes through ``LaplacianMultigrid``: only the diagonal of A
 depends on the paint, so the reverse Cuthill-McKee ordering, the aggregation
 and prolongators and the coarse Laplacians are built once per graph, and a
-stroke costs only the Galerkin product of the (sparse) paint diagonal and a
-block V-cycle in float32 per CG iteration (one SpMM for all constraints).
+stroke costs only the Galerkin product of the (sparse) paint diagonal and one
+float32 cycle per CG iteration (one SpMM per level for all constraints).
+
+The default cycle is *hybrid*: additive at the finest level (damped Jacobi
+plus the coarse correction, ``z = w D^-1 r + P V(R r)``) and a V-cycle below.
+At 240k samples a fine-level mat-vec is the dominant cost (about 10 ms,
+memory-latency bound, and a second thread does not help on a shared 2-core
+machine); the V-cycle spends two of them per iteration, the hybrid none, so
+an iteration costs about 35 instead of 60 ms for a few more iterations, and
+the time to a visually converged re-solve drops by about 40 % (measured).
 """
 
 from __future__ import annotations
@@ -95,6 +103,12 @@ def solve(
                        time.perf_counter() - t0, setup)
 
 
+def rows(x: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """``x[index]`` for an (n, C) block: ``np.take`` is ~8x faster than fancy
+    indexing here (0.8 vs 6.6 ms at 240k x 3), and it runs once per preview."""
+    return np.take(x, index, axis=0)
+
+
 def relative_residuals(matrix, solution, rhs) -> np.ndarray:
     norms = np.linalg.norm(rhs, axis=0)
     norms[norms == 0] = 1.0
@@ -141,8 +155,7 @@ def block_pcg(matrix, rhs, precondition, tol, maxiter, x0, preview, prog):
         rz_new = np.einsum("ij,ij->j", r_a, z_a)
         beta = rz_new / rz[a]
         if len(a) == c:
-            p *= beta
-            p += z_a
+            _kernels().new_direction(p, z_a, beta)
         else:
             p[:, a] = z_a + p[:, a] * beta
         rz[a] = rz_new
@@ -153,10 +166,7 @@ def _cg_step_all(matrix, x, r, p, rz) -> np.ndarray:
     """x += alpha p, r -= alpha A p for every column, in place; returns ||r||."""
     ap = matrix @ p
     step = rz / np.einsum("ij,ij->j", p, ap)
-    x += p * step
-    ap *= step
-    r -= ap
-    return np.sqrt(np.einsum("ij,ij->j", r, r))
+    return np.sqrt(_kernels().cg_update(x, r, p, ap, step))
 
 
 def _cg_step_some(matrix, x, r, p, rz, a) -> np.ndarray:
@@ -168,8 +178,48 @@ def _cg_step_some(matrix, x, r, p, rz, a) -> np.ndarray:
     return np.linalg.norm(r[:, a], axis=0)
 
 
+# -- fused CG vector updates ----------------------------------------------------------
+_KERNELS = None
+
+
+def _kernels():
+    """Numba kernels for the CG updates, compiled on first use and cached on disk.
+
+    numpy needs ~10 passes over the (n, C) blocks per iteration (16 ms at
+    240k x 3, as much as the mat-vec); these need two (about 2 ms). Called
+    from ``LaplacianMultigrid`` set-up, so the compile is never in a stroke.
+    """
+    global _KERNELS
+    if _KERNELS is None:
+        from types import SimpleNamespace
+
+        from numba import njit
+
+        @njit(cache=True, nogil=True)
+        def cg_update(x, r, p, ap, step):  # x += step p; r -= step ap; returns |r|^2
+            out = np.zeros(x.shape[1])
+            for i in range(x.shape[0]):
+                for q in range(x.shape[1]):
+                    x[i, q] += step[q] * p[i, q]
+                    v = r[i, q] - step[q] * ap[i, q]
+                    r[i, q] = v
+                    out[q] += v * v
+            return out
+
+        @njit(cache=True, nogil=True)
+        def new_direction(p, z, beta):  # p = z + beta p, in place
+            for i in range(p.shape[0]):
+                for q in range(p.shape[1]):
+                    p[i, q] = z[i, q] + beta[q] * p[i, q]
+
+        _KERNELS = SimpleNamespace(cg_update=cg_update, new_direction=new_direction)
+    return _KERNELS
+
+
 # -- multigrid reused across strokes ----------------------------------------------
 JACOBI_OMEGA = 2.0 / 3.0  # damping of the smoother (Gershgorin: rho(D^-1 A) <= 2 at level 0)
+ADDITIVE_OMEGA = 0.4  # fine-level Jacobi weight of the hybrid cycle (best of 0.3-0.8 at 240k)
+CYCLES = ("hybrid", "v")
 
 
 @dataclass
@@ -193,13 +243,19 @@ class LaplacianMultigrid:
     """
 
     def __init__(self, laplacian: sp.csr_matrix, max_coarse: int = 400,
-                 reorder: bool = True, sweeps: int = 1, progress: Progress | None = None):
+                 reorder: bool = True, sweeps: int = 1, progress: Progress | None = None,
+                 cycle: str = "hybrid"):
+        if cycle not in CYCLES:
+            raise ValueError(f"unknown cycle '{cycle}', choose from {', '.join(CYCLES)}")
         prog = as_progress(progress)
         t0 = time.perf_counter()
         lap = sp.csr_matrix(laplacian, dtype=np.float64)
         n = lap.shape[0]
         self.sweeps = sweeps
-        prog.report("solver", 0.0, "ordering the graph for locality")
+        self.cycle = cycle
+        prog.report("solver", 0.0, "compiling the solver kernels (once per machine)")
+        _kernels()
+        prog.report("solver", 0.05, "ordering the graph for locality")
         self.perm = (reverse_cuthill_mckee(lap, symmetric_mode=True).astype(np.int64)
                      if reorder else np.arange(n))
         lap = lap[self.perm][:, self.perm].tocsr()
@@ -242,7 +298,10 @@ class LaplacianMultigrid:
         """
         w = np.asarray(paint, dtype=np.float64)[self.perm]
         fine = self.operator(paint)
-        levels = [_make_level(self.operator(paint, np.float32), self._lap_diag + w)]
+        if self.cycle == "hybrid":  # the fine level needs no float32 operator
+            levels = [_make_level(fine, self._lap_diag + w, ADDITIVE_OMEGA)]
+        else:
+            levels = [_make_level(self.operator(paint, np.float32), self._lap_diag + w)]
         rows = np.flatnonzero(w)
         p_rows = self.prolongators[0][rows] if self.prolongators else None
         shift = None
@@ -269,14 +328,20 @@ class LaplacianMultigrid:
         wrapped = None
         if preview is not None:
             def wrapped(it, x, res):
-                preview(it, x[inverse], res)
+                preview(it, rows(x, inverse), res)
+        if self.cycle == "hybrid":
+            def precondition(r):
+                return hybrid_cycle(levels, coarsest, r, self.sweeps)
+        else:
+            def precondition(r):
+                return v_cycle(levels, coarsest, r, self.sweeps)
+        b = rows(rhs, self.perm)
         x, iterations = block_pcg(
-            fine, rhs[self.perm], lambda r: v_cycle(levels, coarsest, r, self.sweeps), tol,
-            maxiter or max(1000, 10 * int(np.sqrt(self.n))),
-            None if start is None else start[self.perm], wrapped, as_progress(progress),
+            fine, b, precondition, tol, maxiter or max(1000, 10 * int(np.sqrt(self.n))),
+            None if start is None else rows(start, self.perm), wrapped, as_progress(progress),
         )
-        res = relative_residuals(fine, x, rhs[self.perm])
-        return SolveResult(x[inverse], iterations, res, bool(np.all(res <= tol * 10)),
+        res = relative_residuals(fine, x, b)
+        return SolveResult(rows(x, inverse), iterations, res, bool(np.all(res <= tol * 10)),
                            time.perf_counter() - t0, setup)
 
 
@@ -334,7 +399,8 @@ def _aggregation_prolongators(lap: sp.csr_matrix, max_coarse: int) -> list[sp.cs
     return [level.P.tocsr() for level in ml.levels[:-1]]
 
 
-def _make_level(a: sp.csr_matrix, diag: np.ndarray | None = None) -> _Level:
+def _make_level(a: sp.csr_matrix, diag: np.ndarray | None = None,
+                omega: float = JACOBI_OMEGA) -> _Level:
     """Damped Jacobi for ``a``; ``diag`` given means the fine level, where ``rho <= 2``.
 
     Coarse Galerkin operators need not be diagonally dominant, so there
@@ -344,7 +410,6 @@ def _make_level(a: sp.csr_matrix, diag: np.ndarray | None = None) -> _Level:
     fine = diag is not None
     diag = (a.diagonal() if diag is None else diag).astype(np.float64)
     safe = np.where(diag > 0, diag, 1.0)
-    omega = JACOBI_OMEGA
     if not fine and a.shape[0] > 1:
         omega *= min(1.0, 2.0 / (1.1 * _jacobi_radius(a, safe)))
     return _Level(a, (omega / safe).astype(np.float32)[:, None])
@@ -356,9 +421,15 @@ def _jacobi_radius(a: sp.csr_matrix, diag: np.ndarray, steps: int = 15) -> float
     rho = 0.0
     for _ in range(steps):
         w = (a @ v) / diag
-        rho = float(np.linalg.norm(w) / max(np.linalg.norm(v), 1e-300))
-        v = w
+        rho = _norm(w) / max(_norm(v), 1e-300)
+        v = w / max(_norm(w), 1e-300)
     return rho
+
+
+def _norm(v: np.ndarray) -> float:
+    """2-norm without BLAS: ``np.linalg.norm`` calls a threaded dot that stalled
+    for ~4 ms a call on the shared machine (200 ms of a 280 ms ``prepare``)."""
+    return float(np.sqrt(np.einsum("i,i->", v, v)))
 
 
 def v_cycle(levels: list[_Level], coarsest: np.ndarray, b: np.ndarray,
@@ -379,4 +450,21 @@ def v_cycle(levels: list[_Level], coarsest: np.ndarray, b: np.ndarray,
         for _ in range(sweeps):
             x_l += lev.scaled_inv_diag * (b_l - lev.a @ x_l)
         x = x_l
+    return x.astype(dtype)
+
+
+def hybrid_cycle(levels: list[_Level], coarsest: np.ndarray, b: np.ndarray,
+                 sweeps: int = 1) -> np.ndarray:
+    """Additive at the finest level, V-cycle below: ``w D^-1 b + P V(R b)``.
+
+    A sum of two symmetric positive definite operators, so still a valid CG
+    preconditioner, and it needs no fine-level mat-vec (see the module notes).
+    """
+    dtype = b.dtype
+    b32 = np.ascontiguousarray(b, dtype=np.float32)
+    if len(levels) == 1:
+        return (coarsest @ b32).astype(dtype)
+    fine = levels[0]
+    x = fine.scaled_inv_diag * b32
+    x += fine.p @ v_cycle(levels[1:], coarsest, fine.r @ b32, sweeps)
     return x.astype(dtype)

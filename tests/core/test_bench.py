@@ -17,7 +17,13 @@ from appedit_viz.core import baseline
 from appedit_viz.core.errors import InputError
 from appedit_viz.core.graph import GraphSettings, graph_from_neighbors
 from appedit_viz.core.propagation import PropagationSettings, Propagator
-from appedit_viz.core.solve import LaplacianMultigrid, coarse_inverse
+from appedit_viz.core.solve import (
+    LaplacianMultigrid,
+    _kernels,
+    coarse_inverse,
+    hybrid_cycle,
+    v_cycle,
+)
 from appedit_viz.materials import check_material
 
 
@@ -97,6 +103,53 @@ def test_multigrid_meets_tol_agrees_with_lu_and_reuses_its_setup(case, strokes):
         assert np.all(r.residuals <= 1e-9) and r.converged
         want = exact if len(strokes_now) == 3 else direct(lap, strokes_now)
         np.testing.assert_allclose(r.solution.T, want, atol=1e-6)
+
+
+def _paint(n, strokes):
+    paint, rhs = np.zeros(n), np.zeros((n, len(strokes)))
+    for c, s in enumerate(strokes):
+        paint[s], rhs[s, c] = 1.0, 1.0
+    return paint, rhs
+
+
+@pytest.mark.parametrize("cycle", ["hybrid", "v"])
+def test_each_cycle_is_a_symmetric_positive_preconditioner_and_solves(case, strokes, cycle):
+    """CG needs M symmetric positive definite: u.Mv = v.Mu and v.Mv > 0 (float32 cycle)."""
+    lap = Propagator(case.dataset, case.model).graph().laplacian()
+    mg = LaplacianMultigrid(lap, max_coarse=50, cycle=cycle)
+    assert len(mg.prolongators) >= 2  # hybrid: additive fine level over a real V-cycle
+    paint, rhs = _paint(lap.shape[0], strokes)
+    _, levels, coarsest = mg.prepare(paint)
+    apply = hybrid_cycle if cycle == "hybrid" else v_cycle
+    rng = np.random.default_rng(3)
+    u, v = rng.normal(size=(2, lap.shape[0], 4))
+    mu, mv = apply(levels, coarsest, u), apply(levels, coarsest, v)
+    assert mu.dtype == np.float64 and mu.shape == u.shape
+    uv, vu = np.einsum("ij,ij->j", u, mv), np.einsum("ij,ij->j", v, mu)
+    np.testing.assert_allclose(uv, vu, rtol=1e-4)
+    assert np.all(np.einsum("ij,ij->j", v, mv) > 0)
+    r = mg.solve(paint, rhs, tol=1e-10)
+    assert r.converged and np.all(r.residuals <= 1e-10)
+    np.testing.assert_allclose(r.solution.T, direct(lap, strokes), atol=1e-7)
+
+
+def test_unknown_cycle_is_refused(case):
+    lap = Propagator(case.dataset, case.model).graph().laplacian()
+    with pytest.raises(ValueError, match="unknown cycle"):
+        LaplacianMultigrid(lap, cycle="w")
+
+
+def test_fused_cg_kernels_match_numpy():
+    rng = np.random.default_rng(5)
+    x, r, p, ap, z = rng.normal(size=(5, 300, 3))
+    step, beta = rng.normal(size=(2, 3))
+    x1, r1, p1 = x.copy(), r.copy(), p.copy()
+    rr = _kernels().cg_update(x1, r1, p1, ap, step)
+    np.testing.assert_allclose(x1, x + p * step)
+    np.testing.assert_allclose(r1, r - ap * step)
+    np.testing.assert_allclose(rr, ((r - ap * step) ** 2).sum(axis=0))
+    _kernels().new_direction(p1, z, beta)
+    np.testing.assert_allclose(p1, z + beta * p)
 
 
 def test_multigrid_keeps_an_unpainted_component_at_zero():
