@@ -733,7 +733,7 @@ def _solver_table(results) -> list[str]:
            "|---|---|---|---|---|---|"]
     names = {"solver.jacobi": "Jacobi-CG, block, residual 1e-6",
              "solver.pyamg": "pyamg SA-CG per column, residual 1e-6 (set-up every solve)",
-             "solver.mg5": f"cached multigrid-CG, block, float32 V-cycle, residual "
+             "solver.mg5": f"cached multigrid-CG, block, hybrid cycle, residual "
                            f"{INTERACTIVE_TOL:g}",
              "solver.mg8": "cached multigrid-CG, residual 1e-8"}
     for r in results:

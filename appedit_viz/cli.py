@@ -19,6 +19,7 @@ from appedit_viz import __version__
 from appedit_viz.core.atomic import check_writable, write_text_atomic
 from appedit_viz.core.editfile import load_edit_file
 from appedit_viz.core.errors import Cancelled, InputError
+from appedit_viz.core.features import TRANSFORMS
 from appedit_viz.core.graph import GraphSettings
 from appedit_viz.core.interchange import write_arrays_npz
 from appedit_viz.core.knn import BACKENDS
@@ -76,7 +77,7 @@ def cmd_propagate(args) -> int:
 
 
 SETTING_TYPES = {"neighbors": int, "alpha": float, "transfer": str, "sigma": float,
-                 "solver": str, "tol": float}
+                 "solver": str, "tol": float, "features": str}
 
 
 def _settings(args, file_settings: dict, source: Path) -> PropagationSettings:
@@ -123,7 +124,11 @@ def _settings(args, file_settings: dict, source: Path) -> PropagationSettings:
     tol = pick("tol", DEFAULT_TOL)
     if not 0 < tol < 1:
         raise blame(ValueError(f"must be in (0, 1), got {tol}"), "tol")
-    return PropagationSettings(graph=graph, solver=solver, tol=tol)
+    transform = pick("features", "sqrt")
+    if transform not in TRANSFORMS:
+        raise blame(ValueError(f"unknown feature transform '{transform}' "
+                               f"(choose {' or '.join(TRANSFORMS)})"), "features")
+    return PropagationSettings(graph=graph, solver=solver, tol=tol, feature_transform=transform)
 
 
 def _print_summary(report: dict, out) -> None:
@@ -252,6 +257,9 @@ def _graph_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--transfer", choices=["gaussian", "constant"], help="edge transfer function")
     p.add_argument("--sigma", type=float, help="width of the gaussian transfer (default 1)")
     p.add_argument("--knn", choices=BACKENDS, help="neighbour search backend (default auto)")
+    p.add_argument("--features", choices=TRANSFORMS,
+                   help="feature transform: sqrt(rho cos) (default) or rho sqrt(cos), the "
+                        "paper's exact distance (docs/algorithm.md)")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -51,6 +51,7 @@ class PropagationSettings:
     n_directions: int = DEFAULT_DIRECTIONS
     n_components: int = DEFAULT_COMPONENTS
     feature_seed: int = DEFAULT_SEED
+    feature_transform: str = "sqrt"  # or "linear": see core/features.py
 
 
 @dataclass
@@ -86,7 +87,7 @@ class Propagator:
             s = self.settings
             self._features = compute_features(
                 self.model, self.dataset.params, s.n_directions, s.n_components,
-                s.feature_seed, progress=progress,
+                s.feature_seed, progress=progress, transform=s.feature_transform,
             )
             self.timings["features"] = time.perf_counter() - t0
         return self._features
@@ -132,6 +133,8 @@ class Propagator:
         """Solve A u_c = w_c for every constraint (one system, all columns)."""
         prog = as_progress(progress)
         graph = self.graph(prog)
+        if self.settings.solver == "amg":
+            self.multigrid(prog)  # per graph; timed as solver_setup, never as solve
         lap = self._graphs[self.settings.graph][1]
         system = build_system(graph, [c.samples for c in constraints], lap)
         x0 = self._warm_start(system, constraints) if warm_start else None
@@ -143,10 +146,12 @@ class Propagator:
         else:
             result = solve(system.matrix, system.rhs, s.solver, s.tol, s.maxiter, x0, preview,
                            prog)
-        self.timings["solve"] = time.perf_counter() - t0
+        seconds = time.perf_counter() - t0
         values = system.scatter(result.solution)
         np.clip(values, 0.0, 1.0, out=values)  # exact solution lies in [0, 1]
         inf = Influence(values, [c.name for c in constraints], system, result)
+        prog.check()  # a solve cancelled at the last moment changes nothing
+        self.timings["solve"] = seconds
         self._last = inf
         prog.report("solve", 1.0, "solved")
         return inf
@@ -215,6 +220,7 @@ class Propagator:
                 "neighbors": graph.settings.neighbors, "alpha": graph.settings.alpha,
                 "transfer": graph.settings.transfer, **graph.stats,
             },
+            "feature_transform": self.settings.feature_transform,
             "solver": self.settings.solver,
             "tol": self.settings.tol,
             "timings": {k: round(v, 6) for k, v in self.timings.items()

@@ -210,7 +210,7 @@ def test_bench_report_has_every_field_and_is_written(tmp_path, monkeypatch, meas
         assert heading in text
     assert "cores" in text and "Command: `appedit-viz bench --sizes 1200 --repeats 1" in text
     assert "| tiny | stand-in | 2500 |" in text
-    assert text.count("| tiny |") == 29  # one row per figure
+    assert text.count("| tiny |") == 30  # one row per figure
 
 
 def test_child_process_peak_is_its_own_not_the_parents(tmp_path):

@@ -221,3 +221,14 @@ def test_a_single_sample_is_a_clear_error(tmp_path, patches_small):
     (tmp_path / "e.json").write_text(json.dumps({"constraints": [{"samples": [0]}]}))
     r = run("propagate", one, "--edits", tmp_path / "e.json", "--out", tmp_path / "o.npz")
     assert r.returncode == 2 and "at least 2 samples" in r.stderr and str(one) in r.stderr
+
+
+def test_the_feature_transform_can_be_chosen_and_is_reported(tmp_path, material, patches_small):
+    edits, _ = edits_file(tmp_path, patches_small, features="linear")
+    rep = tmp_path / "r.json"
+    r = run("propagate", material, "--edits", edits, "--out", tmp_path / "o.npz", "--report", rep)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(rep.read_text())["feature_transform"] == "linear"
+    r = run("propagate", material, "--edits", edits, "--out", tmp_path / "o.npz", "--report", rep,
+            "--features", "sqrt")
+    assert r.returncode == 0 and json.loads(rep.read_text())["feature_transform"] == "sqrt"

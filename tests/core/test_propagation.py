@@ -97,3 +97,27 @@ def test_a_new_stroke_warm_starts_from_the_previous_solution(material):
     warm = prop.influence(cons).result.iterations.sum()
     fresh = prop.influence(cons, warm_start=False).result.iterations.sum()
     assert warm < fresh and cold > 0
+
+
+def test_a_solve_cancelled_at_the_end_leaves_the_propagator_unchanged(material):
+    from appedit_viz.core.errors import Cancelled
+    from appedit_viz.core.progress import Progress
+
+    model = WardModel()
+    prop = Propagator(material, model)
+    cons = strokes(material, model)
+    first = prop.influence(cons)
+    before = dict(prop.timings)
+    prog = Progress()
+    with pytest.raises(Cancelled):
+        prop.influence([Constraint("other", cons[0].samples[:3], [])],
+                       preview=lambda it, x, r: prog.cancel(), progress=prog)
+    assert prop._last is first and prop.timings == before
+
+
+def test_the_linear_transform_also_recovers_the_regions(material):
+    model = WardModel()
+    prop = Propagator(material, model, PropagationSettings(feature_transform="linear"))
+    _, inf, _ = prop.run(strokes(material, model))
+    labels = material.extras["labels"]
+    assert np.mean((inf.values[0] > 0.5) == (labels == 1)) >= 0.98
