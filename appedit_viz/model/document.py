@@ -95,6 +95,7 @@ class Document:
         self._next_cid = 0
         self._edited: np.ndarray | None = None
         self._rows: np.ndarray | None = None
+        self._matrix: np.ndarray | None = None
         self.mask_revision = 0
         self._stroke: list[tuple[int, np.ndarray, bool]] | None = None
         self._stroke_erase = False
@@ -127,15 +128,22 @@ class Document:
         return out
 
     def influence_matrix(self) -> np.ndarray | None:
-        """(C, N) influences aligned to the current constraints (0 where unsolved)."""
+        """(C, N) influences aligned to the current constraints (0 where unsolved).
+
+        Cached (read-only) until the influences or the constraints change, since
+        every view and every edit re-application reads it.
+        """
         if not self._influence or not self.constraints:
             return None
-        out = np.zeros((len(self.constraints), self.n_samples))
-        for i, c in enumerate(self.constraints):
-            row = self._influence.get(c.cid)
-            if row is not None:
-                out[i] = row
-        return out
+        if self._matrix is None:
+            out = np.zeros((len(self.constraints), self.n_samples))
+            for i, c in enumerate(self.constraints):
+                row = self._influence.get(c.cid)
+                if row is not None:
+                    out[i] = row
+            out.setflags(write=False)
+            self._matrix = out
+        return self._matrix
 
     def influence_of(self, cid: int) -> np.ndarray | None:
         return self._influence.get(cid)
@@ -305,7 +313,7 @@ class Document:
             self._influence[cid] = np.asarray(row, dtype=np.float64)
         if final:
             self._final = dict(self._influence)
-        self._edited = self._rows = None
+        self._edited = self._rows = self._matrix = None
         self.events.influence.emit(final)
         return True
 
@@ -314,13 +322,13 @@ class Document:
         if self._influence.keys() != self._final.keys() or any(
                 self._influence[k] is not self._final[k] for k in self._final):
             self._influence = dict(self._final)
-            self._edited = self._rows = None
+            self._edited = self._rows = self._matrix = None
             self.events.influence.emit(True)
 
     def clear_influence(self) -> None:
         self._influence = {}
         self._final = {}
-        self._edited = self._rows = None
+        self._edited = self._rows = self._matrix = None
         self.events.influence.emit(True)
 
     # -- display state -----------------------------------------------------------------
@@ -356,7 +364,7 @@ class Document:
         self.events.edits.emit(cid)
 
     def _constraints_changed(self) -> None:
-        self._edited = self._rows = None
+        self._edited = self._rows = self._matrix = None
         self.mask_revision += 1
         if self.active >= len(self.constraints):
             self.active = len(self.constraints) - 1
