@@ -8,9 +8,8 @@ regions an edit can never reach, the paper's "undefined" regions).
 from __future__ import annotations
 
 import time
-from collections import OrderedDict
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -100,68 +99,43 @@ def cache_key(settings: GraphSettings) -> tuple[float, int, str]:
 
 
 @dataclass
-class _Entry:
-    settings: GraphSettings
-    graph: AppearanceGraph
-    laplacian: object
-    multigrid: object | None = None
-
-
-@dataclass
 class GraphCache:
     """Recently used graphs of one propagator, so moving alpha back is instant.
 
-    The core ``Propagator`` keeps its last few graphs; this wrapper keeps more
-    (``capacity``), with their Laplacians and multigrid hierarchies, and puts
-    one back into the propagator when the user returns to its settings. It
-    touches the propagator's caches only here, in one place.
+    The propagator's own least-recently-used cache (graphs with their
+    Laplacians and multigrid hierarchies), widened to ``capacity``; this
+    wrapper selects settings and counts hits for the graph panel.
     """
 
     propagator: Propagator
     capacity: int = 8
-    entries: OrderedDict = field(default_factory=OrderedDict)
     hits: int = 0
     misses: int = 0
+
+    def __post_init__(self) -> None:
+        self.propagator.graph_capacity = max(self.propagator.graph_capacity, self.capacity)
+
+    @property
+    def entries(self) -> list[GraphSettings]:
+        return self.propagator.cached_graphs()
 
     def settings_for(self, alpha: float, neighbors: int, transfer: str) -> GraphSettings:
         return replace(self.propagator.settings.graph, alpha=float(alpha),
                        neighbors=int(neighbors), transfer=transfer)
 
-    def remember(self) -> None:
-        """Store the propagator's current graph (after it was built)."""
-        p = self.propagator
-        key = p.settings.graph
-        if key not in p._graphs:
-            return
-        graph, lap = p._graphs[key]
-        self.entries[cache_key(key)] = _Entry(key, graph, lap, p._multigrid.get(key))
-        self.entries.move_to_end(cache_key(key))
-        while len(self.entries) > self.capacity:
-            self.entries.popitem(last=False)
-
     def select(self, settings: GraphSettings) -> bool:
         """Make ``settings`` the propagator's graph; True if it is ready without a build."""
-        p = self.propagator
-        p.settings.graph = settings
-        if settings in p._graphs:
+        self.propagator.settings.graph = settings
+        ready = self.propagator.has_graph(settings)
+        if ready:
             self.hits += 1
-            self.remember()
-            return True
-        entry = self.entries.get(cache_key(settings))
-        if entry is None or entry.settings != settings:
+        else:
             self.misses += 1
-            return False
-        p._graphs[settings] = (entry.graph, entry.laplacian)
-        if entry.multigrid is not None:
-            p._multigrid[settings] = entry.multigrid
-        self.entries.move_to_end(cache_key(settings))
-        self.hits += 1
-        return True
+        return ready
 
     def build(self, settings: GraphSettings, progress: Progress | None = None) -> float:
         """Select and, if needed, build the graph (worker thread); returns seconds taken."""
         t0 = time.perf_counter()
         if not self.select(settings):
             self.propagator.graph(progress)
-        self.remember()
         return time.perf_counter() - t0

@@ -79,6 +79,7 @@ class Propagator:
         self._graphs: dict[GraphSettings, tuple[AppearanceGraph, object]] = {}
         self._last: Influence | None = None
         self._multigrid: dict[GraphSettings, LaplacianMultigrid] = {}
+        self.graph_capacity = 4  # graphs (with Laplacian and multigrid) kept, least recent out
 
     # -- stages ---------------------------------------------------------------
     def features(self, progress: Progress | None = None) -> Features:
@@ -100,10 +101,25 @@ class Propagator:
             g = build_graph(
                 feats, key, self.dataset.positions, self.dataset.sample_times(), progress
             )
-            self._graphs = {k: v for k, v in list(self._graphs.items())[-3:]}  # keep a few
             self._graphs[key] = (g, g.laplacian())
+            self._evict()
             self.timings["graph"] = time.perf_counter() - t0
+        self._graphs[key] = self._graphs.pop(key)  # most recently used last
         return self._graphs[key][0]
+
+    def has_graph(self, settings: GraphSettings) -> bool:
+        """Whether the graph of ``settings`` is cached (selecting it costs nothing)."""
+        return settings in self._graphs
+
+    def cached_graphs(self) -> list[GraphSettings]:
+        """Settings of the cached graphs, least recently used first."""
+        return list(self._graphs)
+
+    def _evict(self) -> None:
+        while len(self._graphs) > max(1, self.graph_capacity):
+            old = next(iter(self._graphs))
+            del self._graphs[old]
+            self._multigrid.pop(old, None)
 
     def multigrid(self, progress: Progress | None = None) -> LaplacianMultigrid:
         """The per-graph part of the ``amg`` solve, built once and kept."""
@@ -111,9 +127,7 @@ class Propagator:
         if key not in self._multigrid:
             self.graph(progress)
             t0 = time.perf_counter()
-            mg = LaplacianMultigrid(self._graphs[key][1], progress=progress)
-            self._multigrid = {k: v for k, v in self._multigrid.items() if k in self._graphs}
-            self._multigrid[key] = mg
+            self._multigrid[key] = LaplacianMultigrid(self._graphs[key][1], progress=progress)
             self.timings["solver_setup"] = time.perf_counter() - t0
         return self._multigrid[key]
 

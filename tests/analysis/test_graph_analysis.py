@@ -100,16 +100,21 @@ def test_graph_cache_makes_returning_to_an_alpha_instant(patches_small):
     a0 = cache.settings_for(0.0, 10, "gaussian")
     first = cache.build(a0)
     g0 = prop.graph()
-    # build more graphs than the core keeps (4), then go back to alpha 0
+    # build more graphs than the core keeps by default (4), then go back to alpha 0
     for alpha in (0.1, 0.2, 0.3, 0.4, 0.5):
         cache.build(cache.settings_for(alpha, 10, "gaussian"))
-    assert a0 not in prop._graphs  # the core alone has forgotten it
+    assert len(cache.entries) == 6
     t0 = time.perf_counter()
     assert cache.select(a0)
     back = time.perf_counter() - t0
     assert prop.graph() is g0 and back < 0.01 and back < first / 10
     assert prop.settings.graph == a0
     assert not cache.select(cache.settings_for(0.9, 12, "constant"))
+    # past the capacity the least recently used graph goes (a0 was just used: it stays)
+    for alpha in (0.6, 0.7, 0.8):
+        cache.build(cache.settings_for(alpha, 10, "gaussian"))
+    assert len(cache.entries) == 8 and a0 in cache.entries
+    assert cache.settings_for(0.1, 10, "gaussian") not in cache.entries
 
 
 def test_stage_timings_follow_the_pipeline(propagator, patches_small):

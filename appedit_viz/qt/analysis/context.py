@@ -65,7 +65,6 @@ class AnalysisContext(QObject):
 
     def _graph_ready(self) -> None:
         if self.cache is not None and self.controller.doc is self.doc:
-            self.cache.remember()
             if self.inspection.current is not None:
                 self.inspection.probe(self.doc.graph(), self.inspection.sample)
             self.graph_changed.emit()
