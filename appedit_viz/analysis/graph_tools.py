@@ -16,6 +16,7 @@ import numpy as np
 from appedit_viz.core.graph import AppearanceGraph, GraphSettings
 from appedit_viz.core.progress import Progress
 from appedit_viz.core.propagation import Propagator
+from appedit_viz.core.system import unconstrained_components
 
 
 @dataclass
@@ -40,12 +41,6 @@ def painted_mask(masks: Sequence[np.ndarray], n: int) -> np.ndarray:
     for m in masks:
         out |= np.asarray(m, dtype=bool)
     return out
-
-
-def unconstrained_components(graph: AppearanceGraph, painted: np.ndarray) -> np.ndarray:
-    """Labels of the components that contain no painted sample (ascending)."""
-    touched = np.unique(graph.components[np.asarray(painted, dtype=bool)])
-    return np.setdiff1d(np.arange(graph.n_components), touched)
 
 
 def unconstrained_samples(graph: AppearanceGraph, painted: np.ndarray) -> np.ndarray:

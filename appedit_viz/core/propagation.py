@@ -12,7 +12,7 @@ once; the GUI keeps one per open document.
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -143,14 +143,23 @@ class Propagator:
         preview: PreviewCallback | None = None,
         progress: Progress | None = None,
         warm_start: bool = True,
+        preview_values: Callable[[int, np.ndarray], None] | None = None,
+        preview_interval: float = 0.0,
     ) -> Influence:
-        """Solve A u_c = w_c for every constraint (one system, all columns)."""
+        """Solve A u_c = w_c for every constraint (one system, all columns).
+
+        ``preview`` gets each CG iterate on the kept samples; ``preview_values``
+        gets (C, N) influences over all samples, at most every
+        ``preview_interval`` seconds (what a view draws).
+        """
         prog = as_progress(progress)
         graph = self.graph(prog)
         if self.settings.solver == "amg":
             self.multigrid(prog)  # per graph; timed as solver_setup, never as solve
         lap = self._graphs[self.settings.graph][1]
         system = build_system(graph, [c.samples for c in constraints], lap)
+        if preview_values is not None:
+            preview = _scattered_previews(system, preview_values, preview_interval, preview)
         x0 = self._warm_start(system, constraints) if warm_start else None
         prog.report("solve", 0.0, f"solving {len(constraints)} influence function(s)")
         t0 = time.perf_counter()
@@ -250,3 +259,21 @@ class Propagator:
             ],
             "converged": result.converged,
         }
+
+
+def _scattered_previews(system: InfluenceSystem, sink, interval: float, inner=None):
+    """A CG callback that hands (C, N) influences to ``sink``, throttled."""
+    last = [-np.inf]
+
+    def on_iteration(it: int, x: np.ndarray, residuals: np.ndarray) -> None:
+        if inner is not None:
+            inner(it, x, residuals)
+        now = time.perf_counter()
+        if now - last[0] < interval:
+            return
+        last[0] = now
+        values = system.scatter(x)
+        np.clip(values, 0.0, 1.0, out=values)
+        sink(it, values)
+
+    return on_iteration

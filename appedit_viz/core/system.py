@@ -56,6 +56,15 @@ def check_disjoint(constraint_samples: Sequence[np.ndarray], n_samples: int) -> 
         seen[s] = c
 
 
+def unconstrained_components(graph: AppearanceGraph, painted: np.ndarray) -> np.ndarray:
+    """Labels of the graph components that contain no painted sample (ascending).
+
+    The system is undefined there (the paper's Sec. 5.2), so they are left out.
+    """
+    touched = np.unique(graph.components[np.asarray(painted, dtype=bool)])
+    return np.setdiff1d(np.arange(graph.n_components), touched)
+
+
 def build_system(
     graph: AppearanceGraph,
     constraint_samples: Sequence[np.ndarray],
@@ -69,12 +78,8 @@ def build_system(
     painted = np.zeros(n, dtype=bool)
     for s in constraint_samples:
         painted[np.asarray(s, dtype=np.int64)] = True
-    labels = graph.components
-    painted_components = np.unique(labels[painted])
-    keep_mask = np.isin(labels, painted_components)
-    kept = np.flatnonzero(keep_mask)
-    all_components = np.arange(graph.n_components)
-    unconstrained = np.setdiff1d(all_components, painted_components)
+    unconstrained = unconstrained_components(graph, painted)
+    kept = np.flatnonzero(~np.isin(graph.components, unconstrained))
 
     lap = graph.laplacian() if laplacian is None else laplacian
     lap_kept = lap[kept][:, kept] if len(kept) < n else lap

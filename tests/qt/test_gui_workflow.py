@@ -196,12 +196,12 @@ def slow_influence(doc, seconds: float = 20.0):
     """Wrap the core solve so it runs long, checking cancellation like the real one."""
     real = doc.propagator.influence
 
-    def influence(constraints, preview=None, progress=None, warm_start=True):
+    def influence(constraints, progress=None, **options):
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             progress.report("solve", 0.0, "slow test solve")
             time.sleep(0.01)
-        return real(constraints, preview=preview, progress=progress, warm_start=warm_start)
+        return real(constraints, progress=progress, **options)
 
     doc.propagator.influence = influence
 
