@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sp
@@ -18,14 +19,27 @@ from appedit_viz.core.graph import AppearanceGraph
 
 @dataclass
 class InfluenceSystem:
-    """A u_c = w_c for every constraint c, restricted to the painted components."""
+    """A u_c = w_c for every constraint c, restricted to the painted components.
 
-    matrix: sp.csr_matrix  # (M, M) SPD, M = len(kept)
+    ``matrix`` is assembled on first use only: the cached multigrid path
+    solves on the full Laplacian and never needs it.
+    """
+
+    laplacian: sp.csr_matrix  # (N, N) L of the whole graph
+    painted: np.ndarray  # (N,) bool, w_i = 1
     rhs: np.ndarray  # (M, C) indicator of each constraint's samples
     kept: np.ndarray  # sample indices in the system, ascending
     n_samples: int
     unconstrained_components: np.ndarray  # labels of components without paint
     unconstrained_samples: int
+
+    @cached_property
+    def matrix(self) -> sp.csr_matrix:
+        """A on the kept samples, (M, M), SPD."""
+        kept, lap = self.kept, self.laplacian
+        # Components are closed under Z, so restricting rows and columns loses no edge.
+        lap_kept = lap[kept][:, kept] if len(kept) < self.n_samples else lap
+        return (lap_kept + sp.diags(self.painted[kept].astype(np.float64))).tocsr()
 
     @property
     def n_constraints(self) -> int:
@@ -82,16 +96,13 @@ def build_system(
     kept = np.flatnonzero(~np.isin(graph.components, unconstrained))
 
     lap = graph.laplacian() if laplacian is None else laplacian
-    lap_kept = lap[kept][:, kept] if len(kept) < n else lap
-    # Components are closed under Z, so restricting rows and columns loses no edge.
-    matrix = (lap_kept + sp.diags(painted[kept].astype(np.float64))).tocsr()
     position = np.full(n, -1, dtype=np.int64)
     position[kept] = np.arange(len(kept))
     rhs = np.zeros((len(kept), len(constraint_samples)))
     for c, s in enumerate(constraint_samples):
         rhs[position[np.asarray(s, dtype=np.int64)], c] = 1.0
     return InfluenceSystem(
-        matrix=matrix, rhs=rhs, kept=kept, n_samples=n,
+        laplacian=lap, painted=painted, rhs=rhs, kept=kept, n_samples=n,
         unconstrained_components=unconstrained,
         unconstrained_samples=int(n - len(kept)),
     )
