@@ -249,6 +249,14 @@ def grid_uv(rows: int, cols: int) -> tuple[np.ndarray, np.ndarray]:
     return (xx.ravel() + 0.5) / cols, (yy.ravel() + 0.5) / cols
 
 
+def aspect_grid(size: int | None, paper_cols: int, paper_rows: int):
+    """(rows, cols, u, v) of a grid ``size`` wide (None: the paper's) with the paper's aspect."""
+    cols = side(size, paper_cols)
+    rows = round(cols * paper_rows / paper_cols)
+    u, v = grid_uv(rows, cols)
+    return rows, cols, u, v
+
+
 def side(size: int | None, default: int, minimum: int = 8, what: str = "size") -> int:
     """The grid side (or count) a generator uses for ``size`` (None: the paper's)."""
     value = default if size is None else int(size)

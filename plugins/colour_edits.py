@@ -129,9 +129,6 @@ class ColourOperation(Operation):
         return None
 
     def apply(self, model, params, columns, e):
-        problem = self.accepts(model, columns)
-        if problem:
-            raise ValueError(problem)
         lows, highs = model.lows, model.highs
         for triple in rgb_triples(model, columns):
             cols = [columns[k] for k in triple]
@@ -199,9 +196,6 @@ class Specular(Operation):
         return None
 
     def apply(self, model, params, columns, e):
-        problem = self.accepts(model, columns)
-        if problem:
-            raise ValueError(problem)
         cols = list(columns)
         values = params[:, cols]
         factor = np.exp(e)
@@ -232,9 +226,6 @@ class PowerGlossiness(Operation):
         return None
 
     def apply(self, model, params, columns, e):
-        problem = self.accepts(model, columns)
-        if problem:
-            raise ValueError(problem)
         cols = list(columns)
         width = params[:, cols]
         params[:, cols] = np.where(e != 0, width * np.exp(self.power * e), width)

@@ -99,9 +99,6 @@ class HalfAngleGlossiness(Operation):
         return None if set(columns) <= h else "'glossiness' applies to the half-angle curve 'h'"
 
     def apply(self, model, params, columns, e):
-        problem = self.accepts(model, columns)
-        if problem:
-            raise ValueError(problem)
         s = np.exp(e.mean(axis=1))
         rows = np.flatnonzero(s != 1.0)
         if rows.size:

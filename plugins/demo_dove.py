@@ -33,16 +33,15 @@ from appedit_builtins._procedural import (
     CURVE_HIGHS,
     CURVE_LOWS,
     CURVE_NAMES,
+    aspect_grid,
     cell_weights,
     coverage,
     curve_material,
     ellipse_sd,
     fbm,
-    grid_uv,
     ground_truth,
     layer,
     measurement_noise,
-    side,
     small_blobs,
     smoothstep,
     split,
@@ -69,10 +68,8 @@ def paper_size() -> int:
 
 def make_dove(size: int | None = None, seed: int = 0, noise: float = 0.04) -> MaterialDataset:
     """The dove; ground truth in ``extras``."""
-    cols = side(size, PAPER_COLS)
-    rows = round(cols * PAPER_ROWS / PAPER_COLS)
+    rows, cols, u, v = aspect_grid(size, PAPER_COLS, PAPER_ROWS)
     rng = np.random.default_rng(seed)
-    u, v = grid_uv(rows, cols)
     pts = np.column_stack([u, v])
     texel = 1.0 / cols
     sites = rng.uniform(0.0, [1.0, rows / cols], size=(14, 2))

@@ -32,14 +32,13 @@ from appedit_builtins._procedural import (
     CURVE_HIGHS,
     CURVE_LOWS,
     CURVE_NAMES,
+    aspect_grid,
     coverage,
     curve_material,
     ellipse_sd,
-    grid_uv,
     ground_truth,
     layer,
     measurement_noise,
-    side,
     small_blobs,
     texture_dataset,
 )
@@ -67,10 +66,8 @@ def paper_size() -> int:
 
 def make_sg(size: int | None = None, seed: int = 0, noise: float = 0.04) -> MaterialDataset:
     """The card; ground truth in ``extras``."""
-    cols = side(size, PAPER_COLS)
-    rows = round(cols * PAPER_ROWS / PAPER_COLS)
+    rows, cols, u, v = aspect_grid(size, PAPER_COLS, PAPER_ROWS)
     rng = np.random.default_rng(seed)
-    u, v = grid_uv(rows, cols)
     texel, height = 1.0 / cols, rows / cols
     weights = np.zeros((len(u), 5))
     weights[:, 0] = 1.0

@@ -117,9 +117,6 @@ class Blur(Operation):
         return None
 
     def apply(self, model, params, columns, e):
-        problem = self.accepts(model, columns)
-        if problem:
-            raise ValueError(problem)
         width = e.mean(axis=1)
         rows = np.flatnonzero(width > 0)
         for s in range(0, rows.size, BLUR_CHUNK):

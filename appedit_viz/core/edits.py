@@ -182,6 +182,9 @@ class EditPlan:
             for e in con.edits:
                 cols = model.columns(e.key)
                 op = self.ops[e.op]
+                problem = op.accepts(model, cols)  # once per plan, never per apply
+                if problem:
+                    raise ValueError(f"{e.op} of '{e.key}': {problem}")
                 g = self.g.setdefault(e.op, np.zeros((n_c, n_p)))
                 self.used.setdefault(e.op, np.zeros(n_p, dtype=bool))[list(cols)] = True
                 g[c, list(cols)] = op.encode(model, cols, e.value)
