@@ -41,7 +41,7 @@ from appedit_viz.core import baseline, knn
 from appedit_viz.core.atomic import write_text_atomic
 from appedit_viz.core.dataset import MaterialDataset
 from appedit_viz.core.editfile import edit_document, load_edit_file
-from appedit_viz.core.edits import Constraint, EditPlan, parse_edit
+from appedit_viz.core.edits import Constraint, EditBuffer, EditPlan, parse_edit
 from appedit_viz.core.errors import InputError
 from appedit_viz.core.graph import GraphSettings, graph_from_neighbors
 from appedit_viz.core.knn import nearest_neighbors, recall
@@ -319,9 +319,11 @@ def run_ours(s: Samples, case: Case, strokes, refs: Refs | None, info: dict):
     more = make_constraints(model, added_stroke(case, strokes, refs.ours))
     _timed_influence(s, "ours.added", prop, more, refs.added, warm=True)
     changed = make_constraints(model, strokes, value=0.6)
+    buffer = EditBuffer(ds.params)  # as the document keeps it between edit changes
+    before = buffer.apply(EditPlan(model, cons), inf.values).copy()
     edited = s.timed("ours.edit_value",
-                     lambda: EditPlan(model, changed).apply(ds.params, inf.values))
-    run_reshade(s, case, EditPlan(model, cons).apply(ds.params, inf.values), edited)
+                     lambda: buffer.apply(EditPlan(model, changed), inf.values))
+    run_reshade(s, case, before, edited)
     prop.settings = replace(prop.settings, graph=replace(prop.settings.graph, alpha=0.3))
     s.timed("ours.alpha_graph", prop.graph)
     s.timed("ours.alpha_solver_setup", prop.multigrid)
@@ -693,7 +695,7 @@ def _loop_table(results) -> list[str]:
             f" full solve {_s(m['ours.added'])}, {m['ours.added.iterations']:.0f} iterations, "
             f"error {m['ours.added.error']:.1e} |",
             f"| {n} | edit value changed (all samples) | {_s(m['ours.edit_value'])} | < 50 ms | "
-            "no solve |",
+            "no solve; only the edited columns of the kept result are rewritten |",
             *([f"| {n} | re-shade after that edit | {_s(m['ours.reshade'])} | < 100 ms | "
                f"{m['ours.reshade.rows']:.0f} rows changed; shading every sample: "
                f"{_s(m['base.reshade'])} ({_ratio(m['ours.reshade'], m['base.reshade'])}) |"]

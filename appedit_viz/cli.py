@@ -63,7 +63,8 @@ def cmd_propagate(args) -> int:
     settings = _settings(args, file_settings, Path(args.edits))
     prop = Propagator(dataset, model, settings)
     try:
-        edited, influence, report = prop.run(edit_file.constraints, ProgressPrinter(args.quiet))
+        edited, influence, report = prop.run(edit_file.constraints, ProgressPrinter(args.quiet),
+                                             in_place=True)  # the input is not needed after
     except InputError as err:
         raise err.with_path(args.input) from None
     save_material(args.out, edited)

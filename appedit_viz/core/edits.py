@@ -189,29 +189,128 @@ class EditPlan:
                 self.used.setdefault(e.op, np.zeros(n_p, dtype=bool))[list(cols)] = True
                 g[c, list(cols)] = op.encode(model, cols, e.value)
 
-    def apply(self, params: np.ndarray, influence: np.ndarray) -> np.ndarray:
-        """Edited copy of ``params`` (N, P) given influences (C, N).
+    @property
+    def touched(self) -> np.ndarray:
+        """(P,) bool: the columns some operation of the plan writes."""
+        mask = np.zeros(self.model.n_params, dtype=bool)
+        for used in self.used.values():
+            mask |= used
+        return mask
+
+    def apply(self, params: np.ndarray, influence: np.ndarray,
+              out: np.ndarray | None = None, original: np.ndarray | None = None) -> np.ndarray:
+        """Edited parameters (N, P) given influences (C, N).
 
         Work is proportional to the edited columns only: untouched columns are
-        copied, never recomputed or re-clamped.
+        never recomputed or re-clamped. ``out=None`` returns an edited copy.
+        Otherwise the touched columns of ``out`` are reset from ``params`` and
+        edited there, the others left alone (they must already equal
+        ``params``, which ``EditBuffer`` guarantees); ``out`` may be ``params``
+        itself, to edit in place without a second (N, P) array. ``original``
+        is ``params[:, touched]`` as a contiguous block, if the caller has it.
         """
         params = np.asarray(params, dtype=np.float64)
-        out = params.copy()
         u = np.asarray(influence, dtype=np.float64)
-        touched = np.zeros(self.model.n_params, dtype=bool)
+        if out is None:
+            out = params.copy()
+        elif out.shape != params.shape or out.dtype != np.float64:
+            raise ValueError(f"out must be float64 {params.shape}, got {out.dtype} {out.shape}")
+        cols = np.flatnonzero(self.touched)
+        if not cols.size:
+            return out
+        index = column_index(tuple(cols.tolist()))
+        old = params[:, index].copy() if original is None else original
+        if set(self.g) <= set(BASE_OPERATIONS):
+            out[:, index] = self._scaled_and_offset(old, u, cols)  # one strided write
+            return out
+        out[:, index] = old
         for name, op in self.ops.items():
             if name not in self.g:
                 continue
-            cols = tuple(int(i) for i in np.flatnonzero(self.used[name]))
-            e = u.T @ self.g[name][:, cols]
-            op.apply(self.model, out, cols, e)
-            touched[list(cols)] = True
-        # Clamp only what changed, so unedited samples stay bit-exact.
-        cols = np.flatnonzero(touched)
-        if cols.size:
-            index = column_index(tuple(cols.tolist()))
-            new, old = out[:, index], params[:, index]
-            clamped = np.clip(new, self.model.lows[index], self.model.highs[index])
-            out[:, index] = np.where(new != old, clamped, old)
+            op_cols = tuple(int(i) for i in np.flatnonzero(self.used[name]))
+            e = u.T @ self.g[name][:, op_cols]
+            op.apply(self.model, out, op_cols, e)
+        return self._clamp_changed(out, index, old, cols)
+
+    def _scaled_and_offset(self, old: np.ndarray, u: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """The core operations on the contiguous (N, T) block of touched columns.
+
+        The same arithmetic in the same order as ``Scale``/``Offset.apply``,
+        but each strided pass over the (N, P) array costs about 10 ms at 240k
+        x 122 (a cache miss per row), so the block is edited on its own.
+        """
+        new = old.copy()
+        position = np.full(self.model.n_params, -1)
+        position[cols] = np.arange(len(cols))
+        for name in BASE_OPERATIONS:
+            if name not in self.g:
+                continue
+            op_cols = np.flatnonzero(self.used[name])
+            e = u.T @ self.g[name][:, op_cols]
+            at = column_index(tuple(position[op_cols].tolist()))
+            if name == "scale":
+                new[:, at] *= np.exp(e)
+            else:
+                new[:, at] += e
+        lows, highs = self.model.lows[cols], self.model.highs[cols]
+        return np.where(new != old, np.clip(new, lows, highs), old)
+
+    def _clamp_changed(self, out, index, old, cols) -> np.ndarray:
+        """Clamp only what changed, so unedited samples stay bit-exact."""
+        new = out[:, index]
+        lows, highs = self.model.lows[cols], self.model.highs[cols]
+        out[:, index] = np.where(new != old, np.clip(new, lows, highs), old)
         return out
 
+
+class EditBuffer:
+    """Edited parameters kept from one edit change to the next.
+
+    A fresh (N, P) result per change costs a full copy and, worse, the page
+    faults of a new allocation: 0.1-0.5 s at 240k x 122 curve parameters on
+    the shared machine, for an edit that touches 6 columns. This keeps one
+    array and rewrites only the columns the current or previous plan
+    touches. The array returned is read-only and changes on the next call.
+    """
+
+    def __init__(self, params: np.ndarray):
+        self.source = params  # what the buffer was made for (identity, for callers)
+        self.params = np.asarray(params, dtype=np.float64)
+        self._out: np.ndarray | None = None
+        self._dirty = np.zeros(self.params.shape[1], dtype=bool)  # may differ from params
+        self._block: tuple[tuple[int, ...], np.ndarray] | None = None
+
+    def apply(self, plan: EditPlan, influence: np.ndarray,
+              rows: np.ndarray | None = None) -> np.ndarray:
+        """``plan`` applied with ``influence`` (C, N); only ``rows`` if given (others
+        must have zero influence, so they keep their parameters)."""
+        if self._out is None:
+            self._out = self.params.copy()
+        out = self._out
+        out.flags.writeable = True
+        touched = plan.touched
+        stale = np.flatnonzero(self._dirty & ~touched)
+        if stale.size:
+            index = column_index(tuple(stale.tolist()))
+            out[:, index] = self.params[:, index]
+        if rows is None or len(rows) == len(out):
+            plan.apply(self.params, influence, out=out, original=self._original(touched))
+        else:
+            cols = np.flatnonzero(touched)
+            if cols.size:
+                index = column_index(tuple(cols.tolist()))
+                out[:, index] = self.params[:, index]
+                out[rows] = plan.apply(self.params[rows], np.asarray(influence)[:, rows])
+        self._dirty = touched
+        out.flags.writeable = False
+        return out
+
+    def _original(self, touched: np.ndarray) -> np.ndarray | None:
+        """``params[:, touched]`` as a block, kept while the same columns are edited
+        (dragging one slider): the source never changes, so gathering it once is enough."""
+        key = tuple(np.flatnonzero(touched).tolist())
+        if not key:
+            return None
+        if self._block is None or self._block[0] != key:
+            self._block = (key, self.params[:, column_index(key)].copy())
+        return self._block[1]

@@ -78,6 +78,7 @@ class Propagator:
         self._features: Features | None = None
         self._graphs: dict[GraphSettings, tuple[AppearanceGraph, object]] = {}
         self._last: Influence | None = None
+        self._last_ordered: tuple[GraphSettings, list[str], np.ndarray] | None = None
         self._multigrid: dict[GraphSettings, LaplacianMultigrid] = {}
         self.graph_capacity = 4  # graphs (with Laplacian and multigrid) kept, least recent out
 
@@ -158,50 +159,71 @@ class Propagator:
             self.multigrid(prog)  # per graph; timed as solver_setup, never as solve
         lap = self._graphs[self.settings.graph][1]
         system = build_system(graph, [c.samples for c in constraints], lap)
-        if preview_values is not None:
-            preview = _scattered_previews(system, preview_values, preview_interval, preview)
-        x0 = self._warm_start(system, constraints) if warm_start else None
         prog.report("solve", 0.0, f"solving {len(constraints)} influence function(s)")
         t0 = time.perf_counter()
         s = self.settings
         if s.solver == "amg":
-            result = self._multigrid_solve(system, x0, preview, prog)
+            result, values, ordered = self._multigrid_solve(
+                system, constraints, warm_start, preview, preview_values, preview_interval, prog)
         else:
+            ordered = None
+            if preview_values is not None:
+                preview = _scattered_previews(system, preview_values, preview_interval, preview)
+            x0 = self._warm_start(system, constraints) if warm_start else None
             result = solve(system.matrix, system.rhs, s.solver, s.tol, s.maxiter, x0, preview,
                            prog)
+            values = system.scatter(result.solution)
         seconds = time.perf_counter() - t0
-        values = system.scatter(result.solution)
         np.clip(values, 0.0, 1.0, out=values)  # exact solution lies in [0, 1]
         inf = Influence(values, [c.name for c in constraints], system, result)
         prog.check()  # a solve cancelled at the last moment changes nothing
         self.timings["solve"] = seconds
         self._last = inf
+        self._last_ordered = None if ordered is None else (
+            self.settings.graph, inf.names, ordered)
         prog.report("solve", 1.0, "solved")
         return inf
 
-    def _multigrid_solve(self, system: InfluenceSystem, x0, preview, prog) -> SolveResult:
-        """The cached multigrid on the full sample set, reported on ``system.kept``.
+    def _multigrid_solve(self, system: InfluenceSystem, constraints, warm_start: bool,
+                         preview, preview_values, preview_interval: float, prog):
+        """The cached multigrid on the full sample set, in its own (RCM) order.
 
         Unpainted components have a zero right-hand side and start, so CG
         leaves them exactly at 0 and the residual equals the kept system's.
+        Right-hand side, warm start and result stay in the solver's order (the
+        last solution is kept that way), so a stroke pays no permutation of
+        (N, C) blocks, and a preview only the gather it shows.
         """
         mg = self.multigrid(prog)
-        kept, n = system.kept, system.n_samples
+        n, n_c = system.n_samples, system.n_constraints
         paint = np.zeros(n)
-        rhs = np.zeros((n, system.n_constraints))
-        rhs[kept] = system.rhs
-        paint[kept] = system.rhs.sum(axis=1)
-        start = None
-        if x0 is not None:
-            start = np.zeros_like(rhs)
-            start[kept] = x0
-        everything = len(kept) == n  # then x is already in kept order: no gather
-        wrapped = None if preview is None else (
-            lambda it, x, res: preview(it, x if everything else rows(x, kept), res))
+        rhs = np.zeros((n, n_c))
+        position = mg.from_order_index()
+        for c, con in enumerate(constraints):
+            paint[con.samples] = 1.0
+            rhs[position[con.samples], c] = 1.0
+        start = self._ordered_warm_start(constraints, n) if warm_start else None
+        kept_index = None if len(system.kept) == n else system.kept
+        on_iteration = _ordered_previews(mg, system, kept_index, preview, preview_values,
+                                         preview_interval)
         s = self.settings
-        result = mg.solve(paint, rhs, s.tol, s.maxiter, start, wrapped, prog)
-        result.solution = result.solution if everything else rows(result.solution, kept)
-        return result
+        result = mg.solve(paint, rhs, s.tol, s.maxiter, start, on_iteration, prog, ordered=True)
+        ordered = result.solution
+        full = mg.from_order(ordered)
+        result.solution = full if kept_index is None else rows(full, kept_index)
+        return result, np.ascontiguousarray(full.T), ordered
+
+    def _ordered_warm_start(self, constraints, n: int) -> np.ndarray | None:
+        """Previous solution columns of constraints with the same name, solver-ordered."""
+        last = self._last_ordered
+        if last is None or last[0] != self.settings.graph or last[2].shape[0] != n:
+            return None
+        _, names, ordered = last
+        start = np.zeros((n, len(constraints)))
+        for c, con in enumerate(constraints):
+            if con.name in names:
+                start[:, c] = ordered[:, names.index(con.name)]
+        return start
 
     def _warm_start(self, system: InfluenceSystem, constraints) -> np.ndarray | None:
         """Previous influences of constraints with the same name, where shapes allow."""
@@ -214,19 +236,29 @@ class Propagator:
                 x0[:, c] = last.values[last.names.index(con.name), system.kept]
         return x0
 
-    def apply(self, constraints: Sequence[Constraint], influence: Influence) -> np.ndarray:
-        """Edited parameters: e_i = sum_c g_c u_ci applied; no solve."""
+    def apply(self, constraints: Sequence[Constraint], influence: Influence,
+              in_place: bool = False) -> np.ndarray:
+        """Edited parameters: e_i = sum_c g_c u_ci applied; no solve.
+
+        ``in_place`` edits the dataset's own parameter array (when it is
+        writeable float64), for a batch run that no longer needs the original:
+        it saves a second (N, P) array and its page faults.
+        """
         t0 = time.perf_counter()
-        out = EditPlan(self.model, constraints).apply(self.dataset.params, influence.values)
+        params = self.dataset.params
+        reuse = in_place and params.dtype == np.float64 and params.flags.writeable
+        plan = EditPlan(self.model, constraints)
+        out = plan.apply(params, influence.values, out=params if reuse else None)
         self.timings["edit"] = time.perf_counter() - t0
         return out
 
     def run(
-        self, constraints: Sequence[Constraint], progress: Progress | None = None
+        self, constraints: Sequence[Constraint], progress: Progress | None = None,
+        in_place: bool = False,
     ) -> tuple[MaterialDataset, Influence, dict]:
-        """The batch path: edited dataset, influence and a report."""
+        """The batch path: edited dataset, influence and a report (see ``apply``)."""
         influence = self.influence(constraints, progress=progress)
-        edited = self.dataset.with_params(self.apply(constraints, influence))
+        edited = self.dataset.with_params(self.apply(constraints, influence, in_place))
         return edited, influence, self.report(influence)
 
     def report(self, influence: Influence) -> dict:
@@ -273,6 +305,36 @@ def _scattered_previews(system: InfluenceSystem, sink, interval: float, inner=No
             return
         last[0] = now
         values = system.scatter(x)
+        np.clip(values, 0.0, 1.0, out=values)
+        sink(it, values)
+
+    return on_iteration
+
+
+def _ordered_previews(mg: LaplacianMultigrid, system: InfluenceSystem, kept_index, inner,
+                      sink, interval: float):
+    """The CG callback of the multigrid path: solver-ordered iterates to what callers see.
+
+    ``inner`` gets every iterate on the kept samples; ``sink`` (C, N)
+    influences at most every ``interval`` seconds. The throttle runs before
+    the gather, so skipped previews cost nothing.
+    """
+    if inner is None and sink is None:
+        return None
+    last = [-np.inf]
+    kept_positions = None if kept_index is None else mg.from_order_index()[kept_index]
+
+    def on_iteration(it: int, x: np.ndarray, residuals: np.ndarray) -> None:
+        if inner is not None:
+            inner(it, mg.from_order(x) if kept_positions is None else rows(x, kept_positions),
+                  residuals)
+        if sink is None:
+            return
+        now = time.perf_counter()
+        if now - last[0] < interval:
+            return
+        last[0] = now
+        values = np.ascontiguousarray(mg.from_order(x).T)
         np.clip(values, 0.0, 1.0, out=values)
         sink(it, values)
 

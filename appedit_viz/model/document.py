@@ -14,7 +14,7 @@ import numpy as np
 
 from appedit_viz.core.brdf import BRDFModel
 from appedit_viz.core.dataset import MaterialDataset
-from appedit_viz.core.edits import Constraint, EditPlan, parse_edit
+from appedit_viz.core.edits import Constraint, EditBuffer, EditPlan, parse_edit
 from appedit_viz.core.graph import AppearanceGraph
 from appedit_viz.core.propagation import PropagationSettings, Propagator
 from appedit_viz.model.commands import (
@@ -94,6 +94,7 @@ class Document:
         self._final: dict[int, np.ndarray] = {}  # the last finished solve (previews excluded)
         self._next_cid = 0
         self._edited: np.ndarray | None = None
+        self._buffer: EditBuffer | None = None
         self._rows: np.ndarray | None = None
         self._matrix: np.ndarray | None = None
         self.mask_revision = 0
@@ -151,6 +152,8 @@ class Document:
     def edited_params(self) -> np.ndarray:
         """Parameters with every edit applied (cached until edits or influences change).
 
+        Read-only, and rewritten in place by the next edit change (one buffer,
+        only the edited columns rewritten: see ``EditBuffer``); copy to keep.
         Only samples with some non-zero influence can change (e = 0 leaves a
         sample bit-exact), so only those rows go through the edit plan.
         """
@@ -160,11 +163,9 @@ class Document:
             out = self.dataset.params
             if inf is not None and rows.size:
                 plan = EditPlan(self.model, [c.to_core(self.model) for c in self.constraints])
-                if rows.size == self.n_samples:  # no gather/scatter copies
-                    out = plan.apply(out, inf)
-                else:
-                    out = out.copy()
-                    out[rows] = plan.apply(out[rows], inf[:, rows])
+                if self._buffer is None or self._buffer.source is not self.dataset.params:
+                    self._buffer = EditBuffer(self.dataset.params)
+                out = self._buffer.apply(plan, inf, rows)
             self._edited = out
         return self._edited
 
@@ -180,7 +181,8 @@ class Document:
         return self.dataset.params if self.show_original else self.edited_params()
 
     def edited_dataset(self) -> MaterialDataset:
-        return self.dataset.with_params(self.edited_params())
+        """A snapshot: its parameters are a copy, untouched by later edits."""
+        return self.dataset.with_params(self.edited_params().copy())
 
     def graph(self) -> AppearanceGraph:
         return self.propagator.graph()

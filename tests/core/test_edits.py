@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from appedit_builtins.ward import WardModel
-from appedit_viz.core.edits import Constraint, EditPlan, parse_edit
+from appedit_viz.core.edits import Constraint, EditBuffer, EditPlan, parse_edit
 
 MODEL = WardModel()
 
@@ -60,3 +60,44 @@ def test_results_are_clamped_and_untouched_samples_stay_bit_exact():
 def test_bad_edits_are_rejected_with_a_clear_message(spec, message):
     with pytest.raises(ValueError, match=message):
         parse_edit(MODEL, spec)
+
+
+def _random_params(n: int, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    lo, hi = MODEL.lows, np.minimum(MODEL.highs, 1.0)
+    return lo + (hi - lo) * rng.random((n, MODEL.n_params))
+
+
+def test_editing_in_place_matches_the_copy():
+    params = _random_params(50)
+    u = np.random.default_rng(1).random((2, 50))
+    p = plan({"kd": {"scale": 3.0}}, {"alpha": {"offset": 0.4}})
+    expected = p.apply(params, u)
+    inplace = params.copy()
+    assert p.apply(inplace, u, out=inplace) is inplace
+    np.testing.assert_array_equal(inplace, expected)
+    assert (expected[:, 6] == MODEL.highs[6]).any()  # clamping took part
+
+
+def test_edit_buffer_matches_fresh_results_over_a_sequence_of_edits():
+    """Each change rewrites only touched columns; the result equals a fresh apply."""
+    params = _random_params(200)
+    original = params.copy()
+    u = np.random.default_rng(2).random((2, 200))
+    buffer = EditBuffer(params)
+    sequence = [
+        plan({"kd": {"scale": 0.5}}, {}),
+        plan({"ks": {"offset": 0.2}}, {"alpha": {"scale": 2.0}}),  # kd must come back
+        plan({}, {}),
+        plan({"kd": {"scale": [2.0, 1.0, 0.5]}}, {"ks": {"scale": 1.5}}),
+    ]
+    for p in sequence:
+        out = buffer.apply(p, u)
+        np.testing.assert_array_equal(out, p.apply(params, u))
+        assert not out.flags.writeable
+    rows = np.arange(0, 200, 3)
+    sparse_u = np.zeros_like(u)
+    sparse_u[:, rows] = u[:, rows]
+    out = buffer.apply(sequence[1], sparse_u, rows)
+    np.testing.assert_array_equal(out, sequence[1].apply(params, sparse_u))
+    np.testing.assert_array_equal(params, original)  # the input is never written

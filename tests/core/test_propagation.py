@@ -107,12 +107,14 @@ def test_a_solve_cancelled_at_the_end_leaves_the_propagator_unchanged(material):
     prop = Propagator(material, model)
     cons = strokes(material, model)
     first = prop.influence(cons)
+    first_ordered = prop._last_ordered[2]
     before = dict(prop.timings)
     prog = Progress()
     with pytest.raises(Cancelled):
         prop.influence([Constraint("other", cons[0].samples[:3], [])],
                        preview=lambda it, x, r: prog.cancel(), progress=prog)
     assert prop._last is first and prop.timings == before
+    assert prop._last_ordered[2] is first_ordered
 
 
 def test_the_linear_transform_also_recovers_the_regions(material):
@@ -121,3 +123,38 @@ def test_the_linear_transform_also_recovers_the_regions(material):
     _, inf, _ = prop.run(strokes(material, model))
     labels = material.extras["labels"]
     assert np.mean((inf.values[0] > 0.5) == (labels == 1)) >= 0.98
+
+
+def test_multigrid_warm_start_follows_constraint_names_and_matches_a_cold_solve(material):
+    """The solver-ordered warm start picks columns by name, in any order."""
+    model = WardModel()
+    prop = Propagator(material, model, PropagationSettings(solver="amg", tol=1e-9))
+    cons = strokes(material, model)
+    prop.influence(cons)
+    more = np.flatnonzero(material.extras["patch"] == 1)[:10]
+    swapped = [cons[1], Constraint("paint", np.concatenate([cons[0].samples, more]),
+                                   cons[0].edits)]
+    warm = prop.influence(swapped)
+    cold = prop.influence(swapped, warm_start=False)
+    assert warm.result.iterations.sum() < cold.result.iterations.sum()
+    np.testing.assert_allclose(warm.values, cold.values, atol=1e-6)
+    np.testing.assert_allclose(warm.values.sum(axis=0), 1.0, atol=1e-6)  # partition of unity
+
+
+def test_multigrid_previews_show_the_iterates_on_kept_and_all_samples():
+    ds = make_patches(size=48, seed=2, count=6, noise=0.0)  # an unpainted component
+    model = WardModel()
+    prop = Propagator(ds, model, PropagationSettings(solver="amg", tol=1e-9))
+    paint = np.flatnonzero(ds.extras["patch"] == 0)[:5]
+    kept_iterates, shown = [], []
+    inf = prop.influence([Constraint("paint", paint, [])],
+                         preview=lambda it, x, res: kept_iterates.append(x.copy()),
+                         preview_values=lambda it, v: shown.append(v.copy()))
+    kept = inf.system.kept
+    assert 0 < len(kept) < ds.n_samples
+    assert len(shown) == len(kept_iterates) == inf.result.iterations.max()
+    assert kept_iterates[-1].shape == (len(kept), 1)
+    np.testing.assert_allclose(np.clip(kept_iterates[-1][:, 0], 0, 1), inf.values[0, kept])
+    np.testing.assert_array_equal(shown[-1], inf.values)
+    assert np.all(shown[0][:, np.setdiff1d(np.arange(ds.n_samples), kept)] == 0)
+    assert np.abs(shown[0] - inf.values).max() > 1e-3  # the first preview is not the end

@@ -193,3 +193,18 @@ def test_revert_preview_restores_the_last_finished_solve(doc):
     assert doc.influence_matrix()[0, 5] == 0.9
     doc.revert_preview()
     np.testing.assert_array_equal(doc.influence_matrix(), final)
+
+
+def test_edit_changes_restore_columns_no_longer_edited_and_snapshots_stay(doc):
+    labels = doc.dataset.extras["labels"]
+    a = doc.add_constraint("paint", {"kd": {"scale": 0.5}})
+    paint(doc, np.flatnonzero(labels == 1)[:10])
+    req = doc.solve_request()
+    values = doc.propagator.influence(req.constraints).values
+    assert doc.set_influence(req.cids, values, req.revision)
+    snapshot = doc.edited_dataset()
+    first = snapshot.params.copy()
+    doc.set_edit(a.cid, "kd", "scale", 1.0)  # kd no longer changes anything
+    np.testing.assert_array_equal(doc.edited_params(), doc.dataset.params)
+    np.testing.assert_array_equal(snapshot.params, first)  # the export snapshot is its own
+    assert not doc.edited_params().flags.writeable
