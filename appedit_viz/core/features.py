@@ -18,22 +18,37 @@ in chunks, once for the covariance and once to project. Above
 ``PCA_SAMPLES`` samples the covariance comes from a fixed random subset of
 that size (its leading directions are then accurate to a fraction of a
 percent), so the BRDFs are evaluated about once per sample, not twice.
+
+The chunks are evaluated by ``WORKERS`` threads (numpy releases the GIL in
+its array loops, so two chunks really run at once) while the calling thread
+sums and projects them in chunk order: the result is bit-identical to a
+serial run, progress and cancellation stay on the calling thread, and at
+most ``WORKERS`` raw chunks exist at a time. ``BRDFModel.evaluate`` must
+therefore be safe to call from several threads at once (pure numpy on its
+arguments, as the built-in models are).
 """
 
 from __future__ import annotations
 
+import contextlib
+from collections import deque
+from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 
 from appedit_viz.core.brdf import BRDFModel
 from appedit_viz.core.progress import Progress, as_progress
+from appedit_viz.core.threads import one_blas_thread
 
 DEFAULT_DIRECTIONS = 100
 DEFAULT_COMPONENTS = 15
 DEFAULT_SEED = 20070805  # fixed so features (and graphs) are reproducible
 CHUNK_VALUES = 4_000_000  # floats per chunk of the raw feature matrix (~32 MB)
 PCA_SAMPLES = 50_000  # covariance from at most this many samples
+WORKERS = 2  # threads evaluating chunks; 1 evaluates in the calling thread
+EVAL_VALUES = 100_000  # samples x directions per model.evaluate call (cache-sized)
 
 
 def sample_direction_pairs(n: int = DEFAULT_DIRECTIONS, seed: int = DEFAULT_SEED):
@@ -54,17 +69,32 @@ TRANSFORMS = ("sqrt", "linear")
 
 def raw_features(
     model: BRDFModel, params: np.ndarray, wi: np.ndarray, wo: np.ndarray,
-    transform: str = "sqrt",
+    transform: str = "sqrt", out: np.ndarray | None = None,
 ):
-    """The unreduced feature matrix (N, 3S) for a chunk of samples (Eq. 1)."""
+    """The unreduced feature matrix (N, 3S) for a chunk of samples (Eq. 1).
+
+    The model is called on ``EVAL_VALUES // S`` samples at a time so that its
+    (n, S, 3) temporaries stay in the CPU cache: 1.2-1.5x faster than one
+    call on the whole chunk, and each row is the same whatever the grouping.
+    ``out``, an (N, 3S) float64 array, receives the result if given.
+    """
+    if transform not in TRANSFORMS:
+        raise ValueError(f"unknown feature transform '{transform}', choose from {TRANSFORMS}")
+    step = max(1, EVAL_VALUES // max(len(wi), 1))
+    if out is None:
+        if len(params) <= step:
+            return _raw_rows(model, params, wi, wo, transform)
+        out = np.empty((len(params), 3 * len(wi)))
+    for s in range(0, len(params), step):
+        out[s : s + step] = _raw_rows(model, params[s : s + step], wi, wo, transform)
+    return out
+
+
+def _raw_rows(model: BRDFModel, params: np.ndarray, wi: np.ndarray, wo: np.ndarray,
+              transform: str) -> np.ndarray:
     rho = np.maximum(model.evaluate(params, wi, wo), 0.0)  # (N, S, 3)
     cos = wi[None, :, 2, None]
-    if transform == "sqrt":
-        out = np.sqrt(rho * cos)
-    elif transform == "linear":
-        out = rho * np.sqrt(cos)
-    else:
-        raise ValueError(f"unknown feature transform '{transform}', choose from {TRANSFORMS}")
+    out = np.sqrt(rho * cos) if transform == "sqrt" else rho * np.sqrt(cos)
     return out.reshape(len(params), -1)
 
 
@@ -112,35 +142,43 @@ def compute_features(
     pca_params = params if subset is None else params[subset]
     m = len(pca_params)
 
-    total = np.zeros(dim)
-    gram = np.zeros((dim, dim))
+    # One stream of raw blocks: the covariance subset, then (unless kept) all
+    # samples, so the workers run ahead across the switch from one to the other.
     pca_starts = range(0, m, chunk)
-    for k, s in enumerate(pca_starts):
-        block = raw_features(model, pca_params[s : s + chunk], wi, wo, transform)
-        total += block.sum(axis=0)
-        gram += block.T @ block
-        if keep:
-            kept.append(block)
-        prog.report("features", (k + 1) / len(pca_starts) * m / (m + n),
-                    "evaluating BRDFs")
-    mean = total / m
-    cov = gram / m - np.outer(mean, mean)
-    evals, evecs = np.linalg.eigh(cov)
-    order = np.argsort(evals)[::-1]
-    d = max(1, min(n_components, dim, n))
-    basis = evecs[:, order[:d]]
-    # Fix each eigenvector's sign (largest entry positive): reproducible coordinates.
-    basis = basis * np.sign(basis[np.abs(basis).argmax(axis=0), np.arange(d)])
-    evals = np.maximum(evals[order], 0.0)
-    explained = evals[:d] / max(evals.sum(), 1e-300)
+    jobs = [pca_params[s : s + chunk] for s in pca_starts]
+    if not keep:
+        jobs += [params[s : s + chunk] for s in starts]
+    blocks = _raw_blocks(model, jobs, wi, wo, transform)
+    with one_blas_thread(), contextlib.closing(blocks):  # closing drops queued chunks
+        total = np.zeros(dim)
+        gram = np.zeros((dim, dim))
+        for k in range(len(pca_starts)):
+            block = next(blocks)
+            total += block.sum(axis=0)
+            gram += block.T @ block
+            if keep:
+                kept.append(block)
+            del block  # before the next one: WORKERS raw blocks at most, not WORKERS + 1
+            prog.report("features", (k + 1) / len(pca_starts) * m / (m + n),
+                        "evaluating BRDFs")
+        mean = total / m
+        cov = gram / m - np.outer(mean, mean)
+        evals, evecs = np.linalg.eigh(cov)
+        order = np.argsort(evals)[::-1]
+        d = max(1, min(n_components, dim, n))
+        basis = evecs[:, order[:d]]
+        # Fix each eigenvector's sign (largest entry positive): reproducible coordinates.
+        basis = basis * np.sign(basis[np.abs(basis).argmax(axis=0), np.arange(d)])
+        evals = np.maximum(evals[order], 0.0)
+        explained = evals[:d] / max(evals.sum(), 1e-300)
 
-    vectors = np.empty((n, d), dtype=np.float64)
-    for k, s in enumerate(starts):
-        block = kept[k] if keep else raw_features(
-            model, params[s : s + chunk], wi, wo, transform)
-        vectors[s : s + chunk] = (block - mean) @ basis
-        done = (m + min(s + chunk, n)) / (m + n)
-        prog.report("features", done, "projecting")
+        vectors = np.empty((n, d), dtype=np.float64)
+        for k, s in enumerate(starts):
+            block = kept[k] if keep else next(blocks)
+            vectors[s : s + chunk] = (block - mean) @ basis
+            del block
+            done = (m + min(s + chunk, n)) / (m + n)
+            prog.report("features", done, "projecting")
     scale = estimate_diameter(vectors)
     if scale > 0:
         vectors /= scale
@@ -148,6 +186,41 @@ def compute_features(
         vectors=vectors.astype(np.float32), mean=mean, basis=basis, scale=float(scale or 1.0),
         explained=explained, n_directions=n_directions, seed=seed, transform=transform,
     )
+
+
+def _raw_blocks(
+    model: BRDFModel, jobs: list[np.ndarray], wi: np.ndarray, wo: np.ndarray,
+    transform: str,
+) -> Iterator[np.ndarray]:
+    """``raw_features`` of each parameter block, in order, ``WORKERS`` at a time.
+
+    At most ``WORKERS`` blocks are being computed, waiting or held by the
+    caller (who drops each before asking for the next), so memory stays
+    bounded whatever N is. Closing the generator (on an error or a cancel in
+    the caller) cancels the queued blocks and waits for the running ones, at
+    most one chunk's time.
+    """
+    if WORKERS <= 1 or len(jobs) <= 1:
+        for job in jobs:
+            yield raw_features(model, job, wi, wo, transform)
+        return
+    with ThreadPoolExecutor(WORKERS, thread_name_prefix="features") as pool:
+        queue: deque = deque()
+        try:
+            for job in jobs:
+                # Allocated here, filled there: a block lives on this thread's heap, which
+                # the later stages reuse, not on a worker's (glibc keeps per-thread heaps;
+                # measured +70 MB peak for the whole run without this).
+                block = np.empty((len(job), 3 * len(wi)))
+                queue.append(pool.submit(raw_features, model, job, wi, wo, transform, block))
+                del block
+                if len(queue) > WORKERS - 1:
+                    yield queue.popleft().result()
+            while queue:
+                yield queue.popleft().result()
+        finally:
+            for future in queue:
+                future.cancel()
 
 
 def _pca_subset(n: int, seed: int) -> np.ndarray | None:

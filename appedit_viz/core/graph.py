@@ -124,18 +124,20 @@ def graph_from_neighbors(
 ) -> AppearanceGraph:
     """Symmetrise directed kNN lists into the weighted undirected graph."""
     n, k = idx.shape
-    rows = np.repeat(np.arange(n), k)
-    cols = idx.ravel()
-    d = dist.ravel().astype(np.float64)
-    keep = rows != cols
-    rows, cols, d = rows[keep], cols[keep], d[keep]
+    keep = idx != np.arange(n)[:, None]
+    cols = idx[keep]
+    d = dist[keep].astype(np.float64)
     if settings.transfer == "gaussian":
         t = np.exp(-(d**2) / (2.0 * settings.sigma**2))
     else:
         t = np.ones_like(d)
     # Guard: a weight of exactly 0 would drop the edge from the sparse pattern.
     t = np.maximum(t, 1e-300)
-    directed = sp.csr_matrix((t, (rows, cols)), shape=(n, n))
+    # The lists are the rows already: CSR directly, no COO sort (sum_duplicates
+    # still sorts each row and merges repeated neighbours, as COO did).
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(keep.sum(axis=1), out=indptr[1:])
+    directed = sp.csr_matrix((t, cols, indptr), shape=(n, n))
     directed.sum_duplicates()
     union = directed.maximum(directed.T).tocsr()
     union.eliminate_zeros()

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import zipfile
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -106,6 +107,9 @@ def dataset_arrays(dataset: MaterialDataset) -> dict[str, np.ndarray]:
 
 
 COMPRESS_LIMIT = 64 * 2**20  # zlib runs at ~10 MB/s: larger files are stored plainly
+ZLIB_LEVEL = 1  # numpy's level 6 takes up to twice as long for files 1-3 % smaller
+STORE_RATIO = 0.9  # arrays whose probe compresses worse than this are stored plainly
+PROBE_BYTES = 4 * 2**16  # bytes of an array compressed to judge it (4 spread slices)
 
 
 def write_npz(
@@ -113,18 +117,53 @@ def write_npz(
 ) -> None:
     """Write atomically: a temporary file in the same folder, renamed when complete.
 
-    ``compressed=None`` compresses files below ``COMPRESS_LIMIT`` only, so saving
-    a 240 MB curve dataset takes a second rather than half a minute.
+    ``compressed=None`` compresses, in files below ``COMPRESS_LIMIT`` only, the
+    arrays that compress (``worth_compressing``): measured parameters are
+    mostly random mantissa bits that deflate by 5 %, at 30 MB/s, so they are
+    stored and saving a 240k-sample Ward file takes 0.15 s instead of 0.7 s.
+    ``True`` and ``False`` compress every array (zlib's default level, as
+    ``np.savez_compressed``) or none. Any of these loads with plain ``np.load``.
     """
     arrays = dataset_arrays(dataset)
-    if compressed is None:
-        compressed = sum(a.nbytes for a in arrays.values()) < COMPRESS_LIMIT
-    save = np.savez_compressed if compressed else np.savez
+    if compressed is None and sum(a.nbytes for a in arrays.values()) >= COMPRESS_LIMIT:
+        compressed = False
     with atomic_path(path, suffix=".npz") as tmp, open(tmp, "wb") as fh:
-        save(fh, **arrays)
+        _write_zip(fh, arrays, compressed)
 
 
 def write_arrays_npz(path: str | os.PathLike, **arrays: np.ndarray) -> None:
-    """Write named arrays atomically (influence files and the like)."""
+    """Write named arrays atomically (influence files and the like).
+
+    Arrays are deflated if they compress (``worth_compressing``), as in ``write_npz``.
+    """
     with atomic_path(path, suffix=".npz") as tmp, open(tmp, "wb") as fh:
-        np.savez_compressed(fh, **arrays)
+        _write_zip(fh, arrays, None)
+
+
+def worth_compressing(array: np.ndarray) -> bool:
+    """Whether deflating ``array`` pays: a level-1 probe of a few slices shrinks it.
+
+    Small arrays are always deflated (it costs nothing), and so are object
+    arrays (pickled, as ``np.savez`` does; ``read_npz`` refuses them anyway).
+    """
+    if array.nbytes <= PROBE_BYTES or array.dtype.hasobject:
+        return True
+    data = np.ascontiguousarray(array).reshape(-1).view(np.uint8)
+    part = PROBE_BYTES // 4
+    starts = np.linspace(0, data.size - part, 4).astype(np.int64)
+    probe = b"".join(data[o : o + part].tobytes() for o in starts)
+    return len(zlib.compress(probe, ZLIB_LEVEL)) < STORE_RATIO * len(probe)
+
+
+def _write_zip(fh, arrays: dict[str, np.ndarray], compressed: bool | None) -> None:
+    """``np.savez`` with a choice per array: deflate (``True``), store (``False``)
+    or ``worth_compressing`` at ``ZLIB_LEVEL`` (``None``)."""
+    level = None if compressed else ZLIB_LEVEL
+    with zipfile.ZipFile(fh, mode="w", allowZip64=True, compresslevel=level) as zf:
+        for name, value in arrays.items():
+            value = np.asanyarray(value)
+            deflate = worth_compressing(value) if compressed is None else compressed
+            # ZipFile.open(name, "w") takes the entry's method from these attributes.
+            zf.compression = zipfile.ZIP_DEFLATED if deflate else zipfile.ZIP_STORED
+            with zf.open(name + ".npy", "w", force_zip64=True) as out:  # as np.savez
+                np.lib.format.write_array(out, value)

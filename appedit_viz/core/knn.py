@@ -19,6 +19,8 @@ clusters were where the tree collapsed).
 from __future__ import annotations
 
 import importlib.util
+import os
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +33,7 @@ BACKENDS = ("auto", "exact", "approx", "pynndescent")
 AUTO_EXACT_LIMIT = 60_000
 AUTO_TREE_MAX_DIMENSION = 9.0  # intrinsic dimension above which auto uses pynndescent
 APPROX_EPS = 0.25
+QUERY_BLOCK = 8192  # kd-tree queries per task of the query threads
 DESCENT_BUILD_NEIGHBORS = 16  # build a wider graph, keep the nearest k: recall 0.99 -> 0.998
 
 
@@ -94,20 +97,47 @@ def intrinsic_dimension(points: np.ndarray, k: int = 10, tree: cKDTree | None = 
     """Levina-Bickel maximum-likelihood estimate over evenly spaced probe samples."""
     tree = cKDTree(points) if tree is None else tree
     probe = np.linspace(0, len(points) - 1, min(probes, len(points))).astype(np.int64)
-    dist, _ = tree.query(points[probe], k=k + 1)
+    dist, _ = tree.query(points[probe], k=k + 1, workers=-1)  # exact: same in any thread
     dist = np.maximum(dist[:, 1:].astype(np.float64), 1e-12)
     log_ratio = np.log(dist[:, -1:] / dist[:, :-1]).mean(axis=1)
     return float(1.0 / max(log_ratio.mean(), 1e-12))
 
 
 def _tree_query(points: np.ndarray, k: int, tree: cKDTree | None, eps: float):
-    """kd-tree query in leaf order (cache-friendly), results in the points' order."""
+    """kd-tree query in leaf order (cache-friendly), results in the points' order.
+
+    The queries go to the threads in blocks of ``QUERY_BLOCK``, not in one
+    contiguous share per thread as ``workers=-1`` does: the cost per query
+    varies along the leaf order (the two halves of the dove took 0.4 s and
+    1.25 s), so one thread sat idle. Each query is answered alone, so the
+    result is the same in any split.
+    """
     tree = cKDTree(points) if tree is None else tree
     order = tree.indices
-    dist, idx = tree.query(points[order], k=k + 1, eps=eps, workers=-1)
-    out_dist, out_idx = np.empty_like(dist), np.empty_like(idx)
-    out_dist[order], out_idx[order] = dist, idx
+    queries = points[order]
+    starts = range(0, len(queries), QUERY_BLOCK)
+
+    def block(s: int):
+        return tree.query(queries[s : s + QUERY_BLOCK], k=k + 1, eps=eps)
+
+    threads = min(_cpu_count(), len(starts))
+    if threads > 1:
+        with ThreadPoolExecutor(threads, thread_name_prefix="knn") as pool:
+            parts = list(pool.map(block, starts))
+    else:
+        parts = [block(s) for s in starts]
+    out_dist = np.empty((len(points), k + 1))
+    out_idx = np.empty((len(points), k + 1), dtype=np.intp)
+    out_dist[order] = np.concatenate([d.reshape(-1, k + 1) for d, _ in parts])
+    out_idx[order] = np.concatenate([i.reshape(-1, k + 1) for _, i in parts])
     return out_dist, out_idx
+
+
+def _cpu_count() -> int:
+    """CPUs this process may run on (what scipy's ``workers=-1`` uses)."""
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return os.cpu_count() or 1
 
 
 def _descent(points: np.ndarray, k: int, seed: int, prog: Progress,

@@ -26,7 +26,6 @@ the time to a visually converged re-solve drops by about 40 % (measured).
 
 from __future__ import annotations
 
-import contextlib
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -38,6 +37,7 @@ from scipy.linalg import lapack, pinvh
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from appedit_viz.core.progress import Progress, as_progress
+from appedit_viz.core.threads import one_blas_thread
 
 SOLVERS = ("amg", "jacobi", "direct")
 DEFAULT_TOL = 1e-8
@@ -434,7 +434,7 @@ def coarse_inverse(dense: np.ndarray) -> np.ndarray:
     A component without paint makes it singular; then Cholesky fails and the
     pseudo-inverse is used, which maps that component's zero residual to 0.
     """
-    with _one_blas_thread():
+    with one_blas_thread():
         c, info = lapack.dpotrf(dense, lower=1)
         if info == 0:
             inv, info = lapack.dpotri(c, lower=1)
@@ -442,22 +442,6 @@ def coarse_inverse(dense: np.ndarray) -> np.ndarray:
             return pinvh(dense).astype(np.float32)
     inv = np.tril(inv) + np.tril(inv, -1).T  # potri fills the lower triangle only
     return inv.astype(np.float32)
-
-
-_BLAS = None
-
-
-def _one_blas_thread():
-    """One BLAS thread for tiny dense work: on a busy machine a second thread that is
-    not scheduled turns a 0.3 ms factorisation into 250 ms (measured)."""
-    global _BLAS
-    try:
-        from threadpoolctl import ThreadpoolController
-    except ImportError:  # optional: without it, tiny dense calls just risk the stall
-        return contextlib.nullcontext()
-    if _BLAS is None:
-        _BLAS = ThreadpoolController()
-    return _BLAS.limit(limits=1, user_api="blas")
 
 
 def _diagonal_positions(matrix: sp.csr_matrix) -> np.ndarray:

@@ -1,11 +1,15 @@
 """Appearance features (Eq. 1, 2): reproducible, model-independent, bounded memory."""
 
+import threading
+
 import numpy as np
 import pytest
 
 from appedit_builtins.lafortune import LafortuneModel
 from appedit_builtins.ward import WardModel
 from appedit_viz.core import features as feat
+from appedit_viz.core.errors import Cancelled
+from appedit_viz.core.progress import Progress
 
 
 def test_directions_are_seeded_unit_and_uniform_over_the_hemisphere():
@@ -91,3 +95,61 @@ def test_chunked_computation_matches_one_chunk(monkeypatch, patches_small):
     monkeypatch.setattr(feat, "CHUNK_VALUES", 3000)  # 10 samples per chunk, never cached
     chunked = feat.compute_features(WardModel(), params)
     np.testing.assert_allclose(np.abs(chunked.vectors), np.abs(whole.vectors), atol=1e-5)
+
+
+@pytest.fixture
+def many_chunks(monkeypatch, patches_small):
+    """4000 samples in chunks of 100, covariance from a 1000-sample subset."""
+    monkeypatch.setattr(feat, "CHUNK_VALUES", 30_000)
+    monkeypatch.setattr(feat, "PCA_SAMPLES", 1000)
+    return patches_small.params[:4000]
+
+
+@pytest.mark.parametrize("transform", ["sqrt", "linear"])
+def test_worker_threads_give_the_serial_result_bit_for_bit(monkeypatch, many_chunks, transform):
+    threaded = feat.compute_features(WardModel(), many_chunks, transform=transform)
+    monkeypatch.setattr(feat, "WORKERS", 1)
+    serial = feat.compute_features(WardModel(), many_chunks, transform=transform)
+    assert threaded.vectors.tobytes() == serial.vectors.tobytes()
+    assert threaded.basis.tobytes() == serial.basis.tobytes()
+
+
+def test_rows_do_not_depend_on_how_samples_are_grouped(monkeypatch, patches_small):
+    params = patches_small.params[:500]
+    wi, wo = feat.sample_direction_pairs(30)
+    grouped = feat.raw_features(LafortuneModel(), _lafortune(params), wi, wo)
+    monkeypatch.setattr(feat, "EVAL_VALUES", 10**9)  # one model call
+    whole = feat.raw_features(LafortuneModel(), _lafortune(params), wi, wo)
+    assert grouped.shape == (500, 90) and grouped.tobytes() == whole.tobytes()
+
+
+def _lafortune(ward_params):
+    n = len(ward_params)
+    return np.hstack([ward_params[:, :6], np.tile([-0.5, 0.6, 20.0], (n, 1))])
+
+
+def test_cancelling_stops_the_workers(many_chunks):
+    calls = []
+
+    def report(stage, fraction, message):
+        calls.append(fraction)
+        if len(calls) == 3:
+            progress.cancel()
+
+    progress = Progress(report)
+    with pytest.raises(Cancelled):
+        feat.compute_features(WardModel(), many_chunks, progress=progress)
+    assert len(calls) == 3
+    assert not [t for t in threading.enumerate() if t.name.startswith("features")]
+
+
+def test_a_failing_model_raises_in_the_caller(many_chunks):
+    class Broken(WardModel):
+        def evaluate(self, params, wi, wo):
+            if params[0, 0] > 0.3:
+                raise FloatingPointError("bad sample")
+            return super().evaluate(params, wi, wo)
+
+    with pytest.raises(FloatingPointError, match="bad sample"):
+        feat.compute_features(Broken(), many_chunks)
+    assert not [t for t in threading.enumerate() if t.name.startswith("features")]

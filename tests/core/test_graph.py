@@ -87,3 +87,28 @@ def test_bad_settings_are_rejected():
         with pytest.raises(ValueError):
             GraphSettings(**kwargs)
     assert isinstance(sp.csr_matrix((2, 2)), sp.csr_matrix)
+
+
+def test_blocked_threaded_tree_query_equals_one_scipy_query(monkeypatch, cloud):
+    """Queries split into blocks over threads answer exactly as one call."""
+    from scipy.spatial import cKDTree
+
+    from appedit_viz.core import knn
+
+    monkeypatch.setattr(knn, "QUERY_BLOCK", 128)
+    tree = cKDTree(cloud)
+    for eps in (0.0, knn.APPROX_EPS):
+        dist, idx = knn._tree_query(cloud, 6, tree, eps)
+        ref_dist, ref_idx = tree.query(cloud, k=7, eps=eps)
+        assert np.array_equal(idx, ref_idx) and np.array_equal(dist, ref_dist)
+
+
+def test_self_entries_are_dropped_and_repeated_neighbours_merged():
+    """The directed lists become CSR rows as they are: self-loops go, repeats add up."""
+    from appedit_viz.core.graph import graph_from_neighbors
+
+    idx = np.array([[1, 2, 0], [0, 2, 2], [1, 0, 1]])
+    dist = np.full((3, 3), 0.5, dtype=np.float32)
+    g = graph_from_neighbors(idx, dist, GraphSettings(transfer="constant"))
+    dense = g.weights.toarray() * g.stats["max_degree"]
+    assert np.array_equal(dense, [[0, 1, 1], [1, 0, 2], [1, 2, 0]])

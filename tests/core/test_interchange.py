@@ -1,11 +1,13 @@
 """The NPZ interchange: round trip, strict reading, atomic writing."""
 
+import zipfile
+
 import numpy as np
 import pytest
 
 from appedit_viz.core.dataset import MaterialDataset
 from appedit_viz.core.errors import InputError
-from appedit_viz.core.interchange import read_npz, write_npz
+from appedit_viz.core.interchange import read_npz, write_arrays_npz, write_npz
 
 
 def test_round_trip_keeps_every_key_bit_exact(tmp_path, patches_small):
@@ -75,11 +77,11 @@ def test_not_an_npz(tmp_path):
 def test_a_failed_write_leaves_no_file(tmp_path, patches_small, monkeypatch):
     target = tmp_path / "out.npz"
 
-    def boom(fh, **arrays):
+    def boom(fh, array, **options):
         fh.write(b"partial")
         raise OSError("disk full")
 
-    monkeypatch.setattr(np, "savez_compressed", boom)
+    monkeypatch.setattr(np.lib.format, "write_array", boom)
     with pytest.raises(OSError):
         write_npz(target, patches_small)
     assert list(tmp_path.iterdir()) == []
@@ -92,3 +94,36 @@ def test_outputs_get_the_usual_permissions(tmp_path, patches_small):
     os.umask(mask)
     write_npz(tmp_path / "p.npz", patches_small)
     assert (tmp_path / "p.npz").stat().st_mode & 0o777 == 0o666 & ~mask
+
+
+def _methods(path):
+    with zipfile.ZipFile(path) as zf:
+        return {i.filename[:-4]: i.compress_type for i in zf.infolist()}
+
+
+def test_only_arrays_that_compress_are_deflated(tmp_path):
+    """Random parameters (5 % smaller for 0.4 s of zlib) are stored, the rest deflated."""
+    n = 100_000
+    rng = np.random.default_rng(0)
+    ds = MaterialDataset("ward", ("kd_r", "kd_g", "kd_b", "ks_r", "ks_g", "ks_b", "alpha"),
+                         rng.uniform(0.0, 0.5, (n, 7)), np.zeros((n, 3)),
+                         extras={"labels": np.repeat(np.arange(10), n // 10)})
+    write_npz(tmp_path / "auto.npz", ds)
+    methods = _methods(tmp_path / "auto.npz")
+    assert methods["params"] == zipfile.ZIP_STORED
+    assert methods["positions"] == methods["labels"] == methods["model"] == zipfile.ZIP_DEFLATED
+    with np.load(tmp_path / "auto.npz", allow_pickle=False) as data:  # plain numpy reads it
+        assert data["params"].tobytes() == ds.params.tobytes()
+        assert np.array_equal(data["labels"], ds.extras["labels"])
+    for flag, method in ((True, zipfile.ZIP_DEFLATED), (False, zipfile.ZIP_STORED)):
+        write_npz(tmp_path / f"{flag}.npz", ds, compressed=flag)
+        assert set(_methods(tmp_path / f"{flag}.npz").values()) == {method}
+        assert read_npz(tmp_path / f"{flag}.npz").params.tobytes() == ds.params.tobytes()
+
+
+def test_influence_files_round_trip_compressed(tmp_path):
+    values = np.linspace(0, 1, 200_000, dtype=np.float32).reshape(-1, 2)
+    write_arrays_npz(tmp_path / "i.npz", influence=values, names=np.array(["a", "b"]))
+    with np.load(tmp_path / "i.npz", allow_pickle=False) as data:
+        assert np.array_equal(data["influence"], values) and list(data["names"]) == ["a", "b"]
+    assert _methods(tmp_path / "i.npz")["influence"] == zipfile.ZIP_DEFLATED
