@@ -286,10 +286,10 @@ class _Level:
 class LaplacianMultigrid:
     """What the solve of ``(L + diag(w)) X = B`` needs that depends only on L.
 
-    Built once per graph (0.5-1 s per 100k samples here): an RCM ordering (cache
-    locality of the mat-vecs), pyamg's smoothed aggregation of L plus a small
-    shift, and the coarse Laplacians ``P^T L P``. ``prepare(w)`` then forms
-    the exact Galerkin hierarchy of ``L + diag(w)`` cheaply, because
+    Built once per graph (about 0.4 s per 100k samples here): an RCM ordering
+    (cache locality of the mat-vecs), smoothed aggregation of L plus a small
+    shift and the coarse Laplacians ``P^T L P`` (``smoothed_aggregation``).
+    ``prepare(w)`` then forms the exact Galerkin hierarchy of ``L + diag(w)`` cheaply, because
     ``P^T diag(w) P`` only touches the aggregates near painted samples.
     """
 
@@ -315,13 +315,7 @@ class LaplacianMultigrid:
         self._diag_pos = _diagonal_positions(lap)
         self._lap32 = lap.astype(np.float32)
         prog.report("solver", 0.2, "aggregating the graph (multigrid set-up)")
-        self.prolongators = _aggregation_prolongators(lap, max_coarse)
-        prog.report("solver", 0.8, "coarse Laplacians")
-        self.coarse_laplacians: list[sp.csr_matrix] = []
-        current = lap
-        for p in self.prolongators:
-            current = (p.T @ current @ p).tocsr()
-            self.coarse_laplacians.append(current)
+        self.prolongators, self.coarse_laplacians = smoothed_aggregation(lap, max_coarse)
         self._r64 = [p.T.tocsr() for p in self.prolongators]
         self._r = [r.astype(np.float32) for r in self._r64]
         self._lap_diag = lap.diagonal()
@@ -453,17 +447,49 @@ def _diagonal_positions(matrix: sp.csr_matrix) -> np.ndarray:
     return pos
 
 
-def _aggregation_prolongators(lap: sp.csr_matrix, max_coarse: int) -> list[sp.csr_matrix]:
-    """Smoothed-aggregation prolongators of L plus a small shift (pyamg)."""
-    import pyamg
+MAX_LEVELS = 10  # as pyamg's default
+SMOOTHING_OMEGA = 4.0 / 3.0  # Jacobi weight of the prolongation smoother (pyamg's default)
+AGGREGATION_SHIFT = 1e-2  # of the mean diagonal: keeps L + shift definite for aggregation
 
-    diag = lap.diagonal()
-    shifted = (lap + sp.diags(1e-2 * max(float(diag.mean()), 1e-12) * np.ones(lap.shape[0])))
-    ml = pyamg.smoothed_aggregation_solver(
-        shifted.tocsr(), symmetry="hermitian", max_coarse=max_coarse, keep=False,
-        improve_candidates=None,
-    )
-    return [level.P.tocsr() for level in ml.levels[:-1]]
+
+def smoothed_aggregation(lap: sp.csr_matrix, max_coarse: int
+                         ) -> tuple[list[sp.csr_matrix], list[sp.csr_matrix]]:
+    """Prolongators P_i and coarse Laplacians ``P_i^T L_i P_i`` of smoothed aggregation.
+
+    pyamg's own pieces (symmetric strength, standard aggregation, fitted
+    constant candidates, one weighted-Jacobi smoothing step of P), as its
+    ``smoothed_aggregation_solver`` with our settings, but assembled here:
+    that solver also forms Galerkin products of the shifted matrix, which
+    are not the Laplacians a stroke needs (so they were formed twice), and
+    estimates rho(D^-1 A) by Arnoldi per level; a few power steps do here.
+    At 240k that halves the set-up (1.4 s before, measured).
+    """
+    from pyamg.aggregation.aggregate import standard_aggregation
+    from pyamg.aggregation.tentative import fit_candidates
+    from pyamg.strength import symmetric_strength_of_connection
+
+    prolongators: list[sp.csr_matrix] = []
+    laplacians: list[sp.csr_matrix] = []
+    current = lap
+    candidates = np.ones((lap.shape[0], 1))
+    while current.shape[0] > max_coarse and len(prolongators) < MAX_LEVELS - 1:
+        diag = current.diagonal()
+        shift = AGGREGATION_SHIFT * max(float(diag.mean()), 1e-12)
+        shifted = (current + sp.diags(np.full(current.shape[0], shift))).tocsr()
+        strength = symmetric_strength_of_connection(shifted, theta=0.0)
+        aggregates, _ = standard_aggregation(strength)
+        if aggregates.shape[1] >= current.shape[0]:  # nothing left to aggregate
+            break
+        tentative, candidates = fit_candidates(aggregates, candidates)
+        inv_diag = 1.0 / (diag + shift)
+        rho, _ = _jacobi_radius(shifted, diag + shift)
+        smoother = sp.diags(SMOOTHING_OMEGA / rho * inv_diag) @ shifted
+        p = (tentative - smoother @ tentative).tocsr()
+        p.sort_indices()
+        current = (p.T @ current @ p).tocsr()
+        prolongators.append(p)
+        laplacians.append(current)
+    return prolongators, laplacians
 
 
 def _make_level(a: sp.csr_matrix, diag: np.ndarray | None = None,

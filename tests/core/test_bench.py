@@ -244,3 +244,28 @@ def test_a_demo_that_fails_falls_back_to_the_standin(monkeypatch):
     case = bench.load_case("maple", messages.append)
     assert case.dataset.n_samples == 1500
     assert "unavailable" in case.source and "not written yet" in messages[0]
+
+
+def test_smoothed_aggregation_matches_pyamg_and_gives_the_galerkin_laplacians(case):
+    """Our assembly of pyamg's pieces: pyamg's aggregates and P up to its rho estimate."""
+    import pyamg
+    import scipy.sparse as sp
+
+    from appedit_viz.core.solve import AGGREGATION_SHIFT, smoothed_aggregation
+
+    lap = Propagator(case.dataset, case.model).graph().laplacian().tocsr()
+    prolongators, laplacians = smoothed_aggregation(lap, max_coarse=50)
+    assert len(prolongators) >= 1
+    current = lap
+    for p, coarse in zip(prolongators, laplacians, strict=True):
+        current = (p.T @ current @ p).tocsr()
+        assert abs(current - coarse).max() <= 1e-12 * abs(current).max()
+    shift = AGGREGATION_SHIFT * lap.diagonal().mean()
+    ml = pyamg.smoothed_aggregation_solver(
+        (lap + sp.diags(np.full(lap.shape[0], shift))).tocsr(), symmetry="hermitian",
+        max_coarse=50, keep=False, improve_candidates=None)
+    theirs = ml.levels[0].P.tocsr()
+    ours = prolongators[0]
+    assert ours.shape == theirs.shape
+    assert ((abs(ours) > 0) != (abs(theirs) > 0)).nnz == 0  # same pattern, same aggregates
+    assert abs(ours - theirs).max() <= 0.1 * abs(theirs).max()
