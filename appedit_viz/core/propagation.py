@@ -167,8 +167,8 @@ class Propagator:
                 system, constraints, warm_start, preview, preview_values, preview_interval, prog)
         else:
             ordered = None
-            if preview_values is not None:
-                preview = _scattered_previews(system, preview_values, preview_interval, preview)
+            preview = _preview_callback(lambda x: x, system.scatter, preview, preview_values,
+                                        preview_interval)
             x0 = self._warm_start(system, constraints) if warm_start else None
             result = solve(system.matrix, system.rhs, s.solver, s.tol, s.maxiter, x0, preview,
                            prog)
@@ -204,7 +204,7 @@ class Propagator:
             rhs[position[con.samples], c] = 1.0
         start = self._ordered_warm_start(constraints, n) if warm_start else None
         kept_index = None if len(system.kept) == n else system.kept
-        on_iteration = _ordered_previews(mg, system, kept_index, preview, preview_values,
+        on_iteration = _ordered_previews(mg, kept_index, preview, preview_values,
                                          preview_interval)
         s = self.settings
         result = mg.solve(paint, rhs, s.tol, s.maxiter, start, on_iteration, prog, ordered=True)
@@ -293,49 +293,44 @@ class Propagator:
         }
 
 
-def _scattered_previews(system: InfluenceSystem, sink, interval: float, inner=None):
-    """A CG callback that hands (C, N) influences to ``sink``, throttled."""
-    last = [-np.inf]
+def _preview_callback(on_kept, on_all, inner, sink, interval: float):
+    """The CG callback that turns solver iterates into what callers see.
 
-    def on_iteration(it: int, x: np.ndarray, residuals: np.ndarray) -> None:
-        if inner is not None:
-            inner(it, x, residuals)
-        now = time.perf_counter()
-        if now - last[0] < interval:
-            return
-        last[0] = now
-        values = system.scatter(x)
-        np.clip(values, 0.0, 1.0, out=values)
-        sink(it, values)
-
-    return on_iteration
-
-
-def _ordered_previews(mg: LaplacianMultigrid, system: InfluenceSystem, kept_index, inner,
-                      sink, interval: float):
-    """The CG callback of the multigrid path: solver-ordered iterates to what callers see.
-
-    ``inner`` gets every iterate on the kept samples; ``sink`` (C, N)
-    influences at most every ``interval`` seconds. The throttle runs before
-    the gather, so skipped previews cost nothing.
+    ``inner`` gets every iterate on the kept samples (``on_kept(x)``);
+    ``sink`` gets (C, N) influences over all samples (``on_all(x)``), at most
+    every ``interval`` seconds. The throttle runs before the conversion, so a
+    skipped preview costs nothing.
     """
     if inner is None and sink is None:
         return None
     last = [-np.inf]
-    kept_positions = None if kept_index is None else mg.from_order_index()[kept_index]
 
     def on_iteration(it: int, x: np.ndarray, residuals: np.ndarray) -> None:
         if inner is not None:
-            inner(it, mg.from_order(x) if kept_positions is None else rows(x, kept_positions),
-                  residuals)
+            inner(it, on_kept(x), residuals)
         if sink is None:
             return
         now = time.perf_counter()
         if now - last[0] < interval:
             return
         last[0] = now
-        values = np.ascontiguousarray(mg.from_order(x).T)
+        values = on_all(x)
         np.clip(values, 0.0, 1.0, out=values)
         sink(it, values)
 
     return on_iteration
+
+
+def _ordered_previews(mg: LaplacianMultigrid, kept_index, inner, sink, interval: float):
+    """Previews of the multigrid path, whose iterates are in the solver's order."""
+    if kept_index is None:
+        def on_kept(x):
+            return mg.from_order(x)
+    else:
+        positions = mg.from_order_index()[kept_index]
+
+        def on_kept(x):
+            return rows(x, positions)
+
+    return _preview_callback(on_kept, lambda x: np.ascontiguousarray(mg.from_order(x).T),
+                             inner, sink, interval)

@@ -141,10 +141,11 @@ def test_multigrid_warm_start_follows_constraint_names_and_matches_a_cold_solve(
     np.testing.assert_allclose(warm.values.sum(axis=0), 1.0, atol=1e-6)  # partition of unity
 
 
-def test_multigrid_previews_show_the_iterates_on_kept_and_all_samples():
+@pytest.mark.parametrize("solver", ["amg", "jacobi"])
+def test_previews_show_the_iterates_on_kept_and_all_samples(solver):
     ds = make_patches(size=48, seed=2, count=6, noise=0.0)  # an unpainted component
     model = WardModel()
-    prop = Propagator(ds, model, PropagationSettings(solver="amg", tol=1e-9))
+    prop = Propagator(ds, model, PropagationSettings(solver=solver, tol=1e-9))
     paint = np.flatnonzero(ds.extras["patch"] == 0)[:5]
     kept_iterates, shown = [], []
     inf = prop.influence([Constraint("paint", paint, [])],
