@@ -60,6 +60,7 @@ from appedit_viz.core.atomic import atomic_path, write_text_atomic
 from appedit_viz.core.dataset import MaterialDataset
 from appedit_viz.core.errors import InputError
 from appedit_viz.core.formats import DatasetFormat
+from appedit_viz.core.jsonfile import read_json
 
 MODEL = "cook_torrance"
 PARAM_NAMES = ("kd_r", "kd_g", "kd_b", "ks_r", "ks_g", "ks_b", "rough", "f0")
@@ -450,10 +451,7 @@ WRITTEN = {"kd": "diffuse.png", "specular": "specular.png", "rough": "roughness.
 
 
 def _load_sidecar(path: Path) -> dict:
-    try:
-        meta = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise InputError(f"unreadable sidecar ({err})", path) from None
+    meta = read_json(path, "unreadable sidecar")
     if not isinstance(meta, dict) or not isinstance(meta.get("maps"), dict):
         raise InputError("sidecar has no 'maps' object", path)
     if tuple(meta.get("param_names", ())) != PARAM_NAMES:

@@ -22,6 +22,7 @@ import numpy as np
 from appedit_viz.core.atomic import write_text_atomic
 from appedit_viz.core.errors import InputError
 from appedit_viz.core.graph import GraphSettings
+from appedit_viz.core.jsonfile import read_json
 from appedit_viz.core.knn import BACKENDS
 from appedit_viz.core.propagation import PropagationSettings
 from appedit_viz.model.document import Document
@@ -102,12 +103,7 @@ class SessionData:
 
 def read_session(path: str | os.PathLike) -> SessionData:
     p = Path(path)
-    try:
-        raw = json.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError("no such session file", p) from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise InputError(f"not a readable JSON session ({err})", p) from None
+    raw = read_json(p, "not a readable JSON session", missing="no such session file")
     try:
         return parse_session(raw, base=p.parent)
     except InputError as err:

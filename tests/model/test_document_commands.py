@@ -144,13 +144,19 @@ def test_undo_stack_is_bounded(patches):
     assert len(d.undo) == 5
 
 
-def test_edits_reapply_without_solving(doc):
+def _solved_kd_edit(doc):
+    """A constraint scaling kd by 0.5 on ten samples of the paint, solved."""
     labels = doc.dataset.extras["labels"]
     a = doc.add_constraint("paint", {"kd": {"scale": 0.5}})
     paint(doc, np.flatnonzero(labels == 1)[:10])
     req = doc.solve_request()
     values = doc.propagator.influence(req.constraints).values
     assert doc.set_influence(req.cids, values, req.revision)
+    return a, labels
+
+
+def test_edits_reapply_without_solving(doc):
+    a, labels = _solved_kd_edit(doc)
     solves = doc.propagator.timings["solve"]
     edited = doc.edited_params()
     paint_rows = labels == 1
@@ -196,12 +202,7 @@ def test_revert_preview_restores_the_last_finished_solve(doc):
 
 
 def test_edit_changes_restore_columns_no_longer_edited_and_snapshots_stay(doc):
-    labels = doc.dataset.extras["labels"]
-    a = doc.add_constraint("paint", {"kd": {"scale": 0.5}})
-    paint(doc, np.flatnonzero(labels == 1)[:10])
-    req = doc.solve_request()
-    values = doc.propagator.influence(req.constraints).values
-    assert doc.set_influence(req.cids, values, req.revision)
+    a, _ = _solved_kd_edit(doc)
     snapshot = doc.edited_dataset()
     first = snapshot.params.copy()
     doc.set_edit(a.cid, "kd", "scale", 1.0)  # kd no longer changes anything

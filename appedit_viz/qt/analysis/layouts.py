@@ -28,6 +28,7 @@ from PyQt6.QtWidgets import QDockWidget, QMainWindow
 
 from appedit_viz.core.atomic import write_text_atomic
 from appedit_viz.core.errors import InputError
+from appedit_viz.core.jsonfile import read_json
 from appedit_viz.qt.analysis.docks import analysis_context
 
 LAYOUT_DIR = Path(__file__).resolve().parents[3] / "layouts"
@@ -54,12 +55,8 @@ def layout_path(name_or_path: str | Path) -> Path:
 def read_layout(name_or_path: str | Path) -> dict:
     """The checked layout dict; InputError naming the file on any problem."""
     p = layout_path(name_or_path)
-    try:
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError("no such layout (a file, or a name in layouts/)", p) from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise InputError(f"not a readable JSON layout ({err})", p) from None
+    data = read_json(p, "not a readable JSON layout",
+                     missing="no such layout (a file, or a name in layouts/)")
     try:
         _check(data)
     except InputError as err:
