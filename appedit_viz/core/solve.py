@@ -17,15 +17,20 @@ float32 cycle per CG iteration (one SpMM per level for all constraints).
 
 The default cycle is *hybrid*: additive at the finest level (damped Jacobi
 plus the coarse correction, ``z = w D^-1 r + P V(R r)``) and a V-cycle below.
-At 240k samples a fine-level mat-vec is the dominant cost (about 10 ms,
-memory-latency bound, and a second thread does not help on a shared 2-core
-machine); the V-cycle spends two of them per iteration, the hybrid none, so
-an iteration costs about 35 instead of 60 ms for a few more iterations, and
-the time to a visually converged re-solve drops by about 40 % (measured).
+At 240k samples a fine-level mat-vec is the dominant cost (memory-latency
+bound: about 9 ms in scipy, 5-7 ms in the compiled kernel over two threads);
+the V-cycle spends two of them per iteration, the hybrid none, so an
+iteration costs about 20 instead of 35 ms for a few more iterations, and the
+time to a visually converged re-solve drops by about 40 % (measured).
+
+A warm start is first corrected on the coarse grid (``corrected_start``): the
+hybrid cycle's first CG step uses its coarse part poorly when the residual
+sits on a new dab, which is exactly the situation after a stroke.
 """
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -36,6 +41,7 @@ import scipy.sparse.linalg as spla
 from scipy.linalg import lapack, pinvh
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
+from appedit_viz.core.kernels import CompiledOperator, block_product, compiled
 from appedit_viz.core.progress import Progress, as_progress
 from appedit_viz.core.threads import one_blas_thread
 
@@ -110,9 +116,15 @@ def rows(x: np.ndarray, index: np.ndarray) -> np.ndarray:
 
 
 def relative_residuals(matrix, solution, rhs) -> np.ndarray:
-    norms = np.linalg.norm(rhs, axis=0)
+    norms = column_norms(rhs)
     norms[norms == 0] = 1.0
-    return np.linalg.norm(rhs - matrix @ solution, axis=0) / norms
+    return column_norms(rhs - matrix @ solution) / norms
+
+
+def column_norms(x: np.ndarray) -> np.ndarray:
+    """2-norm of each column of an (n, C) block: ``np.linalg.norm(x, axis=0)``
+    reduces across the rows' stride (3.7 ms at 240k x 3, measured); this 1.1 ms."""
+    return np.sqrt(np.einsum("ij,ij->j", x, x))
 
 
 def block_pcg(matrix, rhs, precondition, tol, maxiter, x0, preview, prog):
@@ -124,10 +136,10 @@ def block_pcg(matrix, rhs, precondition, tol, maxiter, x0, preview, prog):
     n, c = rhs.shape
     x = np.zeros((n, c)) if x0 is None else np.array(x0, dtype=np.float64, copy=True)
     r = rhs - matrix @ x if x0 is not None else rhs.copy()
-    bnorm = np.linalg.norm(rhs, axis=0)
+    bnorm = column_norms(rhs)
     bnorm[bnorm == 0] = 1.0
     iterations = np.zeros(c, dtype=np.int64)
-    current = np.linalg.norm(r, axis=0) / bnorm
+    current = column_norms(r) / bnorm
     active = current > tol
     if not active.any():
         return x, iterations
@@ -155,7 +167,7 @@ def block_pcg(matrix, rhs, precondition, tol, maxiter, x0, preview, prog):
         rz_new = np.einsum("ij,ij->j", r_a, z_a)
         beta = rz_new / rz[a]
         if len(a) == c:
-            _kernels().new_direction(p, z_a, beta)
+            compiled().new_direction(p, z_a, beta)
         else:
             p[:, a] = z_a + p[:, a] * beta
         rz[a] = rz_new
@@ -166,7 +178,7 @@ def _cg_step_all(matrix, x, r, p, rz) -> np.ndarray:
     """x += alpha p, r -= alpha A p for every column, in place; returns ||r||."""
     ap = matrix @ p
     step = rz / np.einsum("ij,ij->j", p, ap)
-    return np.sqrt(_kernels().cg_update(x, r, p, ap, step))
+    return np.sqrt(compiled().cg_update(x, r, p, ap, step))
 
 
 def _cg_step_some(matrix, x, r, p, rz, a) -> np.ndarray:
@@ -175,96 +187,7 @@ def _cg_step_some(matrix, x, r, p, rz, a) -> np.ndarray:
     step = rz[a] / np.einsum("ij,ij->j", p[:, a], ap)
     x[:, a] += p[:, a] * step
     r[:, a] -= ap * step
-    return np.linalg.norm(r[:, a], axis=0)
-
-
-# -- fused CG vector updates ----------------------------------------------------------
-_KERNELS = None
-
-
-def _kernels():
-    """Numba kernels for the CG updates, compiled on first use and cached on disk.
-
-    numpy needs ~10 passes over the (n, C) blocks per iteration (16 ms at
-    240k x 3, as much as the mat-vec); these need two (about 2 ms). Called
-    from ``LaplacianMultigrid`` set-up, so the compile is never in a stroke.
-    """
-    global _KERNELS
-    if _KERNELS is None:
-        from types import SimpleNamespace
-
-        from numba import njit
-
-        @njit(cache=True, nogil=True)
-        def cg_update(x, r, p, ap, step):  # x += step p; r -= step ap; returns |r|^2
-            out = np.zeros(x.shape[1])
-            for i in range(x.shape[0]):
-                for q in range(x.shape[1]):
-                    x[i, q] += step[q] * p[i, q]
-                    v = r[i, q] - step[q] * ap[i, q]
-                    r[i, q] = v
-                    out[q] += v * v
-            return out
-
-        @njit(cache=True, nogil=True)
-        def new_direction(p, z, beta):  # p = z + beta p, in place
-            for i in range(p.shape[0]):
-                for q in range(p.shape[1]):
-                    p[i, q] = z[i, q] + beta[q] * p[i, q]
-
-        @njit(cache=True, nogil=True)
-        def spmm(indptr, indices, data, x, out, accumulate):  # out (+)= M @ x, 4 columns a pass
-            n, c = out.shape
-            for q0 in range(0, c, 4):
-                m = min(4, c - q0)
-                for i in range(n):
-                    a0 = 0.0
-                    a1 = 0.0
-                    a2 = 0.0
-                    a3 = 0.0
-                    for k in range(indptr[i], indptr[i + 1]):
-                        j = indices[k]
-                        v = data[k]
-                        a0 += v * x[j, q0]
-                        if m > 1:
-                            a1 += v * x[j, q0 + 1]
-                        if m > 2:
-                            a2 += v * x[j, q0 + 2]
-                        if m > 3:
-                            a3 += v * x[j, q0 + 3]
-                    if accumulate:
-                        a0 += out[i, q0]
-                        a1 += out[i, q0 + 1] if m > 1 else 0.0
-                        a2 += out[i, q0 + 2] if m > 2 else 0.0
-                        a3 += out[i, q0 + 3] if m > 3 else 0.0
-                    out[i, q0] = a0
-                    if m > 1:
-                        out[i, q0 + 1] = a1
-                    if m > 2:
-                        out[i, q0 + 2] = a2
-                    if m > 3:
-                        out[i, q0 + 3] = a3
-
-        # compile (or load from the cache) the transfer signature now, not in a stroke
-        tiny = sp.identity(2, dtype=np.float32, format="csr")
-        spmm(tiny.indptr, tiny.indices, tiny.data, np.ones((2, 1), np.float32),
-             np.zeros((2, 1), np.float32), False)
-        _KERNELS = SimpleNamespace(cg_update=cg_update, new_direction=new_direction, spmm=spmm)
-    return _KERNELS
-
-
-def transfer(matrix: sp.csr_matrix, x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-    """``matrix @ x`` (or ``out += matrix @ x``) for the float32 grid transfers P and R.
-
-    scipy's SpMM walks the columns of x one at a time; this walks a row's
-    entries once for up to 4 columns: 3.6 instead of 6 ms for R and 4.4
-    instead of 6.1 ms for P at 240k x 3 (measured), once each per iteration.
-    """
-    accumulate = out is not None
-    if out is None:
-        out = np.empty((matrix.shape[0], x.shape[1]), dtype=x.dtype)
-    _kernels().spmm(matrix.indptr, matrix.indices, matrix.data, x, out, accumulate)
-    return out
+    return column_norms(r[:, a])
 
 
 # -- multigrid reused across strokes ----------------------------------------------
@@ -279,6 +202,7 @@ class _Level:
 
     a: sp.csr_matrix  # float32 operator
     scaled_inv_diag: np.ndarray  # omega / diag(a), (n, 1) float32
+    omega: float
     p: sp.csr_matrix | None = None  # prolongator to this level from the next coarser one
     r: sp.csr_matrix | None = None  # p.T
 
@@ -295,7 +219,7 @@ class LaplacianMultigrid:
 
     def __init__(self, laplacian: sp.csr_matrix, max_coarse: int = 400,
                  reorder: bool = True, sweeps: int = 1, progress: Progress | None = None,
-                 cycle: str = "hybrid"):
+                 cycle: str = "hybrid", coarse_start: bool = True):
         if cycle not in CYCLES:
             raise ValueError(f"unknown cycle '{cycle}', choose from {', '.join(CYCLES)}")
         prog = as_progress(progress)
@@ -304,8 +228,9 @@ class LaplacianMultigrid:
         n = lap.shape[0]
         self.sweeps = sweeps
         self.cycle = cycle
+        self.coarse_start = coarse_start
         prog.report("solver", 0.0, "compiling the solver kernels (once per machine)")
-        _kernels()
+        compiled()
         prog.report("solver", 0.05, "ordering the graph for locality")
         self.perm = (reverse_cuthill_mckee(lap, symmetric_mode=True).astype(np.int64)
                      if reorder else np.arange(n))
@@ -322,6 +247,8 @@ class LaplacianMultigrid:
         self._inverse = np.argsort(self.perm)
         self._p32 = [p.astype(np.float32) for p in self.prolongators]
         self._radius_vectors: dict[int, np.ndarray] = {}  # power-iteration starts, per level
+        self._fine_data: np.ndarray | None = None  # values of the reused fine operator
+        self._solving = threading.Lock()  # one solve at a time: they share _fine_data
         self.setup_seconds = time.perf_counter() - t0
         prog.report("solver", 1.0, f"multigrid ready ({len(self.prolongators) + 1} levels)")
 
@@ -329,21 +256,36 @@ class LaplacianMultigrid:
     def n(self) -> int:
         return int(self.laplacian.shape[0])
 
-    def operator(self, paint: np.ndarray, dtype=np.float64) -> sp.csr_matrix:
-        """``L + diag(w)`` in RCM order: new values on L's (shared) index arrays."""
+    def operator(self, paint: np.ndarray, dtype=np.float64,
+                 reuse: bool = False) -> sp.csr_matrix:
+        """``L + diag(w)`` in RCM order: new values on L's (shared) index arrays.
+
+        ``reuse`` (float64 only) writes the diagonal into values kept by this
+        object instead of copying all of L's (28 MB at 240k, ~5 ms a stroke):
+        the matrix is then valid until the next such call (``solve`` holds a lock).
+        """
         base = self.laplacian if dtype == np.float64 else self._lap32
-        data = base.data.copy()
-        data[self._diag_pos] += np.asarray(paint, dtype=np.float64)[self.perm].astype(dtype)
+        w = np.take(np.asarray(paint, dtype=np.float64), self.perm)
+        if reuse and dtype == np.float64:
+            if self._fine_data is None:
+                self._fine_data = base.data.copy()
+            data = self._fine_data
+            data[self._diag_pos] = self._lap_diag + w
+        else:
+            data = base.data.copy()
+            data[self._diag_pos] += w.astype(dtype)
         return sp.csr_matrix((data, base.indices, base.indptr), shape=base.shape, copy=False)
 
-    def prepare(self, paint: np.ndarray) -> tuple[sp.csr_matrix, list[_Level], np.ndarray]:
+    def prepare(self, paint: np.ndarray, reuse: bool = False
+                ) -> tuple[sp.csr_matrix, list[_Level], np.ndarray]:
         """Fine operator (float64), the V-cycle levels and the coarsest inverse.
 
         ``P^T diag(w) P`` is formed from the painted rows of P only, so this
-        costs two copies of L's values plus work proportional to the paint.
+        costs one write of the diagonal (``reuse``, see ``operator``) or a copy
+        of L's values, plus work proportional to the paint.
         """
-        w = np.asarray(paint, dtype=np.float64)[self.perm]
-        fine = self.operator(paint)
+        w = np.take(np.asarray(paint, dtype=np.float64), self.perm)
+        fine = self.operator(paint, reuse=reuse)
         if self.cycle == "hybrid":  # the fine level needs no float32 operator
             levels = [_make_level(fine, self._lap_diag + w, ADDITIVE_OMEGA)[0]]
         else:
@@ -393,10 +335,16 @@ class LaplacianMultigrid:
         ``ordered=True``: ``rhs``, ``x0``, the previews and the solution are in
         the solver's order (``to_order``/``from_order``), which saves a gather
         of every block per call and per preview; ``paint`` stays in the
-        caller's order.
+        caller's order. Solves on one multigrid run one at a time (a
+        cancelled one ends at its next iteration).
         """
+        with self._solving:
+            return self._solve(paint, rhs, tol, maxiter, x0, preview, progress, ordered)
+
+    def _solve(self, paint, rhs, tol, maxiter, x0, preview, progress, ordered) -> SolveResult:
         t0 = time.perf_counter()
-        fine, levels, coarsest = self.prepare(paint)
+        matrix, levels, coarsest = self.prepare(paint, reuse=True)
+        fine = CompiledOperator(matrix)
         setup = time.perf_counter() - t0
         rhs = np.asarray(rhs, dtype=np.float64).reshape(self.n, -1)
         start = None if x0 is None else np.asarray(x0, dtype=np.float64).reshape(rhs.shape)
@@ -413,6 +361,8 @@ class LaplacianMultigrid:
         b = rhs if ordered else self.to_order(rhs)
         if start is not None and not ordered:
             start = self.to_order(start)
+        if start is not None and self.coarse_start and len(levels) > 1:
+            start = corrected_start(fine, levels, coarsest, b, start, self.sweeps)
         x, iterations = block_pcg(
             fine, b, precondition, tol, maxiter or max(1000, 10 * int(np.sqrt(self.n))),
             start, wrapped, as_progress(progress),
@@ -420,6 +370,59 @@ class LaplacianMultigrid:
         res = relative_residuals(fine, x, b)
         return SolveResult(x if ordered else self.from_order(x), iterations, res,
                            bool(np.all(res <= tol * 10)), time.perf_counter() - t0, setup)
+
+
+COARSE_START_STEPS = 2  # CG steps on level 1: 2 got within 0.14 at 240k, an exact solve 0.13
+START_OMEGA = 0.8  # Jacobi weight of the fine sweeps after it (best of 0.6-1.0 at 240k)
+START_SWEEPS = 1
+
+
+def corrected_start(fine: sp.csr_matrix, levels: list[_Level], coarsest: np.ndarray,
+                    b: np.ndarray, x0: np.ndarray, sweeps: int = 1) -> np.ndarray:
+    """A warm start corrected on level 1, then smoothed once: ``x0 + P y`` with
+    ``P^T A P y ~= P^T r0`` (a few CG steps), then one damped Jacobi sweep.
+
+    After a stroke the residual of the last solution sits on the new dab, and
+    the change it causes can reach a whole region of the graph. The hybrid
+    preconditioner's first CG step weighs its coarse and its (dab-local) Jacobi
+    parts with one scalar, which uses the coarse part poorly; solving for the
+    coarse correction first does not. Measured at 240k (bench stroke): error
+    after CG iterations 1..5 went 0.44/0.27/0.17/0.11/0.05 -> start 0.14, then
+    0.065/0.047, for three fine mat-vecs and four coarse V-cycles.
+    """
+    r = b - fine @ x0
+    top = levels[0]
+    y = _coarse_cg(levels[1:], coarsest, block_product(top.r, r.astype(np.float32)),
+                   COARSE_START_STEPS, sweeps)
+    x = x0 + block_product(top.p, y)
+    for _ in range(START_SWEEPS):
+        x += (b - fine @ x) * top.scaled_inv_diag * np.float32(START_OMEGA / top.omega)
+    return x
+
+
+def _coarse_cg(levels: list[_Level], coarsest: np.ndarray, rhs: np.ndarray, steps: int,
+               sweeps: int) -> np.ndarray:
+    """``steps`` CG iterations from 0 on ``levels[0].a y = rhs``, V-cycle preconditioned."""
+    a = levels[0].a
+    y = np.zeros_like(rhs)
+    r = rhs.copy()
+    z = v_cycle(levels, coarsest, r, sweeps)
+    p = z.copy()
+    rz = np.einsum("ij,ij->j", r, z)
+    for step in range(steps):
+        ap = block_product(a, p)
+        pap = np.einsum("ij,ij->j", p, ap)
+        alpha = np.divide(rz, pap, out=np.zeros_like(rz), where=pap > 0)
+        y += p * alpha
+        if step == steps - 1:
+            break
+        r -= ap * alpha
+        z = v_cycle(levels, coarsest, r, sweeps)
+        rz_new = np.einsum("ij,ij->j", r, z)
+        beta = np.divide(rz_new, rz, out=np.zeros_like(rz), where=rz > 0)
+        p = z + p * beta
+        rz = rz_new
+    return y
 
 
 def coarse_inverse(dense: np.ndarray) -> np.ndarray:
@@ -509,7 +512,7 @@ def _make_level(a: sp.csr_matrix, diag: np.ndarray | None = None,
     if not fine and a.shape[0] > 1:
         rho, vector = _jacobi_radius(a, safe, steps, start)
         omega *= min(1.0, 2.0 / (1.1 * rho))
-    return _Level(a, (omega / safe).astype(np.float32)[:, None]), vector
+    return _Level(a, (omega / safe).astype(np.float32)[:, None], omega), vector
 
 
 def _jacobi_radius(a: sp.csr_matrix, diag: np.ndarray, steps: int = 15,
@@ -540,14 +543,14 @@ def v_cycle(levels: list[_Level], coarsest: np.ndarray, b: np.ndarray,
     for lev in levels[:-1]:
         x = lev.scaled_inv_diag * rhs[-1]  # the first sweep from 0 needs no product
         for _ in range(sweeps - 1):
-            x += lev.scaled_inv_diag * (rhs[-1] - lev.a @ x)
+            x += lev.scaled_inv_diag * (rhs[-1] - block_product(lev.a, x))
         xs.append(x)
-        rhs.append(lev.r @ (rhs[-1] - lev.a @ x))
+        rhs.append(block_product(lev.r, rhs[-1] - block_product(lev.a, x)))
     x = coarsest @ rhs[-1]
     for lev, b_l, x_l in zip(levels[-2::-1], rhs[-2::-1], xs[::-1], strict=True):
-        x_l += lev.p @ x
+        block_product(lev.p, x, out=x_l)
         for _ in range(sweeps):
-            x_l += lev.scaled_inv_diag * (b_l - lev.a @ x_l)
+            x_l += lev.scaled_inv_diag * (b_l - block_product(lev.a, x_l))
         x = x_l
     return x.astype(dtype)
 
@@ -565,5 +568,5 @@ def hybrid_cycle(levels: list[_Level], coarsest: np.ndarray, b: np.ndarray,
         return (coarsest @ b32).astype(dtype)
     fine = levels[0]
     x = fine.scaled_inv_diag * b32
-    transfer(fine.p, v_cycle(levels[1:], coarsest, transfer(fine.r, b32), sweeps), out=x)
+    block_product(fine.p, v_cycle(levels[1:], coarsest, block_product(fine.r, b32), sweeps), out=x)
     return x.astype(dtype)

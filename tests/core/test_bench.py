@@ -13,14 +13,15 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from appedit_viz import bench
-from appedit_viz.core import baseline
+from appedit_viz.core import baseline, kernels
 from appedit_viz.core.errors import InputError
 from appedit_viz.core.graph import GraphSettings, graph_from_neighbors
+from appedit_viz.core.kernels import block_product, compiled
 from appedit_viz.core.propagation import PropagationSettings, Propagator
 from appedit_viz.core.solve import (
     LaplacianMultigrid,
-    _kernels,
     coarse_inverse,
+    corrected_start,
     hybrid_cycle,
     v_cycle,
 )
@@ -133,6 +134,73 @@ def test_each_cycle_is_a_symmetric_positive_preconditioner_and_solves(case, stro
     np.testing.assert_allclose(r.solution.T, direct(lap, strokes), atol=1e-7)
 
 
+def test_corrected_start_is_nearer_the_new_solution_and_leaves_the_result_unchanged(
+        case, strokes):
+    """After a new dab, the coarse-corrected warm start is closer (max and A-norm) to the
+    new exact solution than the old solution itself; the solve ends at the same result."""
+    lap = Propagator(case.dataset, case.model).graph().laplacian()
+    old = direct(lap, strokes)
+    more = bench.added_stroke(case, strokes, np.clip(old, 0, 1))
+    exact = direct(lap, more)
+    paint, rhs = _paint(lap.shape[0], more)
+    mg = LaplacianMultigrid(lap, max_coarse=50)
+    fine, levels, coarsest = mg.prepare(paint)
+    b, x0, want = mg.to_order(rhs), mg.to_order(old.T), mg.to_order(exact.T)
+    x = corrected_start(fine, levels, coarsest, b, x0)
+
+    def energy(e):
+        return np.einsum("ij,ij->j", e, fine @ e)
+
+    assert np.abs(x - want).max() < 0.7 * np.abs(x0 - want).max()
+    assert np.all(energy(x - want) < 0.5 * energy(x0 - want))
+    results = {}
+    for flag in (False, True):
+        mg.coarse_start = flag
+        results[flag] = mg.solve(paint, rhs, tol=1e-10, x0=old.T)
+        np.testing.assert_allclose(results[flag].solution.T, exact, atol=1e-7)
+    assert results[True].iterations.max() <= results[False].iterations.max()
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_compiled_products_split_over_two_threads_equal_scipy(monkeypatch, dtype):
+    rng = np.random.default_rng(8)
+    m = sp.random(3000, 2000, density=0.01, random_state=9, format="csr", dtype=dtype)
+    x = rng.normal(size=(2000, 5)).astype(dtype)
+    tol = 1e-4 if dtype == np.float32 else 1e-12
+    for split in (10**9, 100):  # one call, then halves (the second in the helper thread)
+        monkeypatch.setattr(kernels, "SPLIT_NNZ", split)
+        np.testing.assert_allclose(block_product(m, x), m @ x, rtol=tol, atol=tol)
+        out = np.ones((3000, 5), dtype)
+        block_product(m, x, out=out)
+        np.testing.assert_allclose(out, 1 + m @ x, rtol=tol, atol=tol)
+    mixed = block_product(m, x.astype(np.float64 if dtype == np.float32 else np.float32))
+    np.testing.assert_allclose(mixed, m @ x, rtol=1e-4, atol=1e-4)  # scipy fallback
+
+
+def test_reused_operator_equals_a_fresh_one_and_concurrent_solves_stay_correct(case, strokes):
+    import threading
+
+    lap = Propagator(case.dataset, case.model).graph().laplacian()
+    mg = LaplacianMultigrid(lap, max_coarse=50)
+    paints = [_paint(lap.shape[0], strokes), _paint(lap.shape[0], strokes[:1])]
+    for paint, _ in paints:
+        assert (mg.operator(paint, reuse=True) != mg.operator(paint)).nnz == 0
+    exact = [direct(lap, strokes), direct(lap, strokes[:1])]
+    out: dict[int, np.ndarray] = {}
+
+    def run(k):
+        for _ in range(3):
+            out[k] = mg.solve(*paints[k], tol=1e-10).solution.T
+
+    threads = [threading.Thread(target=run, args=(k,)) for k in (0, 1)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for k in (0, 1):
+        np.testing.assert_allclose(out[k], exact[k], atol=1e-7)
+
+
 def test_unknown_cycle_is_refused(case):
     lap = Propagator(case.dataset, case.model).graph().laplacian()
     with pytest.raises(ValueError, match="unknown cycle"):
@@ -144,11 +212,11 @@ def test_fused_cg_kernels_match_numpy():
     x, r, p, ap, z = rng.normal(size=(5, 300, 3))
     step, beta = rng.normal(size=(2, 3))
     x1, r1, p1 = x.copy(), r.copy(), p.copy()
-    rr = _kernels().cg_update(x1, r1, p1, ap, step)
+    rr = compiled().cg_update(x1, r1, p1, ap, step)
     np.testing.assert_allclose(x1, x + p * step)
     np.testing.assert_allclose(r1, r - ap * step)
     np.testing.assert_allclose(rr, ((r - ap * step) ** 2).sum(axis=0))
-    _kernels().new_direction(p1, z, beta)
+    compiled().new_direction(p1, z, beta)
     np.testing.assert_allclose(p1, z + beta * p)
 
 

@@ -1,0 +1,193 @@
+"""Compiled kernels of the solver: fused CG updates and sparse products on blocks.
+
+numba, compiled on first use and cached on disk (``compiled()`` is called
+from the multigrid set-up, so the compile is never inside a stroke). The
+products walk a row's entries once for up to 4 columns (scipy walks the
+columns of a block one at a time) and large ones run over two row halves,
+the second in a helper thread: the kernels release the GIL, and at 240k the
+products are bound by gather latency, which a second core does hide.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+
+import numpy as np
+import scipy.sparse as sp
+
+_KERNELS = None
+
+
+def compiled():
+    """The kernels, compiled (or loaded from the disk cache) for the types the solver uses.
+
+    For the CG updates numpy needs ~10 passes over the (n, C) blocks per
+    iteration (16 ms at 240k x 3, as much as the mat-vec); these need two
+    (about 2 ms).
+    """
+    global _KERNELS
+    if _KERNELS is None:
+        from types import SimpleNamespace
+
+        from numba import njit
+
+        @njit(cache=True, nogil=True)
+        def cg_update(x, r, p, ap, step):  # x += step p; r -= step ap; returns |r|^2
+            out = np.zeros(x.shape[1])
+            for i in range(x.shape[0]):
+                for q in range(x.shape[1]):
+                    x[i, q] += step[q] * p[i, q]
+                    v = r[i, q] - step[q] * ap[i, q]
+                    r[i, q] = v
+                    out[q] += v * v
+            return out
+
+        @njit(cache=True, nogil=True)
+        def new_direction(p, z, beta):  # p = z + beta p, in place
+            for i in range(p.shape[0]):
+                for q in range(p.shape[1]):
+                    p[i, q] = z[i, q] + beta[q] * p[i, q]
+
+        # One pass per group of up to 4 columns, one kernel per group width:
+        # a loop-invariant width test inside the entry loop cost ~20 % (measured).
+        @njit(cache=True, nogil=True)
+        def pass4(indptr, indices, data, x, out, q, accumulate):
+            for i in range(out.shape[0]):
+                a0 = a1 = a2 = a3 = 0.0
+                for k in range(indptr[i], indptr[i + 1]):
+                    j, v = indices[k], data[k]
+                    a0 += v * x[j, q]
+                    a1 += v * x[j, q + 1]
+                    a2 += v * x[j, q + 2]
+                    a3 += v * x[j, q + 3]
+                if accumulate:
+                    a0 += out[i, q]
+                    a1 += out[i, q + 1]
+                    a2 += out[i, q + 2]
+                    a3 += out[i, q + 3]
+                out[i, q], out[i, q + 1], out[i, q + 2], out[i, q + 3] = a0, a1, a2, a3
+
+        @njit(cache=True, nogil=True)
+        def pass3(indptr, indices, data, x, out, q, accumulate):
+            for i in range(out.shape[0]):
+                a0 = a1 = a2 = 0.0
+                for k in range(indptr[i], indptr[i + 1]):
+                    j, v = indices[k], data[k]
+                    a0 += v * x[j, q]
+                    a1 += v * x[j, q + 1]
+                    a2 += v * x[j, q + 2]
+                if accumulate:
+                    a0 += out[i, q]
+                    a1 += out[i, q + 1]
+                    a2 += out[i, q + 2]
+                out[i, q], out[i, q + 1], out[i, q + 2] = a0, a1, a2
+
+        @njit(cache=True, nogil=True)
+        def pass2(indptr, indices, data, x, out, q, accumulate):
+            for i in range(out.shape[0]):
+                a0 = a1 = 0.0
+                for k in range(indptr[i], indptr[i + 1]):
+                    j, v = indices[k], data[k]
+                    a0 += v * x[j, q]
+                    a1 += v * x[j, q + 1]
+                if accumulate:
+                    a0 += out[i, q]
+                    a1 += out[i, q + 1]
+                out[i, q], out[i, q + 1] = a0, a1
+
+        @njit(cache=True, nogil=True)
+        def pass1(indptr, indices, data, x, out, q, accumulate):
+            for i in range(out.shape[0]):
+                a0 = 0.0
+                for k in range(indptr[i], indptr[i + 1]):
+                    a0 += data[k] * x[indices[k], q]
+                out[i, q] = a0 + out[i, q] if accumulate else a0
+
+        @njit(cache=True, nogil=True)
+        def spmm(indptr, indices, data, x, out, accumulate):  # out (+)= M @ x
+            c = out.shape[1]
+            for q in range(0, c, 4):
+                m = min(4, c - q)
+                if m == 4:
+                    pass4(indptr, indices, data, x, out, q, accumulate)
+                elif m == 3:
+                    pass3(indptr, indices, data, x, out, q, accumulate)
+                elif m == 2:
+                    pass2(indptr, indices, data, x, out, q, accumulate)
+                else:
+                    pass1(indptr, indices, data, x, out, q, accumulate)
+
+        # compile (or load from the cache) the signatures the solver uses now, not in a stroke
+        for dtype in (np.float32, np.float64):
+            tiny = sp.identity(2, dtype=dtype, format="csr")
+            spmm(tiny.indptr, tiny.indices, tiny.data, np.ones((2, 1), dtype),
+                 np.zeros((2, 1), dtype), False)
+        _KERNELS = SimpleNamespace(cg_update=cg_update, new_direction=new_direction, spmm=spmm)
+    return _KERNELS
+
+
+SPLIT_NNZ = 200_000  # products with more entries run over two row halves, one in a helper
+_HELPER = None
+
+
+def _helper():
+    """The one helper thread of the split products (a pool of one, started once)."""
+    global _HELPER
+    if _HELPER is None:
+        from concurrent.futures import ThreadPoolExecutor
+
+        _HELPER = ThreadPoolExecutor(1, thread_name_prefix="spmm")
+    return _HELPER
+
+
+def block_product(matrix: sp.csr_matrix, x: np.ndarray,
+                  out: np.ndarray | None = None) -> np.ndarray:
+    """``matrix @ x`` (or ``out += matrix @ x``) for an (n, C) block, by the compiled kernel.
+
+    scipy's SpMM walks the columns of x one at a time; the kernel walks a
+    row's entries once for up to 4 columns, and large products run over two
+    row halves (split at half the entries), the second in a helper thread
+    (the kernel releases the GIL). At 240k x 3 the fine operator took 9.0 ms
+    in scipy, 7.6 ms in the kernel and 5.1 ms split (medians, measured); the
+    products are gather-latency bound, so a second core helps.
+    """
+    if x.dtype != matrix.dtype:  # the kernel is compiled for matching types only
+        product = matrix @ x
+        return product if out is None else np.add(out, product, out=out)
+    x = np.ascontiguousarray(x)
+    accumulate = out is not None
+    if out is None:
+        out = np.empty((matrix.shape[0], x.shape[1]), dtype=x.dtype)
+    kernel = compiled().spmm
+    ptr, idx, val = matrix.indptr, matrix.indices, matrix.data
+    if matrix.nnz < SPLIT_NNZ or (_cores() < 2):
+        kernel(ptr, idx, val, x, out, accumulate)
+        return out
+    mid = int(np.searchsorted(ptr, matrix.nnz // 2))
+    job = _helper().submit(kernel, ptr[mid:], idx, val, x, out[mid:], accumulate)
+    kernel(ptr[:mid + 1], idx, val, x, out[:mid], accumulate)
+    job.result()
+    return out
+
+
+@functools.cache
+def _cores() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (
+        os.cpu_count() or 1)
+
+
+class CompiledOperator:
+    """A CSR matrix whose ``@`` on (n, C) blocks is ``block_product`` (see there)."""
+
+    def __init__(self, matrix: sp.csr_matrix):
+        self.matrix = matrix
+        self.shape = matrix.shape
+
+    def __matmul__(self, x: np.ndarray) -> np.ndarray:
+        if x.ndim != 2 or x.dtype != self.matrix.dtype:
+            return self.matrix @ x
+        return block_product(self.matrix, x)
+
+    def diagonal(self) -> np.ndarray:
+        return self.matrix.diagonal()
