@@ -257,11 +257,20 @@ def aspect_grid(size: int | None, paper_cols: int, paper_rows: int):
     return rows, cols, u, v
 
 
-def side(size: int | None, default: int, minimum: int = 8, what: str = "size") -> int:
-    """The grid side (or count) a generator uses for ``size`` (None: the paper's)."""
+MAX_SCALE = 4  # a demo's side (or count) may be at most this many times the paper's
+
+
+def side(size: int | None, default: int, minimum: int = 8, what: str = "size",
+         maximum: int | None = None) -> int:
+    """The grid side (or count) a generator uses for ``size`` (None: the paper's).
+
+    Bounded above (``MAX_SCALE`` times the default unless given) so that a
+    typo cannot ask for gigabytes: 4x a grid side is 16x the paper's samples.
+    """
     value = default if size is None else int(size)
-    if value < minimum:
-        raise InputError(f"{what} must be at least {minimum}, got {value}")
+    top = MAX_SCALE * default if maximum is None else maximum
+    if not minimum <= value <= top:
+        raise InputError(f"{what} must be between {minimum} and {top}, got {value}")
     return value
 
 

@@ -16,7 +16,7 @@ or 1-to-4). ``uv`` is interpolated; ``faces`` is set.
 
 | option  | default | meaning                                                |
 |---------|---------|--------------------------------------------------------|
-| size    | 178242  | number of samples (>= 3,225: at least the mesh itself) |
+| size    | 178242  | number of samples (3,225, the mesh itself, to 16x 178242) |
 | seed    | 0       | random seed (borders, stars, noise)                    |
 | noise   | 0.04    | relative measurement noise (kd, ks, n)                 |
 
@@ -41,6 +41,7 @@ from appedit_builtins._procedural import (
     LAFORTUNE_HIGHS,
     LAFORTUNE_LOWS,
     LAFORTUNE_NAMES,
+    MAX_SCALE,
     coverage,
     fbm,
     ground_truth,
@@ -48,6 +49,7 @@ from appedit_builtins._procedural import (
     measurement_noise,
     merl_fits,
     shared_file,
+    side,
     small_blobs,
 )
 from appedit_viz.core.dataset import MaterialDataset
@@ -67,13 +69,13 @@ def make_angel(size: int | None = None, seed: int = 0, noise: float = 0.04) -> M
     """The angel stand-in; ground truth in ``extras``."""
     from appedit_builtins.obj_mesh import read_obj
 
-    target = PAPER_SAMPLES if size is None else int(size)
     path = shared_file("spot/spot.obj")
     mesh = read_obj(path)
     if mesh.uv is None:
         raise InputError("the Spot mesh has no texture coordinates", path)
-    if target < len(mesh.vertices):
-        raise InputError(f"size must be at least {len(mesh.vertices)} (the mesh's vertices)")
+    # a sample count, so the bound is the square of a side's: the same 16x
+    target = side(size, PAPER_SAMPLES, minimum=len(mesh.vertices),
+                  maximum=MAX_SCALE**2 * PAPER_SAMPLES)
     vertices, uv, faces = refine_to(mesh.vertices, mesh.uv, mesh.faces, target)
     rng = np.random.default_rng(seed)
     weights = _regions(vertices, rng, _edge_length(vertices, faces))

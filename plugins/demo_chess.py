@@ -9,17 +9,18 @@ is stored with the samples: ``labels`` 0 light square, 1 dark square,
 2 white piece, 3 black piece.
 
 | option | default | meaning                          |
-|--------|---------|----------------------------------|
-| size   | 128     | grid side (size^2 samples)       |
-| seed   | 0       | random seed                      |
-| noise  | 0.05    | relative noise of every value    |
-| board  | 8       | squares per side                 |
+|--------|---------|------------------------------------|
+| size   | 128     | grid side (size^2), 2 board to 512 |
+| seed   | 0       | random seed                        |
+| noise  | 0.05    | relative noise of every value      |
+| board  | 8       | squares per side                   |
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from appedit_builtins._procedural import side
 from appedit_builtins.radial_profile import PARAMETERS, exponential_profile
 from appedit_viz.core.dataset import MaterialDataset
 
@@ -54,8 +55,7 @@ def board_labels(size: int, board: int) -> np.ndarray:
 
 def make_chess(size: int = 128, seed: int = 0, noise: float = 0.05, board: int = 8):
     """The dataset, with ``labels`` ground truth in its extras."""
-    if size < 2 * board:
-        raise ValueError(f"size {size} is too small for a {board} x {board} board")
+    size = side(size, 128, minimum=2 * board)
     rng = np.random.default_rng(seed)
     labels = board_labels(size, board)
     table = np.stack([material_params(k) for k in range(len(MATERIALS))])

@@ -6,17 +6,18 @@ texture grid, with measurement-like multiplicative noise. The ground truth
 with the samples, so tests and users can score a propagation.
 
 | option | default | meaning                    |
-|--------|---------|----------------------------|
-| size   | 128     | grid side (size^2 samples) |
-| seed   | 0       | random seed                |
-| noise  | 0.03    | relative noise level       |
-| count  | 12      | number of paint patches    |
+|--------|---------|--------------------------------------|
+| size   | 128     | grid side (size^2 samples), 8 to 512 |
+| seed   | 0       | random seed                          |
+| noise  | 0.03    | relative noise level                 |
+| count  | 12      | number of paint patches              |
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from appedit_builtins._procedural import side
 from appedit_builtins.ward import PARAMETERS
 from appedit_viz.core.dataset import MaterialDataset
 
@@ -26,6 +27,7 @@ BACKGROUND = np.array([0.18, 0.2, 0.26, 0.02, 0.02, 0.02, 0.35])  # blue-grey, m
 
 def make_patches(size: int = 128, seed: int = 0, noise: float = 0.03, count: int = 12):
     """The dataset, with ``labels`` and ``patch`` ground truth in its extras."""
+    size = side(size, 128)
     rng = np.random.default_rng(seed)
     yy, xx = np.mgrid[0:size, 0:size]
     u = (xx.ravel() + 0.5) / size

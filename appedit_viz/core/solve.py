@@ -361,7 +361,7 @@ class LaplacianMultigrid:
         b = rhs if ordered else self.to_order(rhs)
         if start is not None and not ordered:
             start = self.to_order(start)
-        if start is not None and self.coarse_start and len(levels) > 1:
+        if self.coarse_start and len(levels) > 1 and (start is not None or COLD_COARSE_START):
             start = corrected_start(fine, levels, coarsest, b, start, self.sweeps)
         x, iterations = block_pcg(
             fine, b, precondition, tol, maxiter or max(1000, 10 * int(np.sqrt(self.n))),
@@ -375,11 +375,12 @@ class LaplacianMultigrid:
 COARSE_START_STEPS = 2  # CG steps on level 1: 2 got within 0.14 at 240k, an exact solve 0.13
 START_OMEGA = 0.8  # Jacobi weight of the fine sweeps after it (best of 0.6-1.0 at 240k)
 START_SWEEPS = 1
+COLD_COARSE_START = True
 
 
 def corrected_start(fine: sp.csr_matrix, levels: list[_Level], coarsest: np.ndarray,
-                    b: np.ndarray, x0: np.ndarray, sweeps: int = 1) -> np.ndarray:
-    """A warm start corrected on level 1, then smoothed once: ``x0 + P y`` with
+                    b: np.ndarray, x0: np.ndarray | None, sweeps: int = 1) -> np.ndarray:
+    """A start corrected on level 1, then smoothed once: ``x0 + P y`` with
     ``P^T A P y ~= P^T r0`` (a few CG steps), then one damped Jacobi sweep.
 
     After a stroke the residual of the last solution sits on the new dab, and
@@ -388,13 +389,16 @@ def corrected_start(fine: sp.csr_matrix, levels: list[_Level], coarsest: np.ndar
     parts with one scalar, which uses the coarse part poorly; solving for the
     coarse correction first does not. Measured at 240k (bench stroke): error
     after CG iterations 1..5 went 0.44/0.27/0.17/0.11/0.05 -> start 0.14, then
-    0.065/0.047, for three fine mat-vecs and four coarse V-cycles.
+    0.065/0.047, for two fine products and two coarse V-cycles. ``x0=None``
+    (a cold start, 0) gains less: 7 -> 4 iterations to within 0.05.
     """
-    r = b - fine @ x0
+    r = b if x0 is None else b - fine @ x0
     top = levels[0]
     y = _coarse_cg(levels[1:], coarsest, block_product(top.r, r.astype(np.float32)),
                    COARSE_START_STEPS, sweeps)
-    x = x0 + block_product(top.p, y)
+    x = block_product(top.p, y).astype(np.float64)
+    if x0 is not None:
+        x += x0
     for _ in range(START_SWEEPS):
         x += (b - fine @ x) * top.scaled_inv_diag * np.float32(START_OMEGA / top.omega)
     return x

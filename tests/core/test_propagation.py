@@ -158,4 +158,4 @@ def test_previews_show_the_iterates_on_kept_and_all_samples(solver):
     np.testing.assert_allclose(np.clip(kept_iterates[-1][:, 0], 0, 1), inf.values[0, kept])
     np.testing.assert_array_equal(shown[-1], inf.values)
     assert np.all(shown[0][:, np.setdiff1d(np.arange(ds.n_samples), kept)] == 0)
-    assert np.abs(shown[0] - inf.values).max() > 1e-3  # the first preview is not the end
+    assert np.abs(shown[0] - inf.values).max() > 1e-7  # the first preview is not the end (tol 1e-9)

@@ -233,11 +233,24 @@ def test_cli_writes_a_demo_with_its_ground_truth(tmp_path, capsys):
     np.testing.assert_array_equal(ds.extras["labels"], generator("maple")(32, 4).extras["labels"])
 
 
-def test_too_small_sizes_are_rejected():
-    with pytest.raises(InputError, match="size must be at least"):
+def test_too_small_and_too_large_sizes_are_rejected():
+    with pytest.raises(InputError, match="size must be between 8 and 1024, got 2"):
         generator("maple")(size=2)
-    with pytest.raises(InputError, match="frames must be at least 2"):
+    with pytest.raises(InputError, match="frames must be between 2 and 88, got 1"):
         generator("steel")(size=10, frames=1)
+    for name in ("maple", "dove", "bird", "steel", "wood", "sg", "patches", "chess"):
+        with pytest.raises(InputError, match="size must be between"):  # before any work
+            generator(name)(size=100_000)
+    with pytest.raises(InputError, match="size must be between 16 and 512"):
+        generator("chess")(size=8)
+
+
+def test_cli_refuses_a_demo_size_that_would_take_gigabytes(tmp_path, capsys):
+    out = tmp_path / "huge.npz"
+    assert cli_main(["demo", "dove", "--out", str(out), "--size", "470000"]) != 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "size must be between 8 and 1880, got 470000" in err[0]
+    assert not out.exists()
 
 
 def test_noise_is_smooth_bounded_and_seeded():
