@@ -78,7 +78,6 @@ class Propagator:
         self._features: Features | None = None
         self._graphs: dict[GraphSettings, tuple[AppearanceGraph, object]] = {}
         self._last: Influence | None = None
-        self._last_ordered: tuple[GraphSettings, list[str], np.ndarray] | None = None
         self._multigrid: dict[GraphSettings, LaplacianMultigrid] = {}
         self.graph_capacity = 4  # graphs (with Laplacian and multigrid) kept, least recent out
 
@@ -163,10 +162,9 @@ class Propagator:
         t0 = time.perf_counter()
         s = self.settings
         if s.solver == "amg":
-            result, values, ordered = self._multigrid_solve(
+            result, values = self._multigrid_solve(
                 system, constraints, warm_start, preview, preview_values, preview_interval, prog)
         else:
-            ordered = None
             preview = _preview_callback(lambda x: x, system.scatter, preview, preview_values,
                                         preview_interval)
             x0 = self._warm_start(system, constraints) if warm_start else None
@@ -179,8 +177,6 @@ class Propagator:
         prog.check()  # a solve cancelled at the last moment changes nothing
         self.timings["solve"] = seconds
         self._last = inf
-        self._last_ordered = None if ordered is None else (
-            self.settings.graph, inf.names, ordered)
         prog.report("solve", 1.0, "solved")
         return inf
 
@@ -190,9 +186,10 @@ class Propagator:
 
         Unpainted components have a zero right-hand side and start, so CG
         leaves them exactly at 0 and the residual equals the kept system's.
-        Right-hand side, warm start and result stay in the solver's order (the
-        last solution is kept that way), so a stroke pays no permutation of
-        (N, C) blocks, and a preview only the gather it shows.
+        Right-hand side and result stay in the solver's order, and the
+        multigrid warm-starts from its own last solution by constraint name,
+        so a stroke pays no permutation of (N, C) blocks (nor the product of
+        A with its start), and a preview only the gather it shows.
         """
         mg = self.multigrid(prog)
         n, n_c = system.n_samples, system.n_constraints
@@ -202,28 +199,15 @@ class Propagator:
         for c, con in enumerate(constraints):
             paint[con.samples] = 1.0
             rhs[position[con.samples], c] = 1.0
-        start = self._ordered_warm_start(constraints, n) if warm_start else None
         kept_index = None if len(system.kept) == n else system.kept
         on_iteration = _ordered_previews(mg, kept_index, preview, preview_values,
                                          preview_interval)
         s = self.settings
-        result = mg.solve(paint, rhs, s.tol, s.maxiter, start, on_iteration, prog, ordered=True)
-        ordered = result.solution
-        full = mg.from_order(ordered)
+        result = mg.solve(paint, rhs, s.tol, s.maxiter, None, on_iteration, prog, ordered=True,
+                          labels=[c.name for c in constraints], warm=warm_start)
+        full = mg.from_order(result.solution)
         result.solution = full if kept_index is None else rows(full, kept_index)
-        return result, np.ascontiguousarray(full.T), ordered
-
-    def _ordered_warm_start(self, constraints, n: int) -> np.ndarray | None:
-        """Previous solution columns of constraints with the same name, solver-ordered."""
-        last = self._last_ordered
-        if last is None or last[0] != self.settings.graph or last[2].shape[0] != n:
-            return None
-        _, names, ordered = last
-        start = np.zeros((n, len(constraints)))
-        for c, con in enumerate(constraints):
-            if con.name in names:
-                start[:, c] = ordered[:, names.index(con.name)]
-        return start
+        return result, np.ascontiguousarray(full.T)
 
     def _warm_start(self, system: InfluenceSystem, constraints) -> np.ndarray | None:
         """Previous influences of constraints with the same name, where shapes allow."""

@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -127,15 +127,19 @@ def column_norms(x: np.ndarray) -> np.ndarray:
     return np.sqrt(np.einsum("ij,ij->j", x, x))
 
 
-def block_pcg(matrix, rhs, precondition, tol, maxiter, x0, preview, prog):
+def block_pcg(matrix, rhs, precondition, tol, maxiter, x0, preview, prog, residual=None):
     """Preconditioned CG, one independent recurrence per column, in lockstep.
 
     Converged columns drop out; while all columns are active the block is
     updated in place, without the copies that column selection costs.
+    ``residual``: ``rhs - matrix @ x0`` if the caller has it.
     """
     n, c = rhs.shape
     x = np.zeros((n, c)) if x0 is None else np.array(x0, dtype=np.float64, copy=True)
-    r = rhs - matrix @ x if x0 is not None else rhs.copy()
+    if residual is not None:
+        r = np.array(residual, dtype=np.float64, copy=True)
+    else:
+        r = rhs - matrix @ x if x0 is not None else rhs.copy()
     bnorm = column_norms(rhs)
     bnorm[bnorm == 0] = 1.0
     iterations = np.zeros(c, dtype=np.int64)
@@ -207,6 +211,16 @@ class _Level:
     r: sp.csr_matrix | None = None  # p.T
 
 
+@dataclass
+class _Solved:
+    """What a solve leaves for the next one's warm start (rows in the solver's order)."""
+
+    labels: list[str]
+    paint: np.ndarray  # w
+    solution: np.ndarray  # x (read-only)
+    product: np.ndarray  # (L + diag(w)) x
+
+
 class LaplacianMultigrid:
     """What the solve of ``(L + diag(w)) X = B`` needs that depends only on L.
 
@@ -248,6 +262,8 @@ class LaplacianMultigrid:
         self._p32 = [p.astype(np.float32) for p in self.prolongators]
         self._radius_vectors: dict[int, np.ndarray] = {}  # power-iteration starts, per level
         self._fine_data: np.ndarray | None = None  # values of the reused fine operator
+        self._fine_paint: np.ndarray | None = None  # and the paint they hold
+        self._solved: _Solved | None = None  # the last labelled solve
         self._solving = threading.Lock()  # one solve at a time: they share _fine_data
         self.setup_seconds = time.perf_counter() - t0
         prog.report("solver", 1.0, f"multigrid ready ({len(self.prolongators) + 1} levels)")
@@ -260,17 +276,23 @@ class LaplacianMultigrid:
                  reuse: bool = False) -> sp.csr_matrix:
         """``L + diag(w)`` in RCM order: new values on L's (shared) index arrays.
 
-        ``reuse`` (float64 only) writes the diagonal into values kept by this
-        object instead of copying all of L's (28 MB at 240k, ~5 ms a stroke):
-        the matrix is then valid until the next such call (``solve`` holds a lock).
+        ``reuse`` (float64 only) rewrites, in values kept by this object, only
+        the diagonal entries whose paint changed, instead of copying all of L's
+        (28 MB at 240k, ~5 ms a stroke): the matrix is then valid until the
+        next such call (``solve`` holds a lock).
         """
+        return self._operator(np.take(np.asarray(paint, dtype=np.float64), self.perm),
+                              dtype, reuse)
+
+    def _operator(self, w: np.ndarray, dtype, reuse: bool) -> sp.csr_matrix:
         base = self.laplacian if dtype == np.float64 else self._lap32
-        w = np.take(np.asarray(paint, dtype=np.float64), self.perm)
         if reuse and dtype == np.float64:
             if self._fine_data is None:
-                self._fine_data = base.data.copy()
+                self._fine_data, self._fine_paint = base.data.copy(), np.zeros(self.n)
+            changed = np.flatnonzero(w != self._fine_paint)
+            self._fine_data[self._diag_pos[changed]] = self._lap_diag[changed] + w[changed]
+            self._fine_paint[changed] = w[changed]
             data = self._fine_data
-            data[self._diag_pos] = self._lap_diag + w
         else:
             data = base.data.copy()
             data[self._diag_pos] += w.astype(dtype)
@@ -281,15 +303,18 @@ class LaplacianMultigrid:
         """Fine operator (float64), the V-cycle levels and the coarsest inverse.
 
         ``P^T diag(w) P`` is formed from the painted rows of P only, so this
-        costs one write of the diagonal (``reuse``, see ``operator``) or a copy
-        of L's values, plus work proportional to the paint.
+        costs one write of the changed diagonal (``reuse``, see ``operator``)
+        or a copy of L's values, plus work proportional to the paint.
         """
-        w = np.take(np.asarray(paint, dtype=np.float64), self.perm)
-        fine = self.operator(paint, reuse=reuse)
+        return self._prepare(np.take(np.asarray(paint, dtype=np.float64), self.perm), reuse)
+
+    def _prepare(self, w: np.ndarray, reuse: bool
+                 ) -> tuple[sp.csr_matrix, list[_Level], np.ndarray]:
+        fine = self._operator(w, np.float64, reuse)
         if self.cycle == "hybrid":  # the fine level needs no float32 operator
             levels = [_make_level(fine, self._lap_diag + w, ADDITIVE_OMEGA)[0]]
         else:
-            levels = [_make_level(self.operator(paint, np.float32), self._lap_diag + w)[0]]
+            levels = [_make_level(self._operator(w, np.float32, False), self._lap_diag + w)[0]]
         rows = np.flatnonzero(w)
         p_rows = self.prolongators[0][rows] if self.prolongators else None
         shift = None
@@ -329,25 +354,39 @@ class LaplacianMultigrid:
     def solve(self, paint: np.ndarray, rhs: np.ndarray, tol: float = DEFAULT_TOL,
               maxiter: int | None = None, x0: np.ndarray | None = None,
               preview: PreviewCallback | None = None,
-              progress: Progress | None = None, ordered: bool = False) -> SolveResult:
+              progress: Progress | None = None, ordered: bool = False,
+              labels: Sequence[str] | None = None, warm: bool = False) -> SolveResult:
         """CG on ``(L + diag(paint)) X = rhs`` (rows in the caller's order).
 
         ``ordered=True``: ``rhs``, ``x0``, the previews and the solution are in
         the solver's order (``to_order``/``from_order``), which saves a gather
         of every block per call and per preview; ``paint`` stays in the
-        caller's order. Solves on one multigrid run one at a time (a
-        cancelled one ends at its next iteration).
+        caller's order. ``labels`` name the columns; ``warm`` (instead of
+        ``x0``) starts each column from the last labelled solve's column of
+        the same label (0 for a new label), and takes the start's residual
+        from that solve's ``A x`` and the paint change, without a product.
+        Solves on one multigrid run one at a time (a cancelled one ends at its
+        next iteration and leaves the last solve in place).
         """
         with self._solving:
-            return self._solve(paint, rhs, tol, maxiter, x0, preview, progress, ordered)
+            return self._solve(paint, rhs, tol, maxiter, x0, preview, as_progress(progress),
+                               ordered, None if labels is None else list(labels), warm)
 
-    def _solve(self, paint, rhs, tol, maxiter, x0, preview, progress, ordered) -> SolveResult:
+    def _solve(self, paint, rhs, tol, maxiter, x0, preview, prog, ordered, labels, warm
+               ) -> SolveResult:
         t0 = time.perf_counter()
-        matrix, levels, coarsest = self.prepare(paint, reuse=True)
+        w = np.take(np.asarray(paint, dtype=np.float64), self.perm)
+        matrix, levels, coarsest = self._prepare(w, reuse=True)
         fine = CompiledOperator(matrix)
         setup = time.perf_counter() - t0
         rhs = np.asarray(rhs, dtype=np.float64).reshape(self.n, -1)
-        start = None if x0 is None else np.asarray(x0, dtype=np.float64).reshape(rhs.shape)
+        b = rhs if ordered else self.to_order(rhs)
+        start, residual = None, None
+        if warm and labels is not None:
+            start, residual = self._warm_start(labels, w, b)
+        elif x0 is not None:
+            start = np.asarray(x0, dtype=np.float64).reshape(rhs.shape)
+            start = start if ordered else self.to_order(start)
         wrapped = preview
         if preview is not None and not ordered:
             def wrapped(it, x, res):
@@ -358,18 +397,48 @@ class LaplacianMultigrid:
         else:
             def precondition(r):
                 return v_cycle(levels, coarsest, r, self.sweeps)
-        b = rhs if ordered else self.to_order(rhs)
-        if start is not None and not ordered:
-            start = self.to_order(start)
         if self.coarse_start and len(levels) > 1 and (start is not None or COLD_COARSE_START):
-            start = corrected_start(fine, levels, coarsest, b, start, self.sweeps)
+            start = corrected_start(fine, levels, coarsest, b, start, self.sweeps, residual)
+            residual = None
         x, iterations = block_pcg(
             fine, b, precondition, tol, maxiter or max(1000, 10 * int(np.sqrt(self.n))),
-            start, wrapped, as_progress(progress),
+            start, wrapped, prog, residual,
         )
-        res = relative_residuals(fine, x, b)
+        product = fine @ x
+        norms = column_norms(b)
+        norms[norms == 0] = 1.0
+        res = column_norms(b - product) / norms
+        prog.check()  # cancelled at the last moment: the last solve stays the warm start
+        if labels is not None:
+            x.flags.writeable = False
+            self._solved = _Solved(labels, w, x, product)
         return SolveResult(x if ordered else self.from_order(x), iterations, res,
                            bool(np.all(res <= tol * 10)), time.perf_counter() - t0, setup)
+
+    def _warm_start(self, labels: list[str], w: np.ndarray, b: np.ndarray
+                    ) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """Start and its residual from the last labelled solve, matched by label.
+
+        ``b - A x0`` with ``A = A_last + diag(w - w_last)`` is
+        ``b - (A_last x_last) - (w - w_last) x0``: the last solve's product and
+        the rows whose paint changed (a 6 ms product at 240k becomes ~2 ms of
+        column copies).
+        """
+        last = self._solved
+        if last is None or not set(labels) & set(last.labels):
+            return None, None
+        known = [c for c, name in enumerate(labels) if name in last.labels]
+        source = [last.labels.index(labels[c]) for c in known]
+        if known == source and len(known) == last.solution.shape[1] == len(labels):
+            x0, ax = last.solution.copy(), last.product  # same columns: no selection
+        else:
+            x0, ax = np.zeros_like(b), np.zeros_like(b)
+            x0[:, known] = last.solution[:, source]
+            ax[:, known] = last.product[:, source]
+        residual = b - ax
+        changed = np.flatnonzero(w != last.paint)
+        residual[changed] -= (w[changed] - last.paint[changed])[:, None] * x0[changed]
+        return x0, residual
 
 
 COARSE_START_STEPS = 2  # CG steps on level 1: 2 got within 0.14 at 240k, an exact solve 0.13
@@ -379,7 +448,8 @@ COLD_COARSE_START = True
 
 
 def corrected_start(fine: sp.csr_matrix, levels: list[_Level], coarsest: np.ndarray,
-                    b: np.ndarray, x0: np.ndarray | None, sweeps: int = 1) -> np.ndarray:
+                    b: np.ndarray, x0: np.ndarray | None, sweeps: int = 1,
+                    residual: np.ndarray | None = None) -> np.ndarray:
     """A start corrected on level 1, then smoothed once: ``x0 + P y`` with
     ``P^T A P y ~= P^T r0`` (a few CG steps), then one damped Jacobi sweep.
 
@@ -391,10 +461,12 @@ def corrected_start(fine: sp.csr_matrix, levels: list[_Level], coarsest: np.ndar
     after CG iterations 1..5 went 0.44/0.27/0.17/0.11/0.05 -> start 0.14, then
     0.065/0.047, for two fine products and two coarse V-cycles. ``x0=None``
     (a cold start, 0) gains less: 7 -> 4 iterations to within 0.05.
+    ``residual``: ``b - A x0`` if the caller has it.
     """
-    r = b if x0 is None else b - fine @ x0
+    if residual is None:
+        residual = b if x0 is None else b - fine @ x0
     top = levels[0]
-    y = _coarse_cg(levels[1:], coarsest, block_product(top.r, r.astype(np.float32)),
+    y = _coarse_cg(levels[1:], coarsest, block_product(top.r, residual.astype(np.float32)),
                    COARSE_START_STEPS, sweeps)
     x = block_product(top.p, y).astype(np.float64)
     if x0 is not None:
@@ -530,6 +602,7 @@ def _jacobi_radius(a: sp.csr_matrix, diag: np.ndarray, steps: int = 15,
         rho = _norm(w) / max(_norm(v), 1e-300)
         v = w / max(_norm(w), 1e-300)
     return rho, v
+
 
 
 def _norm(v: np.ndarray) -> float:

@@ -161,6 +161,32 @@ def test_corrected_start_is_nearer_the_new_solution_and_leaves_the_result_unchan
     assert results[True].iterations.max() <= results[False].iterations.max()
 
 
+def test_warm_start_by_label_derives_the_exact_residual_without_a_product(case, strokes):
+    """Columns matched by label (any order, new ones at 0); the residual from the last
+    solve's A x and the paint change equals b - A x0 computed directly."""
+    lap = Propagator(case.dataset, case.model).graph().laplacian()
+    mg = LaplacianMultigrid(lap, max_coarse=50)
+    paint, rhs = _paint(lap.shape[0], strokes)
+    first = mg.solve(paint, rhs, tol=1e-10, labels=["a", "b", "c"])
+    more = bench.added_stroke(case, strokes, np.clip(first.solution.T, 0, 1))
+    paint2, rhs2 = _paint(lap.shape[0], [more[2], strokes[1][:5], more[0]])  # b became "new"
+    w, b = mg.to_order(paint2[:, None])[:, 0], mg.to_order(rhs2)
+    x0, residual = mg._warm_start(["c", "new", "a"], w, b)
+    last = mg.to_order(first.solution)
+    np.testing.assert_array_equal(x0[:, 0], last[:, 2])
+    np.testing.assert_array_equal(x0[:, 1], 0.0)
+    np.testing.assert_array_equal(x0[:, 2], last[:, 0])
+    direct_residual = b - mg.operator(paint2) @ x0
+    np.testing.assert_allclose(residual, direct_residual, atol=1e-12)
+    warm = mg.solve(paint2, rhs2, tol=1e-10, labels=["c", "new", "a"], warm=True)
+    cold = mg.solve(paint2, rhs2, tol=1e-10)
+    np.testing.assert_allclose(warm.solution, cold.solution, atol=1e-7)
+    want = mg.to_order(cold.solution)[:, [0, 2]]  # matched columns start near their answer
+    assert np.all(np.linalg.norm(x0[:, [0, 2]] - want, axis=0)
+                  < 0.3 * np.linalg.norm(want, axis=0))
+    assert mg._warm_start(["other"], w, b) == (None, None)  # nothing in common: cold
+
+
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])
 def test_compiled_products_split_over_two_threads_equal_scipy(monkeypatch, dtype):
     rng = np.random.default_rng(8)

@@ -107,14 +107,14 @@ def test_a_solve_cancelled_at_the_end_leaves_the_propagator_unchanged(material):
     prop = Propagator(material, model)
     cons = strokes(material, model)
     first = prop.influence(cons)
-    first_ordered = prop._last_ordered[2]
+    first_solved = prop.multigrid()._solved
     before = dict(prop.timings)
     prog = Progress()
     with pytest.raises(Cancelled):
         prop.influence([Constraint("other", cons[0].samples[:3], [])],
                        preview=lambda it, x, r: prog.cancel(), progress=prog)
     assert prop._last is first and prop.timings == before
-    assert prop._last_ordered[2] is first_ordered
+    assert prop.multigrid()._solved is first_solved
 
 
 def test_the_linear_transform_also_recovers_the_regions(material):
