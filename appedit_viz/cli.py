@@ -234,13 +234,18 @@ def cmd_bench(args) -> int:
 
 
 def cmd_warm_up(args) -> int:
-    """Compile the approximate neighbour search now (numba caches it per machine)."""
+    """Compile the neighbour search and the solver kernels now (numba caches them per
+    machine), so that no first run pays for it."""
+    from appedit_viz.core.kernels import compiled as solver_kernels
     from appedit_viz.core.knn import warm_up
 
     t0 = time.perf_counter()
     compiled = warm_up(ProgressPrinter(args.quiet))
     state = "compiled" if compiled else "already compiled"
     print(f"neighbour search {state} ({time.perf_counter() - t0:.1f} s)")
+    t0 = time.perf_counter()
+    solver_kernels()
+    print(f"solver kernels ready ({time.perf_counter() - t0:.1f} s)")
     return 0
 
 

@@ -170,10 +170,22 @@ def test_the_headless_demo_recovers_the_ground_truth(tmp_path):
 def test_warm_up_compiles_the_neighbour_search_once():
     r = run("warm-up")
     assert r.returncode == 0, r.stderr
-    assert "compiled" in r.stdout
+    assert "compiled" in r.stdout and "solver kernels ready" in r.stdout
     from appedit_viz.core.knn import descent_compiled
 
     assert descent_compiled()
+
+
+def test_solver_kernels_load_from_numbas_cache_in_a_new_process():
+    """Jitted closures missed the cache in every process (~1 s each start): no more."""
+    code = ("from appedit_viz.core.kernels import compiled\n"
+            "k = compiled()\n"
+            "print(sum(sum(f.stats.cache_misses.values()) for f in "
+            "(k.spmm, k.pass1, k.pass2, k.pass3, k.pass4, k.cg_update, k.new_direction)))")
+    for _attempt in range(2):  # the first may compile (a fresh checkout); the second must not
+        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           check=True)
+    assert r.stdout.strip() == "0", r.stdout
 
 
 def test_unwritable_outputs_fail_before_any_work(tmp_path, material, patches_small):
