@@ -56,9 +56,10 @@ def _helper():
     return _HELPER
 
 
-def block_product(matrix: sp.csr_matrix, x: np.ndarray,
-                  out: np.ndarray | None = None) -> np.ndarray:
-    """``matrix @ x`` (or ``out += matrix @ x``) for an (n, C) block, by the compiled kernel.
+def block_product(matrix: sp.csr_matrix, x: np.ndarray, out: np.ndarray | None = None,
+                  accumulate: bool = False) -> np.ndarray:
+    """``matrix @ x`` for an (n, C) block by the compiled kernel, into ``out`` if given
+    (``accumulate``: ``out += matrix @ x``).
 
     scipy's SpMM walks the columns of x one at a time; the kernel walks a
     row's entries once for up to 4 columns, and large products run over two
@@ -69,11 +70,12 @@ def block_product(matrix: sp.csr_matrix, x: np.ndarray,
     """
     if x.dtype != matrix.dtype:  # the kernel is compiled for matching types only
         product = matrix @ x
-        return product if out is None else np.add(out, product, out=out)
+        if out is None:
+            return product
+        return np.add(out, product, out=out) if accumulate else np.copyto(out, product) or out
     x = np.ascontiguousarray(x)
-    accumulate = out is not None
     if out is None:
-        out = np.empty((matrix.shape[0], x.shape[1]), dtype=x.dtype)
+        out, accumulate = np.empty((matrix.shape[0], x.shape[1]), dtype=x.dtype), False
     kernel = compiled().spmm
     ptr, idx, val = matrix.indptr, matrix.indices, matrix.data
     if matrix.nnz < SPLIT_NNZ or (_cores() < 2):

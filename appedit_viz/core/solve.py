@@ -625,7 +625,7 @@ def v_cycle(levels: list[_Level], coarsest: np.ndarray, b: np.ndarray,
         rhs.append(block_product(lev.r, rhs[-1] - block_product(lev.a, x)))
     x = coarsest @ rhs[-1]
     for lev, b_l, x_l in zip(levels[-2::-1], rhs[-2::-1], xs[::-1], strict=True):
-        block_product(lev.p, x, out=x_l)
+        block_product(lev.p, x, out=x_l, accumulate=True)
         for _ in range(sweeps):
             x_l += lev.scaled_inv_diag * (b_l - block_product(lev.a, x_l))
         x = x_l
@@ -645,5 +645,6 @@ def hybrid_cycle(levels: list[_Level], coarsest: np.ndarray, b: np.ndarray,
         return (coarsest @ b32).astype(dtype)
     fine = levels[0]
     x = fine.scaled_inv_diag * b32
-    block_product(fine.p, v_cycle(levels[1:], coarsest, block_product(fine.r, b32), sweeps), out=x)
+    coarse = v_cycle(levels[1:], coarsest, block_product(fine.r, b32), sweeps)
+    block_product(fine.p, coarse, out=x, accumulate=True)
     return x.astype(dtype)

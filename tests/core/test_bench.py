@@ -197,8 +197,10 @@ def test_compiled_products_split_over_two_threads_equal_scipy(monkeypatch, dtype
         monkeypatch.setattr(kernels, "SPLIT_NNZ", split)
         np.testing.assert_allclose(block_product(m, x), m @ x, rtol=tol, atol=tol)
         out = np.ones((3000, 5), dtype)
-        block_product(m, x, out=out)
+        block_product(m, x, out=out, accumulate=True)
         np.testing.assert_allclose(out, 1 + m @ x, rtol=tol, atol=tol)
+        assert block_product(m, x, out=out) is out  # overwritten, not added to
+        np.testing.assert_allclose(out, m @ x, rtol=tol, atol=tol)
     mixed = block_product(m, x.astype(np.float64 if dtype == np.float32 else np.float32))
     np.testing.assert_allclose(mixed, m @ x, rtol=1e-4, atol=1e-4)  # scipy fallback
 
