@@ -116,9 +116,14 @@ def rows(x: np.ndarray, index: np.ndarray) -> np.ndarray:
 
 
 def relative_residuals(matrix, solution, rhs) -> np.ndarray:
+    return _relative(rhs, matrix @ solution)
+
+
+def _relative(rhs: np.ndarray, product: np.ndarray) -> np.ndarray:
+    """``||rhs - product|| / ||rhs||`` per column (1 for a zero column's norm)."""
     norms = column_norms(rhs)
     norms[norms == 0] = 1.0
-    return column_norms(rhs - matrix @ solution) / norms
+    return column_norms(rhs - product) / norms
 
 
 def column_norms(x: np.ndarray) -> np.ndarray:
@@ -404,10 +409,8 @@ class LaplacianMultigrid:
             fine, b, precondition, tol, maxiter or max(1000, 10 * int(np.sqrt(self.n))),
             start, wrapped, prog, residual,
         )
-        product = fine @ x
-        norms = column_norms(b)
-        norms[norms == 0] = 1.0
-        res = column_norms(b - product) / norms
+        product = fine @ x  # kept: the next warm start's residual comes from it
+        res = _relative(b, product)
         prog.check()  # cancelled at the last moment: the last solve stays the warm start
         if labels is not None:
             x.flags.writeable = False
