@@ -72,7 +72,11 @@ def block_product(matrix: sp.csr_matrix, x: np.ndarray, out: np.ndarray | None =
         product = matrix @ x
         if out is None:
             return product
-        return np.add(out, product, out=out) if accumulate else np.copyto(out, product) or out
+        if accumulate:
+            out += product
+        else:
+            out[...] = product
+        return out
     x = np.ascontiguousarray(x)
     if out is None:
         out, accumulate = np.empty((matrix.shape[0], x.shape[1]), dtype=x.dtype), False
