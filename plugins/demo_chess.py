@@ -33,6 +33,8 @@ MATERIALS = (
 )
 PIECE_RADIUS = 0.32  # in squares
 
+DEFAULT_SIDE = 128  # grid side when no size is given
+
 
 def material_params(index: int) -> np.ndarray:
     tint, total, length, anisotropy = MATERIALS[index]
@@ -53,9 +55,9 @@ def board_labels(size: int, board: int) -> np.ndarray:
     return labels.ravel()
 
 
-def make_chess(size: int = 128, seed: int = 0, noise: float = 0.05, board: int = 8):
+def make_chess(size: int | None = None, seed: int = 0, noise: float = 0.05, board: int = 8):
     """The dataset, with ``labels`` ground truth in its extras."""
-    size = side(size, 128, minimum=2 * board)
+    size = side(size, DEFAULT_SIDE, minimum=2 * board)
     rng = np.random.default_rng(seed)
     labels = board_labels(size, board)
     table = np.stack([material_params(k) for k in range(len(MATERIALS))])

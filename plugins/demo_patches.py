@@ -24,10 +24,12 @@ from appedit_viz.core.dataset import MaterialDataset
 PAINT = np.array([0.55, 0.08, 0.06, 0.25, 0.22, 0.2, 0.08])  # red, glossy
 BACKGROUND = np.array([0.18, 0.2, 0.26, 0.02, 0.02, 0.02, 0.35])  # blue-grey, matte
 
+DEFAULT_SIDE = 128  # grid side when no size is given
 
-def make_patches(size: int = 128, seed: int = 0, noise: float = 0.03, count: int = 12):
+
+def make_patches(size: int | None = None, seed: int = 0, noise: float = 0.03, count: int = 12):
     """The dataset, with ``labels`` and ``patch`` ground truth in its extras."""
-    size = side(size, 128)
+    size = side(size, DEFAULT_SIDE)
     rng = np.random.default_rng(seed)
     yy, xx = np.mgrid[0:size, 0:size]
     u = (xx.ravel() + 0.5) / size

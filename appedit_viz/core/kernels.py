@@ -106,9 +106,7 @@ class CompiledOperator:
         self.shape = matrix.shape
 
     def __matmul__(self, x: np.ndarray) -> np.ndarray:
-        if x.ndim != 2 or x.dtype != self.matrix.dtype:
-            return self.matrix @ x
-        return block_product(self.matrix, x)
+        return self.matrix @ x if x.ndim != 2 else block_product(self.matrix, x)
 
     def diagonal(self) -> np.ndarray:
         return self.matrix.diagonal()

@@ -402,7 +402,7 @@ class LaplacianMultigrid:
         else:
             def precondition(r):
                 return v_cycle(levels, coarsest, r, self.sweeps)
-        if self.coarse_start and len(levels) > 1 and (start is not None or COLD_COARSE_START):
+        if self.coarse_start and len(levels) > 1:
             start = corrected_start(fine, levels, coarsest, b, start, self.sweeps, residual)
             residual = None
         x, iterations = block_pcg(
@@ -447,7 +447,6 @@ class LaplacianMultigrid:
 COARSE_START_STEPS = 2  # CG steps on level 1: 2 got within 0.14 at 240k, an exact solve 0.13
 START_OMEGA = 0.8  # Jacobi weight of the fine sweeps after it (best of 0.6-1.0 at 240k)
 START_SWEEPS = 1
-COLD_COARSE_START = True
 
 
 def corrected_start(fine: sp.csr_matrix, levels: list[_Level], coarsest: np.ndarray,
