@@ -54,6 +54,7 @@ DEFAULT_SIZES = ("maple", "dove")
 TIGHT_TOL = 1e-10  # the "converged" reference every error is measured against
 INTERACTIVE_TOL = 1e-5  # the re-solve after a stroke
 PREVIEW_ERROR, VISUAL_ERROR = 0.05, 0.01
+STROKES_PER_REPEAT = 5  # the interactive loop is short: more samples of it per repeat
 RECALL_ROWS = 20_000  # recall is estimated on this many random rows
 
 
@@ -171,13 +172,22 @@ def make_constraints(model, strokes: list[np.ndarray], value: float = 0.8) -> li
 
 # -- measuring ----------------------------------------------------------------------
 class PeakRSS:
-    """Peak resident memory while the block runs, sampled every few milliseconds."""
+    """Peak resident memory while the block runs.
+
+    On Linux the kernel's own high-water mark is reset on entry (``5`` to
+    ``/proc/self/clear_refs``) and read on exit: exact, and nothing runs
+    beside the timed code. A thread polling the RSS every 3 ms (the fallback)
+    misses short peaks and, at 2 cores, took ~10 ms from a ~100 ms stroke
+    preview (measured, alternating runs).
+    """
 
     def __enter__(self):
         self.peak = _rss()
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._watch, daemon=True)
-        self._thread.start()
+        self._exact = _reset_high_water_mark()
+        if not self._exact:
+            self._stop = threading.Event()
+            self._thread = threading.Thread(target=self._watch, daemon=True)
+            self._thread.start()
         return self
 
     def _watch(self):
@@ -185,14 +195,39 @@ class PeakRSS:
             self.peak = max(self.peak, _rss())
 
     def __exit__(self, *exc):
-        self._stop.set()
-        self._thread.join()
+        if self._exact:
+            self.peak = max(self.peak, _high_water_mark() or 0)
+        else:
+            self._stop.set()
+            self._thread.join()
         self.peak = max(self.peak, _rss())
         return False
 
     @property
     def mb(self) -> float:
         return self.peak / 2**20
+
+
+def _reset_high_water_mark() -> bool:
+    """Reset this process's peak RSS (VmHWM); False where the kernel does not allow it."""
+    try:
+        with open("/proc/self/clear_refs", "w") as fh:
+            fh.write("5")
+    except OSError:
+        return False
+    return _high_water_mark() is not None
+
+
+def _high_water_mark() -> int | None:
+    """This process's peak RSS in bytes (VmHWM), None if unknown."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return None
 
 
 def _rss() -> int:
@@ -315,9 +350,10 @@ def run_ours(s: Samples, case: Case, strokes, refs: Refs | None, info: dict):
                 levels=len(prop.multigrid().prolongators) + 1)
     if refs is None:
         return prop, feats, graph
-    inf = _timed_influence(s, "ours.solve", prop, cons, refs.ours, warm=False)
     more = make_constraints(model, added_stroke(case, strokes, refs.ours))
-    _timed_influence(s, "ours.added", prop, more, refs.added, warm=True)
+    for _ in range(STROKES_PER_REPEAT):  # first stroke set from nothing, then a stroke added
+        inf = _timed_influence(s, "ours.solve", prop, cons, refs.ours, warm=False)
+        _timed_influence(s, "ours.added", prop, more, refs.added, warm=True)
     changed = make_constraints(model, strokes, value=0.6)
     buffer = EditBuffer(ds.params)  # as the document keeps it between edit changes
     before = buffer.apply(EditPlan(model, cons), inf.values).copy()
@@ -680,7 +716,8 @@ def _loop_table(results) -> list[str]:
     out = ["## The interactive loop", "",
            f"Preview: time from the call to the first CG iterate within {PREVIEW_ERROR} of the "
            f"converged influence; visual: within {VISUAL_ERROR}. Times include assembling the "
-           "system and the per-stroke multigrid (Galerkin products of the paint diagonal).", "",
+           "system and the per-stroke multigrid (Galerkin products of the paint diagonal). "
+           f"Medians over {STROKES_PER_REPEAT} strokes per repeat.", "",
            "| dataset | step | time | target | notes |", "|---|---|---|---|---|"]
     for r in results:
         m, n = r["median"], r["name"]

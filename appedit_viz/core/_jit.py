@@ -101,3 +101,69 @@ def spmm(indptr, indices, data, x, out, accumulate):  # out (+)= M @ x
             pass2(indptr, indices, data, x, out, q, accumulate)
         else:
             pass1(indptr, indices, data, x, out, q, accumulate)
+
+
+# Fused products: the product runs over chunks of rows and each chunk's epilogue
+# (a dot product, a Jacobi term) reads the rows just written, while they are in
+# cache, instead of another numpy pass over the (n, C) blocks (~1 ms each at 240k x 3).
+CHUNK = 256
+
+
+@njit(cache=True, nogil=True)
+def spmm_dot(indptr, indices, data, x, out, own, dots):  # out = M x; dots += own . out
+    n, c = out.shape
+    for lo in range(0, n, CHUNK):
+        hi = min(n, lo + CHUNK)
+        spmm(indptr[lo:hi + 1], indices, data, x, out[lo:hi], False)
+        for i in range(lo, hi):
+            for q in range(c):
+                dots[q] += own[i, q] * out[i, q]
+
+
+@njit(cache=True, nogil=True)
+def spmm_jacobi_dot(indptr, indices, data, y, out, scale, r, dots):
+    # out = scale r + M y (scale: (n, 1)); dots += r . out
+    n, c = out.shape
+    for lo in range(0, n, CHUNK):
+        hi = min(n, lo + CHUNK)
+        spmm(indptr[lo:hi + 1], indices, data, y, out[lo:hi], False)
+        for i in range(lo, hi):
+            s = scale[i, 0]
+            for q in range(c):
+                v = out[i, q] + s * r[i, q]
+                out[i, q] = v
+                dots[q] += r[i, q] * v
+
+
+@njit(cache=True, nogil=True)
+def spmm_residual(indptr, indices, data, x, b, out, dots):  # out = b - M x; dots += out^2
+    n, c = out.shape
+    for lo in range(0, n, CHUNK):
+        hi = min(n, lo + CHUNK)
+        spmm(indptr[lo:hi + 1], indices, data, x, out[lo:hi], False)
+        for i in range(lo, hi):
+            for q in range(c):
+                v = b[i, q] - out[i, q]
+                out[i, q] = v
+                dots[q] += v * v
+
+
+@njit(cache=True, nogil=True)
+def spmm_sweep(indptr, indices, data, x, own, b, weight, out):
+    # out = own + weight (b - M x) (own: x's rows of out's rows; weight: (n, 1))
+    n, c = out.shape
+    for lo in range(0, n, CHUNK):
+        hi = min(n, lo + CHUNK)
+        spmm(indptr[lo:hi + 1], indices, data, x, out[lo:hi], False)
+        for i in range(lo, hi):
+            s = weight[i, 0]
+            for q in range(c):
+                out[i, q] = own[i, q] + s * (b[i, q] - out[i, q])
+
+
+@njit(cache=True, nogil=True)
+def gather_rows(x, index, out):  # out[i] = x[index[i]]
+    for i in range(out.shape[0]):
+        j = index[i]
+        for q in range(out.shape[1]):
+            out[i, q] = x[j, q]

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import functools
 import os
+from collections.abc import Callable
 
 import numpy as np
 import scipy.sparse as sp
@@ -38,8 +39,23 @@ def compiled():
         block, column = np.zeros((2, 1)), np.zeros(1)
         _jit.cg_update(block, block.copy(), block.copy(), block.copy(), column)
         _jit.new_direction(block, block.copy(), column)
+        _warm_fused(_jit, sp.identity(2, format="csr"), block, column)
         _KERNELS = _jit
     return _KERNELS
+
+
+def _warm_fused(_jit, eye: sp.csr_matrix, block: np.ndarray, column: np.ndarray) -> None:
+    """Load the fused products for the types the solver passes (float64 fine
+    operator; float32 prolongator and scale with float64 residuals)."""
+    ptr, idx = eye.indptr, eye.indices
+    _jit.spmm_dot(ptr, idx, eye.data, block, block.copy(), block, column.copy())
+    _jit.spmm_residual(ptr, idx, eye.data, block, block, block.copy(), column.copy())
+    _jit.spmm_sweep(ptr, idx, eye.data, block, block, block, block, block.copy())
+    _jit.gather_rows(block, np.zeros(2, np.int64), block.copy())
+    single = np.zeros((2, 1), np.float32)
+    _jit.spmm(ptr, idx, eye.data.astype(np.float32), single, block.copy(), True)
+    _jit.spmm_jacobi_dot(ptr, idx, eye.data.astype(np.float32), single, block.copy(), single,
+                         block, column.copy())
 
 
 SPLIT_NNZ = 200_000  # products with more entries run over two row halves, one in a helper
@@ -80,16 +96,148 @@ def block_product(matrix: sp.csr_matrix, x: np.ndarray, out: np.ndarray | None =
     x = np.ascontiguousarray(x)
     if out is None:
         out, accumulate = np.empty((matrix.shape[0], x.shape[1]), dtype=x.dtype), False
-    kernel = compiled().spmm
+    spmm = compiled().spmm
     ptr, idx, val = matrix.indptr, matrix.indices, matrix.data
-    if matrix.nnz < SPLIT_NNZ or (_cores() < 2):
-        kernel(ptr, idx, val, x, out, accumulate)
-        return out
-    mid = int(np.searchsorted(ptr, matrix.nnz // 2))
-    job = _helper().submit(kernel, ptr[mid:], idx, val, x, out[mid:], accumulate)
-    kernel(ptr[:mid + 1], idx, val, x, out[:mid], accumulate)
-    job.result()
+
+    def rows(lo: int, hi: int) -> None:
+        spmm(ptr[lo:hi + 1], idx, val, x, out[lo:hi], accumulate)
+
+    _in_halves(_entry_split(matrix), matrix.shape[0], rows)
     return out
+
+
+def product_and_dot(matrix: sp.csr_matrix, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(M x, sum_i x_i * (M x)_i per column)`` for a square M: CG's ``A p`` and
+    ``p^T A p`` in one pass (the separate einsum was 1.2 ms at 240k x 3)."""
+    x = np.ascontiguousarray(x, dtype=matrix.dtype)
+    out = np.empty_like(x)
+    kernel = compiled().spmm_dot
+    ptr, idx, val = matrix.indptr, matrix.indices, matrix.data
+
+    def rows(lo: int, hi: int) -> np.ndarray:
+        dots = np.zeros(x.shape[1])
+        kernel(ptr[lo:hi + 1], idx, val, x, out[lo:hi], x[lo:hi], dots)
+        return dots
+
+    return out, sum(_in_halves(_entry_split(matrix), len(out), rows))
+
+
+def jacobi_plus_product(matrix: sp.csr_matrix, y: np.ndarray, scale: np.ndarray,
+                        r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(z, r^T z per column)`` with ``z = scale * r + M y`` in r's type: the
+    hybrid cycle's last step (Jacobi term plus prolongated coarse correction)
+    and CG's ``r^T z`` in one pass instead of four."""
+    r = np.ascontiguousarray(r)
+    y = np.ascontiguousarray(y, dtype=matrix.dtype)
+    out = np.empty_like(r)
+    kernel = compiled().spmm_jacobi_dot
+    ptr, idx, val = matrix.indptr, matrix.indices, matrix.data
+
+    def rows(lo: int, hi: int) -> np.ndarray:
+        dots = np.zeros(r.shape[1])
+        kernel(ptr[lo:hi + 1], idx, val, y, out[lo:hi], scale[lo:hi], r[lo:hi], dots)
+        return dots
+
+    return out, sum(_in_halves(_entry_split(matrix), len(out), rows))
+
+
+def residual(matrix: sp.csr_matrix, x: np.ndarray, b: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """``(b - M x, its squared column norms)`` in one pass."""
+    x = np.ascontiguousarray(x, dtype=matrix.dtype)
+    b = np.ascontiguousarray(b, dtype=matrix.dtype)
+    out = np.empty_like(b)
+    kernel = compiled().spmm_residual
+    ptr, idx, val = matrix.indptr, matrix.indices, matrix.data
+
+    def rows(lo: int, hi: int) -> np.ndarray:
+        dots = np.zeros(b.shape[1])
+        kernel(ptr[lo:hi + 1], idx, val, x, b[lo:hi], out[lo:hi], dots)
+        return dots
+
+    return out, sum(_in_halves(_entry_split(matrix), len(out), rows))
+
+
+def jacobi_sweep(matrix: sp.csr_matrix, x: np.ndarray, b: np.ndarray,
+                 weight: np.ndarray) -> np.ndarray:
+    """``x + weight * (b - M x)`` (weight: (n, 1)) as a new block, in one pass."""
+    x = np.ascontiguousarray(x, dtype=matrix.dtype)
+    b = np.ascontiguousarray(b, dtype=matrix.dtype)
+    weight = np.ascontiguousarray(weight, dtype=matrix.dtype)
+    out = np.empty_like(x)
+    kernel = compiled().spmm_sweep
+    ptr, idx, val = matrix.indptr, matrix.indices, matrix.data
+
+    def rows(lo: int, hi: int) -> None:
+        kernel(ptr[lo:hi + 1], idx, val, x, x[lo:hi], b[lo:hi], weight[lo:hi], out[lo:hi])
+
+    _in_halves(_entry_split(matrix), len(out), rows)
+    return out
+
+
+def gather_rows(x: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """``x[index]`` for an (n, C) float64 block, over two halves of ``index``
+    (what every preview pays to show the solver's iterate: 2.8 ms by ``np.take``
+    at 240k x 3)."""
+    if x.ndim != 2 or x.dtype != np.float64 or index.dtype != np.int64:
+        return np.take(x, index, axis=0)
+    x = np.ascontiguousarray(x)
+    out = np.empty((len(index), x.shape[1]))
+    kernel = compiled().gather_rows
+
+    def rows(lo: int, hi: int) -> None:
+        kernel(x, index[lo:hi], out[lo:hi])
+
+    _in_halves(_element_split(out), len(out), rows)
+    return out
+
+
+def cg_update(x: np.ndarray, r: np.ndarray, p: np.ndarray, ap: np.ndarray,
+              step: np.ndarray) -> np.ndarray:
+    """``x += step p; r -= step ap`` in place, over two row halves; returns ``|r|^2``."""
+    kernel = compiled().cg_update
+
+    def rows(lo: int, hi: int) -> np.ndarray:
+        return kernel(x[lo:hi], r[lo:hi], p[lo:hi], ap[lo:hi], step)
+
+    return sum(_in_halves(_element_split(x), len(x), rows))
+
+
+def new_direction(p: np.ndarray, z: np.ndarray, beta: np.ndarray) -> None:
+    """``p = z + beta p`` in place, over two row halves."""
+    kernel = compiled().new_direction
+
+    def rows(lo: int, hi: int) -> None:
+        kernel(p[lo:hi], z[lo:hi], beta)
+
+    _in_halves(_element_split(p), len(p), rows)
+
+
+SPLIT_ELEMENTS = 200_000  # elementwise kernels on larger blocks run over two halves
+
+
+def _entry_split(matrix: sp.csr_matrix) -> int:
+    """Row at which a product splits into halves of equal entries; 0: no split."""
+    if matrix.nnz < SPLIT_NNZ or _cores() < 2:
+        return 0
+    return int(np.searchsorted(matrix.indptr, matrix.nnz // 2))
+
+
+def _element_split(block: np.ndarray) -> int:
+    return len(block) // 2 if block.size >= SPLIT_ELEMENTS and _cores() >= 2 else 0
+
+
+def _in_halves(mid: int, n: int, rows: Callable[[int, int], object]) -> list:
+    """``rows(0, mid)`` here and ``rows(mid, n)`` in the helper thread (all rows
+    here when ``mid`` is 0); the results of both."""
+    if mid <= 0 or mid >= n:
+        return [rows(0, n)]
+    job = _helper().submit(rows, mid, n)
+    try:
+        first = rows(0, mid)
+    finally:
+        second = job.result()
+    return [first, second]
 
 
 @functools.cache
@@ -107,6 +255,12 @@ class CompiledOperator:
 
     def __matmul__(self, x: np.ndarray) -> np.ndarray:
         return self.matrix @ x if x.ndim != 2 else block_product(self.matrix, x)
+
+    def product_and_dot(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return product_and_dot(self.matrix, x)
+
+    def residual(self, x: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return residual(self.matrix, x, b)
 
     def diagonal(self) -> np.ndarray:
         return self.matrix.diagonal()

@@ -41,7 +41,16 @@ import scipy.sparse.linalg as spla
 from scipy.linalg import lapack, pinvh
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
-from appedit_viz.core.kernels import CompiledOperator, block_product, compiled
+from appedit_viz.core.kernels import (
+    CompiledOperator,
+    block_product,
+    cg_update,
+    compiled,
+    gather_rows,
+    jacobi_plus_product,
+    jacobi_sweep,
+    new_direction,
+)
 from appedit_viz.core.progress import Progress, as_progress
 from appedit_viz.core.threads import one_blas_thread
 
@@ -110,9 +119,9 @@ def solve(
 
 
 def rows(x: np.ndarray, index: np.ndarray) -> np.ndarray:
-    """``x[index]`` for an (n, C) block: ``np.take`` is ~8x faster than fancy
-    indexing here (0.8 vs 6.6 ms at 240k x 3), and it runs once per preview."""
-    return np.take(x, index, axis=0)
+    """``x[index]`` for an (n, C) block, once per preview: compiled over two
+    threads (``gather_rows``); ``np.take`` is ~8x faster than fancy indexing."""
+    return gather_rows(x, index)
 
 
 def relative_residuals(matrix, solution, rhs) -> np.ndarray:
@@ -132,29 +141,40 @@ def column_norms(x: np.ndarray) -> np.ndarray:
     return np.sqrt(np.einsum("ij,ij->j", x, x))
 
 
-def block_pcg(matrix, rhs, precondition, tol, maxiter, x0, preview, prog, residual=None):
+def block_pcg(matrix, rhs, precondition, tol, maxiter, x0, preview, prog, residual=None,
+              overwrite_x0: bool = False):
     """Preconditioned CG, one independent recurrence per column, in lockstep.
 
     Converged columns drop out; while all columns are active the block is
     updated in place, without the copies that column selection costs.
-    ``residual``: ``rhs - matrix @ x0`` if the caller has it.
+    ``residual``: ``rhs - matrix @ x0`` if the caller has it; ``overwrite_x0``:
+    iterate in ``x0`` itself (a float64 C-ordered block the caller gives up).
     """
     n, c = rhs.shape
-    x = np.zeros((n, c)) if x0 is None else np.array(x0, dtype=np.float64, copy=True)
+    if x0 is None:
+        x = np.zeros((n, c))
+    elif overwrite_x0 and x0.dtype == np.float64 and x0.flags.c_contiguous:
+        x = x0
+    else:
+        x = np.array(x0, dtype=np.float64, copy=True)
     if residual is not None:
         r = np.array(residual, dtype=np.float64, copy=True)
+        current = column_norms(r)
+    elif x0 is None:
+        r = rhs.copy()
+        current = column_norms(r)
     else:
-        r = rhs - matrix @ x if x0 is not None else rhs.copy()
+        r, squares = _residual(matrix, x, rhs)
+        current = np.sqrt(squares)
     bnorm = column_norms(rhs)
     bnorm[bnorm == 0] = 1.0
     iterations = np.zeros(c, dtype=np.int64)
-    current = column_norms(r) / bnorm
+    current /= bnorm
     active = current > tol
     if not active.any():
         return x, iterations
-    z = precondition(r)
+    z, rz = _precondition_and_dot(precondition, r)
     p = z.copy()
-    rz = np.einsum("ij,ij->j", r, z)
     for it in range(1, maxiter + 1):
         prog.check()
         a = np.flatnonzero(active)
@@ -171,23 +191,41 @@ def block_pcg(matrix, rhs, precondition, tol, maxiter, x0, preview, prog, residu
         if not active.any():
             break
         a = np.flatnonzero(active)
-        z_a = precondition(r if len(a) == c else r[:, a])
-        r_a = r if len(a) == c else r[:, a]
-        rz_new = np.einsum("ij,ij->j", r_a, z_a)
+        z_a, rz_new = _precondition_and_dot(precondition, r if len(a) == c else r[:, a])
         beta = rz_new / rz[a]
         if len(a) == c:
-            compiled().new_direction(p, z_a, beta)
+            new_direction(p, z_a, beta)
         else:
             p[:, a] = z_a + p[:, a] * beta
         rz[a] = rz_new
     return x, iterations
 
 
+def _precondition_and_dot(precondition, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``z = M^-1 r`` and ``r^T z`` per column, in one pass where the preconditioner can."""
+    fused = getattr(precondition, "with_dot", None)
+    if fused is not None:
+        return fused(r)
+    z = precondition(r)
+    return z, np.einsum("ij,ij->j", r, z)
+
+
+def _residual(matrix, x: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``b - A x`` and its squared column norms (one pass for a compiled operator)."""
+    if isinstance(matrix, CompiledOperator):
+        return matrix.residual(x, b)
+    r = b - matrix @ x
+    return r, np.einsum("ij,ij->j", r, r)
+
+
 def _cg_step_all(matrix, x, r, p, rz) -> np.ndarray:
     """x += alpha p, r -= alpha A p for every column, in place; returns ||r||."""
-    ap = matrix @ p
-    step = rz / np.einsum("ij,ij->j", p, ap)
-    return np.sqrt(compiled().cg_update(x, r, p, ap, step))
+    if isinstance(matrix, CompiledOperator):
+        ap, pap = matrix.product_and_dot(p)
+    else:
+        ap = matrix @ p
+        pap = np.einsum("ij,ij->j", p, ap)
+    return np.sqrt(cg_update(x, r, p, ap, rz / pap))
 
 
 def _cg_step_some(matrix, x, r, p, rz, a) -> np.ndarray:
@@ -266,6 +304,7 @@ class LaplacianMultigrid:
         self._inverse = np.argsort(self.perm)
         self._p32 = [p.astype(np.float32) for p in self.prolongators]
         self._radius_vectors: dict[int, np.ndarray] = {}  # power-iteration starts, per level
+        self._coarse = [_CoarseBase(lap) for lap in self.coarse_laplacians]
         self._fine_data: np.ndarray | None = None  # values of the reused fine operator
         self._fine_paint: np.ndarray | None = None  # and the paint they hold
         self._solved: _Solved | None = None  # the last labelled solve
@@ -323,22 +362,23 @@ class LaplacianMultigrid:
         rows = np.flatnonzero(w)
         p_rows = self.prolongators[0][rows] if self.prolongators else None
         shift = None
-        for i, lap in enumerate(self.coarse_laplacians):
+        for i in range(len(self.coarse_laplacians)):
             if i == 0:
                 shift = (p_rows.T @ sp.diags(w[rows]) @ p_rows).tocsr()
             else:
                 shift = (self._r64[i] @ shift @ self.prolongators[i]).tocsr()
             levels[-1].p, levels[-1].r = self._p32[i], self._r[i]
-            levels.append(self._coarse_level(i + 1, (lap + shift).astype(np.float32)))
+            levels.append(self._coarse_level(i + 1, *self._coarse[i].plus(shift)))
         return fine, levels, coarse_inverse(levels[-1].a.toarray().astype(np.float64))
 
-    def _coarse_level(self, index: int, a: sp.csr_matrix) -> _Level:
+    def _coarse_level(self, index: int, a: sp.csr_matrix, diag: np.ndarray) -> _Level:
         """A coarse level whose smoother damping comes from a power iteration
         started at the previous stroke's vector: a stroke changes the coarse
         operators only near its aggregates, so 4 steps do what 15 random-start
         steps did (those were ~25 ms of a ~100 ms stroke set-up at 240k)."""
         start = self._radius_vectors.get(index)
-        level, vector = _make_level(a, start=start, steps=15 if start is None else 4)
+        level, vector = _make_level(a, diag, start=start, steps=15 if start is None else 4,
+                                    fine=False)
         if vector is not None:
             self._radius_vectors[index] = vector
         return level
@@ -396,18 +436,14 @@ class LaplacianMultigrid:
         if preview is not None and not ordered:
             def wrapped(it, x, res):
                 preview(it, self.from_order(x), res)
-        if self.cycle == "hybrid":
-            def precondition(r):
-                return hybrid_cycle(levels, coarsest, r, self.sweeps)
-        else:
-            def precondition(r):
-                return v_cycle(levels, coarsest, r, self.sweeps)
-        if self.coarse_start and len(levels) > 1:
+        precondition = _Cycle(levels, coarsest, self.sweeps, self.cycle)
+        corrected = self.coarse_start and len(levels) > 1
+        if corrected:  # a new block, which CG may iterate in
             start = corrected_start(fine, levels, coarsest, b, start, self.sweeps, residual)
             residual = None
         x, iterations = block_pcg(
             fine, b, precondition, tol, maxiter or max(1000, 10 * int(np.sqrt(self.n))),
-            start, wrapped, prog, residual,
+            start, wrapped, prog, residual, overwrite_x0=corrected,
         )
         product = fine @ x  # kept: the next warm start's residual comes from it
         res = _relative(b, product)
@@ -444,6 +480,24 @@ class LaplacianMultigrid:
         return x0, residual
 
 
+class _Cycle:
+    """The multigrid preconditioner of one solve; the hybrid one also gives
+    ``r^T z`` with ``z`` (``with_dot``), saving CG a pass."""
+
+    def __init__(self, levels: list[_Level], coarsest: np.ndarray, sweeps: int, cycle: str):
+        self.levels, self.coarsest, self.sweeps = levels, coarsest, sweeps
+        if cycle == "hybrid":
+            self.with_dot = self._hybrid_with_dot
+
+    def __call__(self, r: np.ndarray) -> np.ndarray:
+        if hasattr(self, "with_dot"):
+            return self.with_dot(r)[0]
+        return v_cycle(self.levels, self.coarsest, r, self.sweeps)
+
+    def _hybrid_with_dot(self, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return hybrid_cycle_and_dot(self.levels, self.coarsest, r, self.sweeps)
+
+
 COARSE_START_STEPS = 2  # CG steps on level 1: 2 got within 0.14 at 240k, an exact solve 0.13
 START_OMEGA = 0.8  # Jacobi weight of the fine sweeps after it (best of 0.6-1.0 at 240k)
 START_SWEEPS = 1
@@ -466,15 +520,16 @@ def corrected_start(fine: sp.csr_matrix, levels: list[_Level], coarsest: np.ndar
     ``residual``: ``b - A x0`` if the caller has it.
     """
     if residual is None:
-        residual = b if x0 is None else b - fine @ x0
+        residual = b if x0 is None else _residual(fine, x0, b)[0]
     top = levels[0]
     y = _coarse_cg(levels[1:], coarsest, block_product(top.r, residual.astype(np.float32)),
                    COARSE_START_STEPS, sweeps)
-    x = block_product(top.p, y).astype(np.float64)
-    if x0 is not None:
-        x += x0
+    x = np.zeros(b.shape) if x0 is None else np.array(x0, dtype=np.float64, order="C")
+    block_product(top.p, y, out=x, accumulate=True)  # float32 product into the float64 start
+    weight = (top.scaled_inv_diag * np.float32(START_OMEGA / top.omega)).astype(np.float64)
     for _ in range(START_SWEEPS):
-        x += (b - fine @ x) * top.scaled_inv_diag * np.float32(START_OMEGA / top.omega)
+        x = (jacobi_sweep(fine.matrix, x, b, weight) if isinstance(fine, CompiledOperator)
+             else x + (b - fine @ x) * weight)
     return x
 
 
@@ -517,6 +572,38 @@ def coarse_inverse(dense: np.ndarray) -> np.ndarray:
             return pinvh(dense).astype(np.float32)
     inv = np.tril(inv) + np.tril(inv, -1).T  # potri fills the lower triangle only
     return inv.astype(np.float32)
+
+
+class _CoarseBase:
+    """A coarse Laplacian ``P^T L P`` kept as float32 values with its diagonal, so
+    that a stroke's ``P^T L P + S`` (S: the paint's Galerkin term, a few aggregates)
+    is a copy of the values plus S written at its positions, instead of a
+    sparse sum, a conversion and a diagonal extraction (~4 ms at 240k)."""
+
+    def __init__(self, lap: sp.csr_matrix):
+        lap = lap.tocsr()
+        lap.sort_indices()
+        self.matrix = lap.astype(np.float32)
+        self.diag = lap.diagonal()
+        rows = np.repeat(np.arange(lap.shape[0], dtype=np.int64), np.diff(lap.indptr))
+        self.keys = rows * lap.shape[1] + lap.indices  # sorted: rows, then sorted columns
+
+    def plus(self, shift: sp.csr_matrix) -> tuple[sp.csr_matrix, np.ndarray]:
+        """``(lap + shift)`` as float32 and its float64 diagonal."""
+        shift = shift.tocoo()
+        keys = shift.row.astype(np.int64) * self.matrix.shape[1] + shift.col
+        pos = np.searchsorted(self.keys, keys)
+        pos = np.minimum(pos, len(self.keys) - 1)
+        diag = self.diag.copy()
+        on_diag = shift.row == shift.col
+        np.add.at(diag, shift.row[on_diag], shift.data[on_diag])
+        if not np.array_equal(self.keys[pos], keys):  # an entry outside L's pattern
+            total = (self.matrix.astype(np.float64) + shift).astype(np.float32).tocsr()
+            return total, diag
+        data = self.matrix.data.copy()
+        np.add.at(data, pos, shift.data.astype(np.float32))
+        m = self.matrix
+        return sp.csr_matrix((data, m.indices, m.indptr), shape=m.shape, copy=False), diag
 
 
 def _diagonal_positions(matrix: sp.csr_matrix) -> np.ndarray:
@@ -575,15 +662,16 @@ def smoothed_aggregation(lap: sp.csr_matrix, max_coarse: int
 
 def _make_level(a: sp.csr_matrix, diag: np.ndarray | None = None,
                 omega: float = JACOBI_OMEGA, start: np.ndarray | None = None,
-                steps: int = 15) -> tuple[_Level, np.ndarray | None]:
-    """Damped Jacobi for ``a``; ``diag`` given means the fine level, where ``rho <= 2``.
+                steps: int = 15, fine: bool | None = None) -> tuple[_Level, np.ndarray | None]:
+    """Damped Jacobi for ``a`` (``diag``: its diagonal, if known); ``fine`` (default:
+    ``diag`` given) means the fine level, where ``rho(D^-1 A) <= 2``.
 
     Coarse Galerkin operators need not be diagonally dominant, so there
     ``rho(D^-1 A)`` is estimated (a few power steps on the small matrix, from
     ``start`` if given) and the damping reduced if it exceeds 2, keeping the
     V-cycle positive definite. Returns the level and the power vector.
     """
-    fine = diag is not None
+    fine = diag is not None if fine is None else fine
     diag = (a.diagonal() if diag is None else diag).astype(np.float64)
     safe = np.where(diag > 0, diag, 1.0)
     vector = None
@@ -598,12 +686,13 @@ def _jacobi_radius(a: sp.csr_matrix, diag: np.ndarray, steps: int = 15,
     """Power-iteration estimate of the spectral radius of ``D^-1 A``, and its vector."""
     if start is None or len(start) != a.shape[0]:
         start = np.random.default_rng(0).random(a.shape[0]) + 0.5
-    v, rho = start, 0.0
-    for _ in range(steps):
-        w = (a @ v) / diag
-        rho = _norm(w) / max(_norm(v), 1e-300)
-        v = w / max(_norm(w), 1e-300)
-    return rho, v
+    v, rho = np.asarray(start, dtype=a.dtype)[:, None], 0.0
+    inv_diag = (1.0 / diag).astype(a.dtype)[:, None]
+    for _ in range(steps):  # the compiled product: 4 scipy mat-vecs were ~4 ms at 240k
+        w = block_product(a, v) * inv_diag
+        rho = _norm(w.ravel()) / max(_norm(v.ravel()), 1e-300)
+        v = w / np.float32(max(_norm(w.ravel()), 1e-300))
+    return rho, v.ravel().astype(np.float64)
 
 
 
@@ -641,12 +730,17 @@ def hybrid_cycle(levels: list[_Level], coarsest: np.ndarray, b: np.ndarray,
     A sum of two symmetric positive definite operators, so still a valid CG
     preconditioner, and it needs no fine-level mat-vec (see the module notes).
     """
-    dtype = b.dtype
-    b32 = np.ascontiguousarray(b, dtype=np.float32)
+    return hybrid_cycle_and_dot(levels, coarsest, b, sweeps)[0]
+
+
+def hybrid_cycle_and_dot(levels: list[_Level], coarsest: np.ndarray, b: np.ndarray,
+                         sweeps: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """``hybrid_cycle`` (in b's type) and ``b^T z`` per column, which CG needs next:
+    the Jacobi term, the prolongation and the dot product share one pass."""
     if len(levels) == 1:
-        return (coarsest @ b32).astype(dtype)
+        z = (coarsest @ np.ascontiguousarray(b, dtype=np.float32)).astype(b.dtype)
+        return z, np.einsum("ij,ij->j", b, z)
     fine = levels[0]
-    x = fine.scaled_inv_diag * b32
-    coarse = v_cycle(levels[1:], coarsest, block_product(fine.r, b32), sweeps)
-    block_product(fine.p, coarse, out=x, accumulate=True)
-    return x.astype(dtype)
+    coarse = v_cycle(levels[1:], coarsest,
+                     block_product(fine.r, np.ascontiguousarray(b, dtype=np.float32)), sweeps)
+    return jacobi_plus_product(fine.p, coarse, fine.scaled_inv_diag, b)

@@ -16,7 +16,7 @@ from appedit_viz import bench
 from appedit_viz.core import baseline, kernels
 from appedit_viz.core.errors import InputError
 from appedit_viz.core.graph import GraphSettings, graph_from_neighbors
-from appedit_viz.core.kernels import block_product, compiled
+from appedit_viz.core.kernels import block_product
 from appedit_viz.core.propagation import PropagationSettings, Propagator
 from appedit_viz.core.solve import (
     LaplacianMultigrid,
@@ -235,17 +235,45 @@ def test_unknown_cycle_is_refused(case):
         LaplacianMultigrid(lap, cycle="w")
 
 
-def test_fused_cg_kernels_match_numpy():
+@pytest.mark.parametrize("columns", [3, 5])
+@pytest.mark.parametrize("split", [False, True])
+def test_fused_kernels_match_numpy_in_one_call_and_in_halves(monkeypatch, columns, split):
+    """Every fused kernel against its numpy meaning; ``split`` forces the two
+    row halves (the second in the helper thread), where row offsets can go wrong."""
+    monkeypatch.setattr(kernels, "_cores", lambda: 2)
+    monkeypatch.setattr(kernels, "SPLIT_NNZ", 100 if split else 10**9)
+    monkeypatch.setattr(kernels, "SPLIT_ELEMENTS", 100 if split else 10**9)
     rng = np.random.default_rng(5)
-    x, r, p, ap, z = rng.normal(size=(5, 300, 3))
-    step, beta = rng.normal(size=(2, 3))
+    n = 1500
+    m = sp.random(n, n, density=0.01, random_state=3, format="csr")
+    m = (m + m.T + sp.identity(n)).tocsr()
+    x, r, p, ap, z = rng.normal(size=(5, n, columns))
+    step, beta = rng.normal(size=(2, columns))
+    scale = rng.random((n, 1)).astype(np.float32)
     x1, r1, p1 = x.copy(), r.copy(), p.copy()
-    rr = compiled().cg_update(x1, r1, p1, ap, step)
+    rr = kernels.cg_update(x1, r1, p1, ap, step)
     np.testing.assert_allclose(x1, x + p * step)
     np.testing.assert_allclose(r1, r - ap * step)
     np.testing.assert_allclose(rr, ((r - ap * step) ** 2).sum(axis=0))
-    compiled().new_direction(p1, z, beta)
+    kernels.new_direction(p1, z, beta)
     np.testing.assert_allclose(p1, z + beta * p)
+    product, dots = kernels.product_and_dot(m, x)
+    np.testing.assert_allclose(product, m @ x, atol=1e-12)
+    np.testing.assert_allclose(dots, (x * (m @ x)).sum(axis=0), rtol=1e-10)
+    res, squares = kernels.residual(m, x, r)
+    np.testing.assert_allclose(res, r - m @ x, atol=1e-12)
+    np.testing.assert_allclose(squares, ((r - m @ x) ** 2).sum(axis=0), rtol=1e-10)
+    weight = scale.astype(np.float64)
+    np.testing.assert_allclose(kernels.jacobi_sweep(m, x, r, weight),
+                               x + weight * (r - m @ x), atol=1e-12)
+    prolong = sp.random(n, 200, density=0.02, random_state=4, format="csr", dtype=np.float32)
+    coarse = rng.normal(size=(200, columns)).astype(np.float32)
+    zz, rz = kernels.jacobi_plus_product(prolong, coarse, scale, r)
+    expected = scale * r + (prolong @ coarse).astype(np.float64)
+    np.testing.assert_allclose(zz, expected, rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(rz, (r * zz).sum(axis=0), rtol=1e-10)
+    index = rng.permutation(n)[: n - 7]
+    np.testing.assert_array_equal(kernels.gather_rows(x, index), x[index])
 
 
 def test_multigrid_keeps_an_unpainted_component_at_zero():
@@ -316,6 +344,18 @@ def test_child_process_peak_is_its_own_not_the_parents(tmp_path):
     assert seconds > 0 and 40 <= mb < 40 + 200 and ballast.sum() > 0
     with pytest.raises(RuntimeError, match="failed"):
         bench.run_process("raise SystemExit(3)", ["x"], tmp_path)
+
+
+def test_peak_memory_of_a_block_sees_a_short_peak_and_not_the_earlier_ones():
+    big = np.ones(300 * 2**20 // 8)  # an earlier peak the next block must not report
+    del big
+    with bench.PeakRSS() as quiet:
+        np.ones(8)
+    with bench.PeakRSS() as spike:
+        short = np.ones(120 * 2**20 // 8)  # touched, then freed inside the block
+        del short
+    assert spike.mb - quiet.mb >= 110
+    assert quiet.mb < spike.mb < quiet.mb + 200
 
 
 def test_bad_arguments_are_one_line_input_errors():
