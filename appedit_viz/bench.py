@@ -390,6 +390,7 @@ def run_baseline(s: Samples, case: Case, strokes, refs: Refs | None):
     idx, dist = s.timed("base.knn", baseline.neighbors, feats, 10)
     z = s.timed("base.weights", baseline.weights, idx, dist)
     s.add("base.graph", s.values["base.knn"][-1] + s.values["base.weights"][-1])
+    s.add("base.matvec", matvec_seconds(baseline_laplacian(z)))
     u, iterations = s.timed("base.solve", baseline.solve, z, strokes)
     s.add("base.solve.iterations", max(iterations))
     if refs is not None:
@@ -542,6 +543,17 @@ def bench_case(case: Case, repeats: int, log: Callable[[str], None]) -> dict:
     return {"name": case.name, "info": info, "median": s.medians(), "repeats": repeats}
 
 
+def matvec_seconds(matrix, runs: int = 9) -> float:
+    """Median time of one scipy ``A @ x``: the gauge of how fast the shared machine is today."""
+    x = np.random.default_rng(0).random(matrix.shape[1])
+    times = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        matrix @ x
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
 def baseline_laplacian(z):
     import scipy.sparse as sp
 
@@ -613,6 +625,10 @@ def _s(v: float | None) -> str:
     return f"{v * 1000:.0f} ms" if v < 1 else f"{v:.2f} s"
 
 
+def _ms(v: float | None) -> str:
+    return "-" if v is None or not np.isfinite(v) else f"{v * 1000:.1f} ms"
+
+
 def _ratio(ours: float, base: float) -> str:
     return f"{ours / base:.3f} x" if base > 0 else "-"
 
@@ -627,7 +643,10 @@ def render(results: list[dict], host: dict, command: str) -> str:
         f"{host['scipy']}, pyamg {host['pyamg']}, pynndescent {host['pynndescent']}, numba "
         f"{host['numba']}. The machine is shared: figures are medians over the repeats, and "
         "ratios are against the baseline run in the same process on the same data. Load "
-        f"average (1 min) at the start and end of the run: {host['load']}.", "",
+        f"average (1 min) at the start and end of the run: {host['load']}. Its speed also "
+        "changes from day to day (seen: 2-3 x, baseline included); the Data table's last "
+        "column, one scipy mat-vec of the baseline's Laplacian in file order, gauges it "
+        "(the issue measured 13 ms at 240k).", "",
         "Errors are the largest absolute difference of any influence value from the "
         f"solution converged to a relative residual of {TIGHT_TOL:g} on the same graph; "
         "the baseline's on its own (exact-kNN) graph.", "",
@@ -640,13 +659,14 @@ def render(results: list[dict], host: dict, command: str) -> str:
 
 def _data_table(results) -> list[str]:
     out = ["## Data", "", "| dataset | data used | samples | nnz(A) | kNN backend (auto) | "
-           "multigrid levels | painted per constraint | repeats |",
-           "|---|---|---|---|---|---|---|---|"]
+           "multigrid levels | painted per constraint | repeats | A@x, scipy |",
+           "|---|---|---|---|---|---|---|---|---|"]
     for r in results:
         i = r["info"]
         out.append(f"| {r['name']} | {i['source']} | {i['samples']} | {i['nnz_A']} | "
                    f"{i['graph'].get('knn_backend', '?')} | {i['levels']} | "
-                   f"{', '.join(map(str, i['painted']))} | {r['repeats']} |")
+                   f"{', '.join(map(str, i['painted']))} | {r['repeats']} | "
+                   f"{_ms(r['median'].get('base.matvec'))} |")
     return out
 
 

@@ -314,7 +314,7 @@ def test_bench_case_figures_are_complete_and_accurate(case, measured):
     for key in ("ours.features", "ours.graph", "ours.solver_setup", "ours.solve", "ours.added",
                 "ours.edit_value", "ours.alpha_graph", "base.features", "base.graph",
                 "base.solve", "ours.e2e", "base.e2e", "knn.exact", "knn.descent16",
-                "solver.jacobi", "solver.pyamg", "solver.mg5", "solver.mg8"):
+                "solver.jacobi", "solver.pyamg", "solver.mg5", "solver.mg8", "base.matvec"):
         assert key in m and np.isfinite(m[key]) and m[key] >= 0, key
     assert m["ours.solve.error"] < 1e-3 and m["ours.added.error"] < 1e-3
     assert m["solver.mg8.error"] < 1e-6
@@ -334,6 +334,9 @@ def test_bench_report_has_every_field_and_is_written(tmp_path, monkeypatch, meas
         assert heading in text
     assert "cores" in text and "Command: `appedit-viz bench --sizes 1200 --repeats 1" in text
     assert "| tiny | stand-in | 2500 |" in text
+    gauge = f"| {measured['median']['base.matvec'] * 1000:.1f} ms |"
+    assert [line for line in text.splitlines() if line.startswith("| tiny | stand-in")][0] \
+        .endswith(gauge)  # the machine's speed gauge closes the data row
     assert text.count("| tiny |") == 30  # one row per figure
 
 
