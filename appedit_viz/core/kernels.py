@@ -113,13 +113,8 @@ def product_and_dot(matrix: sp.csr_matrix, x: np.ndarray) -> tuple[np.ndarray, n
     out = np.empty_like(x)
     kernel = compiled().spmm_dot
     ptr, idx, val = matrix.indptr, matrix.indices, matrix.data
-
-    def rows(lo: int, hi: int) -> np.ndarray:
-        dots = np.zeros(x.shape[1])
-        kernel(ptr[lo:hi + 1], idx, val, x, out[lo:hi], x[lo:hi], dots)
-        return dots
-
-    return out, sum(_in_halves(_entry_split(matrix), len(out), rows))
+    return out, _halves_with_dots(matrix, out, lambda lo, hi, dots: kernel(
+        ptr[lo:hi + 1], idx, val, x, out[lo:hi], x[lo:hi], dots))
 
 
 def jacobi_plus_product(matrix: sp.csr_matrix, y: np.ndarray, scale: np.ndarray,
@@ -132,13 +127,8 @@ def jacobi_plus_product(matrix: sp.csr_matrix, y: np.ndarray, scale: np.ndarray,
     out = np.empty_like(r)
     kernel = compiled().spmm_jacobi_dot
     ptr, idx, val = matrix.indptr, matrix.indices, matrix.data
-
-    def rows(lo: int, hi: int) -> np.ndarray:
-        dots = np.zeros(r.shape[1])
-        kernel(ptr[lo:hi + 1], idx, val, y, out[lo:hi], scale[lo:hi], r[lo:hi], dots)
-        return dots
-
-    return out, sum(_in_halves(_entry_split(matrix), len(out), rows))
+    return out, _halves_with_dots(matrix, out, lambda lo, hi, dots: kernel(
+        ptr[lo:hi + 1], idx, val, y, out[lo:hi], scale[lo:hi], r[lo:hi], dots))
 
 
 def residual(matrix: sp.csr_matrix, x: np.ndarray, b: np.ndarray
@@ -149,13 +139,20 @@ def residual(matrix: sp.csr_matrix, x: np.ndarray, b: np.ndarray
     out = np.empty_like(b)
     kernel = compiled().spmm_residual
     ptr, idx, val = matrix.indptr, matrix.indices, matrix.data
+    return out, _halves_with_dots(matrix, out, lambda lo, hi, dots: kernel(
+        ptr[lo:hi + 1], idx, val, x, b[lo:hi], out[lo:hi], dots))
 
-    def rows(lo: int, hi: int) -> np.ndarray:
-        dots = np.zeros(b.shape[1])
-        kernel(ptr[lo:hi + 1], idx, val, x, b[lo:hi], out[lo:hi], dots)
+
+def _halves_with_dots(matrix: sp.csr_matrix, out: np.ndarray,
+                      rows: Callable[[int, int, np.ndarray], None]) -> np.ndarray:
+    """Run a fused kernel ``rows(lo, hi, dots)`` over the row halves of ``matrix``,
+    each half summing its per-column dots into its own array; their sum."""
+    def half(lo: int, hi: int) -> np.ndarray:
+        dots = np.zeros(out.shape[1])
+        rows(lo, hi, dots)
         return dots
 
-    return out, sum(_in_halves(_entry_split(matrix), len(out), rows))
+    return sum(_in_halves(_entry_split(matrix), len(out), half))
 
 
 def jacobi_sweep(matrix: sp.csr_matrix, x: np.ndarray, b: np.ndarray,
