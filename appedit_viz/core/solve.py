@@ -481,21 +481,21 @@ class LaplacianMultigrid:
 
 
 class _Cycle:
-    """The multigrid preconditioner of one solve; the hybrid one also gives
-    ``r^T z`` with ``z`` (``with_dot``), saving CG a pass."""
+    """The multigrid preconditioner of one solve, with ``with_dot`` (``z`` and
+    ``r^T z``), which the hybrid cycle gives in the pass that forms ``z``."""
 
     def __init__(self, levels: list[_Level], coarsest: np.ndarray, sweeps: int, cycle: str):
         self.levels, self.coarsest, self.sweeps = levels, coarsest, sweeps
-        if cycle == "hybrid":
-            self.with_dot = self._hybrid_with_dot
+        self.hybrid = cycle == "hybrid"
 
     def __call__(self, r: np.ndarray) -> np.ndarray:
-        if hasattr(self, "with_dot"):
-            return self.with_dot(r)[0]
-        return v_cycle(self.levels, self.coarsest, r, self.sweeps)
+        return self.with_dot(r)[0]
 
-    def _hybrid_with_dot(self, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return hybrid_cycle_and_dot(self.levels, self.coarsest, r, self.sweeps)
+    def with_dot(self, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if self.hybrid:
+            return hybrid_cycle_and_dot(self.levels, self.coarsest, r, self.sweeps)
+        z = v_cycle(self.levels, self.coarsest, r, self.sweeps)
+        return z, np.einsum("ij,ij->j", r, z)
 
 
 COARSE_START_STEPS = 2  # CG steps on level 1: 2 got within 0.14 at 240k, an exact solve 0.13
