@@ -31,16 +31,34 @@ def new_direction(p, z, beta):  # p = z + beta p, in place
 
 # One pass per group of up to 4 columns, one kernel per group width:
 # a loop-invariant width test inside the entry loop cost ~20 % (measured).
+# Each walks a row's entries in pairs into two sets of sums: one set is a chain
+# of dependent additions per entry, bound by the adder's latency rather than by
+# memory (about 10-20 % of a product at 240k, more on long coarse rows; measured).
 @njit(cache=True, nogil=True)
 def pass4(indptr, indices, data, x, out, q, accumulate):
     for i in range(out.shape[0]):
         a0 = a1 = a2 = a3 = 0.0
-        for k in range(indptr[i], indptr[i + 1]):
+        b0 = b1 = b2 = b3 = 0.0
+        k, hi = indptr[i], indptr[i + 1]
+        while k + 1 < hi:
             j, v = indices[k], data[k]
             a0 += v * x[j, q]
             a1 += v * x[j, q + 1]
             a2 += v * x[j, q + 2]
             a3 += v * x[j, q + 3]
+            j, v = indices[k + 1], data[k + 1]
+            b0 += v * x[j, q]
+            b1 += v * x[j, q + 1]
+            b2 += v * x[j, q + 2]
+            b3 += v * x[j, q + 3]
+            k += 2
+        if k < hi:
+            j, v = indices[k], data[k]
+            a0 += v * x[j, q]
+            a1 += v * x[j, q + 1]
+            a2 += v * x[j, q + 2]
+            a3 += v * x[j, q + 3]
+        a0, a1, a2, a3 = a0 + b0, a1 + b1, a2 + b2, a3 + b3
         if accumulate:
             a0 += out[i, q]
             a1 += out[i, q + 1]
@@ -53,11 +71,24 @@ def pass4(indptr, indices, data, x, out, q, accumulate):
 def pass3(indptr, indices, data, x, out, q, accumulate):
     for i in range(out.shape[0]):
         a0 = a1 = a2 = 0.0
-        for k in range(indptr[i], indptr[i + 1]):
+        b0 = b1 = b2 = 0.0
+        k, hi = indptr[i], indptr[i + 1]
+        while k + 1 < hi:
             j, v = indices[k], data[k]
             a0 += v * x[j, q]
             a1 += v * x[j, q + 1]
             a2 += v * x[j, q + 2]
+            j, v = indices[k + 1], data[k + 1]
+            b0 += v * x[j, q]
+            b1 += v * x[j, q + 1]
+            b2 += v * x[j, q + 2]
+            k += 2
+        if k < hi:
+            j, v = indices[k], data[k]
+            a0 += v * x[j, q]
+            a1 += v * x[j, q + 1]
+            a2 += v * x[j, q + 2]
+        a0, a1, a2 = a0 + b0, a1 + b1, a2 + b2
         if accumulate:
             a0 += out[i, q]
             a1 += out[i, q + 1]
@@ -68,11 +99,21 @@ def pass3(indptr, indices, data, x, out, q, accumulate):
 @njit(cache=True, nogil=True)
 def pass2(indptr, indices, data, x, out, q, accumulate):
     for i in range(out.shape[0]):
-        a0 = a1 = 0.0
-        for k in range(indptr[i], indptr[i + 1]):
+        a0 = a1 = b0 = b1 = 0.0
+        k, hi = indptr[i], indptr[i + 1]
+        while k + 1 < hi:
             j, v = indices[k], data[k]
             a0 += v * x[j, q]
             a1 += v * x[j, q + 1]
+            j, v = indices[k + 1], data[k + 1]
+            b0 += v * x[j, q]
+            b1 += v * x[j, q + 1]
+            k += 2
+        if k < hi:
+            j, v = indices[k], data[k]
+            a0 += v * x[j, q]
+            a1 += v * x[j, q + 1]
+        a0, a1 = a0 + b0, a1 + b1
         if accumulate:
             a0 += out[i, q]
             a1 += out[i, q + 1]
@@ -82,9 +123,15 @@ def pass2(indptr, indices, data, x, out, q, accumulate):
 @njit(cache=True, nogil=True)
 def pass1(indptr, indices, data, x, out, q, accumulate):
     for i in range(out.shape[0]):
-        a0 = 0.0
-        for k in range(indptr[i], indptr[i + 1]):
+        a0 = b0 = 0.0
+        k, hi = indptr[i], indptr[i + 1]
+        while k + 1 < hi:
             a0 += data[k] * x[indices[k], q]
+            b0 += data[k + 1] * x[indices[k + 1], q]
+            k += 2
+        if k < hi:
+            a0 += data[k] * x[indices[k], q]
+        a0 += b0
         out[i, q] = a0 + out[i, q] if accumulate else a0
 
 

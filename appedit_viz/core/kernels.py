@@ -32,10 +32,8 @@ def compiled():
     if _KERNELS is None:
         from appedit_viz.core import _jit
 
-        for dtype in (np.float32, np.float64):
-            tiny = sp.identity(2, dtype=dtype, format="csr")
-            _jit.spmm(tiny.indptr, tiny.indices, tiny.data, np.ones((2, 1), dtype),
-                      np.zeros((2, 1), dtype), False)
+        tiny = sp.identity(2, format="csr")
+        _jit.spmm(tiny.indptr, tiny.indices, tiny.data, np.ones((2, 1)), np.zeros((2, 1)), False)
         block, column = np.zeros((2, 1)), np.zeros(1)
         _jit.cg_update(block, block.copy(), block.copy(), block.copy(), column)
         _jit.new_direction(block, block.copy(), column)
@@ -45,17 +43,14 @@ def compiled():
 
 
 def _warm_fused(_jit, eye: sp.csr_matrix, block: np.ndarray, column: np.ndarray) -> None:
-    """Load the fused products for the types the solver passes (float64 fine
-    operator; float32 prolongator and scale with float64 residuals)."""
+    """Load the fused products for the types the solver passes (float64 throughout)."""
     ptr, idx = eye.indptr, eye.indices
     _jit.spmm_dot(ptr, idx, eye.data, block, block.copy(), block, column.copy())
     _jit.spmm_residual(ptr, idx, eye.data, block, block, block.copy(), column.copy())
     _jit.spmm_sweep(ptr, idx, eye.data, block, block, block, block, block.copy())
     _jit.gather_rows(block, np.zeros(2, np.int64), block.copy())
-    single = np.zeros((2, 1), np.float32)
-    _jit.spmm(ptr, idx, eye.data.astype(np.float32), single, block.copy(), True)
-    _jit.spmm_jacobi_dot(ptr, idx, eye.data.astype(np.float32), single, block.copy(), single,
-                         block, column.copy())
+    _jit.spmm(ptr, idx, eye.data, block, block.copy(), True)
+    _jit.spmm_jacobi_dot(ptr, idx, eye.data, block, block.copy(), block, block, column.copy())
 
 
 SPLIT_NNZ = 200_000  # products with more entries run over two row halves, one in a helper

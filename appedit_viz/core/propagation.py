@@ -197,8 +197,9 @@ class Propagator:
         rhs = np.zeros((n, n_c))
         position = mg.from_order_index()
         for c, con in enumerate(constraints):
-            paint[con.samples] = 1.0
-            rhs[position[con.samples], c] = 1.0
+            rows_c = position[con.samples]
+            paint[rows_c] = 1.0
+            rhs[rows_c, c] = 1.0
         kept_index = None if len(system.kept) == n else system.kept
         on_iteration = _ordered_previews(mg, kept_index, preview, preview_values,
                                          preview_interval)
@@ -267,7 +268,7 @@ class Propagator:
             "constraints": [
                 {
                     "name": name,
-                    "samples": int(system.rhs[:, c].sum()),
+                    "samples": len(system.constraint_samples[c]),
                     "iterations": int(result.iterations[c]),
                     "relative_residual": float(result.residuals[c]),
                 }

@@ -13,7 +13,9 @@ Interactive use goes through ``LaplacianMultigrid``: only the diagonal of A
 depends on the paint, so the reverse Cuthill-McKee ordering, the aggregation
 and prolongators and the coarse Laplacians are built once per graph, and a
 stroke costs only the Galerkin product of the (sparse) paint diagonal and one
-float32 cycle per CG iteration (one SpMM per level for all constraints).
+cycle per CG iteration (one SpMM per level for all constraints). The cycle is
+float64 like CG: the compiled products were 15-35 % slower on float32 data here
+(measured at 240k, fine and level-1 operators), so halving the bytes bought nothing.
 
 The default cycle is *hybrid*: additive at the finest level (damped Jacobi
 plus the coarse correction, ``z = w D^-1 r + P V(R r)``) and a V-cycle below.
@@ -247,8 +249,8 @@ CYCLES = ("hybrid", "v")
 class _Level:
     """One level of the V-cycle for the current paint."""
 
-    a: sp.csr_matrix  # float32 operator
-    scaled_inv_diag: np.ndarray  # omega / diag(a), (n, 1) float32
+    a: sp.csr_matrix  # the level's operator
+    scaled_inv_diag: np.ndarray  # omega / diag(a), (n, 1)
     omega: float
     p: sp.csr_matrix | None = None  # prolongator to this level from the next coarser one
     r: sp.csr_matrix | None = None  # p.T
@@ -295,14 +297,11 @@ class LaplacianMultigrid:
         lap.sort_indices()
         self.laplacian = lap
         self._diag_pos = _diagonal_positions(lap)
-        self._lap32 = lap.astype(np.float32)
         prog.report("solver", 0.2, "aggregating the graph (multigrid set-up)")
         self.prolongators, self.coarse_laplacians = smoothed_aggregation(lap, max_coarse)
-        self._r64 = [p.T.tocsr() for p in self.prolongators]
-        self._r = [r.astype(np.float32) for r in self._r64]
+        self._restrictors = [p.T.tocsr() for p in self.prolongators]
         self._lap_diag = lap.diagonal()
         self._inverse = np.argsort(self.perm)
-        self._p32 = [p.astype(np.float32) for p in self.prolongators]
         self._radius_vectors: dict[int, np.ndarray] = {}  # power-iteration starts, per level
         self._coarse = [_CoarseBase(lap) for lap in self.coarse_laplacians]
         self._fine_data: np.ndarray | None = None  # values of the reused fine operator
@@ -316,21 +315,19 @@ class LaplacianMultigrid:
     def n(self) -> int:
         return int(self.laplacian.shape[0])
 
-    def operator(self, paint: np.ndarray, dtype=np.float64,
-                 reuse: bool = False) -> sp.csr_matrix:
+    def operator(self, paint: np.ndarray, reuse: bool = False) -> sp.csr_matrix:
         """``L + diag(w)`` in RCM order: new values on L's (shared) index arrays.
 
-        ``reuse`` (float64 only) rewrites, in values kept by this object, only
-        the diagonal entries whose paint changed, instead of copying all of L's
-        (28 MB at 240k, ~5 ms a stroke): the matrix is then valid until the
-        next such call (``solve`` holds a lock).
+        ``reuse`` rewrites, in values kept by this object, only the diagonal
+        entries whose paint changed, instead of copying all of L's (28 MB at
+        240k, ~5 ms a stroke): the matrix is then valid until the next such
+        call (``solve`` holds a lock).
         """
-        return self._operator(np.take(np.asarray(paint, dtype=np.float64), self.perm),
-                              dtype, reuse)
+        return self._operator(np.take(np.asarray(paint, dtype=np.float64), self.perm), reuse)
 
-    def _operator(self, w: np.ndarray, dtype, reuse: bool) -> sp.csr_matrix:
-        base = self.laplacian if dtype == np.float64 else self._lap32
-        if reuse and dtype == np.float64:
+    def _operator(self, w: np.ndarray, reuse: bool) -> sp.csr_matrix:
+        base = self.laplacian
+        if reuse:
             if self._fine_data is None:
                 self._fine_data, self._fine_paint = base.data.copy(), np.zeros(self.n)
             changed = np.flatnonzero(w != self._fine_paint)
@@ -339,7 +336,7 @@ class LaplacianMultigrid:
             data = self._fine_data
         else:
             data = base.data.copy()
-            data[self._diag_pos] += w.astype(dtype)
+            data[self._diag_pos] += w
         return sp.csr_matrix((data, base.indices, base.indptr), shape=base.shape, copy=False)
 
     def prepare(self, paint: np.ndarray, reuse: bool = False
@@ -352,24 +349,22 @@ class LaplacianMultigrid:
         """
         return self._prepare(np.take(np.asarray(paint, dtype=np.float64), self.perm), reuse)
 
-    def _prepare(self, w: np.ndarray, reuse: bool
+    def _prepare(self, w: np.ndarray, reuse: bool, painted: np.ndarray | None = None
                  ) -> tuple[sp.csr_matrix, list[_Level], np.ndarray]:
-        fine = self._operator(w, np.float64, reuse)
-        if self.cycle == "hybrid":  # the fine level needs no float32 operator
-            levels = [_make_level(fine, self._lap_diag + w, ADDITIVE_OMEGA)[0]]
-        else:
-            levels = [_make_level(self._operator(w, np.float32, False), self._lap_diag + w)[0]]
-        rows = np.flatnonzero(w)
+        fine = self._operator(w, reuse)
+        omega = ADDITIVE_OMEGA if self.cycle == "hybrid" else JACOBI_OMEGA
+        levels = [_make_level(fine, self._lap_diag + w, omega)[0]]
+        rows = np.flatnonzero(w) if painted is None else painted
         p_rows = self.prolongators[0][rows] if self.prolongators else None
         shift = None
         for i in range(len(self.coarse_laplacians)):
             if i == 0:
                 shift = (p_rows.T @ sp.diags(w[rows]) @ p_rows).tocsr()
             else:
-                shift = (self._r64[i] @ shift @ self.prolongators[i]).tocsr()
-            levels[-1].p, levels[-1].r = self._p32[i], self._r[i]
+                shift = (self._restrictors[i] @ shift @ self.prolongators[i]).tocsr()
+            levels[-1].p, levels[-1].r = self.prolongators[i], self._restrictors[i]
             levels.append(self._coarse_level(i + 1, *self._coarse[i].plus(shift)))
-        return fine, levels, coarse_inverse(levels[-1].a.toarray().astype(np.float64))
+        return fine, levels, coarse_inverse(levels[-1].a.toarray())
 
     def _coarse_level(self, index: int, a: sp.csr_matrix, diag: np.ndarray) -> _Level:
         """A coarse level whose smoother damping comes from a power iteration
@@ -403,12 +398,12 @@ class LaplacianMultigrid:
               labels: Sequence[str] | None = None, warm: bool = False) -> SolveResult:
         """CG on ``(L + diag(paint)) X = rhs`` (rows in the caller's order).
 
-        ``ordered=True``: ``rhs``, ``x0``, the previews and the solution are in
-        the solver's order (``to_order``/``from_order``), which saves a gather
-        of every block per call and per preview; ``paint`` stays in the
-        caller's order. ``labels`` name the columns; ``warm`` (instead of
-        ``x0``) starts each column from the last labelled solve's column of
-        the same label (0 for a new label), and takes the start's residual
+        ``ordered=True``: ``paint``, ``rhs``, ``x0``, the previews and the
+        solution are in the solver's order (``to_order``/``from_order``), which
+        saves a gather of every block per call and per preview. ``labels``
+        name the columns; ``warm`` (instead of ``x0``) starts each column from
+        the last labelled solve's column of the same label (0 for a new
+        label), and takes the start's residual
         from that solve's ``A x`` and the paint change, without a product.
         Solves on one multigrid run one at a time (a cancelled one ends at its
         next iteration and leaves the last solve in place).
@@ -420,18 +415,23 @@ class LaplacianMultigrid:
     def _solve(self, paint, rhs, tol, maxiter, x0, preview, prog, ordered, labels, warm
                ) -> SolveResult:
         t0 = time.perf_counter()
-        w = np.take(np.asarray(paint, dtype=np.float64), self.perm)
-        matrix, levels, coarsest = self._prepare(w, reuse=True)
+        w = np.asarray(paint, dtype=np.float64)  # kept for the next warm start: a copy
+        w = np.array(w) if ordered else np.take(w, self.perm)
+        painted = np.flatnonzero(w)
+        matrix, levels, coarsest = self._prepare(w, True, painted)
         fine = CompiledOperator(matrix)
         setup = time.perf_counter() - t0
         rhs = np.asarray(rhs, dtype=np.float64).reshape(self.n, -1)
         b = rhs if ordered else self.to_order(rhs)
-        start, residual = None, None
+        start, residual, support = None, None, painted
         if warm and labels is not None:
-            start, residual = self._warm_start(labels, w, b)
+            start, residual, changed = self._warm_start(labels, w, b)
+            if changed is not None:
+                support = np.union1d(painted, changed)
         elif x0 is not None:
             start = np.asarray(x0, dtype=np.float64).reshape(rhs.shape)
             start = start if ordered else self.to_order(start)
+            support = None  # an arbitrary start's residual can be anywhere
         wrapped = preview
         if preview is not None and not ordered:
             def wrapped(it, x, res):
@@ -439,7 +439,9 @@ class LaplacianMultigrid:
         precondition = _Cycle(levels, coarsest, self.sweeps, self.cycle)
         corrected = self.coarse_start and len(levels) > 1
         if corrected:  # a new block, which CG may iterate in
-            start = corrected_start(fine, levels, coarsest, b, start, self.sweeps, residual)
+            steps = COLD_START_STEPS if start is None else COARSE_START_STEPS
+            start = corrected_start(fine, levels, coarsest, b, start, self.sweeps, residual,
+                                    support, steps)
             residual = None
         x, iterations = block_pcg(
             fine, b, precondition, tol, maxiter or max(1000, 10 * int(np.sqrt(self.n))),
@@ -455,8 +457,9 @@ class LaplacianMultigrid:
                            bool(np.all(res <= tol * 10)), time.perf_counter() - t0, setup)
 
     def _warm_start(self, labels: list[str], w: np.ndarray, b: np.ndarray
-                    ) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """Start and its residual from the last labelled solve, matched by label.
+                    ) -> tuple[np.ndarray | None, np.ndarray | None, np.ndarray | None]:
+        """Start, its residual and the rows whose paint changed, from the last
+        labelled solve, matched by label (``None`` each if nothing matches).
 
         ``b - A x0`` with ``A = A_last + diag(w - w_last)`` is
         ``b - (A_last x_last) - (w - w_last) x0``: the last solve's product and
@@ -465,11 +468,12 @@ class LaplacianMultigrid:
         """
         last = self._solved
         if last is None or not set(labels) & set(last.labels):
-            return None, None
+            return None, None, None
         known = [c for c, name in enumerate(labels) if name in last.labels]
         source = [last.labels.index(labels[c]) for c in known]
         if known == source and len(known) == last.solution.shape[1] == len(labels):
-            x0, ax = last.solution.copy(), last.product  # same columns: no selection
+            x0, ax = last.solution, last.product  # same columns: no selection (nor copy:
+            # read-only, and the corrected start or CG copy a start they iterate in)
         else:
             x0, ax = np.zeros_like(b), np.zeros_like(b)
             x0[:, known] = last.solution[:, source]
@@ -477,7 +481,7 @@ class LaplacianMultigrid:
         residual = b - ax
         changed = np.flatnonzero(w != last.paint)
         residual[changed] -= (w[changed] - last.paint[changed])[:, None] * x0[changed]
-        return x0, residual
+        return x0, residual, changed
 
 
 class _Cycle:
@@ -498,16 +502,18 @@ class _Cycle:
         return z, np.einsum("ij,ij->j", r, z)
 
 
-COARSE_START_STEPS = 2  # CG steps on level 1: 2 got within 0.14 at 240k, an exact solve 0.13
+COARSE_START_STEPS = 2  # CG steps on level 1 after a stroke: 2 got within 0.14 at 240k, exact 0.13
+COLD_START_STEPS = 5  # from 0: error after CG iteration 2 at 240k went 0.136 (2 steps) -> 0.037
 START_OMEGA = 0.8  # Jacobi weight of the fine sweeps after it (best of 0.6-1.0 at 240k)
 START_SWEEPS = 1
 
 
 def corrected_start(fine: sp.csr_matrix, levels: list[_Level], coarsest: np.ndarray,
                     b: np.ndarray, x0: np.ndarray | None, sweeps: int = 1,
-                    residual: np.ndarray | None = None) -> np.ndarray:
+                    residual: np.ndarray | None = None, support: np.ndarray | None = None,
+                    steps: int = COARSE_START_STEPS) -> np.ndarray:
     """A start corrected on level 1, then smoothed once: ``x0 + P y`` with
-    ``P^T A P y ~= P^T r0`` (a few CG steps), then one damped Jacobi sweep.
+    ``P^T A P y ~= P^T r0`` (``steps`` CG steps), then one damped Jacobi sweep.
 
     After a stroke the residual of the last solution sits on the new dab, and
     the change it causes can reach a whole region of the graph. The hybrid
@@ -515,18 +521,23 @@ def corrected_start(fine: sp.csr_matrix, levels: list[_Level], coarsest: np.ndar
     parts with one scalar, which uses the coarse part poorly; solving for the
     coarse correction first does not. Measured at 240k (bench stroke): error
     after CG iterations 1..5 went 0.44/0.27/0.17/0.11/0.05 -> start 0.14, then
-    0.065/0.047, for two fine products and two coarse V-cycles. ``x0=None``
-    (a cold start, 0) gains less: 7 -> 4 iterations to within 0.05.
-    ``residual``: ``b - A x0`` if the caller has it.
+    0.065/0.047, for two fine products and two coarse V-cycles. From 0 (a cold
+    start) the coarse problem is the whole solve, so it gets more steps:
+    5 steps took the error after 2 CG iterations from 0.14 to 0.04 at 240k.
+    ``residual``: ``b - A x0`` if the caller has it. ``support``: rows outside
+    which it is negligible (the painted rows and those whose paint changed,
+    where b vanishes outside the paint): the coarse right-hand side then
+    comes from those rows of P instead of a pass over all of P.
     """
     if residual is None:
         residual = b if x0 is None else _residual(fine, x0, b)[0]
     top = levels[0]
-    y = _coarse_cg(levels[1:], coarsest, block_product(top.r, residual.astype(np.float32)),
-                   COARSE_START_STEPS, sweeps)
+    coarse_rhs = (block_product(top.r, residual) if support is None
+                  else np.ascontiguousarray(top.p[support].T @ residual[support]))
+    y = _coarse_cg(levels[1:], coarsest, coarse_rhs, steps, sweeps)
     x = np.zeros(b.shape) if x0 is None else np.array(x0, dtype=np.float64, order="C")
-    block_product(top.p, y, out=x, accumulate=True)  # float32 product into the float64 start
-    weight = (top.scaled_inv_diag * np.float32(START_OMEGA / top.omega)).astype(np.float64)
+    block_product(top.p, y, out=x, accumulate=True)
+    weight = top.scaled_inv_diag * (START_OMEGA / top.omega)
     for _ in range(START_SWEEPS):
         x = (jacobi_sweep(fine.matrix, x, b, weight) if isinstance(fine, CompiledOperator)
              else x + (b - fine @ x) * weight)
@@ -559,7 +570,7 @@ def _coarse_cg(levels: list[_Level], coarsest: np.ndarray, rhs: np.ndarray, step
 
 
 def coarse_inverse(dense: np.ndarray) -> np.ndarray:
-    """Inverse of the coarsest operator (float32), by Cholesky: a few ms at 400 x 400.
+    """Inverse of the coarsest operator, by Cholesky: a few ms at 400 x 400.
 
     A component without paint makes it singular; then Cholesky fails and the
     pseudo-inverse is used, which maps that component's zero residual to 0.
@@ -569,13 +580,12 @@ def coarse_inverse(dense: np.ndarray) -> np.ndarray:
         if info == 0:
             inv, info = lapack.dpotri(c, lower=1)
         if info != 0:
-            return pinvh(dense).astype(np.float32)
-    inv = np.tril(inv) + np.tril(inv, -1).T  # potri fills the lower triangle only
-    return inv.astype(np.float32)
+            return pinvh(dense)
+    return np.tril(inv) + np.tril(inv, -1).T  # potri fills the lower triangle only
 
 
 class _CoarseBase:
-    """A coarse Laplacian ``P^T L P`` kept as float32 values with its diagonal, so
+    """A coarse Laplacian ``P^T L P`` kept with its diagonal and sorted positions, so
     that a stroke's ``P^T L P + S`` (S: the paint's Galerkin term, a few aggregates)
     is a copy of the values plus S written at its positions, instead of a
     sparse sum, a conversion and a diagonal extraction (~4 ms at 240k)."""
@@ -583,25 +593,27 @@ class _CoarseBase:
     def __init__(self, lap: sp.csr_matrix):
         lap = lap.tocsr()
         lap.sort_indices()
-        self.matrix = lap.astype(np.float32)
+        self.matrix = lap
         self.diag = lap.diagonal()
         rows = np.repeat(np.arange(lap.shape[0], dtype=np.int64), np.diff(lap.indptr))
         self.keys = rows * lap.shape[1] + lap.indices  # sorted: rows, then sorted columns
 
     def plus(self, shift: sp.csr_matrix) -> tuple[sp.csr_matrix, np.ndarray]:
-        """``(lap + shift)`` as float32 and its float64 diagonal."""
+        """``lap + shift`` and its diagonal."""
+        shift = sp.csr_matrix(shift)
+        shift.sum_duplicates()  # (a no-op on a product's result) so positions are unique
         shift = shift.tocoo()
         keys = shift.row.astype(np.int64) * self.matrix.shape[1] + shift.col
         pos = np.searchsorted(self.keys, keys)
         pos = np.minimum(pos, len(self.keys) - 1)
         diag = self.diag.copy()
         on_diag = shift.row == shift.col
-        np.add.at(diag, shift.row[on_diag], shift.data[on_diag])
+        diag[shift.row[on_diag]] += shift.data[on_diag]
         if not np.array_equal(self.keys[pos], keys):  # an entry outside L's pattern
-            total = (self.matrix.astype(np.float64) + shift).astype(np.float32).tocsr()
+            total = (self.matrix + shift).tocsr()
             return total, diag
         data = self.matrix.data.copy()
-        np.add.at(data, pos, shift.data.astype(np.float32))
+        data[pos] += shift.data
         m = self.matrix
         return sp.csr_matrix((data, m.indices, m.indptr), shape=m.shape, copy=False), diag
 
@@ -678,7 +690,7 @@ def _make_level(a: sp.csr_matrix, diag: np.ndarray | None = None,
     if not fine and a.shape[0] > 1:
         rho, vector = _jacobi_radius(a, safe, steps, start)
         omega *= min(1.0, 2.0 / (1.1 * rho))
-    return _Level(a, (omega / safe).astype(np.float32)[:, None], omega), vector
+    return _Level(a, (omega / safe)[:, None], omega), vector
 
 
 def _jacobi_radius(a: sp.csr_matrix, diag: np.ndarray, steps: int = 15,
@@ -691,7 +703,7 @@ def _jacobi_radius(a: sp.csr_matrix, diag: np.ndarray, steps: int = 15,
     for _ in range(steps):  # the compiled product: 4 scipy mat-vecs were ~4 ms at 240k
         w = block_product(a, v) * inv_diag
         rho = _norm(w.ravel()) / max(_norm(v.ravel()), 1e-300)
-        v = w / np.float32(max(_norm(w.ravel()), 1e-300))
+        v = w / max(_norm(w.ravel()), 1e-300)
     return rho, v.ravel().astype(np.float64)
 
 
@@ -706,7 +718,7 @@ def v_cycle(levels: list[_Level], coarsest: np.ndarray, b: np.ndarray,
             sweeps: int = 1) -> np.ndarray:
     """One symmetric V(sweeps, sweeps) cycle with damped Jacobi on an (n, C) block."""
     dtype = b.dtype
-    rhs = [np.ascontiguousarray(b, dtype=np.float32)]
+    rhs = [np.ascontiguousarray(b, dtype=levels[0].a.dtype)]
     xs: list[np.ndarray] = []
     for lev in levels[:-1]:
         x = lev.scaled_inv_diag * rhs[-1]  # the first sweep from 0 needs no product
@@ -720,7 +732,7 @@ def v_cycle(levels: list[_Level], coarsest: np.ndarray, b: np.ndarray,
         for _ in range(sweeps):
             x_l += lev.scaled_inv_diag * (b_l - block_product(lev.a, x_l))
         x = x_l
-    return x.astype(dtype)
+    return x.astype(dtype, copy=False)
 
 
 def hybrid_cycle(levels: list[_Level], coarsest: np.ndarray, b: np.ndarray,
@@ -738,9 +750,9 @@ def hybrid_cycle_and_dot(levels: list[_Level], coarsest: np.ndarray, b: np.ndarr
     """``hybrid_cycle`` (in b's type) and ``b^T z`` per column, which CG needs next:
     the Jacobi term, the prolongation and the dot product share one pass."""
     if len(levels) == 1:
-        z = (coarsest @ np.ascontiguousarray(b, dtype=np.float32)).astype(b.dtype)
+        z = (coarsest @ b).astype(b.dtype, copy=False)
         return z, np.einsum("ij,ij->j", b, z)
     fine = levels[0]
     coarse = v_cycle(levels[1:], coarsest,
-                     block_product(fine.r, np.ascontiguousarray(b, dtype=np.float32)), sweeps)
+                     block_product(fine.r, np.ascontiguousarray(b)), sweeps)
     return jacobi_plus_product(fine.p, coarse, fine.scaled_inv_diag, b)

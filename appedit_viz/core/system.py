@@ -21,17 +21,28 @@ from appedit_viz.core.graph import AppearanceGraph
 class InfluenceSystem:
     """A u_c = w_c for every constraint c, restricted to the painted components.
 
-    ``matrix`` is assembled on first use only: the cached multigrid path
-    solves on the full Laplacian and never needs it.
+    ``matrix`` and ``rhs`` are assembled on first use only: the cached
+    multigrid path solves on the full Laplacian in its own order and needs
+    neither (an (N, C) block and a position map are ~5 ms of a stroke at 240k).
     """
 
     laplacian: sp.csr_matrix  # (N, N) L of the whole graph
     painted: np.ndarray  # (N,) bool, w_i = 1
-    rhs: np.ndarray  # (M, C) indicator of each constraint's samples
+    constraint_samples: tuple[np.ndarray, ...]  # int64 sample indices of each constraint
     kept: np.ndarray  # sample indices in the system, ascending
     n_samples: int
     unconstrained_components: np.ndarray  # labels of components without paint
     unconstrained_samples: int
+
+    @cached_property
+    def rhs(self) -> np.ndarray:
+        """(M, C) indicator of each constraint's samples, rows in ``kept`` order."""
+        position = np.full(self.n_samples, -1, dtype=np.int64)
+        position[self.kept] = np.arange(len(self.kept))
+        rhs = np.zeros((len(self.kept), len(self.constraint_samples)))
+        for c, s in enumerate(self.constraint_samples):
+            rhs[position[s], c] = 1.0
+        return rhs
 
     @cached_property
     def matrix(self) -> sp.csr_matrix:
@@ -43,7 +54,7 @@ class InfluenceSystem:
 
     @property
     def n_constraints(self) -> int:
-        return int(self.rhs.shape[1])
+        return len(self.constraint_samples)
 
     def scatter(self, solution: np.ndarray, dtype=np.float64) -> np.ndarray:
         """(M, C) solution -> (C, N) influence over all samples, 0 outside."""
@@ -84,25 +95,22 @@ def build_system(
     constraint_samples: Sequence[np.ndarray],
     laplacian: sp.csr_matrix | None = None,
 ) -> InfluenceSystem:
-    """Assemble A and the right-hand sides; ``laplacian`` may be passed in cached."""
+    """The system for these constraints (A and the right-hand sides are assembled when
+    first used); ``laplacian`` may be passed in cached."""
     n = graph.n_samples
     check_disjoint(constraint_samples, n)
     if not constraint_samples:
         raise ValueError("at least one constraint is needed")
+    samples = tuple(np.asarray(s, dtype=np.int64) for s in constraint_samples)
     painted = np.zeros(n, dtype=bool)
-    for s in constraint_samples:
-        painted[np.asarray(s, dtype=np.int64)] = True
+    for s in samples:
+        painted[s] = True
     unconstrained = unconstrained_components(graph, painted)
-    kept = np.flatnonzero(~np.isin(graph.components, unconstrained))
-
-    lap = graph.laplacian() if laplacian is None else laplacian
-    position = np.full(n, -1, dtype=np.int64)
-    position[kept] = np.arange(len(kept))
-    rhs = np.zeros((len(kept), len(constraint_samples)))
-    for c, s in enumerate(constraint_samples):
-        rhs[position[np.asarray(s, dtype=np.int64)], c] = 1.0
+    kept = (np.flatnonzero(~np.isin(graph.components, unconstrained)) if len(unconstrained)
+            else np.arange(n))
     return InfluenceSystem(
-        laplacian=lap, painted=painted, rhs=rhs, kept=kept, n_samples=n,
+        laplacian=graph.laplacian() if laplacian is None else laplacian, painted=painted,
+        constraint_samples=samples, kept=kept, n_samples=n,
         unconstrained_components=unconstrained,
         unconstrained_samples=int(n - len(kept)),
     )

@@ -115,7 +115,7 @@ def _paint(n, strokes):
 
 @pytest.mark.parametrize("cycle", ["hybrid", "v"])
 def test_each_cycle_is_a_symmetric_positive_preconditioner_and_solves(case, strokes, cycle):
-    """CG needs M symmetric positive definite: u.Mv = v.Mu and v.Mv > 0 (float32 cycle)."""
+    """CG needs M symmetric positive definite: u.Mv = v.Mu and v.Mv > 0."""
     lap = Propagator(case.dataset, case.model).graph().laplacian()
     mg = LaplacianMultigrid(lap, max_coarse=50, cycle=cycle)
     assert len(mg.prolongators) >= 2  # hybrid: additive fine level over a real V-cycle
@@ -127,7 +127,7 @@ def test_each_cycle_is_a_symmetric_positive_preconditioner_and_solves(case, stro
     mu, mv = apply(levels, coarsest, u), apply(levels, coarsest, v)
     assert mu.dtype == np.float64 and mu.shape == u.shape
     uv, vu = np.einsum("ij,ij->j", u, mv), np.einsum("ij,ij->j", v, mu)
-    np.testing.assert_allclose(uv, vu, rtol=1e-4)
+    np.testing.assert_allclose(uv, vu, rtol=1e-10)
     assert np.all(np.einsum("ij,ij->j", v, mv) > 0)
     r = mg.solve(paint, rhs, tol=1e-10)
     assert r.converged and np.all(r.residuals <= 1e-10)
@@ -147,6 +147,12 @@ def test_corrected_start_is_nearer_the_new_solution_and_leaves_the_result_unchan
     fine, levels, coarsest = mg.prepare(paint)
     b, x0, want = mg.to_order(rhs), mg.to_order(old.T), mg.to_order(exact.T)
     x = corrected_start(fine, levels, coarsest, b, x0)
+    w, w_old = (mg.to_order(_paint(lap.shape[0], s)[0][:, None])[:, 0] for s in (more, strokes))
+    support = np.union1d(np.flatnonzero(w), np.flatnonzero(w != w_old))
+    assert len(support) < 0.2 * len(w)
+    # the residual of an exact old solution vanishes off the support: the same start
+    np.testing.assert_allclose(corrected_start(fine, levels, coarsest, b, x0, support=support),
+                               x, atol=1e-9)
 
     def energy(e):
         return np.einsum("ij,ij->j", e, fine @ e)
@@ -171,7 +177,9 @@ def test_warm_start_by_label_derives_the_exact_residual_without_a_product(case, 
     more = bench.added_stroke(case, strokes, np.clip(first.solution.T, 0, 1))
     paint2, rhs2 = _paint(lap.shape[0], [more[2], strokes[1][:5], more[0]])  # b became "new"
     w, b = mg.to_order(paint2[:, None])[:, 0], mg.to_order(rhs2)
-    x0, residual = mg._warm_start(["c", "new", "a"], w, b)
+    x0, residual, changed = mg._warm_start(["c", "new", "a"], w, b)
+    w_first = mg.to_order(_paint(lap.shape[0], strokes)[0][:, None])[:, 0]
+    np.testing.assert_array_equal(changed, np.flatnonzero(w != w_first))
     last = mg.to_order(first.solution)
     np.testing.assert_array_equal(x0[:, 0], last[:, 2])
     np.testing.assert_array_equal(x0[:, 1], 0.0)
@@ -184,7 +192,7 @@ def test_warm_start_by_label_derives_the_exact_residual_without_a_product(case, 
     want = mg.to_order(cold.solution)[:, [0, 2]]  # matched columns start near their answer
     assert np.all(np.linalg.norm(x0[:, [0, 2]] - want, axis=0)
                   < 0.3 * np.linalg.norm(want, axis=0))
-    assert mg._warm_start(["other"], w, b) == (None, None)  # nothing in common: cold
+    assert mg._warm_start(["other"], w, b) == (None, None, None)  # nothing in common: cold
 
 
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])
