@@ -243,6 +243,7 @@ def _cg_step_some(matrix, x, r, p, rz, a) -> np.ndarray:
 JACOBI_OMEGA = 2.0 / 3.0  # damping of the smoother (Gershgorin: rho(D^-1 A) <= 2 at level 0)
 ADDITIVE_OMEGA = 0.4  # fine-level Jacobi weight of the hybrid cycle (best of 0.3-0.8 at 240k)
 CYCLES = ("hybrid", "v")
+L1_OMEGA = 4.0 / 3.0  # coarse levels' l1-Jacobi weight (< 2): 2/3 Jacobi where D_l1 = 2 D
 
 
 @dataclass
@@ -302,7 +303,6 @@ class LaplacianMultigrid:
         self._restrictors = [p.T.tocsr() for p in self.prolongators]
         self._lap_diag = lap.diagonal()
         self._inverse = np.argsort(self.perm)
-        self._radius_vectors: dict[int, np.ndarray] = {}  # power-iteration starts, per level
         self._coarse = [_CoarseBase(lap) for lap in self.coarse_laplacians]
         self._fine_data: np.ndarray | None = None  # values of the reused fine operator
         self._fine_paint: np.ndarray | None = None  # and the paint they hold
@@ -353,7 +353,7 @@ class LaplacianMultigrid:
                  ) -> tuple[sp.csr_matrix, list[_Level], np.ndarray]:
         fine = self._operator(w, reuse)
         omega = ADDITIVE_OMEGA if self.cycle == "hybrid" else JACOBI_OMEGA
-        levels = [_make_level(fine, self._lap_diag + w, omega)[0]]
+        levels = [_make_level(fine, self._lap_diag + w, omega)]
         rows = np.flatnonzero(w) if painted is None else painted
         p_rows = self.prolongators[0][rows] if self.prolongators else None
         shift = None
@@ -363,20 +363,8 @@ class LaplacianMultigrid:
             else:
                 shift = (self._restrictors[i] @ shift @ self.prolongators[i]).tocsr()
             levels[-1].p, levels[-1].r = self.prolongators[i], self._restrictors[i]
-            levels.append(self._coarse_level(i + 1, *self._coarse[i].plus(shift)))
+            levels.append(_l1_level(*self._coarse[i].plus(shift)))
         return fine, levels, coarse_inverse(levels[-1].a.toarray())
-
-    def _coarse_level(self, index: int, a: sp.csr_matrix, diag: np.ndarray) -> _Level:
-        """A coarse level whose smoother damping comes from a power iteration
-        started at the previous stroke's vector: a stroke changes the coarse
-        operators only near its aggregates, so 4 steps do what 15 random-start
-        steps did (those were ~25 ms of a ~100 ms stroke set-up at 240k)."""
-        start = self._radius_vectors.get(index)
-        level, vector = _make_level(a, diag, start=start, steps=15 if start is None else 4,
-                                    fine=False)
-        if vector is not None:
-            self._radius_vectors[index] = vector
-        return level
 
     def to_order(self, x: np.ndarray) -> np.ndarray:
         """Rows of ``x`` (samples in the caller's order) in the solver's (RCM) order."""
@@ -585,37 +573,34 @@ def coarse_inverse(dense: np.ndarray) -> np.ndarray:
 
 
 class _CoarseBase:
-    """A coarse Laplacian ``P^T L P`` kept with its diagonal and sorted positions, so
-    that a stroke's ``P^T L P + S`` (S: the paint's Galerkin term, a few aggregates)
-    is a copy of the values plus S written at its positions, instead of a
-    sparse sum, a conversion and a diagonal extraction (~4 ms at 240k)."""
+    """A coarse Laplacian ``P^T L P`` kept with its sorted positions and l1 row sums,
+    so that a stroke's ``P^T L P + S`` (S: the paint's Galerkin term, a few
+    aggregates) is a copy of the values plus S written at its positions, instead
+    of a sparse sum and a conversion (~4 ms at 240k)."""
 
     def __init__(self, lap: sp.csr_matrix):
         lap = lap.tocsr()
         lap.sort_indices()
         self.matrix = lap
-        self.diag = lap.diagonal()
+        self.l1 = np.asarray(abs(lap).sum(axis=1)).ravel()  # sum_j |a_ij| per row
         rows = np.repeat(np.arange(lap.shape[0], dtype=np.int64), np.diff(lap.indptr))
         self.keys = rows * lap.shape[1] + lap.indices  # sorted: rows, then sorted columns
 
     def plus(self, shift: sp.csr_matrix) -> tuple[sp.csr_matrix, np.ndarray]:
-        """``lap + shift`` and its diagonal."""
+        """``lap + shift`` and a bound of its l1 row sums: the sum of the terms' (a
+        larger l1 diagonal still keeps rho(D_l1^-1 A) <= 1)."""
         shift = sp.csr_matrix(shift)
         shift.sum_duplicates()  # (a no-op on a product's result) so positions are unique
         shift = shift.tocoo()
         keys = shift.row.astype(np.int64) * self.matrix.shape[1] + shift.col
-        pos = np.searchsorted(self.keys, keys)
-        pos = np.minimum(pos, len(self.keys) - 1)
-        diag = self.diag.copy()
-        on_diag = shift.row == shift.col
-        diag[shift.row[on_diag]] += shift.data[on_diag]
+        pos = np.minimum(np.searchsorted(self.keys, keys), len(self.keys) - 1)
+        l1 = self.l1 + np.bincount(shift.row, np.abs(shift.data), minlength=len(self.l1))
         if not np.array_equal(self.keys[pos], keys):  # an entry outside L's pattern
-            total = (self.matrix + shift).tocsr()
-            return total, diag
+            return (self.matrix + shift).tocsr(), l1
         data = self.matrix.data.copy()
         data[pos] += shift.data
         m = self.matrix
-        return sp.csr_matrix((data, m.indices, m.indptr), shape=m.shape, copy=False), diag
+        return sp.csr_matrix((data, m.indices, m.indptr), shape=m.shape, copy=False), l1
 
 
 def _diagonal_positions(matrix: sp.csr_matrix) -> np.ndarray:
@@ -672,25 +657,22 @@ def smoothed_aggregation(lap: sp.csr_matrix, max_coarse: int
     return prolongators, laplacians
 
 
-def _make_level(a: sp.csr_matrix, diag: np.ndarray | None = None,
-                omega: float = JACOBI_OMEGA, start: np.ndarray | None = None,
-                steps: int = 15, fine: bool | None = None) -> tuple[_Level, np.ndarray | None]:
-    """Damped Jacobi for ``a`` (``diag``: its diagonal, if known); ``fine`` (default:
-    ``diag`` given) means the fine level, where ``rho(D^-1 A) <= 2``.
+def _make_level(a: sp.csr_matrix, diag: np.ndarray, omega: float) -> _Level:
+    """The fine level, damped Jacobi: there ``rho(D^-1 A) <= 2`` (Gershgorin), so
+    any ``omega < 1`` keeps the cycle positive definite."""
+    return _Level(a, (omega / np.where(diag > 0, diag, 1.0))[:, None], omega)
 
-    Coarse Galerkin operators need not be diagonally dominant, so there
-    ``rho(D^-1 A)`` is estimated (a few power steps on the small matrix, from
-    ``start`` if given) and the damping reduced if it exceeds 2, keeping the
-    V-cycle positive definite. Returns the level and the power vector.
+
+def _l1_level(a: sp.csr_matrix, l1: np.ndarray) -> _Level:
+    """A coarse level smoothed by l1-Jacobi, ``omega / sum_j |a_ij|``.
+
+    Coarse Galerkin operators need not be diagonally dominant, so plain Jacobi
+    needs an estimate of rho(D^-1 A) (a power iteration per stroke, ~10 ms at
+    240k); for any SPD matrix rho(D_l1^-1 A) <= 1, so omega < 2 is safe without
+    one. Errors after each CG iteration matched the power-iteration damping
+    within 0.005 at 65k, 240k (dove and the stand-in), for 1.33 <= omega <= 1.8.
     """
-    fine = diag is not None if fine is None else fine
-    diag = (a.diagonal() if diag is None else diag).astype(np.float64)
-    safe = np.where(diag > 0, diag, 1.0)
-    vector = None
-    if not fine and a.shape[0] > 1:
-        rho, vector = _jacobi_radius(a, safe, steps, start)
-        omega *= min(1.0, 2.0 / (1.1 * rho))
-    return _Level(a, (omega / safe)[:, None], omega), vector
+    return _Level(a, (L1_OMEGA / np.where(l1 > 0, l1, 1.0))[:, None], L1_OMEGA)
 
 
 def _jacobi_radius(a: sp.csr_matrix, diag: np.ndarray, steps: int = 15,

@@ -134,6 +134,21 @@ def test_each_cycle_is_a_symmetric_positive_preconditioner_and_solves(case, stro
     np.testing.assert_allclose(r.solution.T, direct(lap, strokes), atol=1e-7)
 
 
+def test_coarse_smoothers_are_bounded_without_an_eigenvalue_estimate(case, strokes):
+    """l1-Jacobi on every coarse level of a painted hierarchy: the smoothed operator
+    ``omega D_l1^-1 A`` has spectral radius below 2 (the smoother converges), with
+    rho(D_l1^-1 A) <= 1 as the bound promises."""
+    lap = Propagator(case.dataset, case.model).graph().laplacian()
+    mg = LaplacianMultigrid(lap, max_coarse=50)
+    paint, _ = _paint(lap.shape[0], strokes)
+    _, levels, _ = mg.prepare(paint * 3.0)  # strong paint: Galerkin terms dominate
+    for level in levels[1:-1]:
+        a = level.a.toarray()
+        scale = np.sqrt(level.scaled_inv_diag[:, 0])
+        rho = np.linalg.eigvalsh(scale[:, None] * a * scale[None, :]).max()
+        assert 0.5 * level.omega < rho <= level.omega * (1 + 1e-12) < 2.0
+
+
 def test_corrected_start_is_nearer_the_new_solution_and_leaves_the_result_unchanged(
         case, strokes):
     """After a new dab, the coarse-corrected warm start is closer (max and A-norm) to the
