@@ -647,7 +647,7 @@ def smoothed_aggregation(lap: sp.csr_matrix, max_coarse: int
             break
         tentative, candidates = fit_candidates(aggregates, candidates)
         inv_diag = 1.0 / (diag + shift)
-        rho, _ = _jacobi_radius(shifted, diag + shift)
+        rho = _jacobi_radius(shifted, diag + shift)
         smoother = sp.diags(SMOOTHING_OMEGA / rho * inv_diag) @ shifted
         p = (tentative - smoother @ tentative).tocsr()
         p.sort_indices()
@@ -675,19 +675,16 @@ def _l1_level(a: sp.csr_matrix, l1: np.ndarray) -> _Level:
     return _Level(a, (L1_OMEGA / np.where(l1 > 0, l1, 1.0))[:, None], L1_OMEGA)
 
 
-def _jacobi_radius(a: sp.csr_matrix, diag: np.ndarray, steps: int = 15,
-                   start: np.ndarray | None = None) -> tuple[float, np.ndarray]:
-    """Power-iteration estimate of the spectral radius of ``D^-1 A``, and its vector."""
-    if start is None or len(start) != a.shape[0]:
-        start = np.random.default_rng(0).random(a.shape[0]) + 0.5
-    v, rho = np.asarray(start, dtype=a.dtype)[:, None], 0.0
-    inv_diag = (1.0 / diag).astype(a.dtype)[:, None]
-    for _ in range(steps):  # the compiled product: 4 scipy mat-vecs were ~4 ms at 240k
+def _jacobi_radius(a: sp.csr_matrix, diag: np.ndarray, steps: int = 15) -> float:
+    """Power-iteration estimate of the spectral radius of ``D^-1 A`` (set-up only)."""
+    v = (np.random.default_rng(0).random(a.shape[0]) + 0.5)[:, None]
+    inv_diag = (1.0 / diag)[:, None]
+    rho = 0.0
+    for _ in range(steps):
         w = block_product(a, v) * inv_diag
         rho = _norm(w.ravel()) / max(_norm(v.ravel()), 1e-300)
         v = w / max(_norm(w.ravel()), 1e-300)
-    return rho, v.ravel().astype(np.float64)
-
+    return rho
 
 
 def _norm(v: np.ndarray) -> float:
