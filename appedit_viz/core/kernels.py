@@ -32,8 +32,6 @@ def compiled():
     if _KERNELS is None:
         from appedit_viz.core import _jit
 
-        tiny = sp.identity(2, format="csr")
-        _jit.spmm(tiny.indptr, tiny.indices, tiny.data, np.ones((2, 1)), np.zeros((2, 1)), False)
         block, column = np.zeros((2, 1)), np.zeros(1)
         _jit.cg_update(block, block.copy(), block.copy(), block.copy(), column)
         _jit.new_direction(block, block.copy(), column)

@@ -67,8 +67,9 @@ class InfluenceSystem:
         return np.ascontiguousarray(np.asarray(influence, dtype=np.float64)[:, self.kept].T)
 
 
-def check_disjoint(constraint_samples: Sequence[np.ndarray], n_samples: int) -> None:
-    """Each sample index in range and in at most one constraint."""
+def check_disjoint(constraint_samples: Sequence[np.ndarray], n_samples: int) -> np.ndarray:
+    """Each sample index in range and in at most one constraint; returns each
+    sample's constraint (-1: none)."""
     seen = np.full(n_samples, -1, dtype=np.int64)
     for c, s in enumerate(constraint_samples):
         s = np.asarray(s, dtype=np.int64)
@@ -79,6 +80,7 @@ def check_disjoint(constraint_samples: Sequence[np.ndarray], n_samples: int) -> 
             i = int(s[np.argmax(clash)])
             raise ValueError(f"sample {i} is in constraints {seen[i]} and {c}")
         seen[s] = c
+    return seen
 
 
 def unconstrained_components(graph: AppearanceGraph, painted: np.ndarray) -> np.ndarray:
@@ -98,13 +100,10 @@ def build_system(
     """The system for these constraints (A and the right-hand sides are assembled when
     first used); ``laplacian`` may be passed in cached."""
     n = graph.n_samples
-    check_disjoint(constraint_samples, n)
     if not constraint_samples:
         raise ValueError("at least one constraint is needed")
     samples = tuple(np.asarray(s, dtype=np.int64) for s in constraint_samples)
-    painted = np.zeros(n, dtype=bool)
-    for s in samples:
-        painted[s] = True
+    painted = check_disjoint(samples, n) >= 0
     unconstrained = unconstrained_components(graph, painted)
     kept = (np.flatnonzero(~np.isin(graph.components, unconstrained)) if len(unconstrained)
             else np.arange(n))
