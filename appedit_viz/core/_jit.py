@@ -7,7 +7,7 @@ Imported lazily by ``kernels.compiled()``: importing numba costs ~0.4 s.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, uint64
 
 
 @njit(cache=True, nogil=True)
@@ -34,30 +34,35 @@ def new_direction(p, z, beta):  # p = z + beta p, in place
 # Each walks a row's entries in pairs into two sets of sums: one set is a chain
 # of dependent additions per entry, bound by the adder's latency rather than by
 # memory (about 10-20 % of a product at 240k, more on long coarse rows; measured).
+# Every index is unsigned: numba guards a signed index against negative values
+# (Python's wraparound), and the guards took 25-45 % of a product (240k x 3:
+# 16-30 -> 12-17 ms in one thread, three alternating runs, measured).
 @njit(cache=True, nogil=True)
 def pass4(indptr, indices, data, x, out, q, accumulate):
+    one, two = uint64(1), uint64(2)
+    c0, c1, c2, c3 = uint64(q), uint64(q + 1), uint64(q + 2), uint64(q + 3)
     for i in range(out.shape[0]):
         a0 = a1 = a2 = a3 = 0.0
         b0 = b1 = b2 = b3 = 0.0
-        k, hi = indptr[i], indptr[i + 1]
-        while k + 1 < hi:
-            j, v = indices[k], data[k]
-            a0 += v * x[j, q]
-            a1 += v * x[j, q + 1]
-            a2 += v * x[j, q + 2]
-            a3 += v * x[j, q + 3]
-            j, v = indices[k + 1], data[k + 1]
-            b0 += v * x[j, q]
-            b1 += v * x[j, q + 1]
-            b2 += v * x[j, q + 2]
-            b3 += v * x[j, q + 3]
-            k += 2
+        k, hi = uint64(indptr[i]), uint64(indptr[i + 1])
+        while k + one < hi:
+            j, v = uint64(indices[k]), data[k]
+            a0 += v * x[j, c0]
+            a1 += v * x[j, c1]
+            a2 += v * x[j, c2]
+            a3 += v * x[j, c3]
+            j, v = uint64(indices[k + one]), data[k + one]
+            b0 += v * x[j, c0]
+            b1 += v * x[j, c1]
+            b2 += v * x[j, c2]
+            b3 += v * x[j, c3]
+            k += two
         if k < hi:
-            j, v = indices[k], data[k]
-            a0 += v * x[j, q]
-            a1 += v * x[j, q + 1]
-            a2 += v * x[j, q + 2]
-            a3 += v * x[j, q + 3]
+            j, v = uint64(indices[k]), data[k]
+            a0 += v * x[j, c0]
+            a1 += v * x[j, c1]
+            a2 += v * x[j, c2]
+            a3 += v * x[j, c3]
         a0, a1, a2, a3 = a0 + b0, a1 + b1, a2 + b2, a3 + b3
         if accumulate:
             a0 += out[i, q]
@@ -69,25 +74,27 @@ def pass4(indptr, indices, data, x, out, q, accumulate):
 
 @njit(cache=True, nogil=True)
 def pass3(indptr, indices, data, x, out, q, accumulate):
+    one, two = uint64(1), uint64(2)
+    c0, c1, c2 = uint64(q), uint64(q + 1), uint64(q + 2)
     for i in range(out.shape[0]):
         a0 = a1 = a2 = 0.0
         b0 = b1 = b2 = 0.0
-        k, hi = indptr[i], indptr[i + 1]
-        while k + 1 < hi:
-            j, v = indices[k], data[k]
-            a0 += v * x[j, q]
-            a1 += v * x[j, q + 1]
-            a2 += v * x[j, q + 2]
-            j, v = indices[k + 1], data[k + 1]
-            b0 += v * x[j, q]
-            b1 += v * x[j, q + 1]
-            b2 += v * x[j, q + 2]
-            k += 2
+        k, hi = uint64(indptr[i]), uint64(indptr[i + 1])
+        while k + one < hi:
+            j, v = uint64(indices[k]), data[k]
+            a0 += v * x[j, c0]
+            a1 += v * x[j, c1]
+            a2 += v * x[j, c2]
+            j, v = uint64(indices[k + one]), data[k + one]
+            b0 += v * x[j, c0]
+            b1 += v * x[j, c1]
+            b2 += v * x[j, c2]
+            k += two
         if k < hi:
-            j, v = indices[k], data[k]
-            a0 += v * x[j, q]
-            a1 += v * x[j, q + 1]
-            a2 += v * x[j, q + 2]
+            j, v = uint64(indices[k]), data[k]
+            a0 += v * x[j, c0]
+            a1 += v * x[j, c1]
+            a2 += v * x[j, c2]
         a0, a1, a2 = a0 + b0, a1 + b1, a2 + b2
         if accumulate:
             a0 += out[i, q]
@@ -98,21 +105,23 @@ def pass3(indptr, indices, data, x, out, q, accumulate):
 
 @njit(cache=True, nogil=True)
 def pass2(indptr, indices, data, x, out, q, accumulate):
+    one, two = uint64(1), uint64(2)
+    c0, c1 = uint64(q), uint64(q + 1)
     for i in range(out.shape[0]):
         a0 = a1 = b0 = b1 = 0.0
-        k, hi = indptr[i], indptr[i + 1]
-        while k + 1 < hi:
-            j, v = indices[k], data[k]
-            a0 += v * x[j, q]
-            a1 += v * x[j, q + 1]
-            j, v = indices[k + 1], data[k + 1]
-            b0 += v * x[j, q]
-            b1 += v * x[j, q + 1]
-            k += 2
+        k, hi = uint64(indptr[i]), uint64(indptr[i + 1])
+        while k + one < hi:
+            j, v = uint64(indices[k]), data[k]
+            a0 += v * x[j, c0]
+            a1 += v * x[j, c1]
+            j, v = uint64(indices[k + one]), data[k + one]
+            b0 += v * x[j, c0]
+            b1 += v * x[j, c1]
+            k += two
         if k < hi:
-            j, v = indices[k], data[k]
-            a0 += v * x[j, q]
-            a1 += v * x[j, q + 1]
+            j, v = uint64(indices[k]), data[k]
+            a0 += v * x[j, c0]
+            a1 += v * x[j, c1]
         a0, a1 = a0 + b0, a1 + b1
         if accumulate:
             a0 += out[i, q]
@@ -122,15 +131,17 @@ def pass2(indptr, indices, data, x, out, q, accumulate):
 
 @njit(cache=True, nogil=True)
 def pass1(indptr, indices, data, x, out, q, accumulate):
+    one, two = uint64(1), uint64(2)
+    c0 = uint64(q)
     for i in range(out.shape[0]):
         a0 = b0 = 0.0
-        k, hi = indptr[i], indptr[i + 1]
-        while k + 1 < hi:
-            a0 += data[k] * x[indices[k], q]
-            b0 += data[k + 1] * x[indices[k + 1], q]
-            k += 2
+        k, hi = uint64(indptr[i]), uint64(indptr[i + 1])
+        while k + one < hi:
+            a0 += data[k] * x[uint64(indices[k]), c0]
+            b0 += data[k + one] * x[uint64(indices[k + one]), c0]
+            k += two
         if k < hi:
-            a0 += data[k] * x[indices[k], q]
+            a0 += data[k] * x[uint64(indices[k]), c0]
         a0 += b0
         out[i, q] = a0 + out[i, q] if accumulate else a0
 
@@ -211,6 +222,6 @@ def spmm_sweep(indptr, indices, data, x, own, b, weight, out):
 @njit(cache=True, nogil=True)
 def gather_rows(x, index, out):  # out[i] = x[index[i]]
     for i in range(out.shape[0]):
-        j = index[i]
+        j = uint64(index[i])
         for q in range(out.shape[1]):
             out[i, q] = x[j, q]
