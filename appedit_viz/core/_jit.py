@@ -9,8 +9,13 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, uint64
 
+# Fused multiply-adds only (no reassociation, nor assumptions about NaN and
+# infinity): each a*b + c is rounded once. 240k x 3 product in one thread:
+# 12.1 -> 10.3 ms (medians of 21, alternating, measured).
+CONTRACT = {"contract"}
 
-@njit(cache=True, nogil=True)
+
+@njit(cache=True, nogil=True, fastmath=CONTRACT)
 def cg_update(x, r, p, ap, step):  # x += step p; r -= step ap; returns |r|^2
     out = np.zeros(x.shape[1])
     for i in range(x.shape[0]):
@@ -22,7 +27,7 @@ def cg_update(x, r, p, ap, step):  # x += step p; r -= step ap; returns |r|^2
     return out
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, fastmath=CONTRACT)
 def new_direction(p, z, beta):  # p = z + beta p, in place
     for i in range(p.shape[0]):
         for q in range(p.shape[1]):
@@ -37,7 +42,7 @@ def new_direction(p, z, beta):  # p = z + beta p, in place
 # Every index is unsigned: numba guards a signed index against negative values
 # (Python's wraparound), and the guards took 25-45 % of a product (240k x 3:
 # 16-30 -> 12-17 ms in one thread, three alternating runs, measured).
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, fastmath=CONTRACT)
 def pass4(indptr, indices, data, x, out, q, accumulate):
     one, two = uint64(1), uint64(2)
     c0, c1, c2, c3 = uint64(q), uint64(q + 1), uint64(q + 2), uint64(q + 3)
@@ -72,7 +77,7 @@ def pass4(indptr, indices, data, x, out, q, accumulate):
         out[i, q], out[i, q + 1], out[i, q + 2], out[i, q + 3] = a0, a1, a2, a3
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, fastmath=CONTRACT)
 def pass3(indptr, indices, data, x, out, q, accumulate):
     one, two = uint64(1), uint64(2)
     c0, c1, c2 = uint64(q), uint64(q + 1), uint64(q + 2)
@@ -103,7 +108,7 @@ def pass3(indptr, indices, data, x, out, q, accumulate):
         out[i, q], out[i, q + 1], out[i, q + 2] = a0, a1, a2
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, fastmath=CONTRACT)
 def pass2(indptr, indices, data, x, out, q, accumulate):
     one, two = uint64(1), uint64(2)
     c0, c1 = uint64(q), uint64(q + 1)
@@ -129,7 +134,7 @@ def pass2(indptr, indices, data, x, out, q, accumulate):
         out[i, q], out[i, q + 1] = a0, a1
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, fastmath=CONTRACT)
 def pass1(indptr, indices, data, x, out, q, accumulate):
     one, two = uint64(1), uint64(2)
     c0 = uint64(q)
@@ -146,7 +151,7 @@ def pass1(indptr, indices, data, x, out, q, accumulate):
         out[i, q] = a0 + out[i, q] if accumulate else a0
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, fastmath=CONTRACT)
 def spmm(indptr, indices, data, x, out, accumulate):  # out (+)= M @ x
     c = out.shape[1]
     for q in range(0, c, 4):
@@ -167,7 +172,7 @@ def spmm(indptr, indices, data, x, out, accumulate):  # out (+)= M @ x
 CHUNK = 256
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, fastmath=CONTRACT)
 def spmm_dot(indptr, indices, data, x, out, own, dots):  # out = M x; dots += own . out
     n, c = out.shape
     for lo in range(0, n, CHUNK):
@@ -178,7 +183,7 @@ def spmm_dot(indptr, indices, data, x, out, own, dots):  # out = M x; dots += ow
                 dots[q] += own[i, q] * out[i, q]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, fastmath=CONTRACT)
 def spmm_jacobi_dot(indptr, indices, data, y, out, scale, r, dots):
     # out = scale r + M y (scale: (n, 1)); dots += r . out
     n, c = out.shape
@@ -193,7 +198,7 @@ def spmm_jacobi_dot(indptr, indices, data, y, out, scale, r, dots):
                 dots[q] += r[i, q] * v
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, fastmath=CONTRACT)
 def spmm_residual(indptr, indices, data, x, b, out, dots):  # out = b - M x; dots += out^2
     n, c = out.shape
     for lo in range(0, n, CHUNK):
@@ -206,7 +211,7 @@ def spmm_residual(indptr, indices, data, x, b, out, dots):  # out = b - M x; dot
                 dots[q] += v * v
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, fastmath=CONTRACT)
 def spmm_sweep(indptr, indices, data, x, own, b, weight, out):
     # out = own + weight (b - M x) (own: x's rows of out's rows; weight: (n, 1))
     n, c = out.shape
@@ -219,7 +224,7 @@ def spmm_sweep(indptr, indices, data, x, own, b, weight, out):
                 out[i, q] = own[i, q] + s * (b[i, q] - out[i, q])
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, fastmath=CONTRACT)
 def gather_rows(x, index, out):  # out[i] = x[index[i]]
     for i in range(out.shape[0]):
         j = uint64(index[i])
