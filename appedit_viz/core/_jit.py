@@ -28,6 +28,13 @@ def cg_update(x, r, p, ap, step):  # x += step p; r -= step ap; returns |r|^2
 
 
 @njit(cache=True, nogil=True, fastmath=CONTRACT)
+def column_dots(a, b, out):  # out[q] += sum_i a[i, q] b[i, q]
+    for i in range(a.shape[0]):
+        for q in range(a.shape[1]):
+            out[q] += a[i, q] * b[i, q]
+
+
+@njit(cache=True, nogil=True, fastmath=CONTRACT)
 def new_direction(p, z, beta):  # p = z + beta p, in place
     for i in range(p.shape[0]):
         for q in range(p.shape[1]):

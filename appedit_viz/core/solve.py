@@ -47,6 +47,7 @@ from appedit_viz.core.kernels import (
     CompiledOperator,
     block_product,
     cg_update,
+    column_dots,
     compiled,
     gather_rows,
     jacobi_plus_product,
@@ -138,9 +139,9 @@ def _relative(rhs: np.ndarray, product: np.ndarray) -> np.ndarray:
 
 
 def column_norms(x: np.ndarray) -> np.ndarray:
-    """2-norm of each column of an (n, C) block: ``np.linalg.norm(x, axis=0)``
-    reduces across the rows' stride (3.7 ms at 240k x 3, measured); this 1.1 ms."""
-    return np.sqrt(np.einsum("ij,ij->j", x, x))
+    """2-norm of each column of an (n, C) block, by the compiled ``column_dots``
+    (``np.linalg.norm(x, axis=0)`` and ``einsum`` reduce across the rows' stride)."""
+    return np.sqrt(column_dots(x, x))
 
 
 def block_pcg(matrix, rhs, precondition, tol, maxiter, x0, preview, prog, residual=None,
