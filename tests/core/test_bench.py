@@ -297,7 +297,8 @@ def test_fused_kernels_match_numpy_in_one_call_and_in_halves(monkeypatch, column
     np.testing.assert_allclose(rz, (r * zz).sum(axis=0), rtol=1e-10)
     index = rng.permutation(n)[: n - 7]
     np.testing.assert_array_equal(kernels.gather_rows(x, index), x[index])
-    np.testing.assert_allclose(kernels.column_dots(x, r), (x * r).sum(axis=0), rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(kernels.column_dots(x, r), (x * r).sum(axis=0),
+                               rtol=1e-10, atol=1e-10)
 
 
 def test_multigrid_keeps_an_unpainted_component_at_zero():
