@@ -237,3 +237,21 @@ def gather_rows(x, index, out):  # out[i] = x[index[i]]
         j = uint64(index[i])
         for q in range(out.shape[1]):
             out[i, q] = x[j, q]
+
+
+@njit(cache=True, nogil=True)  # no contraction: v * f + o rounds twice, as numpy's steps do
+def scale_offset_clamp(old, factors, factor_of, offsets, offset_of, lows, highs, cols, out):
+    # out[i, cols[t]] = old[i, t] * factors[i, factor_of[t]] + offsets[i, offset_of[t]]
+    # (either term skipped where its index is -1), clamped to [lows[t], highs[t]] only
+    # where the value changed, so unedited samples stay bit-exact
+    for i in range(old.shape[0]):
+        for t in range(old.shape[1]):
+            w = old[i, t]
+            v = w
+            if factor_of[t] >= 0:
+                v = v * factors[i, factor_of[t]]
+            if offset_of[t] >= 0:
+                v = v + offsets[i, offset_of[t]]
+            if v != w:
+                v = min(max(v, lows[t]), highs[t])
+            out[i, cols[t]] = v

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from appedit_viz.core.brdf import BRDFModel
+from appedit_viz.core.kernels import scale_offset_clamp
 
 
 class Operation:
@@ -221,7 +222,7 @@ class EditPlan:
         index = column_index(tuple(cols.tolist()))
         old = params[:, index].copy() if original is None else original
         if set(self.g) <= set(BASE_OPERATIONS):
-            out[:, index] = self._scaled_and_offset(old, u, cols)  # one strided write
+            self._scale_and_offset(old, u, cols, out, index)
             return out
         out[:, index] = old
         for name, op in self.ops.items():
@@ -232,28 +233,36 @@ class EditPlan:
             op.apply(self.model, out, op_cols, e)
         return self._clamp_changed(out, index, old, cols)
 
-    def _scaled_and_offset(self, old: np.ndarray, u: np.ndarray, cols: np.ndarray) -> np.ndarray:
-        """The core operations on the contiguous (N, T) block of touched columns.
+    def _scale_and_offset(self, old: np.ndarray, u: np.ndarray, cols: np.ndarray,
+                          out: np.ndarray, index) -> None:
+        """The core operations on the (N, T) block of touched columns, into ``out``.
 
-        The same arithmetic in the same order as ``Scale``/``Offset.apply``,
-        but each strided pass over the (N, P) array costs about 10 ms at 240k
-        x 122 (a cache miss per row), so the block is edited on its own.
+        The same arithmetic in the same order as ``Scale``/``Offset.apply``: numpy
+        forms the factors ``exp(u^T g)`` and offsets ``u^T g``, then one compiled
+        pass computes ``v * f + o``, clamps what changed and writes ``out``'s
+        columns. numpy made a fresh (N, T) array per step, and their page faults
+        dominated: 240k Ward, 49-78 ms a change (measured).
         """
-        new = old.copy()
         position = np.full(self.model.n_params, -1)
         position[cols] = np.arange(len(cols))
+        terms = []
         for name in BASE_OPERATIONS:
-            if name not in self.g:
-                continue
-            op_cols = np.flatnonzero(self.used[name])
-            e = u.T @ self.g[name][:, op_cols]
-            at = column_index(tuple(position[op_cols].tolist()))
-            if name == "scale":
-                new[:, at] *= np.exp(e)
-            else:
-                new[:, at] += e
-        lows, highs = self.model.lows[cols], self.model.highs[cols]
-        return np.where(new != old, np.clip(new, lows, highs), old)
+            of = np.full(len(cols), -1, dtype=np.int64)
+            values = np.empty((len(old), 0))
+            if name in self.g:
+                op_cols = np.flatnonzero(self.used[name])
+                e = u.T @ self.g[name][:, op_cols]
+                values = np.ascontiguousarray(np.exp(e) if name == "scale" else e)
+                of[position[op_cols]] = np.arange(len(op_cols))
+            terms += [values, of]
+        lows = np.ascontiguousarray(self.model.lows[cols], dtype=np.float64)
+        highs = np.ascontiguousarray(self.model.highs[cols], dtype=np.float64)
+        direct = out.flags.c_contiguous
+        target = out if direct else np.empty(old.shape)
+        at = cols.astype(np.int64) if direct else np.arange(len(cols), dtype=np.int64)
+        scale_offset_clamp(np.ascontiguousarray(old), *terms, lows, highs, at, target)
+        if not direct:
+            out[:, index] = target
 
     def _clamp_changed(self, out, index, old, cols) -> np.ndarray:
         """Clamp only what changed, so unedited samples stay bit-exact."""

@@ -36,6 +36,8 @@ def compiled():
         _jit.cg_update(block, block.copy(), block.copy(), block.copy(), column)
         _jit.new_direction(block, block.copy(), column)
         _jit.column_dots(block, block, column.copy())
+        at = np.zeros(1, np.int64)
+        _jit.scale_offset_clamp(block, block, at, block, at, column, column, at, block.copy())
         _warm_fused(_jit, sp.identity(2, format="csr"), block, column)
         _KERNELS = _jit
     return _KERNELS
@@ -209,6 +211,22 @@ def column_dots(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         return out
 
     return sum(_in_halves(_element_split(a), len(a), rows))
+
+
+def scale_offset_clamp(old: np.ndarray, factors: np.ndarray, factor_of: np.ndarray,
+                       offsets: np.ndarray, offset_of: np.ndarray, lows: np.ndarray,
+                       highs: np.ndarray, cols: np.ndarray, out: np.ndarray) -> None:
+    """``out[:, cols] = clip(old * factors[:, factor_of] + offsets[:, offset_of])`` where
+    changed (index -1: no such term), in one pass over two row halves: numpy needed
+    a fresh (N, T) array per step (exp, product, sum, comparison, clip, where) and
+    their page faults (see ``EditPlan``)."""
+    kernel = compiled().scale_offset_clamp
+
+    def rows(lo: int, hi: int) -> None:
+        kernel(old[lo:hi], factors[lo:hi], factor_of, offsets[lo:hi], offset_of, lows, highs,
+               cols, out[lo:hi])
+
+    _in_halves(_element_split(old), len(old), rows)
 
 
 def new_direction(p: np.ndarray, z: np.ndarray, beta: np.ndarray) -> None:

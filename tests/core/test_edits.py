@@ -101,3 +101,30 @@ def test_edit_buffer_matches_fresh_results_over_a_sequence_of_edits():
     out = buffer.apply(sequence[1], sparse_u, rows)
     np.testing.assert_array_equal(out, sequence[1].apply(params, sparse_u))
     np.testing.assert_array_equal(params, original)  # the input is never written
+
+
+def _numpy_edit(params: np.ndarray, u: np.ndarray, p: EditPlan) -> np.ndarray:
+    """Scale then offset, clamped where changed: the arithmetic the edit promises."""
+    new = params.copy()
+    if "scale" in p.g:
+        new *= np.exp(u.T @ p.g["scale"])
+    if "offset" in p.g:
+        new += u.T @ p.g["offset"]
+    return np.where(new != params, np.clip(new, MODEL.lows, MODEL.highs), params)
+
+
+@pytest.mark.parametrize("order", ["C", "F"])
+def test_compiled_scale_and_offset_match_numpy_bit_for_bit(order):
+    """The compiled pass against numpy's steps, with clamping, untouched rows (zero
+    influence) and an out array that is not C-ordered (written through a block)."""
+    params = np.asarray(_random_params(3000, seed=4), order=order)
+    u = np.random.default_rng(5).random((2, 3000))
+    u[:, ::7] = 0.0
+    p = plan({"kd": {"scale": [3.0, 1.0, 0.25], "offset": -0.05}},
+             {"alpha": {"offset": 0.4}, "ks": {"scale": 2.0}})
+    expected = _numpy_edit(np.ascontiguousarray(params), u, p)
+    out = params.copy(order=order)
+    assert p.apply(params, u, out=out) is out
+    np.testing.assert_array_equal(out, expected)
+    np.testing.assert_array_equal(out[::7], params[::7])
+    assert (out == MODEL.highs).any() and (out == MODEL.lows).any()  # both bounds clamped
