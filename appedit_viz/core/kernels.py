@@ -5,7 +5,8 @@ from the multigrid set-up, so the compile is never inside a stroke). The
 products walk a row's entries once for up to 4 columns (scipy walks the
 columns of a block one at a time) and large ones run over two row halves,
 the second in a helper thread: the kernels release the GIL, and at 240k the
-products are bound by gather latency, which a second core does hide.
+products are bound by the core's instructions (the same time with every
+column index replaced by its row's, measured), so a second core helps.
 """
 
 from __future__ import annotations
@@ -78,7 +79,7 @@ def block_product(matrix: sp.csr_matrix, x: np.ndarray, out: np.ndarray | None =
     row halves (split at half the entries), the second in a helper thread
     (the kernel releases the GIL). At 240k x 3 the fine operator took 9.0 ms
     in scipy, 7.6 ms in the kernel and 5.1 ms split (medians, measured); the
-    products are gather-latency bound, so a second core helps.
+    products are bound by instructions, not gathers, so a second core helps.
     """
     if x.dtype != matrix.dtype:  # the kernel is compiled for matching types only
         product = matrix @ x
