@@ -359,15 +359,17 @@ def run_ours(s: Samples, case: Case, strokes, refs: Refs | None, info: dict):
     before = buffer.apply(EditPlan(model, cons), inf.values).copy()
     edited = s.timed("ours.edit_value",
                      lambda: buffer.apply(EditPlan(model, changed), inf.values))
-    run_reshade(s, case, before, edited)
+    run_reshade(s, case, before, edited, buffer.edited_columns)
     prop.settings = replace(prop.settings, graph=replace(prop.settings.graph, alpha=0.3))
     s.timed("ours.alpha_graph", prop.graph)
     s.timed("ours.alpha_solver_setup", prop.multigrid)
     return prop, feats, graph
 
 
-def run_reshade(s: Samples, case: Case, before: np.ndarray, after: np.ndarray) -> None:
-    """The model view's re-shade after an edit change: only changed rows, against all rows."""
+def run_reshade(s: Samples, case: Case, before: np.ndarray, after: np.ndarray,
+                columns: np.ndarray) -> None:
+    """The model view's re-shade after an edit change: only changed rows (compared in the
+    edited ``columns``, as the view does), against shading all rows."""
     if not case.model.interactive:
         return
     from appedit_viz.render.shading import Shader  # numpy only; the view's shading
@@ -380,7 +382,7 @@ def run_reshade(s: Samples, case: Case, before: np.ndarray, after: np.ndarray) -
 
     ours = shader()
     ours.colours(before)
-    s.timed("ours.reshade", ours.colours, after)
+    s.timed("ours.reshade", ours.colours, after, None, columns)
     s.add("ours.reshade.rows", ours.last_shaded)
     s.timed("base.reshade", shader().colours, after)
 

@@ -75,7 +75,7 @@ class CookTorranceModel(BRDFModel):
         ci, co, h = local_cosines(wi, wo)
         above = (ci > 0) & (co > 0)
         cos_h = h[..., 2]
-        cos_d = np.sum(wi * h, axis=-1)
+        cos_d = np.einsum("...k,...k->...", wi, h)
         d = beckmann(cos_h, m)
         g = vcavity_g(cos_h, ci, co, cos_d)
         spec = d * g * schlick(cos_d, f0) / (4.0 * np.maximum(ci * co, 1e-12))

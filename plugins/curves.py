@@ -73,14 +73,30 @@ def interpolate(curves: np.ndarray, theta: np.ndarray, n: int) -> np.ndarray:
     ``curves`` is (N, n) with sample k at (k + 0.5)/n * pi/2; ``theta`` is
     (S,) or (N, S).
     """
-    f = np.clip(theta / (np.pi / 2) * n - 0.5, 0.0, n - 1.0)
-    i0 = np.minimum(np.floor(f).astype(np.int64), n - 2)
-    w = f - i0
-    shape = np.broadcast_shapes((curves.shape[0], 1), np.shape(theta))
-    i0, w = np.broadcast_to(i0, shape), np.broadcast_to(w, shape)
+    i0, w = _segments(theta, n, curves.shape[0])
     a = np.take_along_axis(curves, i0, axis=1)
     b = np.take_along_axis(curves, i0 + 1, axis=1)
     return a + w * (b - a)
+
+
+def interpolate_columns(params: np.ndarray, first: int, theta: np.ndarray, n: int
+                        ) -> np.ndarray:
+    """``interpolate(params[:, first:first + n], theta, n)`` for a C-ordered ``params``,
+    by one flat index into it: ``take_along_axis`` builds broadcast index arrays
+    and took ~13 ms a call at 240k samples, the flat take ~5 (measured)."""
+    i0, w = _segments(theta, n, params.shape[0])
+    flat = (np.arange(len(params), dtype=np.int64) * params.shape[1] + first)[:, None] + i0
+    values = params.reshape(-1)
+    a = np.take(values, flat)
+    return a + w * (np.take(values, flat + 1) - a)
+
+
+def _segments(theta: np.ndarray, n: int, rows: int) -> tuple[np.ndarray, np.ndarray]:
+    """Left sample index and weight of the right one, (rows, S), for angles theta."""
+    f = np.clip(theta / (np.pi / 2) * n - 0.5, 0.0, n - 1.0)
+    i0 = np.minimum(np.floor(f).astype(np.int64), n - 2)
+    shape = np.broadcast_shapes((rows, 1), np.shape(theta))
+    return np.broadcast_to(i0, shape), np.broadcast_to(f - i0, shape)
 
 
 class HalfAngleGlossiness(Operation):
@@ -114,14 +130,14 @@ class CurveModel(BRDFModel):
         return PARAMETERS
 
     def evaluate(self, params, wi, wo):
-        params = np.asarray(params, dtype=np.float64)
+        params = np.ascontiguousarray(params, dtype=np.float64)
         wi, wo = np.broadcast_arrays(np.asarray(wi, float), np.asarray(wo, float))
         ci, co, h = local_cosines(wi, wo)
         above = (ci > 0) & (co > 0)
         theta_h = np.arccos(np.clip(h[..., 2], -1.0, 1.0))
-        theta_d = np.arccos(np.clip(np.sum(wi * h, axis=-1), -1.0, 1.0))
-        hv = interpolate(params[:, H0 : H0 + N_H], theta_h, N_H)
-        dv = interpolate(params[:, D0 : D0 + N_D], theta_d, N_D)
+        theta_d = np.arccos(np.clip(np.einsum("...k,...k->...", wi, h), -1.0, 1.0))
+        hv = interpolate_columns(params, H0, theta_h, N_H)
+        dv = interpolate_columns(params, D0, theta_d, N_D)
         rho = params[:, None, 0:3] / np.pi + params[:, None, 3:6] * (hv * dv)[..., None]
         return np.where(above[..., None], rho, 0.0)
 

@@ -145,7 +145,12 @@ class BRDFModel:
 
 
 def local_cosines(wi: np.ndarray, wo: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """cos(theta_i), cos(theta_o) and the unit half vector, broadcast to (..., S)."""
+    """cos(theta_i), cos(theta_o) and the unit half vector, broadcast to (..., S).
+
+    The length by ``einsum``: ``np.linalg.norm`` over a last axis of 3 took
+    ~15 ms at 240k directions, several times the arithmetic (measured).
+    """
     h = wi + wo
-    h = h / np.maximum(np.linalg.norm(h, axis=-1, keepdims=True), 1e-12)
+    length = np.sqrt(np.einsum("...k,...k->...", h, h))[..., None]
+    h /= np.maximum(length, 1e-12)
     return wi[..., 2], wo[..., 2], h

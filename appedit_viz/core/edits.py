@@ -287,6 +287,7 @@ class EditBuffer:
         self.params = np.asarray(params, dtype=np.float64)
         self._out: np.ndarray | None = None
         self._dirty = np.zeros(self.params.shape[1], dtype=bool)  # may differ from params
+        self._ever = np.zeros(self.params.shape[1], dtype=bool)  # have differed, some call
         self._block: tuple[tuple[int, ...], np.ndarray] | None = None
 
     def apply(self, plan: EditPlan, influence: np.ndarray,
@@ -311,8 +312,16 @@ class EditBuffer:
                 out[:, index] = self.params[:, index]
                 out[rows] = plan.apply(self.params[rows], np.asarray(influence)[:, rows])
         self._dirty = touched
+        self._ever |= touched
         out.flags.writeable = False
         return out
+
+    @property
+    def edited_columns(self) -> np.ndarray:
+        """Columns any result of this buffer has rewritten: outside them every result
+        equals ``params``, so two results can differ only there (a view that
+        re-shades an edit change compares just these)."""
+        return np.flatnonzero(self._ever)
 
     def _original(self, touched: np.ndarray) -> np.ndarray | None:
         """``params[:, touched]`` as a block, kept while the same columns are edited

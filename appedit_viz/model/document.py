@@ -180,6 +180,13 @@ class Document:
     def displayed_params(self) -> np.ndarray:
         return self.dataset.params if self.show_original else self.edited_params()
 
+    def edited_columns(self) -> np.ndarray:
+        """Parameter columns in which ``displayed_params()`` can ever differ from
+        ``dataset.params`` (while the dataset's parameters stay the same array)."""
+        if self._buffer is None or self._buffer.source is not self.dataset.params:
+            return np.empty(0, dtype=np.int64)
+        return self._buffer.edited_columns
+
     def edited_dataset(self) -> MaterialDataset:
         """A snapshot: its parameters are a copy, untouched by later edits."""
         return self.dataset.with_params(self.edited_params().copy())

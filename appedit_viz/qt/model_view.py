@@ -85,6 +85,7 @@ class ModelView(QWidget):
         self._display_index = np.full(n, -1, dtype=np.int64)
         self._display_index[self.geometry.samples] = np.arange(self.geometry.n)
         self._prev_rows = np.empty(0, dtype=np.int64)
+        self._shaded_source: np.ndarray | None = None  # dataset params the shader last saw
         self._proj_key = None
         self.actor = MaterialActor(self.plotter, self.geometry)
         self.shader = Shader(doc.model, self.geometry.points, self.geometry.normals,
@@ -113,8 +114,11 @@ class ModelView(QWidget):
             rows = rows[rows >= 0]
             candidates = _union(rows, self._prev_rows, g.n)
             self._prev_rows = rows
+            # the columns hint holds only while the shader last saw this same dataset
+            same = self._shaded_source is doc.dataset.params
+            self._shaded_source = doc.dataset.params
             rgb = self.shader.colours(params if self._identity else params[g.samples],
-                                      candidates)
+                                      candidates, doc.edited_columns() if same else None)
         else:  # the model cannot shade: flat grey, strokes still drawn and editable
             rgb = np.full((g.n, 3), 150, dtype=np.uint8)
         if not doc.show_original:

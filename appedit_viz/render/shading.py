@@ -85,31 +85,73 @@ class Shader:
         self._wo = to_local(self.frames, v)
         self._rgb = None
 
-    def colours(self, params: np.ndarray, candidates: np.ndarray | None = None) -> np.ndarray:
+    def colours(self, params: np.ndarray, candidates: np.ndarray | None = None,
+                columns: np.ndarray | None = None) -> np.ndarray:
         """sRGB uint8 (N, 3); only rows that differ from the previous call are shaded.
 
         ``candidates`` (indices) limits the comparison to rows that may have
-        changed, which keeps large data interactive; rows outside it must be
-        unchanged since the previous call.
+        changed, and ``columns`` to parameter columns that may have: rows
+        outside the one and columns outside the other must be unchanged since
+        the previous call. With 122 curve parameters per sample, comparing and
+        keeping whole rows cost ~100 ms at 240k for an edit of 3 columns.
         """
         if self._wi is None or self._wo is None:
             raise RuntimeError("set_light and set_eye before shading")
         if self._rgb is None or self._params is None or self._params.shape != params.shape:
-            rows = np.arange(len(params))
+            rows, columns = np.arange(len(params)), None
             self._rgb = np.empty((len(params), 3), dtype=np.uint8)
-            self._params = np.array(params, copy=True)
-        elif candidates is None or len(candidates) == len(params):
-            rows = np.flatnonzero((params != self._params).any(axis=1))
+            # column-major: an edit compares and keeps a few columns of every row
+            self._params = np.array(params, order="F", copy=True)
         else:
-            rows = candidates[(params[candidates] != self._params[candidates]).any(axis=1)]
+            rows = self._changed_rows(params, candidates, columns)
         if rows.size > len(params) // 2:  # most rows: shade all, no fancy-index copies
-            self._params[:] = params
+            self._keep(params, None, columns)
             self._rgb[:] = srgb8(radiance(self.model, params, self._wi, self._wo,
                                           self.intensity), self.exposure)
         elif rows.size:
-            self._params[rows] = params[rows]
+            self._keep(params, rows, columns)
             lin = radiance(self.model, params[rows], self._wi[rows], self._wo[rows],
                            self.intensity)
             self._rgb[rows] = srgb8(lin, self.exposure)
         self.last_shaded = int(rows.size)
         return self._rgb
+
+    def _changed_rows(self, params: np.ndarray, candidates: np.ndarray | None,
+                      columns: np.ndarray | None) -> np.ndarray:
+        """Rows whose parameters differ from the kept ones, looking only where they may."""
+        every_row = candidates is None or len(candidates) == len(params)
+        if columns is None:
+            if every_row:
+                return np.flatnonzero((params != self._params).any(axis=1))
+            return candidates[(params[candidates] != self._params[candidates]).any(axis=1)]
+        rows = slice(None) if every_row else candidates
+        changed = np.zeros(len(params) if every_row else len(candidates), dtype=bool)
+        for run in column_runs(columns):  # slices: views, not column gathers
+            changed |= (params[rows, run] != self._params[rows, run]).any(axis=1)
+        return np.flatnonzero(changed) if every_row else candidates[changed]
+
+    def _keep(self, params: np.ndarray, rows: np.ndarray | None,
+              columns: np.ndarray | None) -> None:
+        """Remember ``params`` for the next comparison (only ``rows``/``columns`` if given)."""
+        if columns is None:
+            if rows is None:
+                self._params[:] = params
+            else:
+                self._params[rows] = params[rows]
+            return
+        for run in column_runs(columns):
+            if rows is None:
+                self._params[:, run] = params[:, run]
+            else:
+                self._params[rows, run] = params[rows, run]
+
+
+def column_runs(columns: np.ndarray) -> list[slice]:
+    """Sorted unique column indices as slices of consecutive columns."""
+    cols = np.unique(np.asarray(columns, dtype=np.int64))
+    if cols.size == 0:
+        return []
+    breaks = np.flatnonzero(np.diff(cols) != 1) + 1
+    starts = np.concatenate([[0], breaks])
+    ends = np.concatenate([breaks, [cols.size]])
+    return [slice(int(cols[a]), int(cols[b - 1]) + 1) for a, b in zip(starts, ends, strict=True)]

@@ -91,10 +91,22 @@ def test_edit_buffer_matches_fresh_results_over_a_sequence_of_edits():
         plan({}, {}),
         plan({"kd": {"scale": [2.0, 1.0, 0.5]}}, {"ks": {"scale": 1.5}}),
     ]
+    results = []
     for p in sequence:
         out = buffer.apply(p, u)
         np.testing.assert_array_equal(out, p.apply(params, u))
         assert not out.flags.writeable
+        results.append(out.copy())
+    # every result differs from params (and so from each other) only in edited_columns
+    others = np.setdiff1d(np.arange(params.shape[1]), buffer.edited_columns)
+    assert buffer.edited_columns.tolist() == [0, 1, 2, 3, 4, 5, 6]  # kd, ks, alpha
+    for result in results:
+        np.testing.assert_array_equal(result[:, others], params[:, others])
+    fresh = EditBuffer(params)
+    assert fresh.edited_columns.tolist() == []
+    fresh.apply(sequence[0], u)
+    fresh.apply(sequence[2], u)  # no edit: kd restored, but it was rewritten once
+    assert fresh.edited_columns.tolist() == [0, 1, 2]
     rows = np.arange(0, 200, 3)
     sparse_u = np.zeros_like(u)
     sparse_u[:, rows] = u[:, rows]

@@ -167,6 +167,10 @@ def test_edits_reapply_without_solving(doc):
     np.testing.assert_allclose(doc.edited_params()[paint_rows, :3],
                                doc.dataset.params[paint_rows, :3] * 0.25, rtol=1e-6)
     assert doc.propagator.timings["solve"] == solves  # no new solve
+    # what the model view compares after an edit change: kd only, where all changes are
+    assert doc.edited_columns().tolist() == [0, 1, 2]
+    rest = np.setdiff1d(np.arange(doc.dataset.params.shape[1]), doc.edited_columns())
+    np.testing.assert_array_equal(doc.edited_params()[:, rest], doc.dataset.params[:, rest])
 
 
 def test_stale_solve_result_is_dropped(doc):

@@ -3,12 +3,21 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from appedit_viz.model.editschema import edit_schema
 from appedit_viz.plugins import brdf_model
 from appedit_viz.render.geometry import geometry_for, vertex_normals
 from appedit_viz.render.picking import brush_pick, front_facing, project
-from appedit_viz.render.shading import Shader, overlay, radiance, srgb8, tangent_frames, to_local
+from appedit_viz.render.shading import (
+    Shader,
+    column_runs,
+    overlay,
+    radiance,
+    srgb8,
+    tangent_frames,
+    to_local,
+)
 
 
 def test_radiance_is_rho_times_cosine_times_intensity():
@@ -56,6 +65,41 @@ def test_shader_reshades_only_changed_rows():
     second = shader.colours(params)
     assert shader.last_shaded == 10
     assert np.any(second[:10] != first[:10]) and np.array_equal(second[10:], first[10:])
+
+
+@pytest.mark.parametrize("with_candidates", [False, True])
+def test_shader_compares_only_the_hinted_columns(with_candidates):
+    model = brdf_model("ward")
+    n = 1000
+    rng = np.random.default_rng(2)
+    params = model.clamp(model.defaults * rng.lognormal(0, 0.2, (n, 7)))
+    normals = np.tile([0, 0, 1.0], (n, 1))
+    shader = Shader(model, rng.random((n, 3)), normals, intensity=0.5)
+    shader.set_light([0.2, 0.1, 1.0])
+    shader.set_eye([0.5, 0.5, 3.0])
+    before = shader.colours(params).copy()
+    params[:10, 0] *= 0.5  # kd red on 10 rows, specular on 10 others
+    params[20:30, 3] *= 0.5
+    candidates = np.arange(40) if with_candidates else None
+    got = shader.colours(params, candidates, np.array([3, 0])).copy()
+    assert shader.last_shaded == 20
+    fresh = Shader(model, shader.positions, normals, intensity=0.5)
+    fresh.set_light([0.2, 0.1, 1.0])
+    fresh.set_eye([0.5, 0.5, 3.0])
+    np.testing.assert_array_equal(got, fresh.colours(params))
+    assert np.all(np.any(got[:10] != before[:10], axis=1))  # those pixels changed
+    np.testing.assert_array_equal(got[40:], before[40:])
+    shader.colours(params, candidates, np.array([], dtype=np.int64))
+    assert shader.last_shaded == 0  # no column may differ: nothing to shade
+    params[:5, 1] *= 0.5  # and the next hint names the column: those rows are found
+    shader.colours(params, candidates, np.array([1]))
+    assert shader.last_shaded == 5
+
+
+def test_column_runs_are_slices_of_consecutive_columns():
+    assert column_runs(np.array([5, 0, 1, 2, 7, 6, 9])) == [slice(0, 3), slice(5, 8),
+                                                              slice(9, 10)]
+    assert column_runs(np.array([], dtype=np.int64)) == []
 
 
 def test_overlay_blends_constraint_colours():

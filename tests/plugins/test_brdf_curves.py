@@ -91,3 +91,14 @@ def test_glossiness_refuses_other_keys():
     # Refused when the edit is parsed, long before a solve.
     with pytest.raises(ValueError, match="half-angle curve"):
         parse_edit(MODEL, {"d": {"glossiness": 2.0}})
+
+
+@pytest.mark.parametrize("theta_shape", [(7, 1), (5,), (7, 5), (1, 5)])
+def test_flat_interpolation_matches_take_along_axis(theta_shape):
+    from appedit_builtins.curves import H0, interpolate, interpolate_columns
+
+    rng = np.random.default_rng(3)
+    params = CurveModel.sample_valid(rng, 7)
+    theta = rng.uniform(-0.1, math.pi / 2 + 0.1, theta_shape)  # beyond both ends too
+    expected = interpolate(params[:, H0 : H0 + N_H], theta, N_H)
+    np.testing.assert_array_equal(interpolate_columns(params, H0, theta, N_H), expected)

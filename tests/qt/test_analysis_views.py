@@ -539,3 +539,31 @@ def test_analysis_parameters_round_trip_through_the_session_view_state(qtbot, an
     assert iv.plotter.renderer.GetActiveCamera() is not win.view.plotter.renderer.GetActiveCamera()
     with pytest.raises(ValueError, match="unknown key"):
         restore_analysis_view_state(win, {"analysis": {"influence": {"bogus": 1}}})
+
+
+def test_embedding_follows_edit_values_only_when_it_shows_rendered_colours(qtbot, analysis):
+    from appedit_viz.qt.analysis.embedding_view import rendered_colours
+
+    win, docks = analysis
+    doc, emb = win.doc, docks["embeddingDock"].widget()
+    labels = doc.dataset.extras["labels"]
+    solved = win.controller.solve_count
+    c = paint(doc, np.flatnonzero(labels == 1)[::20], {"kd": {"scale": 0.5}})
+    paint(doc, np.flatnonzero(labels == 0)[::150])
+    wait_solved(qtbot, win, solved)
+    redraws = []
+    draw = emb.canvas.redraw
+    emb.canvas.redraw = lambda: (redraws.append(1), draw())[1]
+    shown = emb.canvas.colours.copy()
+    doc.set_edit(c.cid, "kd", "scale", 0.2)  # coloured by constraint: nothing to redraw
+    assert redraws == []
+    np.testing.assert_array_equal(emb.canvas.colours, shown)
+    emb.colour_by.setCurrentText("rendered")
+    shown = emb.canvas.colours.copy()
+    count = len(redraws)
+    doc.set_edit(c.cid, "kd", "scale", 0.9)  # rendered colours change with the edit
+    assert len(redraws) == count + 1
+    np.testing.assert_array_equal(emb.canvas.colours, rendered_colours(doc))
+    edited = labels == 1
+    assert (np.abs(emb.canvas.colours[edited].astype(int) - shown[edited]).max(axis=1)
+            > 0).mean() > 0.9

@@ -153,6 +153,25 @@ def test_edit_slider_changes_picture_without_solve(qtbot, window):
     assert elapsed < 1.0
     red = window.doc.constraints[0]
     assert red.edits["alpha"]["scale"] == pytest.approx(2 ** (-60 / 25))
+    assert_view_colours_are_a_fresh_shading(window)
+    window.original_action.setChecked(True)  # before/after: compared in edited columns only
+    assert_view_colours_are_a_fresh_shading(window)
+    window.original_action.setChecked(False)
+    assert_view_colours_are_a_fresh_shading(window)
+
+
+def assert_view_colours_are_a_fresh_shading(window):
+    """The view re-shades only rows and columns that may have changed: its colours
+    must still equal shading every sample from scratch."""
+    from appedit_viz.render.shading import Shader
+
+    view, doc = window.view, window.doc
+    kept = view.shader
+    fresh = Shader(doc.model, kept.positions, kept.frames[2], kept.intensity, kept.exposure)
+    fresh._wi, fresh._wo = kept._wi, kept._wo  # the same light and eye
+    params = doc.displayed_params()
+    expected = fresh.colours(params if view._identity else params[view.geometry.samples])
+    np.testing.assert_array_equal(kept._rgb, expected)
 
 
 def test_light_moves_with_shift_drag(qtbot, window):

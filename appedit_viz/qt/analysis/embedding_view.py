@@ -359,9 +359,9 @@ class EmbeddingView(QWidget):
         doc = self.ctx.doc
         if doc is None:
             return
-        for sig in (doc.events.influence, doc.events.constraints, doc.events.samples,
-                    doc.events.edits):
+        for sig in (doc.events.influence, doc.events.constraints, doc.events.samples):
             sig.connect(self._on_doc)
+        doc.events.edits.connect(self._on_edits)
         doc.selection.changed.connect(self.highlight)
         coords = self.coordinates()
         if coords is None:
@@ -373,6 +373,12 @@ class EmbeddingView(QWidget):
 
     def _on_doc(self, *_args) -> None:
         self.recolour()
+
+    def _on_edits(self, *_args) -> None:
+        """Only the rendered colours depend on edit values: a slider drag on 240k
+        samples would otherwise redraw the scatter (~100 ms) for nothing."""
+        if self.params.colour_by == "rendered":
+            self.recolour()
 
     def recolour(self) -> None:
         if self.canvas.coords.shape[0] != (self.ctx.doc.n_samples if self.ctx.doc else -1):
