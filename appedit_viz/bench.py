@@ -46,7 +46,7 @@ from appedit_viz.core.errors import InputError
 from appedit_viz.core.graph import GraphSettings, graph_from_neighbors
 from appedit_viz.core.knn import nearest_neighbors, recall
 from appedit_viz.core.propagation import PropagationSettings, Propagator
-from appedit_viz.core.solve import LaplacianMultigrid, solve
+from appedit_viz.core.solve import LaplacianMultigrid, StartSettings, solve
 from appedit_viz.core.system import build_system
 
 PAPER_SIZES = {"maple": 65_537, "dove": 239_700, "steel": 495_000}
@@ -360,10 +360,52 @@ def run_ours(s: Samples, case: Case, strokes, refs: Refs | None, info: dict):
     edited = s.timed("ours.edit_value",
                      lambda: buffer.apply(EditPlan(model, changed), inf.values))
     run_reshade(s, case, before, edited, buffer.edited_columns)
+    run_start_settings(s, prop, cons, more, refs)
     prop.settings = replace(prop.settings, graph=replace(prop.settings.graph, alpha=0.3))
     s.timed("ours.alpha_graph", prop.graph)
     s.timed("ours.alpha_solver_setup", prop.multigrid)
     return prop, feats, graph
+
+
+# What was tried for the first preview after a stroke: (label, coarse V-cycle sweeps,
+# start settings; None: CG from the warm start without the coarse-corrected start).
+START_SETTINGS: tuple[tuple[str, int, StartSettings | None], ...] = (
+    ("default", 1, StartSettings()),
+    ("no corrected start", 1, None),
+    ("no fine sweep after the correction", 1, StartSettings(sweeps=0)),
+    ("4 coarse CG steps", 1, StartSettings(steps=4)),
+    ("2 fine sweeps, 3 coarse CG steps", 1, StartSettings(sweeps=2, steps=3)),
+    ("V(2,2) coarse cycles", 2, StartSettings()),
+    ("V(2,2) coarse cycles, 2 fine sweeps, 3 coarse CG steps", 2,
+     StartSettings(sweeps=2, steps=3)),
+)
+STROKES_PER_SETTING = 2
+
+
+def run_start_settings(s: Samples, prop: Propagator, cons, more, refs: Refs) -> None:
+    """The added stroke under each of ``START_SETTINGS``: the error after CG iterations 1
+    and 2 and the time of each, so that what the first preview costs can be checked."""
+    mg = prop.multigrid()
+    kept = build_system(prop.graph(), [c.samples for c in more]).kept
+    saved = (mg.sweeps, mg.start, mg.coarse_start)
+    try:
+        for i, (_label, sweeps, start) in enumerate(START_SETTINGS):
+            mg.sweeps, mg.coarse_start = sweeps, start is not None
+            mg.start = start or StartSettings()
+            for _ in range(STROKES_PER_SETTING):
+                prop.influence(cons, warm_start=False)  # the stroke set before the new dab
+                line = Timeline(refs.added[:, kept].T)
+                line.t0 = time.perf_counter()
+                prop.influence(more, preview=line, warm_start=True)
+                points = line.points
+                for it in (1, 2):
+                    t, e = points[it - 1] if len(points) >= it else (np.inf, np.inf)
+                    s.add(f"start.{i}.t{it}", t)
+                    s.add(f"start.{i}.e{it}", e)
+                s.add(f"start.{i}.preview", line.time_to(PREVIEW_ERROR))
+                s.add(f"start.{i}.visual", line.time_to(VISUAL_ERROR))
+    finally:
+        mg.sweeps, mg.start, mg.coarse_start = saved
 
 
 def run_reshade(s: Samples, case: Case, before: np.ndarray, after: np.ndarray,
@@ -653,8 +695,8 @@ def render(results: list[dict], host: dict, command: str) -> str:
         f"solution converged to a relative residual of {TIGHT_TOL:g} on the same graph; "
         "the baseline's on its own (exact-kNN) graph.", "",
     ]
-    for section in (_data_table, _targets_table, _stage_table, _loop_table, _knn_table,
-                    _solver_table):
+    for section in (_data_table, _targets_table, _stage_table, _loop_table, _start_table,
+                    _knn_table, _solver_table):
         lines += section(results) + [""]
     return "\n".join(lines)
 
@@ -731,6 +773,30 @@ def _stage_table(results) -> list[str]:
         out.append(f"| {r['name']} | multigrid set-up (once per graph) | "
                    f"{_s(m['ours.solver_setup'])} | {m['ours.solver_setup.mem_mb']:.0f} | - | - "
                    "| - | RCM order, aggregation, coarse Laplacians |")
+    return out
+
+
+def _start_table(results) -> list[str]:
+    """The first preview after a stroke under each start setting the solver was tuned over."""
+    out = ["## First preview after a stroke: start settings compared", "",
+           "The added stroke of the interactive loop, solved from the previous influences "
+           "under each setting: the coarse-corrected start (level-1 CG steps, then damped "
+           "Jacobi sweeps on the fine level) and the V-cycle below the finest level of the "
+           "hybrid preconditioner. Errors are deterministic; times are medians over "
+           f"{STROKES_PER_SETTING} strokes per repeat, from the call (assembly and per-stroke "
+           "multigrid included).", "",
+           "| dataset | setting | error after CG iteration 1 | after 2 | iteration 1 at | "
+           "iteration 2 at | first preview (0.05) | visual (0.01) |",
+           "|---|---|---|---|---|---|---|---|"]
+    for r in results:
+        m = r["median"]
+        for i, (label, _sweeps, _start) in enumerate(START_SETTINGS):
+            if f"start.{i}.e1" not in m:
+                continue
+            out.append(f"| {r['name']} | {label} | {m[f'start.{i}.e1']:.3f} | "
+                       f"{m[f'start.{i}.e2']:.3f} | {_s(m[f'start.{i}.t1'])} | "
+                       f"{_s(m[f'start.{i}.t2'])} | {_s(m[f'start.{i}.preview'])} | "
+                       f"{_s(m[f'start.{i}.visual'])} |")
     return out
 
 

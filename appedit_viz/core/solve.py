@@ -290,6 +290,7 @@ class LaplacianMultigrid:
         self.sweeps = sweeps
         self.cycle = cycle
         self.coarse_start = coarse_start
+        self.start = StartSettings()
         prog.report("solver", 0.0, "compiling the solver kernels (once per machine)")
         compiled()
         prog.report("solver", 0.05, "ordering the graph for locality")
@@ -428,9 +429,10 @@ class LaplacianMultigrid:
         precondition = _Cycle(levels, coarsest, self.sweeps, self.cycle)
         corrected = self.coarse_start and len(levels) > 1
         if corrected:  # a new block, which CG may iterate in
-            steps = COLD_START_STEPS if start is None else COARSE_START_STEPS
+            how = self.start
             start = corrected_start(fine, levels, coarsest, b, start, self.sweeps, residual,
-                                    support, steps)
+                                    support, how.cold_steps if start is None else how.steps,
+                                    how.sweeps, how.omega)
             residual = None
         x, iterations = block_pcg(
             fine, b, precondition, tol, maxiter or max(1000, 10 * int(np.sqrt(self.n))),
@@ -497,10 +499,21 @@ START_OMEGA = 0.8  # Jacobi weight of the fine sweeps after it (best of 0.6-1.0 
 START_SWEEPS = 1
 
 
+@dataclass
+class StartSettings:
+    """How ``corrected_start`` corrects a solve's start (the bench compares settings)."""
+
+    sweeps: int = START_SWEEPS  # damped Jacobi sweeps on the fine level after the correction
+    steps: int = COARSE_START_STEPS  # CG steps on level 1 from a warm start
+    cold_steps: int = COLD_START_STEPS  # and from 0
+    omega: float = START_OMEGA
+
+
 def corrected_start(fine: sp.csr_matrix, levels: list[_Level], coarsest: np.ndarray,
                     b: np.ndarray, x0: np.ndarray | None, sweeps: int = 1,
                     residual: np.ndarray | None = None, support: np.ndarray | None = None,
-                    steps: int = COARSE_START_STEPS) -> np.ndarray:
+                    steps: int = COARSE_START_STEPS, smoothing: int = START_SWEEPS,
+                    omega: float = START_OMEGA) -> np.ndarray:
     """A start corrected on level 1, then smoothed once: ``x0 + P y`` with
     ``P^T A P y ~= P^T r0`` (``steps`` CG steps), then one damped Jacobi sweep.
 
@@ -516,7 +529,8 @@ def corrected_start(fine: sp.csr_matrix, levels: list[_Level], coarsest: np.ndar
     ``residual``: ``b - A x0`` if the caller has it. ``support``: rows outside
     which it is negligible (the painted rows and those whose paint changed,
     where b vanishes outside the paint): the coarse right-hand side then
-    comes from those rows of P instead of a pass over all of P.
+    comes from those rows of P instead of a pass over all of P. ``sweeps``: of
+    the coarse V-cycles; ``smoothing`` fine Jacobi sweeps of weight ``omega``.
     """
     if residual is None:
         residual = b if x0 is None else _residual(fine, x0, b)[0]
@@ -526,8 +540,8 @@ def corrected_start(fine: sp.csr_matrix, levels: list[_Level], coarsest: np.ndar
     y = _coarse_cg(levels[1:], coarsest, coarse_rhs, steps, sweeps)
     x = np.zeros(b.shape) if x0 is None else np.array(x0, dtype=np.float64, order="C")
     block_product(top.p, y, out=x, accumulate=True)
-    weight = top.scaled_inv_diag * (START_OMEGA / top.omega)
-    for _ in range(START_SWEEPS):
+    weight = top.scaled_inv_diag * (omega / top.omega)
+    for _ in range(smoothing):
         x = (jacobi_sweep(fine.matrix, x, b, weight) if isinstance(fine, CompiledOperator)
              else x + (b - fine @ x) * weight)
     return x

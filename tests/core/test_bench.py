@@ -20,6 +20,7 @@ from appedit_viz.core.kernels import block_product
 from appedit_viz.core.propagation import PropagationSettings, Propagator
 from appedit_viz.core.solve import (
     LaplacianMultigrid,
+    StartSettings,
     coarse_inverse,
     corrected_start,
     hybrid_cycle,
@@ -180,6 +181,29 @@ def test_corrected_start_is_nearer_the_new_solution_and_leaves_the_result_unchan
         results[flag] = mg.solve(paint, rhs, tol=1e-10, x0=old.T)
         np.testing.assert_allclose(results[flag].solution.T, exact, atol=1e-7)
     assert results[True].iterations.max() <= results[False].iterations.max()
+
+
+def test_every_start_setting_the_bench_compares_is_applied_and_ends_at_the_solution(
+        case, strokes):
+    lap = Propagator(case.dataset, case.model).graph().laplacian()
+    old = direct(lap, strokes)
+    more = bench.added_stroke(case, strokes, np.clip(old, 0, 1))
+    exact = direct(lap, more)
+    paint, rhs = _paint(lap.shape[0], more)
+    mg = LaplacianMultigrid(lap, max_coarse=50)
+    fine, levels, coarsest = mg.prepare(paint)
+    b, x0 = mg.to_order(rhs), mg.to_order(old.T)
+    default = corrected_start(fine, levels, coarsest, b, x0)
+    np.testing.assert_array_equal(default, corrected_start(
+        fine, levels, coarsest, b, x0, 1, None, None, StartSettings().steps,
+        StartSettings().sweeps, StartSettings().omega))
+    assert np.abs(corrected_start(fine, levels, coarsest, b, x0, smoothing=0) - default).max() \
+        > 1e-6  # the settings reach the start
+    for label, sweeps, start in bench.START_SETTINGS:
+        mg.sweeps, mg.coarse_start = sweeps, start is not None
+        mg.start = start or StartSettings()
+        result = mg.solve(paint, rhs, tol=1e-10, x0=old.T)
+        np.testing.assert_allclose(result.solution.T, exact, atol=1e-7, err_msg=label)
 
 
 def test_warm_start_by_label_derives_the_exact_residual_without_a_product(case, strokes):
@@ -346,6 +370,10 @@ def test_bench_case_figures_are_complete_and_accurate(case, measured):
     assert m["knn.descent16.recall"] > 0.95
     assert np.isfinite(m["ours.added.visual"]) and m["ours.added.visual"] <= m["ours.added"]
     assert measured["info"]["nnz_A"] > case.dataset.n_samples * 10
+    for i in range(len(bench.START_SETTINGS)):  # the added stroke under every start setting
+        assert 0 <= m[f"start.{i}.e2"] <= m[f"start.{i}.e1"] < 1, i
+        assert 0 < m[f"start.{i}.t1"] < m[f"start.{i}.t2"] <= m[f"start.{i}.visual"], i
+    assert m["start.0.e1"] < m["start.1.e1"]  # the corrected start is what makes it close
 
 
 def test_bench_report_has_every_field_and_is_written(tmp_path, monkeypatch, measured):
@@ -355,14 +383,14 @@ def test_bench_report_has_every_field_and_is_written(tmp_path, monkeypatch, meas
     assert bench.run_bench(args) == 0
     text = out.read_text()
     for heading in ("## Data", "## Table 1", "## The interactive loop", "## kNN backends",
-                    "## Solvers"):
+                    "## Solvers", "## First preview after a stroke"):
         assert heading in text
     assert "cores" in text and "Command: `appedit-viz bench --sizes 1200 --repeats 1" in text
     assert "| tiny | stand-in | 2500 |" in text
     gauge = f"| {measured['median']['base.matvec'] * 1000:.1f} ms |"
     assert [line for line in text.splitlines() if line.startswith("| tiny | stand-in")][0] \
         .endswith(gauge)  # the machine's speed gauge closes the data row
-    assert text.count("| tiny |") == 30  # one row per figure
+    assert text.count("| tiny |") == 30 + len(bench.START_SETTINGS)  # one row per figure
 
 
 def test_child_process_peak_is_its_own_not_the_parents(tmp_path):
