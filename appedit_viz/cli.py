@@ -138,6 +138,8 @@ def _print_summary(report: dict, out) -> None:
           f"{report['components']} component(s), "
           f"{report['components_without_constraints']} without constraints "
           f"({report['unchanged_samples']} samples left unchanged)")
+    if report.get("hint"):
+        print(f"note: {report['hint']}")
     for c in report["constraints"]:
         print(f"  {c['name']}: {c['samples']} painted, {c['iterations']} iterations, "
               f"relative residual {c['relative_residual']:.2e}")
@@ -164,6 +166,9 @@ def cmd_graph(args) -> int:
           f"largest {stats['largest_component']})")
     print(f"k-th neighbour distance median {stats['kth_distance_median']:.4f}, "
           f"99.9% {stats['kth_distance_p999']:.4f}")
+    print(f"distinct rows      {stats['distinct']} (most copies of one: {stats['most_copies']})")
+    if graph.hint():
+        print(f"note: {graph.hint()}")
     print("timings: " + ", ".join(f"{k} {v:.2f} s" for k, v in prop.timings.items()))
     return 0
 

@@ -15,6 +15,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
+from appedit_viz.core.duplicates import copies_hint, copy_counts
 from appedit_viz.core.knn import search
 from appedit_viz.core.progress import Progress, as_progress
 
@@ -57,6 +58,12 @@ class AppearanceGraph:
     @property
     def n_samples(self) -> int:
         return int(self.weights.shape[0])
+
+    def hint(self) -> str:
+        """What the user should know about this graph's data, or '' (see ``duplicates``)."""
+        st = self.stats
+        return copies_hint(self.n_samples, self.n_components, st.get("distinct", self.n_samples),
+                           st.get("most_copies", 1), self.settings.neighbors)
 
     @property
     def nnz_system(self) -> int:
@@ -113,8 +120,9 @@ def build_graph(
     t_knn = time.perf_counter() - t0
     prog.report("graph", 0.8, "assembling the graph")
     graph = graph_from_neighbors(idx, dist, settings)
-    graph.stats.update(knn_backend=backend, knn_seconds=t_knn,
-                       seconds=time.perf_counter() - t0)
+    distinct, most = copy_counts(coords)
+    graph.stats.update(knn_backend=backend, knn_seconds=t_knn, distinct=distinct,
+                       most_copies=most, seconds=time.perf_counter() - t0)
     prog.report("graph", 1.0, "graph ready")
     return graph
 

@@ -256,6 +256,7 @@ class Propagator:
             "components": graph.n_components,
             "components_without_constraints": int(len(system.unconstrained_components)),
             "unchanged_samples": system.unconstrained_samples,
+            "hint": graph.hint(),
             "graph": {
                 "neighbors": graph.settings.neighbors, "alpha": graph.settings.alpha,
                 "transfer": graph.settings.transfer, **graph.stats,
