@@ -97,11 +97,14 @@ class Shader:
         """
         if self._wi is None or self._wo is None:
             raise RuntimeError("set_light and set_eye before shading")
-        if self._rgb is None or self._params is None or self._params.shape != params.shape:
-            rows, columns = np.arange(len(params)), None
+        if self._params is None or self._params.shape != params.shape:
+            # row-major as the data: a column-major copy made the edit's comparison
+            # 10 ms faster but a full re-shade (light, camera) 1.5 s slower at 240k x 122
+            self._params = np.array(params, copy=True)
+            self._rgb, columns = None, np.empty(0, dtype=np.int64)  # nothing left to keep
+        if self._rgb is None:  # new data, light or eye: every row, keeping only the
+            rows = np.arange(len(params))  # columns that may have changed
             self._rgb = np.empty((len(params), 3), dtype=np.uint8)
-            # column-major: an edit compares and keeps a few columns of every row
-            self._params = np.array(params, order="F", copy=True)
         else:
             rows = self._changed_rows(params, candidates, columns)
         if rows.size > len(params) // 2:  # most rows: shade all, no fancy-index copies

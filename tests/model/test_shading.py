@@ -94,6 +94,14 @@ def test_shader_compares_only_the_hinted_columns(with_candidates):
     params[:5, 1] *= 0.5  # and the next hint names the column: those rows are found
     shader.colours(params, candidates, np.array([1]))
     assert shader.last_shaded == 5
+    params[:5, 2] *= 0.5  # a camera move re-shades every row, and still keeps the change
+    shader.set_eye([0.1, 0.9, 2.0])
+    fresh.set_eye([0.1, 0.9, 2.0])
+    moved = shader.colours(params, candidates, np.array([2])).copy()
+    assert shader.last_shaded == n
+    np.testing.assert_array_equal(moved, fresh.colours(params))
+    shader.colours(params, None, np.array([2]))
+    assert shader.last_shaded == 0  # the kept copy has the change
 
 
 def test_column_runs_are_slices_of_consecutive_columns():
