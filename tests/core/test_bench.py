@@ -150,15 +150,21 @@ def test_coarse_smoothers_are_bounded_without_an_eigenvalue_estimate(case, strok
         assert 0.5 * level.omega < rho <= level.omega * (1 + 1e-12) < 2.0
 
 
+def added_stroke_system(case, strokes):
+    """The Laplacian, the exact influences before and after the bench's added stroke,
+    the strokes after it and their paint and right-hand sides."""
+    lap = Propagator(case.dataset, case.model).graph().laplacian()
+    old = direct(lap, strokes)
+    more = bench.added_stroke(case, strokes, np.clip(old, 0, 1))
+    paint, rhs = _paint(lap.shape[0], more)
+    return lap, old, more, direct(lap, more), paint, rhs
+
+
 def test_corrected_start_is_nearer_the_new_solution_and_leaves_the_result_unchanged(
         case, strokes):
     """After a new dab, the coarse-corrected warm start is closer (max and A-norm) to the
     new exact solution than the old solution itself; the solve ends at the same result."""
-    lap = Propagator(case.dataset, case.model).graph().laplacian()
-    old = direct(lap, strokes)
-    more = bench.added_stroke(case, strokes, np.clip(old, 0, 1))
-    exact = direct(lap, more)
-    paint, rhs = _paint(lap.shape[0], more)
+    lap, old, more, exact, paint, rhs = added_stroke_system(case, strokes)
     mg = LaplacianMultigrid(lap, max_coarse=50)
     fine, levels, coarsest = mg.prepare(paint)
     b, x0, want = mg.to_order(rhs), mg.to_order(old.T), mg.to_order(exact.T)
@@ -185,11 +191,7 @@ def test_corrected_start_is_nearer_the_new_solution_and_leaves_the_result_unchan
 
 def test_every_start_setting_the_bench_compares_is_applied_and_ends_at_the_solution(
         case, strokes):
-    lap = Propagator(case.dataset, case.model).graph().laplacian()
-    old = direct(lap, strokes)
-    more = bench.added_stroke(case, strokes, np.clip(old, 0, 1))
-    exact = direct(lap, more)
-    paint, rhs = _paint(lap.shape[0], more)
+    lap, old, more, exact, paint, rhs = added_stroke_system(case, strokes)
     mg = LaplacianMultigrid(lap, max_coarse=50)
     fine, levels, coarsest = mg.prepare(paint)
     b, x0 = mg.to_order(rhs), mg.to_order(old.T)
