@@ -167,8 +167,9 @@ def cmd_graph(args) -> int:
     print(f"k-th neighbour distance median {stats['kth_distance_median']:.4f}, "
           f"99.9% {stats['kth_distance_p999']:.4f}")
     print(f"distinct rows      {stats['distinct']} (most copies of one: {stats['most_copies']})")
-    if graph.hint():
-        print(f"note: {graph.hint()}")
+    hint = graph.hint()
+    if hint:
+        print(f"note: {hint}")
     print("timings: " + ", ".join(f"{k} {v:.2f} s" for k, v in prop.timings.items()))
     return 0
 

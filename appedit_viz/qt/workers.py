@@ -109,12 +109,13 @@ class PropagationController(QObject):
         self.ready = True
         g = doc.propagator.graph()
         t = doc.propagator.timings
+        hint = g.hint()
         self.busy.emit("", -1.0)
         self.status.emit(
             f"graph ready: {g.n_samples} samples, {g.n_components} component(s), "
             f"features {t.get('features', 0):.2f} s, graph {t.get('graph', 0):.2f} s, "
             f"solver set-up {t.get('solver_setup', 0):.2f} s"
-            + (f"; {g.hint()}" if g.hint() else "")
+            + (f"; {hint}" if hint else "")
         )
         self.graph_ready.emit()
         if self._pending or doc.solve_request() is not None:
