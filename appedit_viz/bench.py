@@ -103,7 +103,7 @@ def clustered_standin(n: int, seed: int = 0) -> MaterialDataset:
     the sample order is random, as in scanned data, so mat-vecs start out
     gather-bound.
     """
-    from appedit_builtins.ward import PARAMETERS as WARD
+    from appedit_builtins.brdf.ward import PARAMETERS as WARD
 
     rng = np.random.default_rng(seed)
     lows, highs = np.array([p.low for p in WARD]), np.array([p.high for p in WARD])

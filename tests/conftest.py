@@ -22,6 +22,6 @@ def shared_data() -> Path:
 @pytest.fixture(scope="session")
 def patches_small():
     """The two-material patches demo at 64 x 64 with its ground truth."""
-    from appedit_builtins.demo_patches import make_patches
+    from appedit_builtins.demos.patches import make_patches
 
     return make_patches(size=64, seed=3, count=8)

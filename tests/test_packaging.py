@@ -13,6 +13,10 @@ def test_every_package_folder_is_listed_in_pyproject():
         ".".join(p.parent.relative_to(REPO).parts)
         for p in (REPO / "appedit_viz").rglob("__init__.py")
     }
+    builtins = REPO / "plugins"
+    found |= {
+        ".".join(p.parent.relative_to(builtins).parts)
+        for p in (builtins / "appedit_builtins").rglob("__init__.py")
+    }
     assert found <= listed, f"add to [tool.setuptools] packages: {sorted(found - listed)}"
-    assert config["package-dir"]["appedit_builtins"] == "plugins"
-    assert (REPO / "plugins" / "__init__.py").exists()
+    assert config["package-dir"]["appedit_builtins"] == "plugins/appedit_builtins"

@@ -32,14 +32,14 @@ from appedit_viz.core.propagation import PropagationSettings, Propagator
 @pytest.fixture(scope="module")
 def exact_patches():
     """Two noiseless materials: the graph falls into (at least) two components."""
-    from appedit_builtins.demo_patches import make_patches
+    from appedit_builtins.demos.patches import make_patches
 
     return make_patches(size=40, seed=2, count=5, noise=0.0)
 
 
 @pytest.fixture(scope="module")
 def propagator(patches_small):
-    from appedit_builtins.ward import WardModel
+    from appedit_builtins.brdf.ward import WardModel
 
     return Propagator(patches_small, WardModel(), PropagationSettings(solver="direct"))
 
@@ -69,7 +69,7 @@ def test_inspection_signals_and_masks(propagator):
 
 
 def test_unconstrained_components_are_the_unpainted_material(exact_patches):
-    from appedit_builtins.ward import WardModel
+    from appedit_builtins.brdf.ward import WardModel
 
     prop = Propagator(exact_patches, WardModel())
     g = prop.graph()
@@ -93,7 +93,7 @@ def test_unconstrained_components_are_the_unpainted_material(exact_patches):
 
 
 def test_graph_cache_makes_returning_to_an_alpha_instant(patches_small):
-    from appedit_builtins.ward import WardModel
+    from appedit_builtins.brdf.ward import WardModel
 
     prop = Propagator(patches_small, WardModel())
     cache = GraphCache(prop, capacity=8)

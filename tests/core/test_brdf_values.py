@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from appedit_builtins.lafortune import LafortuneModel
-from appedit_builtins.ward import WardModel
+from appedit_builtins.brdf.lafortune import LafortuneModel
+from appedit_builtins.brdf.ward import WardModel
 from appedit_viz.core.errors import InputError
 
 

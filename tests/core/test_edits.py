@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from appedit_builtins.ward import WardModel
+from appedit_builtins.brdf.ward import WardModel
 from appedit_viz.core.edits import Constraint, EditBuffer, EditPlan, parse_edit
 
 MODEL = WardModel()

@@ -5,8 +5,8 @@ import threading
 import numpy as np
 import pytest
 
-from appedit_builtins.lafortune import LafortuneModel
-from appedit_builtins.ward import WardModel
+from appedit_builtins.brdf.lafortune import LafortuneModel
+from appedit_builtins.brdf.ward import WardModel
 from appedit_viz.core import features as feat
 from appedit_viz.core.errors import Cancelled
 from appedit_viz.core.progress import Progress

@@ -11,7 +11,7 @@ def test_core_and_cli_import_without_qt_or_vtk():
         "import sys, pkgutil, importlib, appedit_viz.core as c\n"
         "for m in pkgutil.walk_packages(c.__path__, 'appedit_viz.core.'):\n"
         "    importlib.import_module(m.name)\n"
-        "import appedit_viz.cli, appedit_viz.materials, appedit_builtins.ward\n"
+        "import appedit_viz.cli, appedit_viz.materials, appedit_builtins.brdf.ward\n"
         "print(' '.join(sorted(m.split('.')[0] for m in sys.modules)))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

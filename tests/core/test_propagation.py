@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from appedit_builtins.demo_patches import make_patches
-from appedit_builtins.ward import WardModel
+from appedit_builtins.brdf.ward import WardModel
+from appedit_builtins.demos.patches import make_patches
 from appedit_viz.core.edits import Constraint, parse_edit
 from appedit_viz.core.graph import GraphSettings
 from appedit_viz.core.propagation import PropagationSettings, Propagator

@@ -226,7 +226,7 @@ def test_neutral_edits_are_bit_exact_identity(model, rng):
 
 def test_quadrature_integrates_lambert_and_a_sharp_lobe():
     """The kit's own albedo integrator: exact answers it must reproduce."""
-    from appedit_builtins.cook_torrance import CookTorranceModel
+    from appedit_builtins.brdf.cook_torrance import CookTorranceModel
 
     lambert = np.array([[1.0, 0.5, 0.25, 0, 0, 0, 0.3, 0.5]])
     ct = CookTorranceModel()

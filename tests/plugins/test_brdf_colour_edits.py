@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from appedit_builtins.colour_edits import oklab_to_rgb, rgb_to_oklab
-from appedit_builtins.cook_torrance import CookTorranceModel
-from appedit_builtins.lafortune import LafortuneModel
-from appedit_builtins.ward import WardModel
+from appedit_builtins.brdf.colour_edits import oklab_to_rgb, rgb_to_oklab
+from appedit_builtins.brdf.cook_torrance import CookTorranceModel
+from appedit_builtins.brdf.lafortune import LafortuneModel
+from appedit_builtins.brdf.ward import WardModel
 from appedit_viz.core.edits import Constraint, EditPlan, parse_edit
 
 WARD = WardModel()

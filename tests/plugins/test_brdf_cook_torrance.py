@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from appedit_builtins.cook_torrance import CookTorranceModel
+from appedit_builtins.brdf.cook_torrance import CookTorranceModel
 
 MODEL = CookTorranceModel()
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from appedit_builtins.curves import N_D, N_H, THETA_D, THETA_H, CurveModel
+from appedit_builtins.brdf.curves import N_D, N_H, THETA_D, THETA_H, CurveModel
 from appedit_viz.core.edits import Constraint, EditPlan, ParamEdit, parse_edit
 
 MODEL = CurveModel()
@@ -95,7 +95,7 @@ def test_glossiness_refuses_other_keys():
 
 @pytest.mark.parametrize("theta_shape", [(7, 1), (5,), (7, 5), (1, 5)])
 def test_flat_interpolation_matches_take_along_axis(theta_shape):
-    from appedit_builtins.curves import H0, interpolate, interpolate_columns
+    from appedit_builtins.brdf.curves import H0, interpolate, interpolate_columns
 
     rng = np.random.default_rng(3)
     params = CurveModel.sample_valid(rng, 7)

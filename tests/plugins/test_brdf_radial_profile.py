@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from appedit_builtins.radial_profile import (
+from appedit_builtins.brdf.radial_profile import (
     BETA,
     N_A,
     N_R,

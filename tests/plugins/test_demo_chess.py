@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from appedit_builtins.demo_chess import make_chess
-from appedit_builtins.radial_profile import RadialProfileModel
+from appedit_builtins.brdf.radial_profile import RadialProfileModel
+from appedit_builtins.demos.chess import make_chess
 from appedit_viz.core.edits import Constraint
 from appedit_viz.core.propagation import Propagator
 

@@ -51,7 +51,7 @@ ALL = [params_of(n) for n in CASES]
 
 
 def generator(name):
-    return getattr(import_module(f"appedit_builtins.demo_{name}"), f"make_{name}")
+    return getattr(import_module(f"appedit_builtins.demos.{name}"), f"make_{name}")
 
 
 def small(name):
@@ -63,7 +63,7 @@ def small(name):
 
 @pytest.mark.parametrize("name,opts,n,paper", ALL)
 def test_size_formula_and_paper_size(name, opts, n, paper):
-    module = import_module(f"appedit_builtins.demo_{name}")
+    module = import_module(f"appedit_builtins.demos.{name}")
     assert small(name).n_samples == n
     assert module.paper_size() == paper
 
@@ -180,9 +180,9 @@ def test_sequences_are_frame_major_and_change_over_time(name):
 
 @needs_shared
 def test_angel_mesh_refinement_is_exact_and_keeps_the_surface():
-    from appedit_builtins._procedural import shared_file
-    from appedit_builtins.demo_angel import refine_to
-    from appedit_builtins.obj_mesh import read_obj
+    from appedit_builtins.demos._procedural import shared_file
+    from appedit_builtins.demos.angel import refine_to
+    from appedit_builtins.formats.obj_mesh import read_obj
 
     mesh = read_obj(shared_file("spot/spot.obj"))
     for target in (3300, 20_000):
@@ -254,7 +254,7 @@ def test_cli_refuses_a_demo_size_that_would_take_gigabytes(tmp_path, capsys):
 
 
 def test_noise_is_smooth_bounded_and_seeded():
-    from appedit_builtins._procedural import fbm
+    from appedit_builtins.demos._procedural import fbm
 
     t = np.linspace(0.0, 4.0, 4001)
     pts = np.column_stack([t, 0.3 * t])
@@ -265,7 +265,7 @@ def test_noise_is_smooth_bounded_and_seeded():
 
 
 def test_layered_weights_stay_a_partition_of_unity():
-    from appedit_builtins._procedural import cell_weights, coverage, layer, split
+    from appedit_builtins.demos._procedural import cell_weights, coverage, layer, split
 
     rng = np.random.default_rng(0)
     pts = rng.random((5000, 2))

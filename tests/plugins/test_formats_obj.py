@@ -8,8 +8,8 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 
-from appedit_builtins.obj_mesh import ObjMeshFormat, read_obj, sample_grid
-from appedit_builtins.texture_maps import srgb_to_linear
+from appedit_builtins.formats.obj_mesh import ObjMeshFormat, read_obj, sample_grid
+from appedit_builtins.formats.texture_maps import srgb_to_linear
 from appedit_viz.core.errors import InputError
 from appedit_viz.materials import load_material
 from appedit_viz.plugins import format_for
@@ -63,7 +63,7 @@ def test_missing_vt_gives_no_uv_and_keeps_all_positions(tmp_path):
     mesh = read_obj(obj(tmp_path, "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 5 5 5\nf 1//1 2//1 3//1\n"))
     assert mesh.uv is None and mesh.n_vertices == 4 and mesh.faces.tolist() == [[0, 1, 2]]
     ds = ObjMeshFormat().read(tmp_path / "m.obj")  # no texture: the model's defaults
-    from appedit_builtins.cook_torrance import CookTorranceModel
+    from appedit_builtins.brdf.cook_torrance import CookTorranceModel
 
     np.testing.assert_array_equal(ds.params, np.tile(CookTorranceModel().defaults, (4, 1)))
 

@@ -12,8 +12,8 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 
-from appedit_builtins.cook_torrance import CookTorranceModel
-from appedit_builtins.texture_maps import (
+from appedit_builtins.brdf.cook_torrance import CookTorranceModel
+from appedit_builtins.formats.texture_maps import (
     EXACT,
     LUMA,
     TextureMapFormat,

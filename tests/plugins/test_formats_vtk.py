@@ -12,7 +12,7 @@ import pytest
 
 pytest.importorskip("vtkmodules")
 
-from appedit_builtins.vtk_format import VtkFormat  # noqa: E402
+from appedit_builtins.formats.vtk_xml import VtkFormat  # noqa: E402
 from appedit_viz.core.dataset import MaterialDataset  # noqa: E402
 from appedit_viz.core.errors import InputError  # noqa: E402
 from appedit_viz.materials import load_material, save_material  # noqa: E402

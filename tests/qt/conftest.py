@@ -18,7 +18,7 @@ from appedit_viz.model.session import open_source  # noqa: E402
 
 @pytest.fixture
 def material(tmp_path):
-    from appedit_builtins.demo_patches import make_patches
+    from appedit_builtins.demos.patches import make_patches
 
     path = tmp_path / "patches.npz"
     write_npz(path, make_patches(size=64, seed=3, count=8))

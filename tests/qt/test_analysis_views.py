@@ -99,7 +99,7 @@ def close_window(win):
 
 @pytest.fixture
 def patches():
-    from appedit_builtins.demo_patches import make_patches
+    from appedit_builtins.demos.patches import make_patches
 
     return make_patches(size=64, seed=3, count=8)
 
@@ -317,7 +317,7 @@ def test_unconstrained_components_are_listed_and_selectable(qtbot, analysis):
 
 # -- graph panel: alpha (Fig. 6) -----------------------------------------------------------
 def test_alpha_slider_rebuilds_the_graph_and_confines_the_edit(qtbot, tmp_path):
-    from appedit_builtins.demo_patches import make_patches
+    from appedit_builtins.demos.patches import make_patches
 
     ds = make_patches(size=80, seed=11, count=10, noise=0.02)
     win, docks = open_window(qtbot, tmp_path, ds)
@@ -373,7 +373,7 @@ def test_influence_view_shows_the_values_the_core_computed(qtbot, analysis, patc
     blue = paint(doc, bg_s)
     doc.set_active(doc.index_of(red.cid))
     wait_solved(qtbot, win, solved)
-    from appedit_builtins.ward import WardModel
+    from appedit_builtins.brdf.ward import WardModel
 
     core = Propagator(patches, WardModel(), PropagationSettings(
         graph=doc.propagator.settings.graph, solver="direct"))
@@ -416,7 +416,7 @@ def test_influence_camera_follows_the_model_view_when_linked(qtbot, analysis):
 # -- time ------------------------------------------------------------------------------
 def stacked(frames: int = 3):
     """Patches that move over time: the same two materials, a new layout per frame."""
-    from appedit_builtins.demo_patches import make_patches
+    from appedit_builtins.demos.patches import make_patches
 
     parts = [make_patches(size=40, seed=5 + f, count=5, noise=0.02) for f in range(frames)]
     first = parts[0]

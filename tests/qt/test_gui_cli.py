@@ -72,7 +72,7 @@ def test_bad_file_is_a_one_line_error(tmp_path):
 @pytest.mark.parametrize("layout", ["painting", "graph-analysis", "time-varying"])
 def test_every_named_layout_opens_from_the_command_line(tmp_path, layout):
     """--layout on a time-varying material: the docks of the layout are in the picture."""
-    from appedit_builtins.demo_steel import make_steel
+    from appedit_builtins.demos.steel import make_steel
     from appedit_viz.core.interchange import write_npz
 
     material = tmp_path / "steel.npz"

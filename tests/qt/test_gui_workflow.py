@@ -357,7 +357,7 @@ def test_drop_a_file_opens_it_and_standard_shortcuts(qtbot, window, tmp_path):
     from PyQt6.QtCore import QMimeData, QUrl
     from PyQt6.QtGui import QDropEvent, QKeySequence
 
-    from appedit_builtins.demo_patches import make_patches
+    from appedit_builtins.demos.patches import make_patches
     from appedit_viz.core.interchange import write_npz
 
     other = tmp_path / "other.npz"

@@ -28,7 +28,7 @@ or 1-to-4). ``uv`` is interpolated; ``faces`` is set.
 | 3     | face (muzzle)       | pink-plastic             |
 | 4     | silver (horns, ears, stars) | silver-metallic-paint |
 
-Spot is read with ``appedit_builtins.obj_mesh.read_obj`` from
+Spot is read with ``appedit_builtins.formats.obj_mesh.read_obj`` from
 ``$APPEDIT_SHARED_DATA`` or ``../shared/data`` beside the checkout; without
 it the generator raises InputError. Extras: ``labels``, ``blend``.
 """
@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from appedit_builtins._procedural import (
+from appedit_builtins.demos._procedural import (
     LAFORTUNE_HIGHS,
     LAFORTUNE_LOWS,
     LAFORTUNE_NAMES,
@@ -67,7 +67,7 @@ def paper_size() -> int:
 
 def make_angel(size: int | None = None, seed: int = 0, noise: float = 0.04) -> MaterialDataset:
     """The angel stand-in; ground truth in ``extras``."""
-    from appedit_builtins.obj_mesh import read_obj
+    from appedit_builtins.formats.obj_mesh import read_obj
 
     path = shared_file("spot/spot.obj")
     mesh = read_obj(path)

@@ -110,7 +110,7 @@ class TextureMapFormat(DatasetFormat):
     def write(self, path: Path, dataset: MaterialDataset, **options) -> None:
         path = Path(path)
         if dataset.n_frames > 1:  # a new folder was claimed here: frames need a sequence
-            from appedit_builtins.sequence import write_sequence
+            from appedit_builtins.formats.sequence import write_sequence
 
             write_sequence(path, dataset)
             return

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from appedit_builtins._procedural import (
+from appedit_builtins.demos._procedural import (
     CURVE_HIGHS,
     CURVE_LOWS,
     CURVE_NAMES,

@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from appedit_builtins.colour_edits import albedo_operations
+from appedit_builtins.brdf.colour_edits import albedo_operations
 from appedit_viz.core.brdf import BRDFModel, ParamSpec
 from appedit_viz.core.edits import Operation
 

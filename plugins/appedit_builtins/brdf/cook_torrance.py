@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from appedit_builtins.colour_edits import albedo_operations, glossiness_by_power
+from appedit_builtins.brdf.colour_edits import albedo_operations, glossiness_by_power
 from appedit_viz.core.brdf import BRDFModel, ParamSpec, local_cosines
 
 PARAMETERS = (

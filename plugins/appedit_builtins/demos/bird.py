@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from appedit_builtins._procedural import (
+from appedit_builtins.demos._procedural import (
     LAFORTUNE_HIGHS,
     LAFORTUNE_LOWS,
     LAFORTUNE_NAMES,

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from appedit_builtins._procedural import (
+from appedit_builtins.demos._procedural import (
     fbm,
     grid_uv,
     ground_truth,

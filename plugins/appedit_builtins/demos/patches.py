@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from appedit_builtins._procedural import side
-from appedit_builtins.ward import PARAMETERS
+from appedit_builtins.brdf.ward import PARAMETERS
+from appedit_builtins.demos._procedural import side
 from appedit_viz.core.dataset import MaterialDataset
 
 PAINT = np.array([0.55, 0.08, 0.06, 0.25, 0.22, 0.2, 0.08])  # red, glossy

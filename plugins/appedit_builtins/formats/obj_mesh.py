@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from appedit_builtins.texture_maps import (
+from appedit_builtins.formats.texture_maps import (
     MODEL,
     PARAM_NAMES,
     box_downsample,
@@ -221,7 +221,7 @@ def _beside(obj: Path, name: str | os.PathLike) -> Path:
 
 def model_defaults() -> np.ndarray:
     """The cook_torrance defaults (imported late: read_obj must not need the model)."""
-    from appedit_builtins.cook_torrance import CookTorranceModel
+    from appedit_builtins.brdf.cook_torrance import CookTorranceModel
 
     return CookTorranceModel().defaults
 

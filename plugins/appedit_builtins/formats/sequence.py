@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from appedit_builtins.texture_maps import (
+from appedit_builtins.formats.texture_maps import (
     EXACT,
     MODEL,
     PARAM_NAMES,

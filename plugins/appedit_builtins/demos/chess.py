@@ -20,8 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from appedit_builtins._procedural import side
-from appedit_builtins.radial_profile import PARAMETERS, exponential_profile
+from appedit_builtins.brdf.radial_profile import PARAMETERS, exponential_profile
+from appedit_builtins.demos._procedural import side
 from appedit_viz.core.dataset import MaterialDataset
 
 # (tint, total reflectance A, mean free path / R_MAX, anisotropy)

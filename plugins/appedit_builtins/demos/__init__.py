@@ -1,0 +1,1 @@
+"""Built-in demo materials: procedural stand-ins of the paper's datasets."""

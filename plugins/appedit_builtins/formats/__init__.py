@@ -1,0 +1,1 @@
+"""Built-in dataset formats: one format per file."""
