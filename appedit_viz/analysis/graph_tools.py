@@ -118,14 +118,22 @@ class GraphCache:
         return replace(self.propagator.settings.graph, alpha=float(alpha),
                        neighbors=int(neighbors), transfer=transfer)
 
-    def select(self, settings: GraphSettings) -> bool:
-        """Make ``settings`` the propagator's graph; True if it is ready without a build."""
-        self.propagator.settings.graph = settings
+    def count(self, settings: GraphSettings) -> bool:
+        """Count switching to ``settings`` as a hit or a miss; True if its graph is cached."""
         ready = self.propagator.has_graph(settings)
         if ready:
             self.hits += 1
         else:
             self.misses += 1
+        return ready
+
+    def select(self, settings: GraphSettings) -> bool:
+        """Make ``settings`` the propagator's graph; True if it is ready without a build.
+
+        For a bare propagator; a document's graph is switched by its own command.
+        """
+        ready = self.count(settings)
+        self.propagator.settings.graph = settings
         return ready
 
     def build(self, settings: GraphSettings, progress: Progress | None = None) -> float:

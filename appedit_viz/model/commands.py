@@ -1,7 +1,10 @@
 """Commands on the document and a bounded undo stack (glue's command pattern).
 
-Undo stores deltas: a stroke keeps only the sample indices it changed, an
-edit keeps the old and new value. Nothing copies a dataset.
+A command knows how to do and undo one change and does both through the
+document's writers (``write_masks``, ``write_edit`` ...), which keep the
+caches consistent and announce the change; it never touches document state
+itself. Undo stores deltas: a stroke keeps only the sample indices it
+changed, an edit keeps the old and new value. Nothing copies a dataset.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ import numpy as np
 from appedit_viz.model.events import Signal
 
 if TYPE_CHECKING:
+    from appedit_viz.core.graph import GraphSettings
     from appedit_viz.model.document import ConstraintState, Document
 
 
@@ -43,17 +47,11 @@ class MaskChange(Command):
     def n_changed(self) -> int:
         return int(sum(len(idx) for _, idx, _ in self.changes))
 
-    def _apply(self, doc: Document, invert: bool) -> None:
-        order = reversed(self.changes) if invert else self.changes
-        for cid, idx, value in order:
-            doc.constraint(cid).mask[idx] = (not value) if invert else value
-        doc._masks_changed(sorted({cid for cid, _, _ in self.changes}))
-
     def redo(self, doc):
-        self._apply(doc, invert=False)
+        doc.write_masks(self.changes)
 
     def undo(self, doc):
-        self._apply(doc, invert=True)
+        doc.write_masks([(cid, idx, not value) for cid, idx, value in reversed(self.changes)])
 
 
 class SetEdit(Command):
@@ -64,21 +62,11 @@ class SetEdit(Command):
         self.mergeable = mergeable
         self.label = f"edit {key} {op}"
 
-    def _set(self, doc: Document, value) -> None:
-        edits = doc.constraint(self.cid).edits
-        if value is None:
-            edits.get(self.key, {}).pop(self.op, None)
-            if self.key in edits and not edits[self.key]:
-                del edits[self.key]
-        else:
-            edits.setdefault(self.key, {})[self.op] = value
-        doc._edits_changed(self.cid)
-
     def redo(self, doc):
-        self._set(doc, self.new)
+        doc.write_edit(self.cid, self.key, self.op, self.new)
 
     def undo(self, doc):
-        self._set(doc, self.old)
+        doc.write_edit(self.cid, self.key, self.op, self.old)
 
     def merge(self, other):
         same = (isinstance(other, SetEdit) and other.mergeable and self.mergeable
@@ -95,16 +83,10 @@ class AddConstraint(Command):
         self.state, self.index = state, index
 
     def redo(self, doc):
-        doc.constraints.insert(self.index, self.state)
-        doc.active = self.index
-        doc._constraints_changed()
-        doc.events.active.emit(doc.active)
+        doc.insert_constraint(self.state, self.index)
 
     def undo(self, doc):
-        doc.constraints.remove(self.state)
-        doc.active = min(doc.active, len(doc.constraints) - 1)
-        doc._constraints_changed()
-        doc.events.active.emit(doc.active)
+        doc.take_constraint(self.state)
 
 
 class RemoveConstraint(AddConstraint):
@@ -126,15 +108,25 @@ class SetConstraintAttr(Command):
         self.cid, self.attr, self.old, self.new = cid, attr, old, new
         self.label = f"{'rename' if attr == 'name' else 'recolour'} constraint"
 
-    def _set(self, doc: Document, value) -> None:
-        setattr(doc.constraint(self.cid), self.attr, value)
-        doc.events.constraints.emit()
-
     def redo(self, doc):
-        self._set(doc, self.new)
+        doc.write_constraint_attr(self.cid, self.attr, self.new)
 
     def undo(self, doc):
-        self._set(doc, self.old)
+        doc.write_constraint_attr(self.cid, self.attr, self.old)
+
+
+class SetSettings(Command):
+    """Graph and solver settings, as (graph, solver) before and after."""
+
+    def __init__(self, old: tuple[GraphSettings, str], new: tuple[GraphSettings, str]):
+        self.old, self.new = old, new
+        self.label = "graph settings" if old[0] != new[0] else "solver"
+
+    def redo(self, doc):
+        doc.write_settings(*self.new)
+
+    def undo(self, doc):
+        doc.write_settings(*self.old)
 
 
 class UndoStack:
@@ -171,6 +163,12 @@ class UndoStack:
         self.changed.emit()
         return True
 
+    def clear(self) -> None:
+        """Forget every step (an opened session starts a fresh history)."""
+        self._done.clear()
+        self._undone.clear()
+        self.changed.emit()
+
     def seal(self) -> None:
         """Stop the last command from merging with the next (end of a slider drag)."""
         if self._done and hasattr(self._done[-1], "mergeable"):
@@ -183,6 +181,11 @@ class UndoStack:
     @property
     def can_redo(self) -> bool:
         return bool(self._undone)
+
+    @property
+    def top(self) -> Command | None:
+        """The command ``undo`` would revert next."""
+        return self._done[-1] if self._done else None
 
     @property
     def undo_label(self) -> str:

@@ -1,21 +1,28 @@
 """The document: one open material, its constraints and edits, and what to show.
 
-This is the application's single source of truth. Views read it and listen
-to its signals; every user change goes through a command (``execute``) so it
-can be undone. Long computations (features, graph, solves) run elsewhere and
-hand their results back with ``set_influence``. No Qt here.
+This is the application's single source of truth and the only writer of its
+state. Views read it and listen to its signals; every user change goes
+through a command (``execute``) so it can be undone, and commands change the
+document only through its ``write_*`` / ``insert_constraint`` /
+``take_constraint`` methods, each of which announces what it changed. Long
+computations (features, graph, solves) run elsewhere and hand their results
+back with ``set_influence``. No Qt here.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import contextlib
+from collections.abc import Iterator
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from appedit_viz.core.brdf import BRDFModel
 from appedit_viz.core.dataset import MaterialDataset
 from appedit_viz.core.edits import Constraint, EditBuffer, EditPlan, parse_edit
-from appedit_viz.core.graph import AppearanceGraph
+from appedit_viz.core.errors import InputError
+from appedit_viz.core.graph import AppearanceGraph, GraphSettings
 from appedit_viz.core.propagation import PropagationSettings, Propagator
 from appedit_viz.model.commands import (
     AddConstraint,
@@ -24,10 +31,14 @@ from appedit_viz.model.commands import (
     RemoveConstraint,
     SetConstraintAttr,
     SetEdit,
+    SetSettings,
     UndoStack,
 )
 from appedit_viz.model.events import Signal
 from appedit_viz.model.selection import Selection
+
+if TYPE_CHECKING:
+    from appedit_viz.model.session import SessionData
 
 PALETTE = (
     (0.89, 0.10, 0.11), (0.22, 0.49, 0.72), (0.30, 0.69, 0.29), (0.60, 0.31, 0.64),
@@ -62,6 +73,27 @@ class ConstraintState:
         return Constraint(str(self.cid), self.samples, parse_edit(model, self.edits))
 
 
+@dataclass(frozen=True)
+class SettingsChange:
+    """What a settings change switched: the graph, the solver, or both."""
+
+    graph: bool
+    solver: bool
+
+
+@dataclass(frozen=True)
+class ParamsChange:
+    """Where ``displayed_params()`` may differ from before the change.
+
+    ``rows`` are sample indices and ``columns`` parameter columns; outside
+    both the displayed parameters are unchanged, so a view that re-shades
+    compares only there.
+    """
+
+    rows: np.ndarray
+    columns: np.ndarray
+
+
 @dataclass
 class SolveRequest:
     """A snapshot of what a solve needs, taken on the main thread."""
@@ -78,7 +110,7 @@ class Document:
         self, dataset: MaterialDataset, model: BRDFModel, source: str | None = None,
         settings: PropagationSettings | None = None, undo_limit: int = 200,
     ) -> None:
-        self.dataset = dataset
+        self._dataset = dataset
         self.model = model
         self.source = source
         self.propagator = Propagator(dataset, model, settings)
@@ -95,6 +127,7 @@ class Document:
         self._next_cid = 0
         self._edited: np.ndarray | None = None
         self._buffer: EditBuffer | None = None
+        self._plan: EditPlan | None = None
         self._rows: np.ndarray | None = None
         self._matrix: np.ndarray | None = None
         self.mask_revision = 0
@@ -105,8 +138,21 @@ class Document:
 
     # -- queries ----------------------------------------------------------------
     @property
+    def dataset(self) -> MaterialDataset:
+        """Fixed for the document's life: caches and views key on its samples."""
+        return self._dataset
+
+    @property
     def n_samples(self) -> int:
         return self.dataset.n_samples
+
+    @property
+    def graph_settings(self) -> GraphSettings:
+        return self.propagator.settings.graph
+
+    @property
+    def solver(self) -> str:
+        return self.propagator.settings.solver
 
     def index_of(self, cid: int) -> int:
         for i, c in enumerate(self.constraints):
@@ -162,10 +208,9 @@ class Document:
             rows = self.edit_rows()
             out = self.dataset.params
             if inf is not None and rows.size:
-                plan = EditPlan(self.model, [c.to_core(self.model) for c in self.constraints])
-                if self._buffer is None or self._buffer.source is not self.dataset.params:
+                if self._buffer is None:
                     self._buffer = EditBuffer(self.dataset.params)
-                out = self._buffer.apply(plan, inf, rows)
+                out = self._buffer.apply(self._edit_plan(), inf, rows)
             self._edited = out
         return self._edited
 
@@ -181,9 +226,9 @@ class Document:
         return self.dataset.params if self.show_original else self.edited_params()
 
     def edited_columns(self) -> np.ndarray:
-        """Parameter columns in which ``displayed_params()`` can ever differ from
-        ``dataset.params`` (while the dataset's parameters stay the same array)."""
-        if self._buffer is None or self._buffer.source is not self.dataset.params:
+        """Parameter columns in which some ``edited_params()`` result of this document
+        has differed from ``dataset.params``; outside them every result equals it."""
+        if self._buffer is None:
             return np.empty(0, dtype=np.int64)
         return self._buffer.edited_columns
 
@@ -207,15 +252,7 @@ class Document:
 
     def add_constraint(self, name: str | None = None, edits: EditSpec | None = None,
                        colour: tuple[float, float, float] | None = None) -> ConstraintState:
-        cid = self._next_cid
-        self._next_cid += 1
-        state = ConstraintState(
-            cid, name or f"edit {cid + 1}",
-            tuple(colour) if colour else PALETTE[cid % len(PALETTE)],
-            np.zeros(self.n_samples, dtype=bool), dict(edits or {}),
-        )
-        if edits:
-            parse_edit(self.model, state.edits)  # raises ValueError on a bad spec
+        state = self._new_constraint(name, edits, colour)
         self.execute(AddConstraint(state, len(self.constraints)))
         return state
 
@@ -250,6 +287,16 @@ class Document:
             trial.setdefault(key, {})[op] = new
         parse_edit(self.model, {k: v for k, v in trial.items() if v})
         self.execute(SetEdit(cid, key, op, old, new, merge))
+
+    def set_settings(self, graph: GraphSettings | None = None,
+                     solver: str | None = None) -> bool:
+        """Switch the graph and/or the solver as one undo step; False if nothing changes."""
+        old = (self.graph_settings, self.solver)
+        new = (old[0] if graph is None else graph, old[1] if solver is None else solver)
+        if new == old:
+            return False
+        self.execute(SetSettings(old, new))
+        return True
 
     def set_active(self, index: int) -> None:
         index = int(index) if self.constraints else -1
@@ -302,6 +349,40 @@ class Document:
             MaskChange(changes).undo(self)
         self.events.stroke.emit("cancel")
 
+    # -- sessions -----------------------------------------------------------------------
+    def restore(self, session: SessionData) -> None:
+        """Take a session's constraints, graph, light and active constraint.
+
+        The constraints replace any there are, and the history starts empty
+        (undo never goes back past an opened session). Raises InputError
+        naming the constraint when a sample index or an edit does not fit.
+        """
+        for i, c in enumerate(session.constraints):
+            if c.samples.size and c.samples[-1] >= self.n_samples:
+                raise InputError(f"constraint {i}: sample index {int(c.samples[-1])} is "
+                                 f"outside [0, {self.n_samples - 1}]")
+        self._next_cid = 0
+        states = []
+        for i, c in enumerate(session.constraints):
+            try:
+                state = self._new_constraint(c.name, c.edits, c.colour)
+            except ValueError as err:
+                raise InputError(f"constraint {i}: 'edits': {err}") from None
+            state.mask[c.samples] = True
+            states.append(state)
+        self.write_settings(session.graph, self.solver)
+        with self._announcing_params():
+            self.constraints = states
+            self._influence, self._final = {}, {}
+            self.active = max(session.active, 0) if states else -1
+            self._constraints_changed()
+        self.undo.clear()
+        self.light_intensity = session.light_intensity
+        self.events.constraints.emit()
+        self.events.active.emit(self.active)
+        self.set_light(np.array(session.light))
+        self.events.samples.emit([c.cid for c in self.constraints])
+
     # -- results from workers ------------------------------------------------------------
     def solve_request(self) -> SolveRequest | None:
         """What to solve now, or None when nothing is painted."""
@@ -316,13 +397,14 @@ class Document:
         """Store influences (C, N) for ``cids``; stale results (older revision) are dropped."""
         if revision is not None and revision != self.mask_revision:
             return False
-        if final:
-            self._influence = {}
-        for cid, row in zip(cids, values, strict=True):
-            self._influence[cid] = np.asarray(row, dtype=np.float64)
-        if final:
-            self._final = dict(self._influence)
-        self._edited = self._rows = self._matrix = None
+        with self._announcing_params():
+            if final:
+                self._influence = {}
+            for cid, row in zip(cids, values, strict=True):
+                self._influence[cid] = np.asarray(row, dtype=np.float64)
+            if final:
+                self._final = dict(self._influence)
+            self._edited = self._rows = self._matrix = None
         self.events.influence.emit(final)
         return True
 
@@ -330,14 +412,16 @@ class Document:
         """Drop partial (preview) influences: back to the last finished solve."""
         if self._influence.keys() != self._final.keys() or any(
                 self._influence[k] is not self._final[k] for k in self._final):
-            self._influence = dict(self._final)
-            self._edited = self._rows = self._matrix = None
+            with self._announcing_params():
+                self._influence = dict(self._final)
+                self._edited = self._rows = self._matrix = None
             self.events.influence.emit(True)
 
     def clear_influence(self) -> None:
-        self._influence = {}
-        self._final = {}
-        self._edited = self._rows = self._matrix = None
+        with self._announcing_params():
+            self._influence = {}
+            self._final = {}
+            self._edited = self._rows = self._matrix = None
         self.events.influence.emit(True)
 
     # -- display state -----------------------------------------------------------------
@@ -360,24 +444,132 @@ class Document:
 
     def set_show_original(self, flag: bool) -> None:
         if bool(flag) != self.show_original:
-            self.show_original = bool(flag)
+            with self._announcing_params():
+                self.show_original = bool(flag)
             self.events.display.emit()
 
-    # -- hooks used by commands ------------------------------------------------------------
-    def _masks_changed(self, cids: list[int]) -> None:
+    # -- the writers commands call (each announces what it changed) ----------------------
+    def write_masks(self, changes: list[tuple[int, np.ndarray, bool]]) -> None:
+        """Set ``mask[indices] = value`` of constraint ``cid``, for each change in order."""
+        for cid, idx, value in changes:
+            self.constraint(cid).mask[idx] = value
         self.mask_revision += 1
-        self.events.samples.emit(cids)
+        self.events.samples.emit(sorted({cid for cid, _, _ in changes}))
 
-    def _edits_changed(self, cid: int) -> None:
-        self._edited = None
+    def write_edit(self, cid: int, key: str, op: str, value) -> None:
+        """One operation's value on one constraint; None removes the operation."""
+        edits = self.constraint(cid).edits
+        with self._announcing_params():
+            if value is None:
+                edits.get(key, {}).pop(op, None)
+                if key in edits and not edits[key]:
+                    del edits[key]
+            else:
+                edits.setdefault(key, {})[op] = value
+            self._edited = self._plan = None
         self.events.edits.emit(cid)
 
+    def insert_constraint(self, state: ConstraintState, index: int) -> None:
+        """Put ``state`` (with its mask and edits) at ``index`` and make it active."""
+        with self._announcing_params():
+            self.constraints.insert(index, state)
+            self.active = index
+            self._constraints_changed()
+        self.events.constraints.emit()
+        self.events.active.emit(self.active)
+
+    def take_constraint(self, state: ConstraintState) -> None:
+        """Remove ``state``; the object is kept by the caller (undo puts it back)."""
+        with self._announcing_params():
+            self.constraints.remove(state)
+            self.active = min(self.active, len(self.constraints) - 1)
+            self._constraints_changed()
+        self.events.constraints.emit()
+        self.events.active.emit(self.active)
+
+    def write_constraint_attr(self, cid: int, attr: str, value) -> None:
+        """Rename or recolour: no effect on the solution, so no re-solve."""
+        if attr not in ("name", "colour"):
+            raise ValueError(f"constraint attribute '{attr}' is not 'name' or 'colour'")
+        setattr(self.constraint(cid), attr, value)
+        self.events.constraints.emit()
+
+    def write_settings(self, graph: GraphSettings, solver: str) -> None:
+        """Switch the propagator's graph and solver settings.
+
+        ``settings_changing`` comes first so that whoever runs jobs on the
+        propagator stops them before the settings they read change; then the
+        revision moves on (a result of the old settings is stale) and
+        ``settings`` says what changed.
+        """
+        change = SettingsChange(graph=graph != self.graph_settings, solver=solver != self.solver)
+        if not (change.graph or change.solver):
+            return
+        self.events.settings_changing.emit(change)
+        self.propagator.settings = replace(self.propagator.settings, graph=graph, solver=solver)
+        self.mask_revision += 1
+        self.events.settings.emit(change)
+
+    # -- internals ------------------------------------------------------------------------
+    def _new_constraint(self, name: str | None, edits: EditSpec | None,
+                        colour: tuple[float, float, float] | None) -> ConstraintState:
+        cid = self._next_cid
+        state = ConstraintState(
+            cid, name or f"edit {cid + 1}",
+            tuple(colour) if colour else PALETTE[cid % len(PALETTE)],
+            np.zeros(self.n_samples, dtype=bool), dict(edits or {}),
+        )
+        if edits:
+            parse_edit(self.model, state.edits)  # raises ValueError on a bad spec
+        self._next_cid += 1
+        return state
+
     def _constraints_changed(self) -> None:
-        self._edited = self._rows = self._matrix = None
+        self._edited = self._rows = self._matrix = self._plan = None
         self.mask_revision += 1
         if self.active >= len(self.constraints):
             self.active = len(self.constraints) - 1
-        self.events.constraints.emit()
+
+    def _edit_plan(self) -> EditPlan:
+        if self._plan is None:
+            self._plan = EditPlan(self.model, [c.to_core(self.model) for c in self.constraints])
+        return self._plan
+
+    def _footprint(self) -> tuple[np.ndarray, np.ndarray]:
+        """(rows, columns) outside which ``displayed_params()`` equals ``dataset.params``."""
+        if self.show_original or self.influence_matrix() is None:
+            empty = np.empty(0, dtype=np.int64)
+            return empty, empty
+        return self.edit_rows(), np.flatnonzero(self._edit_plan().touched)
+
+    @contextlib.contextmanager
+    def _announcing_params(self) -> Iterator[None]:
+        """Emit ``params`` with where the displayed parameters may have changed.
+
+        The footprints before and after are only computed while someone
+        listens; the event comes before the change's own event, so a view that
+        redraws on the latter has already collected the rows and columns.
+        """
+        if not self.events.params:
+            yield
+            return
+        rows0, cols0 = self._footprint()
+        yield
+        rows1, cols1 = self._footprint()
+        self.events.params.emit(ParamsChange(union_indices(rows0, rows1, self.n_samples),
+                                             np.union1d(cols0, cols1)))
+
+
+def union_indices(a: np.ndarray, b: np.ndarray, n: int) -> np.ndarray:
+    """Sorted union of two index sets over range(n), through a mask (no sort of n items)."""
+    if a is b or b.size == 0:
+        return a
+    if a.size == 0:
+        return b
+    mask = np.zeros(n, dtype=bool)
+    mask[a] = True
+    mask[b] = True
+    return np.flatnonzero(mask)
 
 
 class _DocumentEvents:
@@ -392,3 +584,6 @@ class _DocumentEvents:
         self.light = Signal("light")
         self.display = Signal("display")  # before/after, frame
         self.stroke = Signal("stroke")  # "begin", "end" (made an undo step), "noop", "cancel"
+        self.params = Signal("params")  # where displayed parameters may change (ParamsChange)
+        self.settings_changing = Signal("settings_changing")  # SettingsChange, before it
+        self.settings = Signal("settings")  # graph and/or solver switched (SettingsChange)

@@ -54,13 +54,12 @@ def open_source(source: str, settings: PropagationSettings | None = None) -> Doc
 
 
 def to_dict(doc: Document, view: dict | None = None) -> dict:
-    g = doc.propagator.settings.graph
     return {
         "format": FORMAT,
         "version": VERSION,
         "dataset": doc.source,
         "n_samples": doc.n_samples,
-        "graph": asdict(g),
+        "graph": asdict(doc.graph_settings),
         "light": [float(v) for v in doc.light],
         "light_intensity": float(doc.light_intensity),
         "active": int(doc.active),
@@ -290,26 +289,8 @@ def build_document(data: SessionData) -> Document:
         raise InputError(
             f"the session was made for {data.n_samples} samples, the dataset has {doc.n_samples}"
         )
-    restore_constraints(doc, data)
+    doc.restore(data)
     return doc
-
-
-def restore_constraints(doc: Document, data: SessionData) -> None:
-    for i, c in enumerate(data.constraints):
-        if c.samples.size and c.samples[-1] >= doc.n_samples:
-            raise InputError(f"constraint {i}: sample index {int(c.samples[-1])} is outside "
-                             f"[0, {doc.n_samples - 1}]")
-    for i, c in enumerate(data.constraints):
-        try:
-            state = doc.add_constraint(c.name, c.edits, c.colour)
-        except ValueError as err:
-            raise InputError(f"constraint {i}: 'edits': {err}") from None
-        state.mask[c.samples] = True
-    doc.undo = type(doc.undo)(doc.undo.limit)  # a restored session starts a fresh history
-    doc.set_light(np.array(data.light))
-    doc.light_intensity = data.light_intensity
-    doc.set_active(max(data.active, 0))
-    doc._masks_changed([c.cid for c in doc.constraints])
 
 
 def load_session(path: str | os.PathLike) -> tuple[Document, dict]:

@@ -18,7 +18,7 @@ from PyQt6.QtWidgets import QVBoxLayout, QWidget
 from pyvistaqt import QtInteractor
 from vtkmodules.util.numpy_support import vtk_to_numpy
 
-from appedit_viz.model.document import Document
+from appedit_viz.model.document import Document, ParamsChange, union_indices
 from appedit_viz.render.actors import BrushCursor, MaterialActor
 from appedit_viz.render.geometry import SurfaceGeometry, geometry_for
 from appedit_viz.render.picking import brush_pick, front_facing, project
@@ -66,6 +66,7 @@ class ModelView(QWidget):
             self.plotter.view_xy()
         else:
             self.plotter.reset_camera()
+        doc.events.params.connect(self._collect)
         for sig in (doc.events.samples, doc.events.edits, doc.events.influence,
                     doc.events.display, doc.events.constraints):
             sig.connect(self._on_change)
@@ -84,14 +85,22 @@ class ModelView(QWidget):
         self._identity = np.array_equal(self.geometry.samples, np.arange(n))
         self._display_index = np.full(n, -1, dtype=np.int64)
         self._display_index[self.geometry.samples] = np.arange(self.geometry.n)
-        self._prev_rows = np.empty(0, dtype=np.int64)
-        self._shaded_source: np.ndarray | None = None  # dataset params the shader last saw
+        # where the displayed parameters may have changed since the shader last saw them
+        # (the document's params events); None = anywhere, for a fresh shader
+        self._changed_rows: np.ndarray | None = None
+        self._changed_columns: np.ndarray | None = None
         self._proj_key = None
         self.actor = MaterialActor(self.plotter, self.geometry)
         self.shader = Shader(doc.model, self.geometry.points, self.geometry.normals,
                              doc.light_intensity)
         self.shader.set_light(doc.light)
         self._update_eye()
+
+    def _collect(self, change: ParamsChange) -> None:
+        if self._changed_rows is not None:
+            self._changed_rows = union_indices(self._changed_rows, change.rows,
+                                               self.doc.n_samples)
+            self._changed_columns = np.union1d(self._changed_columns, change.columns)
 
     def _on_change(self, *_args) -> None:
         self.refresh()
@@ -110,15 +119,13 @@ class ModelView(QWidget):
         doc, g = self.doc, self.geometry
         if doc.model.interactive:
             params = doc.displayed_params()
-            rows = self._display_index[doc.edit_rows()]
-            rows = rows[rows >= 0]
-            candidates = _union(rows, self._prev_rows, g.n)
-            self._prev_rows = rows
-            # the columns hint holds only while the shader last saw this same dataset
-            same = self._shaded_source is doc.dataset.params
-            self._shaded_source = doc.dataset.params
+            candidates, columns = self._changed_rows, self._changed_columns
+            if candidates is not None:
+                candidates = self._display_index[candidates]
+                candidates = candidates[candidates >= 0]
+            self._changed_rows = self._changed_columns = np.empty(0, dtype=np.int64)
             rgb = self.shader.colours(params if self._identity else params[g.samples],
-                                      candidates, doc.edited_columns() if same else None)
+                                      candidates, columns)
         else:  # the model cannot shade: flat grey, strokes still drawn and editable
             rgb = np.full((g.n, 3), 150, dtype=np.uint8)
         if not doc.show_original:
@@ -341,16 +348,6 @@ class ModelView(QWidget):
     def close(self) -> bool:
         self.plotter.close()
         return super().close()
-
-
-def _union(a: np.ndarray, b: np.ndarray, n: int) -> np.ndarray | None:
-    """Sorted union of two index sets over range(n), None meaning all (no sorting: masks)."""
-    if len(a) == n or len(b) == n:
-        return None
-    mask = np.zeros(n, dtype=bool)
-    mask[a] = True
-    mask[b] = True
-    return np.flatnonzero(mask)
 
 
 def _rotate(v: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from modelhelpers import paint
 
 from appedit_viz.model.commands import MaskChange
@@ -52,7 +53,7 @@ def test_undo_stores_only_changed_indices(doc):
     doc.add_constraint()
     paint(doc, np.arange(100))
     paint(doc, np.arange(90, 110))
-    cmd = doc.undo._done[-1]
+    cmd = doc.undo.top
     assert isinstance(cmd, MaskChange)
     assert cmd.n_changed == 10
     assert all(idx.dtype == np.int64 for _, idx, _ in cmd.changes)
@@ -213,3 +214,97 @@ def test_edit_changes_restore_columns_no_longer_edited_and_snapshots_stay(doc):
     np.testing.assert_array_equal(doc.edited_params(), doc.dataset.params)
     np.testing.assert_array_equal(snapshot.params, first)  # the export snapshot is its own
     assert not doc.edited_params().flags.writeable
+
+
+def test_graph_and_solver_settings_are_undoable_document_state(doc):
+    from dataclasses import replace
+
+    first, solver = doc.graph_settings, doc.solver
+    changing, changed = [], []
+    doc.events.settings_changing.connect(lambda c: changing.append((c, doc.graph_settings)))
+    doc.events.settings.connect(changed.append)
+    rev = doc.mask_revision
+    assert doc.set_settings(graph=replace(first, alpha=0.5, neighbors=7))
+    assert not doc.set_settings(graph=doc.graph_settings)  # no change, no step
+    assert doc.set_settings(solver="direct")
+    assert (doc.graph_settings.alpha, doc.graph_settings.neighbors, doc.solver) == (0.5, 7,
+                                                                                   "direct")
+    assert doc.propagator.settings.graph == doc.graph_settings  # what the solves read
+    assert [(c.graph, c.solver) for c in changed] == [(True, False), (False, True)]
+    assert changing[0][1] == first  # announced before the switch, while jobs can stop
+    assert doc.mask_revision == rev + 2  # results of the old settings are stale
+    assert doc.undo.undo_label == "solver"
+    doc.do_undo()
+    doc.do_undo()
+    assert (doc.graph_settings, doc.solver) == (first, solver) and len(changed) == 4
+    doc.do_redo()
+    assert doc.graph_settings.alpha == 0.5 and doc.solver == solver
+
+
+def test_params_events_cover_every_change_of_the_displayed_parameters(doc):
+    """Each change's announced rows x columns hold every entry of ``displayed_params()``
+    that changed, so a view re-shading only there draws what a full re-shade would."""
+    announced = []
+    doc.events.params.connect(announced.append)
+    labels = doc.dataset.extras["labels"]
+    shown = doc.displayed_params().copy()
+    a = doc.add_constraint("kd", {"kd": {"scale": 0.5}})
+    paint(doc, np.flatnonzero(labels == 1)[:10])
+    b = doc.add_constraint("rest")
+    paint(doc, np.flatnonzero(labels == 0)[:10])
+
+    def solve():
+        req = doc.solve_request()
+        doc.set_influence(req.cids, doc.propagator.influence(req.constraints).values,
+                          req.revision)
+
+    steps = [
+        solve,
+        lambda: doc.set_edit(a.cid, "alpha", "scale", 0.5),
+        lambda: doc.set_edit(a.cid, "kd", "scale", None),
+        lambda: doc.set_show_original(True),
+        lambda: doc.set_show_original(False),
+        lambda: doc.set_edit(b.cid, "ks", "scale", 2.0),
+        lambda: doc.remove_constraint(a.cid),
+        doc.do_undo,
+        doc.clear_influence,
+    ]
+    changed_somewhere = 0
+    for step in steps:
+        announced.clear()
+        step()
+        now = doc.displayed_params()
+        rows, cols = np.nonzero(now != shown)
+        covered = np.zeros(now.shape, dtype=bool)
+        for change in announced:
+            covered[np.ix_(change.rows, change.columns)] = True
+        assert covered[rows, cols].all(), step
+        changed_somewhere += rows.size > 0
+        shown = now.copy()
+    assert changed_somewhere >= 7
+    # a rename changes nothing shown and announces nothing
+    announced.clear()
+    doc.rename_constraint(b.cid, "renamed")
+    assert announced == []
+
+
+def test_restore_takes_a_session_with_a_fresh_history(doc):
+    from appedit_viz.core.errors import InputError
+    from appedit_viz.model.session import parse_session
+
+    doc.add_constraint("old")
+    paint(doc, [1, 2])
+    raw = {"format": "appedit-viz-session", "version": 1, "dataset": "demo:patches",
+           "graph": {"neighbors": 6}, "light": [0, 0, 2], "light_intensity": 2.0,
+           "active": 1, "constraints": [
+               {"name": "a", "samples": [3, 4, 5], "edits": {"kd": {"scale": 0.5}}},
+               {"name": "b", "colour": [0, 0, 1], "samples": [9]}]}
+    doc.restore(parse_session(raw))
+    assert [(c.name, c.count) for c in doc.constraints] == [("a", 3), ("b", 1)]
+    assert doc.constraints[1].colour == (0.0, 0.0, 1.0) and doc.active == 1
+    assert doc.graph_settings.neighbors == 6 and doc.light.tolist() == [0.0, 0.0, 1.0]
+    assert doc.light_intensity == 2.0 and not doc.undo.can_undo and len(doc.undo) == 0
+    assert doc.solve_request().cids == [c.cid for c in doc.constraints]
+    raw["constraints"][0]["samples"] = [doc.n_samples]
+    with pytest.raises(InputError, match="constraint 0: sample index"):
+        doc.restore(parse_session(raw))

@@ -16,7 +16,7 @@ def imported_after(modules: list[str]) -> set[str]:
 
 def test_model_imports_no_gui_or_rendering_library():
     mods = imported_after(["appedit_viz.model.document", "appedit_viz.model.session",
-                           "appedit_viz.model.autosave", "appedit_viz.model.solving",
+                           "appedit_viz.model.autosave", "appedit_viz.model.painting",
                            "appedit_viz.model.editschema", "appedit_viz.model.selection"])
     assert not mods & {"PyQt6", "vtk", "vtkmodules", "pyvista", "pyvistaqt"}
 

@@ -75,7 +75,7 @@ def test_session_keeps_graph_settings(tmp_path, material):
     path = tmp_path / "g.json"
     save_session(path, doc)
     again, _ = load_session(path)
-    assert again.propagator.settings.graph == doc.propagator.settings.graph
+    assert again.graph_settings == doc.graph_settings
 
 
 def test_version_0_session_is_migrated(tmp_path, material):
@@ -236,7 +236,7 @@ def test_the_good_session_and_defaults_load(tmp_path, material):
     assert [c.name for c in doc.constraints] == ["red", "keep"]
     assert [c.samples.tolist() for c in doc.constraints] == [[1, 2, 3], [10, 11]]
     assert doc.constraints[1].colour == (0.0, 0.5, 1.0) and doc.active == 1
-    assert doc.light_intensity == 2.5 and doc.propagator.settings.graph.neighbors == 8
+    assert doc.light_intensity == 2.5 and doc.graph_settings.neighbors == 8
     minimal = {"format": "appedit-viz-session", "version": 1, "dataset": str(material),
                "active": -1, "constraints": [{"samples": [4]}, {"samples": []}]}
     path.write_text(json.dumps(minimal))

@@ -340,7 +340,7 @@ def test_alpha_slider_rebuilds_the_graph_and_confines_the_edit(qtbot, tmp_path):
         panel.alpha.setFocus()
         for _ in range(3):
             qtbot.keyClick(panel.alpha, Qt.Key.Key_PageUp)  # page step 10 = alpha 0.1
-        qtbot.waitUntil(lambda: doc.propagator.settings.graph.alpha == pytest.approx(0.3),
+        qtbot.waitUntil(lambda: doc.graph_settings.alpha == pytest.approx(0.3),
                         timeout=5000)
         wait_solved(qtbot, win, solved)
         assert doc.graph() is not graph0 and panel.last_switch_cached is False
@@ -354,7 +354,7 @@ def test_alpha_slider_rebuilds_the_graph_and_confines_the_edit(qtbot, tmp_path):
         solved = win.controller.solve_count
         for _ in range(3):
             qtbot.keyClick(panel.alpha, Qt.Key.Key_PageDown)
-        qtbot.waitUntil(lambda: doc.propagator.settings.graph.alpha == 0.0, timeout=5000)
+        qtbot.waitUntil(lambda: doc.graph_settings.alpha == 0.0, timeout=5000)
         wait_solved(qtbot, win, solved)
         assert panel.last_switch_cached is True and doc.graph() is graph0
         np.testing.assert_allclose(doc.influence_of(c.cid), u0, atol=1e-4)
@@ -376,7 +376,7 @@ def test_influence_view_shows_the_values_the_core_computed(qtbot, analysis, patc
     from appedit_builtins.brdf.ward import WardModel
 
     core = Propagator(patches, WardModel(), PropagationSettings(
-        graph=doc.propagator.settings.graph, solver="direct"))
+        graph=doc.graph_settings, solver="direct"))
     ref = core.influence([Constraint("r", paint_s), Constraint("b", bg_s)]).values
     iv = docks["influenceDock"].widget()
     np.testing.assert_allclose(iv.values, ref[0], atol=1e-5)

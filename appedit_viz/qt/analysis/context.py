@@ -3,8 +3,8 @@
 It re-emits what the views need as Qt signals (document switched, graph
 ready, frame changed) so a view connects once, and it owns the few actions
 that change the document on behalf of the analysis tools (selection to
-constraint, frame, graph settings). Views read from it; they never hold
-each other.
+constraint, frame, graph settings: the latter as undoable document commands).
+Views read from it; they never hold each other.
 """
 
 from __future__ import annotations
@@ -41,19 +41,29 @@ class AnalysisContext(QObject):
 
     # -- document -----------------------------------------------------------------
     def set_document(self, doc: Document) -> None:
+        if self.doc is not None:
+            self.doc.events.settings.disconnect(self._settings_changed)
         self.doc = doc
         self.cache = GraphCache(doc.propagator)
         self.timeline = Timeline(doc.dataset.n_frames, frame=doc.frame,
                                  fps=self.params.time.fps, loop=self.params.time.loop)
         self.inspection.current = None
         self.inspection.component = None
-        g = doc.propagator.settings.graph
-        self.params.graph.alpha, self.params.graph.neighbors = g.alpha, g.neighbors
-        self.params.graph.transfer = g.transfer
-        self.params.graph.solver = doc.propagator.settings.solver
+        self._mirror_settings()
+        doc.events.settings.connect(self._settings_changed)
         self.document_changed.emit()
         if self.graph_ready():
             self._graph_ready()
+
+    def _mirror_settings(self) -> None:
+        """The graph panel's parameters follow the document's settings (undo included)."""
+        g, p = self.doc.graph_settings, self.params.graph
+        p.alpha, p.neighbors, p.transfer, p.solver = g.alpha, g.neighbors, g.transfer, \
+            self.doc.solver
+
+    def _settings_changed(self, _change) -> None:
+        self._mirror_settings()
+        self.params_changed.emit("graph")
 
     def graph_ready(self) -> bool:
         return (self.doc is not None and self.controller.doc is self.doc
@@ -116,38 +126,25 @@ class AnalysisContext(QObject):
 
     # -- graph ------------------------------------------------------------------------
     def set_graph(self, alpha: float, neighbors: int, transfer: str) -> bool:
-        """Switch the graph; True if it came from the cache (no rebuild needed).
+        """Switch the graph (one undo step); True if it came from the cache (no rebuild).
 
-        Running jobs are cancelled first so no solve reads a half-switched
-        propagator; a missing graph is built by the controller's worker, which
-        reports progress and re-solves when it is ready.
+        The controller reacts to the document's settings event: it stops the
+        running jobs first, then re-solves on a cached graph or builds the
+        missing one with progress and re-solves when it is ready.
         """
         if self.doc is None or self.cache is None:
             return False
         settings = self.cache.settings_for(alpha, neighbors, transfer)
-        self.params.graph.alpha, self.params.graph.neighbors = float(alpha), int(neighbors)
-        self.params.graph.transfer = transfer
-        if settings == self.doc.propagator.settings.graph and self.controller.ready:
-            return True
-        self.controller.cancel_all()
-        self.controller.wait()
-        if self.cache.select(settings):
-            self.controller.ready = True
-            self._graph_ready()
-            self.controller.solve_now()
-            return True
-        self.controller.ready = False
-        self.controller.build_graph()
-        return False
+        if settings == self.doc.graph_settings:
+            self.controller.ensure_graph()
+            return self.controller.ready
+        self.cache.count(settings)
+        self.doc.set_settings(graph=settings)
+        return self.controller.ready
 
     def set_solver(self, solver: str) -> None:
-        if self.doc is None or solver == self.doc.propagator.settings.solver:
-            return
-        self.controller.cancel_all()
-        self.controller.wait()
-        self.doc.propagator.settings.solver = solver
-        self.params.graph.solver = solver
-        self.controller.solve_now()
+        if self.doc is not None:
+            self.doc.set_settings(solver=solver)
 
     # -- parameters -------------------------------------------------------------------
     def apply_params(self, data: dict) -> None:

@@ -78,6 +78,7 @@ class GraphPanel(QWidget):
         ctx.controller.solved.connect(lambda _r: self.refresh())
         ctx.document_changed.connect(self._document)
         ctx.graph_changed.connect(self.refresh)
+        ctx.params_changed.connect(lambda tool: self._sync_controls() if tool == "graph" else None)
 
     def _layout(self) -> None:
         alpha_row = QHBoxLayout()
@@ -100,6 +101,14 @@ class GraphPanel(QWidget):
         lay.addStretch(1)
 
     def _document(self) -> None:
+        self._sync_controls()
+        doc = self.ctx.doc
+        for sig in (doc.events.samples, doc.events.constraints):
+            sig.connect(lambda *_: self.refresh())
+        self.refresh()
+
+    def _sync_controls(self) -> None:
+        """Show the context's graph parameters (the document's settings) without applying."""
         p = self.ctx.params.graph
         for w in (self.alpha, self.neighbors, self.transfer, self.solver):
             w.blockSignals(True)
@@ -110,10 +119,6 @@ class GraphPanel(QWidget):
         for w in (self.alpha, self.neighbors, self.transfer, self.solver):
             w.blockSignals(False)
         self.alpha_label.setText(f"{p.alpha:.2f}")
-        doc = self.ctx.doc
-        for sig in (doc.events.samples, doc.events.constraints):
-            sig.connect(lambda *_: self.refresh())
-        self.refresh()
 
     def _alpha_moved(self, v: int) -> None:
         self.alpha_label.setText(f"{v / ALPHA_STEPS:.2f}")

@@ -1,0 +1,327 @@
+"""The painting tool's Logic: when to build the graph and when to solve (no Qt).
+
+A stroke asks for a solve. Requests closer together than the debounce
+interval make one solve; a request while the graph is being built waits and
+solves once when the graph is ready; a new solve cancels the running one;
+and a result whose revision is older than the document's is dropped (the
+document refuses it, see ``Document.set_influence``). A change of the graph
+or solver settings stops every job first and then switches to a cached graph
+(and re-solves) or builds the new one.
+
+The timer and the job runner are injected, so this runs the same under the
+GUI (``qt/workers.py`` passes QTimer and QThread adapters) and in tests (a
+manual clock and jobs finished by hand): the Logic / Widget split of 3D
+Slicer modules.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from appedit_viz.core.progress import Progress
+from appedit_viz.core.propagation import Propagator
+from appedit_viz.model.document import Document, SettingsChange, SolveRequest
+from appedit_viz.model.events import Signal
+
+DEBOUNCE_SECONDS = 0.03  # strokes closer than this make one solve
+PREVIEW_SECONDS = 0.1  # at most one preview of a running solve per interval
+
+JobFunction = Callable[[Progress, Callable[[Any], None]], Any]  # (progress, emit_preview)
+
+
+class Timer(Protocol):
+    """A single-shot countdown that calls back once when it runs out."""
+
+    def start(self) -> None:
+        """Start the countdown, or restart it if it runs."""
+
+    def stop(self) -> None: ...
+
+    def is_active(self) -> bool: ...
+
+
+TimerFactory = Callable[[float, Callable[[], None]], Timer]  # (seconds, on_timeout)
+
+
+class Job(Protocol):
+    """A running job: cancel asks it to stop at its next progress check."""
+
+    def cancel(self) -> None: ...
+
+    def is_running(self) -> bool: ...
+
+    def wait(self, ms: int) -> None: ...
+
+
+@dataclass
+class JobHandlers:
+    """Where a job reports; the runner calls these on the scheduler's thread.
+
+    Every job ends with exactly one of ``done``, ``failed`` or ``cancelled``.
+    """
+
+    progress: Callable[[str, float, str], None]
+    preview: Callable[[Any], None]
+    done: Callable[[Any], None]
+    failed: Callable[[str], None]
+    cancelled: Callable[[], None]
+
+
+class JobRunner(Protocol):
+    def start(self, fn: JobFunction, handlers: JobHandlers) -> Job:
+        """Run ``fn(progress, emit_preview)`` elsewhere; handlers are called later,
+        never from inside ``start``."""
+
+
+@dataclass
+class SolveOutcome:
+    """What a finished solve hands back: influences (C, N) and its iteration count."""
+
+    values: np.ndarray
+    iterations: int
+    seconds: float
+
+
+def run_solve(propagator: Propagator, request: SolveRequest, progress: Progress,
+              preview: Callable[[int, np.ndarray], None] | None = None,
+              preview_interval: float = PREVIEW_SECONDS) -> SolveOutcome:
+    """Solve the request (only reads the propagator and the snapshot: safe off the main
+    thread); previews of (C, N) influences at most every ``preview_interval`` s."""
+    result = propagator.influence(request.constraints, progress=progress,
+                                  preview_values=preview, preview_interval=preview_interval)
+    iterations = np.asarray(result.result.iterations)
+    return SolveOutcome(result.values, int(iterations.max()) if iterations.size else 0,
+                        float(propagator.timings.get("solve", 0.0)))
+
+
+class SchedulerEvents:
+    def __init__(self) -> None:
+        self.status = Signal("status")  # one line for the status bar
+        self.busy = Signal("busy")  # (stage, fraction); fraction < 0 = idle
+        self.graph_ready = Signal("graph_ready")
+        self.solved = Signal("solved")  # {"solve": seconds, "iterations": n}
+
+
+class PaintScheduler:
+    """Graph on open, one solve per burst of strokes, for the current document."""
+
+    def __init__(self, make_timer: TimerFactory, runner: JobRunner,
+                 debounce: float = DEBOUNCE_SECONDS) -> None:
+        self.runner = runner
+        self.events = SchedulerEvents()
+        self.doc: Document | None = None
+        self.ready = False  # the graph (and solver set-up) of the current settings exists
+        self.graph_job: Job | None = None
+        self.solve_job: Job | None = None
+        self.solve_count = 0
+        self._pending = False  # a solve was asked for before the graph was ready
+        self._retired: list[Job] = []  # cancelled solves that may still run
+        self._open: list[Job] = []  # started, outcome not yet handled here
+        self._counts: tuple = ()
+        self._debounce = make_timer(debounce, self.solve_now)
+
+    # -- document ------------------------------------------------------------------------
+    def set_document(self, doc: Document) -> None:
+        self.cancel_all()
+        if self.doc is not None:
+            self._connect(self.doc, False)
+        self.doc = doc
+        self.ready = False
+        self._connect(doc, True)
+        self._counts = self._sample_counts()
+        self.build_graph()
+
+    def _connect(self, doc: Document, on: bool) -> None:
+        ev = doc.events
+        for sig, slot in ((ev.samples, self._on_samples), (ev.constraints, self._on_constraints),
+                          (ev.stroke, self._on_stroke),
+                          (ev.settings_changing, self._on_settings_changing),
+                          (ev.settings, self._on_settings)):
+            sig.connect(slot) if on else sig.disconnect(slot)
+
+    def build_graph(self) -> None:
+        """Everything that does not depend on the paint (graph, solver set-up), off-thread."""
+        doc = self.doc
+
+        def job(progress, _preview):
+            doc.propagator.prepare(progress)
+            return doc
+
+        def if_current(fn: Callable[..., Any]) -> Callable[..., None]:
+            """Outcomes of a graph job that was replaced (settings switched) are ignored."""
+            return lambda *args: fn(*args) if self.graph_job is handle else None
+
+        self.events.busy.emit("features and graph", 0.0)
+        self.events.status.emit(f"computing features and graph of {doc.n_samples} samples ...")
+        handle = self._start(job, JobHandlers(
+            progress=if_current(lambda s, f, m: self.events.busy.emit(m or s, f)),
+            preview=lambda _p: None,
+            done=if_current(self._graph_done),
+            failed=if_current(lambda m: self._stopped(f"graph failed: {m}")),
+            cancelled=if_current(lambda: self._stopped(
+                "graph cancelled: painting is kept; use Propagate to compute it")),
+        ))
+        self.graph_job = handle
+
+    def ensure_graph(self) -> None:
+        """Build the graph unless it is ready or being built."""
+        if not self.ready and (self.graph_job is None or not self.graph_job.is_running()):
+            self.build_graph()
+
+    def _graph_done(self, doc: Document) -> None:
+        if doc is not self.doc:
+            return
+        self.ready = True
+        g = doc.propagator.graph()
+        t = doc.propagator.timings
+        hint = g.hint()
+        self.events.busy.emit("", -1.0)
+        self.events.status.emit(
+            f"graph ready: {g.n_samples} samples, {g.n_components} component(s), "
+            f"features {t.get('features', 0):.2f} s, graph {t.get('graph', 0):.2f} s, "
+            f"solver set-up {t.get('solver_setup', 0):.2f} s"
+            + (f"; {hint}" if hint else "")
+        )
+        self.events.graph_ready.emit()
+        if self._pending or doc.solve_request() is not None:
+            self.solve_now()
+
+    def _stopped(self, message: str) -> None:
+        self.events.busy.emit("", -1.0)
+        self.events.status.emit(message)
+
+    # -- what asks for a solve -------------------------------------------------------------
+    def _sample_counts(self) -> tuple:
+        return tuple((c.cid, c.count) for c in self.doc.constraints) if self.doc else ()
+
+    def _on_samples(self, _cids) -> None:
+        if not self.doc.stroke_active:  # during a stroke, its end asks once
+            self.schedule()
+
+    def _on_stroke(self, kind: str) -> None:
+        if kind == "end":
+            self.schedule()
+
+    def _on_constraints(self) -> None:
+        if self._sample_counts() != self._counts:  # add/remove changes the system; rename not
+            self.schedule()
+
+    def _on_settings_changing(self, _change: SettingsChange) -> None:
+        self.cancel_all()  # no job may read the propagator while its settings switch
+        self.wait()
+        if self.solve_job is not None:
+            self.solve_job = None  # its late "cancelled" must not end what starts next
+            self.doc.revert_preview()
+
+    def _on_settings(self, change: SettingsChange) -> None:
+        if change.graph:
+            self.ready = self.doc.propagator.has_graph(self.doc.graph_settings)
+            if not self.ready:
+                self.build_graph()
+                return
+            self.events.graph_ready.emit()
+        self.solve_now()
+
+    def schedule(self) -> None:
+        """Ask for a solve after the debounce interval (a new request restarts it)."""
+        self._counts = self._sample_counts()
+        self._debounce.start()
+
+    # -- solves ----------------------------------------------------------------------------
+    def solve_now(self) -> None:
+        """Cancel any running solve and start a new one (warm-started by the propagator)."""
+        doc = self.doc
+        if doc is None:
+            return
+        if not self.ready:
+            self._pending = True
+            self.ensure_graph()
+            return
+        self._pending = False
+        self._cancel_solve()
+        request = doc.solve_request()
+        if request is None:
+            doc.clear_influence()
+            return
+
+        def job(progress, emit_preview):
+            return run_solve(doc.propagator, request, progress,
+                             preview=lambda it, v: emit_preview((it, v)))
+
+        self.events.busy.emit("solving", 0.0)
+        self.events.status.emit(f"solving {len(request.cids)} influence function(s) ...")
+        handle = self._start(job, JobHandlers(
+            progress=lambda *_a: None,
+            preview=lambda p: self._preview(doc, request, p),
+            done=lambda outcome: self._solve_done(doc, request, outcome),
+            failed=lambda m: self._stopped(f"solve failed: {m}"),
+            cancelled=lambda: self._solve_cancelled(handle),
+        ))
+        self.solve_job = handle
+
+    def _start(self, fn: JobFunction, handlers: JobHandlers) -> Job:
+        """Start a job, tracked until its outcome was handled here."""
+        def finish(handler):
+            def call(*args):
+                try:
+                    handler(*args)
+                finally:
+                    if job in self._open:
+                        self._open.remove(job)
+            return call
+
+        handlers.done = finish(handlers.done)
+        handlers.failed = finish(handlers.failed)
+        handlers.cancelled = finish(handlers.cancelled)
+        job = self.runner.start(fn, handlers)
+        self._open.append(job)
+        return job
+
+    def _preview(self, doc: Document, request: SolveRequest, payload) -> None:
+        it, values = payload
+        if doc is self.doc and doc.set_influence(request.cids, values, request.revision, False):
+            self.events.busy.emit(f"solving: iteration {it}", 0.5)
+
+    def _solve_done(self, doc: Document, request: SolveRequest, outcome: SolveOutcome) -> None:
+        if doc is not self.doc or not doc.set_influence(request.cids, outcome.values,
+                                                         request.revision):
+            return  # a result of an older revision (or document) is not shown
+        self.solve_count += 1
+        self.events.busy.emit("", -1.0)
+        self.events.status.emit(f"solved in {outcome.seconds * 1000:.0f} ms "
+                                f"({outcome.iterations} iterations)")
+        self.events.solved.emit({"solve": outcome.seconds, "iterations": outcome.iterations})
+
+    def _solve_cancelled(self, job: Job) -> None:
+        if job is self.solve_job:
+            self.doc.revert_preview()  # previews of the stopped solve are not a result
+            self._stopped("solve cancelled: strokes kept, previous result shown")
+
+    def _cancel_solve(self) -> None:
+        job = self.solve_job
+        if job is not None and job.is_running():
+            job.cancel()
+            self._retired.append(job)
+        self._retired = [r for r in self._retired if r.is_running()]
+
+    def cancel_all(self) -> None:
+        """Stop whatever runs and forget a solve that was about to start (Cancel button)."""
+        self._debounce.stop()
+        self._pending = False
+        for job in (self.graph_job, self.solve_job):
+            if job is not None and job.is_running():
+                job.cancel()
+
+    def busy(self) -> bool:
+        """A job runs or its outcome is still on its way, or a solve is about to start."""
+        return bool(self._open) or self._debounce.is_active()
+
+    def wait(self, ms: int = 30000) -> None:
+        """Block until the jobs started so far have stopped running."""
+        for job in [self.graph_job, self.solve_job, *self._retired]:
+            if job is not None:
+                job.wait(ms)

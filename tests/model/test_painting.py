@@ -1,0 +1,293 @@
+"""The painting scheduler without Qt: a manual clock and jobs the test finishes by hand."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from modelhelpers import paint
+
+from appedit_viz.core.errors import Cancelled
+from appedit_viz.core.progress import Progress
+from appedit_viz.core.propagation import PropagationSettings, Propagator
+from appedit_viz.model.painting import DEBOUNCE_SECONDS, PaintScheduler
+
+
+class ManualClock:
+    """Time moves only in ``advance``; due timers fire in deadline order."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+        self.timers: list[ManualTimer] = []
+
+    def make_timer(self, seconds, callback):
+        timer = ManualTimer(self, seconds, callback)
+        self.timers.append(timer)
+        return timer
+
+    def advance(self, seconds: float) -> None:
+        end = self.now + seconds
+        while due := [t for t in self.timers if t.deadline is not None and t.deadline <= end]:
+            timer = min(due, key=lambda t: t.deadline)
+            self.now, timer.deadline = timer.deadline, None
+            timer.callback()
+        self.now = end
+
+
+class ManualTimer:
+    def __init__(self, clock: ManualClock, seconds: float, callback) -> None:
+        self.clock, self.seconds, self.callback = clock, seconds, callback
+        self.deadline: float | None = None
+
+    def start(self) -> None:
+        self.deadline = self.clock.now + self.seconds
+
+    def stop(self) -> None:
+        self.deadline = None
+
+    def is_active(self) -> bool:
+        return self.deadline is not None
+
+
+class ManualJob:
+    """A job whose thread runs when the test says (``run``), and whose outcome reaches
+    the scheduler when the test says (``deliver``), as queued signals would."""
+
+    def __init__(self, fn, handlers) -> None:
+        self.fn, self.handlers = fn, handlers
+        self.progress = Progress()
+        self.previews: list = []
+        self.outcome: tuple | None = None
+
+    def cancel(self) -> None:
+        self.progress.cancel()
+
+    def is_running(self) -> bool:
+        return self.outcome is None
+
+    def wait(self, ms: int) -> None:
+        if self.outcome is None:
+            self.run()
+
+    def run(self) -> None:
+        try:
+            self.outcome = ("done", self.fn(self.progress, self.previews.append))
+        except Cancelled:
+            self.outcome = ("cancelled",)
+
+    def deliver(self) -> None:
+        for payload in self.previews:
+            self.handlers.preview(payload)
+        kind, *args = self.outcome
+        getattr(self.handlers, kind)(*args)
+
+    def finish(self) -> None:
+        self.wait(0)
+        self.deliver()
+
+
+class ManualRunner:
+    def __init__(self) -> None:
+        self.jobs: list[ManualJob] = []
+
+    def start(self, fn, handlers) -> ManualJob:
+        self.jobs.append(ManualJob(fn, handlers))
+        return self.jobs[-1]
+
+
+@pytest.fixture
+def clock():
+    return ManualClock()
+
+
+@pytest.fixture
+def runner():
+    return ManualRunner()
+
+
+@pytest.fixture
+def scheduler(clock, runner):
+    sched = PaintScheduler(clock.make_timer, runner)
+    sched.statuses = []
+    sched.events.status.connect(sched.statuses.append)
+    return sched
+
+
+def opened(scheduler, runner, doc):
+    """The document opened and its graph built; returns the number of jobs so far."""
+    scheduler.set_document(doc)
+    assert len(runner.jobs) == 1 and scheduler.busy() and not scheduler.ready
+    runner.jobs[0].finish()
+    assert scheduler.ready and not scheduler.busy()
+    return len(runner.jobs)
+
+
+def direct_influence(doc):
+    """The same constraints solved from scratch by a fresh propagator (direct solver)."""
+    prop = Propagator(doc.dataset, doc.model,
+                      PropagationSettings(graph=doc.graph_settings, solver="direct"))
+    return prop.influence([c.to_core(doc.model) for c in doc.constraints]).values
+
+
+def test_strokes_within_the_debounce_window_make_exactly_one_solve(scheduler, runner, clock,
+                                                                    doc):
+    jobs = opened(scheduler, runner, doc)
+    doc.add_constraint("a")
+    for k in range(5):  # five strokes 10 ms apart: every one restarts the countdown
+        paint(doc, np.arange(10 * k, 10 * k + 8))
+        clock.advance(DEBOUNCE_SECONDS / 3)
+    assert len(runner.jobs) == jobs and scheduler.busy()
+    clock.advance(DEBOUNCE_SECONDS)
+    assert len(runner.jobs) == jobs + 1
+    doc.add_constraint("b")
+    paint(doc, np.arange(500, 520))
+    clock.advance(1.0)  # the second constraint's stroke came later: it cancels the first
+    assert len(runner.jobs) == jobs + 2 and runner.jobs[-2].progress.cancelled
+    runner.jobs[-2].finish()
+    runner.jobs[-1].finish()
+    assert scheduler.solve_count == 1 and not scheduler.busy()
+    np.testing.assert_allclose(doc.influence_matrix(), direct_influence(doc), atol=1e-4)
+    assert scheduler.statuses[-1].startswith("solved in ")
+
+
+def test_strokes_further_apart_than_the_window_solve_each(scheduler, runner, clock, doc):
+    jobs = opened(scheduler, runner, doc)
+    doc.add_constraint()
+    for k in range(3):
+        paint(doc, [100 + k])
+        clock.advance(2 * DEBOUNCE_SECONDS)
+        runner.jobs[-1].finish()
+    assert len(runner.jobs) == jobs + 3 and scheduler.solve_count == 3
+
+
+def test_a_result_older_than_the_newest_revision_is_dropped(scheduler, runner, clock, doc):
+    opened(scheduler, runner, doc)
+    doc.add_constraint("a")
+    paint(doc, np.arange(0, 30))
+    doc.add_constraint("b")
+    paint(doc, np.arange(600, 630))
+    clock.advance(DEBOUNCE_SECONDS)
+    old = runner.jobs[-1]
+    old.run()  # its thread finished the solve ...
+    assert old.previews or old.outcome[0] == "done"
+    paint(doc, np.arange(630, 640))  # ... but a stroke came before its result arrived
+    old.deliver()
+    assert doc.influence_matrix() is None and scheduler.solve_count == 0
+    clock.advance(DEBOUNCE_SECONDS)
+    runner.jobs[-1].finish()
+    assert scheduler.solve_count == 1
+    np.testing.assert_allclose(doc.influence_matrix(), direct_influence(doc), atol=1e-4)
+    # what was dropped differs where the late stroke painted
+    assert doc.influence_matrix()[1, 635] - old.outcome[1].values[1, 635] > 0.1
+
+
+def test_a_stroke_while_the_graph_builds_waits_and_solves_once_after(scheduler, runner, clock,
+                                                                     doc):
+    scheduler.set_document(doc)
+    graph = runner.jobs[0]
+    doc.add_constraint("a")
+    paint(doc, np.arange(0, 20))
+    doc.add_constraint("b")
+    paint(doc, np.arange(700, 720))
+    clock.advance(1.0)
+    assert runner.jobs == [graph]  # waiting: no solve, and no second graph build
+    graph.finish()
+    assert len(runner.jobs) == 2  # the graph's end starts the one waiting solve
+    runner.jobs[1].finish()
+    clock.advance(1.0)
+    assert len(runner.jobs) == 2 and scheduler.solve_count == 1
+    np.testing.assert_allclose(doc.influence_matrix(), direct_influence(doc), atol=1e-4)
+
+
+def test_cancel_reaches_the_running_solve_and_its_end_changes_nothing(scheduler, runner, clock,
+                                                                     doc):
+    opened(scheduler, runner, doc)
+    doc.add_constraint("a")
+    paint(doc, np.arange(0, 20))
+    doc.add_constraint("b")
+    paint(doc, np.arange(700, 720))
+    clock.advance(DEBOUNCE_SECONDS)
+    first = runner.jobs[-1]
+    paint(doc, np.arange(720, 730))
+    clock.advance(DEBOUNCE_SECONDS)
+    second = runner.jobs[-1]
+    assert second is not first and first.progress.cancelled and not second.progress.cancelled
+    first.finish()
+    assert first.outcome == ("cancelled",)  # the solve itself stopped at its next check
+    assert doc.influence_matrix() is None
+    assert not any("cancelled" in s for s in scheduler.statuses)  # the newer solve runs on
+    second.finish()
+    assert scheduler.solve_count == 1
+    np.testing.assert_allclose(doc.influence_matrix(), direct_influence(doc), atol=1e-4)
+
+
+def test_cancel_all_keeps_the_previous_result(scheduler, runner, clock, doc):
+    opened(scheduler, runner, doc)
+    doc.add_constraint("a")
+    paint(doc, np.arange(0, 20))
+    doc.add_constraint("b")
+    paint(doc, np.arange(700, 720))
+    clock.advance(DEBOUNCE_SECONDS)
+    runner.jobs[-1].finish()
+    before = doc.influence_matrix().copy()
+    paint(doc, np.arange(300, 340))
+    clock.advance(DEBOUNCE_SECONDS)
+    job = runner.jobs[-1]
+    scheduler.cancel_all()
+    job.finish()
+    assert scheduler.statuses[-1].startswith("solve cancelled")
+    np.testing.assert_array_equal(doc.influence_matrix(), before)
+    assert scheduler.solve_count == 1 and not scheduler.busy()
+
+
+def test_a_stroke_pending_in_the_window_is_forgotten_by_cancel_all(scheduler, runner, clock,
+                                                                  doc):
+    jobs = opened(scheduler, runner, doc)
+    doc.add_constraint()
+    paint(doc, [5, 6])
+    scheduler.cancel_all()
+    clock.advance(1.0)
+    assert len(runner.jobs) == jobs and not scheduler.busy()
+
+
+def test_graph_switch_stops_jobs_builds_and_undo_takes_the_cached_graph(scheduler, runner,
+                                                                        clock, doc):
+    jobs = opened(scheduler, runner, doc)
+    doc.add_constraint("a")
+    paint(doc, np.arange(0, 20))
+    doc.add_constraint("b")
+    paint(doc, np.arange(700, 720))
+    clock.advance(DEBOUNCE_SECONDS)
+    solve = runner.jobs[-1]
+    first = doc.graph_settings
+    from dataclasses import replace
+
+    assert doc.set_settings(graph=replace(first, alpha=0.4))
+    assert solve.progress.cancelled and solve.outcome == ("cancelled",)  # stopped and waited
+    build = runner.jobs[-1]
+    assert len(runner.jobs) == jobs + 2 and not scheduler.ready
+    solve.deliver()  # the stopped solve's late outcome does not end the new build's report
+    assert not any("cancelled" in s for s in scheduler.statuses)
+    build.finish()
+    assert len(runner.jobs) == jobs + 3  # the build's end re-solves
+    runner.jobs[-1].finish()
+    assert scheduler.solve_count == 1
+    np.testing.assert_allclose(doc.influence_matrix(), direct_influence(doc), atol=1e-4)
+    doc.do_undo()  # back to the first graph: cached, so a solve and no build
+    assert doc.graph_settings == first and scheduler.ready
+    assert len(runner.jobs) == jobs + 4
+    runner.jobs[-1].finish()
+    assert scheduler.solve_count == 2
+    np.testing.assert_allclose(doc.influence_matrix(), direct_influence(doc), atol=1e-4)
+
+
+def test_a_new_document_ignores_the_old_one(scheduler, runner, clock, doc, patches):
+    from appedit_viz.model.document import Document
+
+    opened(scheduler, runner, doc)
+    other = Document(patches, doc.model)
+    scheduler.set_document(other)
+    jobs = len(runner.jobs)
+    doc.add_constraint()
+    paint(doc, [1, 2, 3])
+    clock.advance(1.0)
+    assert len(runner.jobs) == jobs and scheduler.doc is other
