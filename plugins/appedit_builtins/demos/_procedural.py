@@ -29,7 +29,7 @@ def shared_data_dir() -> Path:
     env = os.environ.get("APPEDIT_SHARED_DATA")
     if env:
         return Path(env)
-    return Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
+    return Path(__file__).resolve().parents[3] / ".." / "shared" / "data"
 
 
 def shared_file(relative: str) -> Path:
