@@ -56,7 +56,7 @@ class ModelView(QWidget):
         self._zbuffer: np.ndarray | None = None
         self.last_shade_seconds = 0.0
         self.plotter.interactor.installEventFilter(self)
-        self.plotter.iren.add_observer("EndInteractionEvent", self._camera_moved)
+        self.plotter.iren.add_observer("EndInteractionEvent", self.camera_moved)
 
     # -- document ---------------------------------------------------------------------
     def set_document(self, doc: Document) -> None:
@@ -138,7 +138,9 @@ class ModelView(QWidget):
         self.rendered.emit(self.last_shade_seconds)
 
     # -- camera ------------------------------------------------------------------------
-    def _camera_moved(self, *_args) -> None:
+    def camera_moved(self, *_args) -> None:
+        """Re-shade for the camera's new eye (VTK reports only interactive moves, so
+        whoever moves the camera in code calls this)."""
         self._update_eye()
         self.refresh()
 
@@ -176,14 +178,14 @@ class ModelView(QWidget):
             self.message.emit("session camera ignored (malformed)")
             return
         self.plotter.renderer.ResetCameraClippingRange()
-        self._camera_moved()
+        self.camera_moved()
 
     def reset_camera(self) -> None:
         if self.geometry is not None and self.geometry.kind == "grid":
             self.plotter.view_xy()
         else:
             self.plotter.reset_camera()
-        self._camera_moved()
+        self.camera_moved()
 
     # -- brush -------------------------------------------------------------------------
     def set_radius(self, radius: float) -> None:
@@ -208,6 +210,10 @@ class ModelView(QWidget):
         w = self.plotter.interactor
         s = w.devicePixelRatioF()
         return (pos.x() * s, (w.height() - pos.y() - 1) * s)
+
+    def display_positions(self) -> np.ndarray:
+        """(n, 2) VTK display pixels (origin bottom-left) of every displayed sample."""
+        return self._projection()[:, :2]
 
     def _projection(self) -> np.ndarray:
         """Display coordinates of every displayed sample, cached per camera state."""

@@ -68,6 +68,8 @@ class Shader:
         self.frames = tangent_frames(np.asarray(normals, dtype=np.float64))
         self.intensity = float(intensity)
         self.exposure = float(exposure)
+        self.light: np.ndarray | None = None  # unit direction towards the light
+        self.eye: np.ndarray | None = None  # camera position
         self._wi = self._wo = None
         self._params: np.ndarray | None = None
         self._rgb: np.ndarray | None = None
@@ -75,12 +77,14 @@ class Shader:
 
     def set_light(self, direction: np.ndarray) -> None:
         d = np.asarray(direction, dtype=np.float64)
-        self._wi = to_local(self.frames, d / np.linalg.norm(d))
+        self.light = d / np.linalg.norm(d)
+        self._wi = to_local(self.frames, self.light)
         self._rgb = None
 
     def set_eye(self, eye: np.ndarray) -> None:
         """Per-sample view directions towards the camera position."""
-        v = np.asarray(eye, dtype=np.float64)[None, :] - self.positions
+        self.eye = np.array(eye, dtype=np.float64)
+        v = self.eye[None, :] - self.positions
         v /= np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-12)
         self._wo = to_local(self.frames, v)
         self._rgb = None
@@ -92,14 +96,14 @@ class Shader:
         ``candidates`` (indices) limits the comparison to rows that may have
         changed, and ``columns`` to parameter columns that may have: rows
         outside the one and columns outside the other must be unchanged since
-        the previous call. With 122 curve parameters per sample, comparing and
-        keeping whole rows cost ~100 ms at 240k for an edit of 3 columns.
+        the previous call. Measured materials carry many parameters per sample
+        (curves) while an edit touches a few, so the columns bound the work.
         """
         if self._wi is None or self._wo is None:
             raise RuntimeError("set_light and set_eye before shading")
         if self._params is None or self._params.shape != params.shape:
-            # row-major as the data: a column-major copy made the edit's comparison
-            # 10 ms faster but a full re-shade (light, camera) 1.5 s slower at 240k x 122
+            # row-major as the data: a full re-shade (light, camera) reads whole rows,
+            # which a column-major copy would make far slower than it makes edits faster
             self._params = np.array(params, copy=True)
             self._rgb, columns = None, np.empty(0, dtype=np.int64)  # nothing left to keep
         if self._rgb is None:  # new data, light or eye: every row, keeping only the

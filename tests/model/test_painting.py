@@ -132,7 +132,7 @@ def test_strokes_within_the_debounce_window_make_exactly_one_solve(scheduler, ru
                                                                     doc):
     jobs = opened(scheduler, runner, doc)
     doc.add_constraint("a")
-    for k in range(5):  # five strokes 10 ms apart: every one restarts the countdown
+    for k in range(5):  # five strokes a third of the window apart: each restarts the countdown
         paint(doc, np.arange(10 * k, 10 * k + 8))
         clock.advance(DEBOUNCE_SECONDS / 3)
     assert len(runner.jobs) == jobs and scheduler.busy()

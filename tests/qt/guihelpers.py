@@ -13,7 +13,7 @@ def widget_of(win):
 
 def display_of(win, samples: np.ndarray) -> np.ndarray:
     """VTK display coordinates of dataset samples (grid data: sample = displayed index)."""
-    return win.view._projection()[samples, :2]
+    return win.view.display_positions()[samples]
 
 
 def to_qt(win, xy) -> QPoint:

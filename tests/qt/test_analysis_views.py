@@ -170,7 +170,7 @@ def test_lasso_selects_samples_that_light_up_and_become_a_propagating_constraint
     # the selection lights up in the model view: white points over the selected texels
     after = grab(win)
     view = win.view
-    disp = view._projection()[:, :2]
+    disp = view.display_positions()
     sel = np.flatnonzero(doc.selection.mask)[:40]
     lit = np.array([pixel(win, after, disp[i], r=1) for i in sel])
     dark = np.array([pixel(win, before, disp[i], r=1) for i in sel])
@@ -206,7 +206,7 @@ def test_lasso_selects_samples_that_light_up_and_become_a_propagating_constraint
 
 
 def test_embedding_scatter_is_fast_at_250k_points(qtbot):
-    from appedit_viz.qt.analysis.embedding_view import ScatterCanvas
+    from appedit_viz.qt.analysis.embedding_view import BACKGROUND, ScatterCanvas
 
     canvas = ScatterCanvas()
     qtbot.addWidget(canvas)
@@ -217,12 +217,13 @@ def test_embedding_scatter_is_fast_at_250k_points(qtbot):
     colours = rng.integers(0, 255, (n, 3), dtype=np.uint8)
     canvas.set_data(coords, colours, np.zeros(n, bool))
     canvas.set_highlights({"selection": np.arange(0, n, 10)})
-    assert canvas.last_render_seconds < 1.0  # measured 0.12-0.22 s on 2 loaded cores
+    assert canvas.last_render_seconds < 1.0  # interactive, with room for a loaded machine
     # every point lands where the projection says
     i = 12345
     x, y = np.rint(canvas.screen[i]).astype(int)
     if 0 <= x < 800 and 0 <= y < 500:
-        assert canvas._buffer[y, x].tolist() != [36, 39, 43]
+        shown = canvas.grab().toImage().pixelColor(x, y)
+        assert [shown.red(), shown.green(), shown.blue()] != BACKGROUND.tolist()
 
 
 def test_spectral_and_3d_embedding_with_rotation(qtbot, analysis):
@@ -231,8 +232,8 @@ def test_spectral_and_3d_embedding_with_rotation(qtbot, analysis):
     win, docks = analysis
     emb, doc = docks["embeddingDock"].widget(), win.doc
     emb.method.setCurrentText("spectral")
-    qtbot.waitUntil(lambda: bool(emb._spectral) and emb.canvas.coords.shape[0] == doc.n_samples,
-                    timeout=SOLVE_TIMEOUT)
+    qtbot.waitUntil(lambda: emb.spectral_seconds > 0
+                    and emb.canvas.coords.shape[0] == doc.n_samples, timeout=SOLVE_TIMEOUT)
     ref = normalise_coordinates(spectral_embedding(doc.graph(), dims=2)[0])
     np.testing.assert_allclose(np.abs(emb.canvas.coords), np.abs(ref), atol=1e-3)
     # two components (the two materials): the first axis is constant on each, and differs
@@ -283,7 +284,7 @@ def test_clicking_a_sample_highlights_exactly_its_graph_neighbours(qtbot, analys
     np.testing.assert_array_equal(np.sort(inf_overlay.shown["neighbours"]), np.sort(row.indices))
     # Ctrl+click in the model view probes the texel under the cursor
     view = win.view
-    disp = view._projection()[:, :2]
+    disp = view.display_positions()
     k = int(np.flatnonzero(doc.dataset.extras["labels"] == 0)[300])
     qtbot.mouseClick(widget_of(win), Qt.MouseButton.LeftButton,
                      Qt.KeyboardModifier.ControlModifier, to_qt(win, disp[k]))
@@ -358,6 +359,12 @@ def test_alpha_slider_rebuilds_the_graph_and_confines_the_edit(qtbot, tmp_path):
         wait_solved(qtbot, win, solved)
         assert panel.last_switch_cached is True and doc.graph() is graph0
         np.testing.assert_allclose(doc.influence_of(c.cid), u0, atol=1e-4)
+        # a graph switch is an undo step: the panel follows and the cached graph serves
+        solved = win.controller.solve_count
+        doc.do_undo()
+        assert doc.graph_settings.alpha == pytest.approx(0.3) and panel.alpha.value() == 30
+        wait_solved(qtbot, win, solved)
+        np.testing.assert_allclose(doc.influence_of(c.cid), u3, atol=1e-4)
     finally:
         close_window(win)
 
@@ -437,7 +444,7 @@ def test_time_slider_changes_the_frame_of_every_view(qtbot, tmp_path):
         iv, emb = docks["influenceDock"].widget(), docks["embeddingDock"].widget()
         assert ts.isEnabled() and ts.slider.maximum() == 2
         view = win.view
-        disp = view._projection()[:, :2]
+        disp = view.display_positions()
         n = ds.n_samples // 3
         lab0, lab1 = ds.extras["labels"][:n], ds.extras["labels"][n: 2 * n]
         changes = disp[np.flatnonzero((lab0 == 1) & (lab1 == 0))[5]]  # paint, then background

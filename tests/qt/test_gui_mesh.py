@@ -33,16 +33,15 @@ def test_brush_on_a_sphere_paints_only_the_front(qtbot, window):
     view.plotter.view_xy()  # camera on +z looking down -z
     view.reset_camera()
     view.plotter.view_xy()
-    view._camera_moved()
+    view.camera_moved()
     img = view_part(window, grab(window))
     assert img.std() > 10  # the sphere is drawn, not just picked
     view.set_radius(60)
-    centre = view._projection()[:, :2][np.argmax(ds.positions[:, 2])]  # front pole
+    centre = view.display_positions()[np.argmax(ds.positions[:, 2])]  # front pole
     stroke(qtbot, window, [centre])
     painted = window.doc.constraints[0].samples
     assert len(painted) > 10
-    assert view._zbuffer is not None and view._zbuffer.min() < 0.99  # depth test was active
-    expected = np.linalg.norm(view._projection()[:, :2] - centre, axis=1) <= view.radius
+    expected = np.linalg.norm(view.display_positions() - centre, axis=1) <= view.radius
     expected &= ds.positions[:, 2] > 0
     assert len(painted) >= 0.9 * expected.sum()  # the depth test keeps the visible ones
     assert ds.positions[painted, 2].min() > 0.3  # none from the hidden back half
@@ -68,7 +67,7 @@ def test_time_varying_grid_shows_and_paints_the_current_frame(qtbot, window):
     np.testing.assert_array_equal(view.geometry.samples, np.arange(n, 2 * n))
     second = view.actor.texel_rgb().astype(int)
     assert (first - second).mean() > 20
-    centre = view._projection()[:, :2].mean(axis=0)
+    centre = view.display_positions().mean(axis=0)
     stroke(qtbot, window, [centre])
     painted = window.doc.constraints[0].samples
     assert len(painted) > 0 and painted.min() >= n

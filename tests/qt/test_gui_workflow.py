@@ -161,17 +161,20 @@ def test_edit_slider_changes_picture_without_solve(qtbot, window):
 
 
 def assert_view_colours_are_a_fresh_shading(window):
-    """The view re-shades only rows and columns that may have changed: its colours
-    must still equal shading every sample from scratch."""
-    from appedit_viz.render.shading import Shader
+    """The view re-shades only rows and columns that may have changed: the colours it
+    shows must still equal shading every sample from scratch (with the paint overlay)."""
+    from appedit_viz.render.shading import Shader, overlay
 
     view, doc = window.view, window.doc
-    kept = view.shader
+    kept, samples = view.shader, view.geometry.samples
     fresh = Shader(doc.model, kept.positions, kept.frames[2], kept.intensity, kept.exposure)
-    fresh._wi, fresh._wo = kept._wi, kept._wo  # the same light and eye
-    params = doc.displayed_params()
-    expected = fresh.colours(params if view._identity else params[view.geometry.samples])
-    np.testing.assert_array_equal(kept._rgb, expected)
+    fresh.set_light(kept.light)
+    fresh.set_eye(kept.eye)
+    expected = fresh.colours(doc.displayed_params()[samples])
+    if not doc.show_original:
+        colours = np.array([c.colour for c in doc.constraints]).reshape(-1, 3)
+        expected = overlay(expected, doc.labels()[samples], colours)
+    np.testing.assert_array_equal(view.actor.texel_rgb(), expected)
 
 
 def test_light_moves_with_shift_drag(qtbot, window):

@@ -2,11 +2,11 @@
 
 Coordinates are PCA axes of the features or a spectral embedding of the
 graph (analysis/embedding.py). The scatter is rasterised with numpy into one
-QImage (250k points in a few tens of ms, no per-point items), so it stays
-interactive at the paper's sizes. Left drag draws a lasso (or a box with the
-box tool) that becomes the shared selection: Shift adds, Ctrl subtracts,
-Shift+Ctrl intersects. A click probes the nearest sample (graph inspection);
-right drag rotates the 3-D view. Samples outside the current frame are dimmed.
+QImage (no per-point items), so it stays interactive at the paper's sizes.
+Left drag draws a lasso (or a box with the box tool) that becomes the shared
+selection: Shift adds, Ctrl subtracts, Shift+Ctrl intersects. A click probes
+the nearest sample (graph inspection); right drag rotates the 3-D view.
+Samples outside the current frame are dimmed.
 """
 
 from __future__ import annotations
@@ -211,6 +211,7 @@ class EmbeddingView(QWidget):
         self._raw: np.ndarray | None = None
         self._spectral: dict = {}  # (graph id, dims) -> coordinates
         self.worker: Worker | None = None
+        self.spectral_seconds = 0.0  # time of the last spectral embedding (0: none yet)
         self._build_controls()
         self.canvas.lasso.connect(lambda mask, mode: self.ctx.select(mask, mode))
         self.canvas.clicked.connect(self.ctx.probe)
@@ -375,8 +376,8 @@ class EmbeddingView(QWidget):
         self.recolour()
 
     def _on_edits(self, *_args) -> None:
-        """Only the rendered colours depend on edit values: a slider drag on 240k
-        samples would otherwise redraw the scatter (~100 ms) for nothing."""
+        """Only the rendered colours depend on edit values: a slider drag would
+        otherwise redraw the whole scatter for nothing."""
         if self.params.colour_by == "rendered":
             self.recolour()
 
