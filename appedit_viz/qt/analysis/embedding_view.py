@@ -209,7 +209,7 @@ class EmbeddingView(QWidget):
         self.canvas = ScatterCanvas(self)
         self._coords_key = None
         self._raw: np.ndarray | None = None
-        self._spectral: dict = {}  # (graph id, dims) -> coordinates
+        self._spectral: dict = {}  # (graph settings, dims) -> coordinates
         self.worker: Worker | None = None
         self.spectral_seconds = 0.0  # time of the last spectral embedding (0: none yet)
         self._build_controls()
@@ -304,8 +304,9 @@ class EmbeddingView(QWidget):
         """Normalised (N, dims) coordinates for the current parameters (cached)."""
         doc, p = self.ctx.doc, self.params
         graph = self.ctx.graph()
-        key = (id(doc), p.method, p.dims, tuple(p.axes), id(graph) if p.method == "spectral"
-               else None)
+        # the graph's settings name it: a graph rebuilt for the same settings is the same
+        key = (id(doc), p.method, p.dims, tuple(p.axes),
+               doc.graph_settings if p.method == "spectral" and graph is not None else None)
         if key == self._coords_key:
             return self._raw
         axes = tuple(p.axes[: p.dims])
@@ -313,7 +314,7 @@ class EmbeddingView(QWidget):
             if graph is None:
                 self.info.setText("spectral embedding: waiting for the graph")
                 return None
-            full = self._spectral_of(graph, max(axes) + 1)
+            full = self._spectral_of(graph, doc.graph_settings, max(axes) + 1)
             if full is None:
                 return None
             coords = full[:, list(axes)]
@@ -331,9 +332,9 @@ class EmbeddingView(QWidget):
         self._coords_key = key
         return self._raw
 
-    def _spectral_of(self, graph, dims: int) -> np.ndarray | None:
+    def _spectral_of(self, graph, settings, dims: int) -> np.ndarray | None:
         """Cached spectral coordinates, or None while a worker computes them."""
-        key = (id(graph), dims)
+        key = (settings, dims)
         if key in self._spectral:
             return self._spectral[key]
         if self.worker is not None and self.worker.isRunning():
