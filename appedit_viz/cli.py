@@ -19,7 +19,7 @@ from appedit_viz import __version__
 from appedit_viz.core.atomic import check_writable, write_text_atomic
 from appedit_viz.core.editfile import load_edit_file
 from appedit_viz.core.errors import Cancelled, InputError
-from appedit_viz.core.features import TRANSFORMS
+from appedit_viz.core.features import DEFAULT_TRANSFORM, TRANSFORMS
 from appedit_viz.core.graph import GraphSettings
 from appedit_viz.core.interchange import write_arrays_npz
 from appedit_viz.core.knn import BACKENDS
@@ -125,7 +125,7 @@ def _settings(args, file_settings: dict, source: Path) -> PropagationSettings:
     tol = pick("tol", DEFAULT_TOL)
     if not 0 < tol < 1:
         raise blame(ValueError(f"must be in (0, 1), got {tol}"), "tol")
-    transform = pick("features", "sqrt")
+    transform = pick("features", DEFAULT_TRANSFORM)
     if transform not in TRANSFORMS:
         raise blame(ValueError(f"unknown feature transform '{transform}' "
                                f"(choose {' or '.join(TRANSFORMS)})"), "features")
@@ -270,8 +270,8 @@ def _graph_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sigma", type=float, help="width of the gaussian transfer (default 1)")
     p.add_argument("--knn", choices=BACKENDS, help="neighbour search backend (default auto)")
     p.add_argument("--features", choices=TRANSFORMS,
-                   help="feature transform: sqrt(rho cos) (default) or rho sqrt(cos), the "
-                        "paper's exact distance (docs/algorithm.md)")
+                   help="feature transform: linear, rho sqrt(cos), the paper's distance "
+                        "(default), or sqrt, sqrt(rho cos) (docs/algorithm.md)")
 
 
 def build_parser() -> argparse.ArgumentParser:

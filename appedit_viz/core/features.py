@@ -3,12 +3,12 @@
 Each sample's feature vector holds, per RGB channel and for S random
 direction pairs, either
 
-* ``sqrt(rho * cos(theta_i))`` (``transform="sqrt"``, the default, as the
-  work order specifies): a variance-stabilising transform that compresses
-  highlights and spreads dark colours, or
-* ``rho * sqrt(cos(theta_i))`` (``transform="linear"``): the vector whose
-  squared Euclidean distance is exactly the Monte Carlo estimate of the
-  paper's distance, sum_s (rho_i - rho_j)^2 cos(theta_i) (Sec. 4).
+* ``rho * sqrt(cos(theta_i))`` (``transform="linear"``, the default): the
+  vector whose squared Euclidean distance is exactly the Monte Carlo
+  estimate of the paper's distance, sum_s (rho_i - rho_j)^2 cos(theta_i)
+  (Sec. 4), so the graph is built on the distance the paper defines, or
+* ``sqrt(rho * cos(theta_i))`` (``transform="sqrt"``): a variance-stabilising
+  alternative that compresses highlights and spreads dark colours.
 
 PCA keeps the leading components; the result is scaled so the largest
 pairwise distance in the dataset is about 1.
@@ -64,12 +64,13 @@ def sample_direction_pairs(n: int = DEFAULT_DIRECTIONS, seed: int = DEFAULT_SEED
     return hemisphere(n), hemisphere(n)
 
 
-TRANSFORMS = ("sqrt", "linear")
+TRANSFORMS = ("linear", "sqrt")
+DEFAULT_TRANSFORM = "linear"  # the paper's distance (Sec. 4)
 
 
 def raw_features(
     model: BRDFModel, params: np.ndarray, wi: np.ndarray, wo: np.ndarray,
-    transform: str = "sqrt", out: np.ndarray | None = None,
+    transform: str = DEFAULT_TRANSFORM, out: np.ndarray | None = None,
 ):
     """The unreduced feature matrix (N, 3S) for a chunk of samples (Eq. 1).
 
@@ -109,7 +110,7 @@ class Features:
     explained: np.ndarray  # (D,) fraction of variance per kept component
     n_directions: int
     seed: int
-    transform: str = "sqrt"
+    transform: str = DEFAULT_TRANSFORM
 
     @property
     def n_components(self) -> int:
@@ -123,7 +124,7 @@ def compute_features(
     n_components: int = DEFAULT_COMPONENTS,
     seed: int = DEFAULT_SEED,
     progress: Progress | None = None,
-    transform: str = "sqrt",
+    transform: str = DEFAULT_TRANSFORM,
 ) -> Features:
     """Features of every sample, reduced by PCA and normalised (Eq. 2)."""
     if transform not in TRANSFORMS:

@@ -24,6 +24,7 @@ from appedit_viz.core.features import (
     DEFAULT_COMPONENTS,
     DEFAULT_DIRECTIONS,
     DEFAULT_SEED,
+    DEFAULT_TRANSFORM,
     Features,
     compute_features,
 )
@@ -51,7 +52,7 @@ class PropagationSettings:
     n_directions: int = DEFAULT_DIRECTIONS
     n_components: int = DEFAULT_COMPONENTS
     feature_seed: int = DEFAULT_SEED
-    feature_transform: str = "sqrt"  # or "linear": see core/features.py
+    feature_transform: str = DEFAULT_TRANSFORM  # see core/features.py
 
 
 @dataclass

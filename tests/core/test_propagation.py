@@ -117,12 +117,17 @@ def test_a_solve_cancelled_at_the_end_leaves_the_propagator_unchanged(material):
     assert prop.multigrid()._solved is first_solved
 
 
-def test_the_linear_transform_also_recovers_the_regions(material):
+def test_the_sqrt_alternative_also_recovers_the_regions(material):
     model = WardModel()
-    prop = Propagator(material, model, PropagationSettings(feature_transform="linear"))
+    prop = Propagator(material, model, PropagationSettings(feature_transform="sqrt"))
     _, inf, _ = prop.run(strokes(material, model))
     labels = material.extras["labels"]
     assert np.mean((inf.values[0] > 0.5) == (labels == 1)) >= 0.98
+
+
+def test_the_default_features_are_the_papers_distance():
+    """Sec. 4: the integrand is (rho_i - rho_j)^2 cos, so the feature is rho sqrt(cos)."""
+    assert PropagationSettings().feature_transform == "linear"
 
 
 def test_multigrid_warm_start_follows_constraint_names_and_matches_a_cold_solve(material):
