@@ -213,8 +213,9 @@ class PaintScheduler:
     def _on_settings_changing(self, _change: SettingsChange) -> None:
         self.cancel_all()  # no job may read the propagator while its settings switch
         self.wait()
+        self.graph_job = None  # their late outcomes must not end what starts next
         if self.solve_job is not None:
-            self.solve_job = None  # its late "cancelled" must not end what starts next
+            self.solve_job = None
             self.doc.revert_preview()
 
     def _on_settings(self, change: SettingsChange) -> None:

@@ -280,6 +280,22 @@ def test_graph_switch_stops_jobs_builds_and_undo_takes_the_cached_graph(schedule
     np.testing.assert_allclose(doc.influence_matrix(), direct_influence(doc), atol=1e-4)
 
 
+def test_switching_back_while_a_graph_builds_takes_the_cached_one(scheduler, runner, doc):
+    from dataclasses import replace
+
+    jobs = opened(scheduler, runner, doc)
+    first = doc.graph_settings
+    doc.set_settings(graph=replace(first, neighbors=first.neighbors + 2))
+    build = runner.jobs[-1]
+    assert len(runner.jobs) == jobs + 1 and not scheduler.ready
+    doc.do_undo()  # back before the build ends: it is stopped, the cached graph serves
+    assert build.outcome == ("cancelled",) and scheduler.ready
+    build.deliver()
+    assert not any("cancelled" in s for s in scheduler.statuses) and scheduler.ready
+    assert len(runner.jobs) == jobs + 1  # nothing painted: no solve, no other build
+    assert not scheduler.busy()
+
+
 def test_a_new_document_ignores_the_old_one(scheduler, runner, clock, doc, patches):
     from appedit_viz.model.document import Document
 
