@@ -183,9 +183,11 @@ def test_lasso_selects_samples_that_light_up_and_become_a_propagating_constraint
     lower = paint_pts & ~upper
     drag(qtbot, canvas, lasso_around(screen, lower, pad=0.4), Qt.KeyboardModifier.ShiftModifier)
     assert (doc.selection.mask == paint_pts).mean() > 0.999
-    drag(qtbot, canvas, lasso_around(screen, lower, pad=0.4),
-         Qt.KeyboardModifier.ControlModifier)
+    removed = points_in_polygon(screen, drag(qtbot, canvas, lasso_around(screen, lower, pad=0.4),
+                                             Qt.KeyboardModifier.ControlModifier))
+    expect &= ~removed  # the lasso around the lower half may clip a few upper points
     np.testing.assert_array_equal(doc.selection.mask, expect)
+    assert expect.sum() > 100
     # selection -> new constraint, then propagation reaches the unselected paint
     solved = win.controller.solve_count
     qtbot.mouseClick(emb.to_new, Qt.MouseButton.LeftButton)
@@ -201,7 +203,8 @@ def test_lasso_selects_samples_that_light_up_and_become_a_propagating_constraint
     doc.selection.update(np.flatnonzero(lower), "replace")
     steps = len(doc.undo)
     qtbot.mouseClick(emb.to_active, Qt.MouseButton.LeftButton)
-    assert c.count == paint_pts.sum() - (paint_pts & keep.mask).sum()
+    np.testing.assert_array_equal(c.mask, (expect | lower) & ~keep.mask)
+    assert c.count >= paint_pts.sum() - 10
     assert len(doc.undo) == steps + 1
 
 
