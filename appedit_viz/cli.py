@@ -24,7 +24,7 @@ from appedit_viz.core.graph import GraphSettings
 from appedit_viz.core.interchange import write_arrays_npz
 from appedit_viz.core.knn import BACKENDS
 from appedit_viz.core.propagation import PropagationSettings, Propagator
-from appedit_viz.core.solve import DEFAULT_TOL, SOLVERS
+from appedit_viz.core.solvers import DEFAULT_SOLVER, DEFAULT_TOL, SOLVERS, solver_name
 from appedit_viz.materials import check_material, load_material, save_material
 from appedit_viz.plugins import REGISTRY, demo_generator, format_for
 
@@ -119,9 +119,10 @@ def _settings(args, file_settings: dict, source: Path) -> PropagationSettings:
         )
     except ValueError as err:
         raise blame(err, str(err).split()[0]) from None
-    solver = {"cg": "jacobi"}.get(pick("solver", "amg"), pick("solver", "amg"))
-    if solver not in SOLVERS:
-        raise blame(ValueError(f"unknown solver '{solver}' (choose cg, amg or direct)"), "solver")
+    try:
+        solver = solver_name(pick("solver", DEFAULT_SOLVER))
+    except ValueError as err:
+        raise blame(err, "solver") from None
     tol = pick("tol", DEFAULT_TOL)
     if not 0 < tol < 1:
         raise blame(ValueError(f"must be in (0, 1), got {tol}"), "tol")
@@ -233,12 +234,6 @@ def cmd_gui(args) -> int:
     )
 
 
-def cmd_bench(args) -> int:
-    from appedit_viz.bench import run_bench
-
-    return run_bench(args)
-
-
 def cmd_warm_up(args) -> int:
     """Compile the neighbour search and the solver kernels now (numba caches them per
     machine), so that no first run pays for it."""
@@ -290,9 +285,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--influence", help="write the influence functions (.npz)")
     p.add_argument("--report", help="write a JSON report")
     _graph_flags(p)
-    p.add_argument("--solver", choices=["cg", "amg", "direct"],
-                   help="cg: Jacobi-preconditioned CG (the paper's); amg: multigrid-"
-                        "preconditioned CG (default)")
+    p.add_argument("--solver", metavar="{" + ",".join(SOLVERS) + "}",
+                   help="multigrid: CG preconditioned by the multigrid kept per graph "
+                        "(default); pyamg: by pyamg's, rebuilt per solve; jacobi: "
+                        "Jacobi-preconditioned CG (the paper's); direct: sparse LU")
     p.add_argument("--tol", type=float, help=f"relative residual (default {DEFAULT_TOL:g})")
     p.set_defaults(func=cmd_propagate)
 
@@ -326,13 +322,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--layout", help="named layout or layout file")
     p.add_argument("--screenshot", help="save a screenshot of the whole window here and exit")
     p.set_defaults(func=cmd_gui)
-
-    p = sub.add_parser("bench", help="benchmark against the paper's plain algorithm")
-    p.add_argument("--sizes", nargs="*", help="demo datasets or sample counts")
-    p.add_argument("--large", action="store_true", help="include the 495k-sample dataset")
-    p.add_argument("--repeats", type=int, default=3)
-    p.add_argument("--out", help="write the table (markdown) here, e.g. docs/performance.md")
-    p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("warm-up", help="compile the approximate neighbour search once (set-up)")
     p.set_defaults(func=cmd_warm_up)

@@ -13,7 +13,7 @@ from dataclasses import asdict, dataclass, field, fields
 from appedit_viz.analysis.embedding import METHODS
 from appedit_viz.analysis.influence import COLORMAPS
 from appedit_viz.core.graph import TRANSFERS
-from appedit_viz.core.solve import SOLVERS
+from appedit_viz.core.solvers import DEFAULT_SOLVER, solver_name
 
 COLOUR_BY = ("constraint", "influence", "rendered", "frame", "component")
 
@@ -59,15 +59,16 @@ class GraphParams:
     alpha: float = 0.0
     neighbors: int = 10
     transfer: str = "gaussian"
-    solver: str = "amg"
+    solver: str = DEFAULT_SOLVER
 
     def check(self) -> None:
+        """Checks the values; an older solver name is replaced by its current one."""
         if not 0.0 <= self.alpha <= 1.0:
             raise ValueError(f"alpha must be in [0, 1], got {self.alpha}")
         if not 1 <= self.neighbors <= 200:
             raise ValueError(f"neighbors must be in [1, 200], got {self.neighbors}")
         _one_of("transfer", self.transfer, TRANSFERS)
-        _one_of("solver", self.solver, SOLVERS)
+        self.solver = solver_name(self.solver)
 
 
 @dataclass

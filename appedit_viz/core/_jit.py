@@ -1,7 +1,8 @@
 """The numba kernels of ``kernels``, at module level: numba's disk cache keys a
 closure by its cell contents, so jitted functions defined inside a function
-(or calling jitted closures) were compiled again in every process (~1 s).
-Imported lazily by ``kernels.compiled()``: importing numba costs ~0.4 s.
+(or calling jitted closures) would be compiled again in every process.
+Imported lazily by ``kernels.compiled()``: importing numba is not free, and a
+process that never solves (``info``, ``demo``) should not pay it.
 """
 
 from __future__ import annotations
@@ -10,8 +11,7 @@ import numpy as np
 from numba import njit, uint64
 
 # Fused multiply-adds only (no reassociation, nor assumptions about NaN and
-# infinity): each a*b + c is rounded once. 240k x 3 product in one thread:
-# 12.1 -> 10.3 ms (medians of 21, alternating, measured).
+# infinity): each a*b + c is rounded once, and results stay reproducible.
 CONTRACT = {"contract"}
 
 
@@ -41,14 +41,13 @@ def new_direction(p, z, beta):  # p = z + beta p, in place
             p[i, q] = z[i, q] + beta[q] * p[i, q]
 
 
-# One pass per group of up to 4 columns, one kernel per group width:
-# a loop-invariant width test inside the entry loop cost ~20 % (measured).
-# Each walks a row's entries in pairs into two sets of sums: one set is a chain
-# of dependent additions per entry, bound by the adder's latency rather than by
-# memory (about 10-20 % of a product at 240k, more on long coarse rows; measured).
+# One pass per group of up to 4 columns, one kernel per group width, so no
+# width test runs inside the entry loop.
+# Each walks a row's entries in pairs into two sets of sums: one set would be a
+# chain of dependent additions per entry, bound by the adder's latency rather
+# than by memory (most on long coarse rows).
 # Every index is unsigned: numba guards a signed index against negative values
-# (Python's wraparound), and the guards took 25-45 % of a product (240k x 3:
-# 16-30 -> 12-17 ms in one thread, three alternating runs, measured).
+# (Python's wraparound), and the guards are a large part of a product's time.
 @njit(cache=True, nogil=True, fastmath=CONTRACT)
 def pass4(indptr, indices, data, x, out, q, accumulate):
     one, two = uint64(1), uint64(2)
@@ -175,7 +174,7 @@ def spmm(indptr, indices, data, x, out, accumulate):  # out (+)= M @ x
 
 # Fused products: the product runs over chunks of rows and each chunk's epilogue
 # (a dot product, a Jacobi term) reads the rows just written, while they are in
-# cache, instead of another numpy pass over the (n, C) blocks (~1 ms each at 240k x 3).
+# cache, instead of another numpy pass over the (n, C) blocks.
 CHUNK = 256
 
 

@@ -4,9 +4,9 @@ numba, compiled on first use and cached on disk (``compiled()`` is called
 from the multigrid set-up, so the compile is never inside a stroke). The
 products walk a row's entries once for up to 4 columns (scipy walks the
 columns of a block one at a time) and large ones run over two row halves,
-the second in a helper thread: the kernels release the GIL, and at 240k the
-products are bound by the core's instructions (the same time with every
-column index replaced by its row's, measured), so a second core helps.
+the second in a helper thread: the kernels release the GIL, and the products
+are bound by the core's instructions rather than by gathers, so a second
+core helps (docs/performance.md, "Measurements behind design choices").
 """
 
 from __future__ import annotations
@@ -25,9 +25,8 @@ def compiled():
     """The kernels (``_jit``), loaded from numba's disk cache (compiled on a
     machine's first run) for the types the solver uses, before any stroke.
 
-    For the CG updates numpy needs ~10 passes over the (n, C) blocks per
-    iteration (16 ms at 240k x 3, as much as the mat-vec); these need two
-    (about 2 ms).
+    For the CG updates numpy needs about ten passes over the (n, C) blocks per
+    iteration, together as costly as the mat-vec; these need two.
     """
     global _KERNELS
     if _KERNELS is None:
@@ -77,9 +76,8 @@ def block_product(matrix: sp.csr_matrix, x: np.ndarray, out: np.ndarray | None =
     scipy's SpMM walks the columns of x one at a time; the kernel walks a
     row's entries once for up to 4 columns, and large products run over two
     row halves (split at half the entries), the second in a helper thread
-    (the kernel releases the GIL). At 240k x 3 the fine operator took 9.0 ms
-    in scipy, 7.6 ms in the kernel and 5.1 ms split (medians, measured); the
-    products are bound by instructions, not gathers, so a second core helps.
+    (the kernel releases the GIL). The products are bound by instructions,
+    not gathers, so the split gains more than the fused walk alone.
     """
     if x.dtype != matrix.dtype:  # the kernel is compiled for matching types only
         product = matrix @ x
@@ -105,7 +103,7 @@ def block_product(matrix: sp.csr_matrix, x: np.ndarray, out: np.ndarray | None =
 
 def product_and_dot(matrix: sp.csr_matrix, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(M x, sum_i x_i * (M x)_i per column)`` for a square M: CG's ``A p`` and
-    ``p^T A p`` in one pass (the separate einsum was 1.2 ms at 240k x 3)."""
+    ``p^T A p`` in one pass, instead of a separate einsum over both blocks."""
     x = np.ascontiguousarray(x, dtype=matrix.dtype)
     out = np.empty_like(x)
     kernel = compiled().spmm_dot
@@ -171,8 +169,7 @@ def jacobi_sweep(matrix: sp.csr_matrix, x: np.ndarray, b: np.ndarray,
 
 def gather_rows(x: np.ndarray, index: np.ndarray) -> np.ndarray:
     """``x[index]`` for an (n, C) float64 block, over two halves of ``index``
-    (what every preview pays to show the solver's iterate: 2.8 ms by ``np.take``
-    at 240k x 3)."""
+    (what every preview pays to show the solver's iterate)."""
     if x.ndim != 2 or x.dtype != np.float64 or index.dtype != np.int64:
         return np.take(x, index, axis=0)
     x = np.ascontiguousarray(x)
@@ -199,8 +196,7 @@ def cg_update(x: np.ndarray, r: np.ndarray, p: np.ndarray, ap: np.ndarray,
 
 def column_dots(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``sum_i a_iq b_iq`` for each column q of two (n, C) float64 blocks, over two
-    row halves (``np.einsum`` reduced across the rows' stride: 3.7 ms at 240k x 3,
-    this 1.1 ms, medians of 31, measured)."""
+    row halves (``np.einsum`` reduces across the rows' stride, several times slower)."""
     if a.ndim != 2 or a.dtype != np.float64 or b.dtype != np.float64:
         return np.einsum("ij,ij->j", a, b)
     a, b = np.ascontiguousarray(a), np.ascontiguousarray(b)

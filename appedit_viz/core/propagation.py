@@ -2,11 +2,11 @@
 
 ``Propagator`` owns a dataset and caches what depends only on it: features
 (per dataset), graphs and their Laplacians (per graph settings), and the last
-influence functions (warm start for the next solve). With the ``amg``
-solver it also keeps, per graph, a ``LaplacianMultigrid`` (RCM ordering,
-aggregation, coarse Laplacians), so a stroke pays only for its own solve;
-``prepare()`` builds all of it ahead of the first stroke. The CLI runs it
-once; the GUI keeps one per open document.
+influence functions, the one warm start of the next solve (``last_influence``).
+With the ``multigrid`` solver it also keeps, per graph, a ``LaplacianMultigrid``
+(RCM ordering, aggregation, coarse Laplacians), so a stroke pays only for its
+own solve; ``prepare()`` builds all of it ahead of the first stroke. The CLI
+runs it once; the GUI keeps one per open document.
 """
 
 from __future__ import annotations
@@ -29,13 +29,16 @@ from appedit_viz.core.features import (
 )
 from appedit_viz.core.graph import AppearanceGraph, GraphSettings, build_graph
 from appedit_viz.core.progress import Progress, as_progress
-from appedit_viz.core.solve import (
+from appedit_viz.core.solvers import (
+    DEFAULT_SOLVER,
     DEFAULT_TOL,
+    LabelledSolution,
     LaplacianMultigrid,
     PreviewCallback,
     SolveResult,
     rows,
     solve,
+    solver_name,
 )
 from appedit_viz.core.system import InfluenceSystem, build_system
 
@@ -45,13 +48,16 @@ class PropagationSettings:
     """Everything the result depends on besides data and constraints."""
 
     graph: GraphSettings = field(default_factory=GraphSettings)
-    solver: str = "amg"
+    solver: str = DEFAULT_SOLVER  # one of core.solvers.SOLVERS (older names mapped)
     tol: float = DEFAULT_TOL
     maxiter: int | None = None
     n_directions: int = DEFAULT_DIRECTIONS
     n_components: int = DEFAULT_COMPONENTS
     feature_seed: int = DEFAULT_SEED
     feature_transform: str = "sqrt"  # or "linear": see core/features.py
+
+    def __post_init__(self) -> None:
+        self.solver = solver_name(self.solver)
 
 
 @dataclass
@@ -62,6 +68,19 @@ class Influence:
     names: list[str]
     system: InfluenceSystem
     result: SolveResult
+
+
+@dataclass
+class _LastSolve:
+    """The last finished solve: the warm start of the next one.
+
+    ``ordered`` is the multigrid's solver-ordered solution with its product
+    (valid on ``graph`` only); the other solvers start from ``influence``.
+    """
+
+    influence: Influence
+    graph: GraphSettings
+    ordered: LabelledSolution | None = None
 
 
 class Propagator:
@@ -77,7 +96,7 @@ class Propagator:
         self.timings: dict[str, float] = {}
         self._features: Features | None = None
         self._graphs: dict[GraphSettings, tuple[AppearanceGraph, object]] = {}
-        self._last: Influence | None = None
+        self._last: _LastSolve | None = None  # the one warm-start cache
         self._multigrid: dict[GraphSettings, LaplacianMultigrid] = {}
         self.graph_capacity = 4  # graphs (with Laplacian and multigrid) kept, least recent out
 
@@ -120,9 +139,11 @@ class Propagator:
             old = next(iter(self._graphs))
             del self._graphs[old]
             self._multigrid.pop(old, None)
+            if self._last is not None and self._last.graph == old:
+                self._last.ordered = None  # it is in the order of the multigrid dropped
 
     def multigrid(self, progress: Progress | None = None) -> LaplacianMultigrid:
-        """The per-graph part of the ``amg`` solve, built once and kept."""
+        """The per-graph part of the ``multigrid`` solve, built once and kept."""
         key = self.settings.graph
         if key not in self._multigrid:
             self.graph(progress)
@@ -134,8 +155,12 @@ class Propagator:
     def prepare(self, progress: Progress | None = None) -> None:
         """Everything that does not depend on the paint, before the first stroke."""
         self.graph(progress)
-        if self.settings.solver == "amg":
+        if self.settings.solver == "multigrid":
             self.multigrid(progress)
+
+    def last_influence(self) -> Influence | None:
+        """The last finished solve's influences (with its ``SolveResult``), or None."""
+        return None if self._last is None else self._last.influence
 
     def influence(
         self,
@@ -154,15 +179,16 @@ class Propagator:
         """
         prog = as_progress(progress)
         graph = self.graph(prog)
-        if self.settings.solver == "amg":
+        if self.settings.solver == "multigrid":
             self.multigrid(prog)  # per graph; timed as solver_setup, never as solve
         lap = self._graphs[self.settings.graph][1]
         system = build_system(graph, [c.samples for c in constraints], lap)
         prog.report("solve", 0.0, f"solving {len(constraints)} influence function(s)")
         t0 = time.perf_counter()
         s = self.settings
-        if s.solver == "amg":
-            result, values = self._multigrid_solve(
+        ordered = None
+        if s.solver == "multigrid":
+            result, values, ordered = self._multigrid_solve(
                 system, constraints, warm_start, preview, preview_values, preview_interval, prog)
         else:
             preview = _preview_callback(lambda x: x, system.scatter, preview, preview_values,
@@ -176,7 +202,7 @@ class Propagator:
         inf = Influence(values, [c.name for c in constraints], system, result)
         prog.check()  # a solve cancelled at the last moment changes nothing
         self.timings["solve"] = seconds
-        self._last = inf
+        self._last = _LastSolve(inf, s.graph, ordered)
         prog.report("solve", 1.0, "solved")
         return inf
 
@@ -189,7 +215,8 @@ class Propagator:
         Right-hand side and result stay in the solver's order, and the
         multigrid warm-starts from its own last solution by constraint name,
         so a stroke pays no permutation of (N, C) blocks (nor the product of
-        A with its start), and a preview only the gather it shows.
+        A with its start), and a preview only the gather it shows. Returns
+        the result, the (C, N) influences and the solution to keep.
         """
         mg = self.multigrid(prog)
         n, n_c = system.n_samples, system.n_constraints
@@ -204,15 +231,18 @@ class Propagator:
         on_iteration = _ordered_previews(mg, kept_index, preview, preview_values,
                                          preview_interval)
         s = self.settings
-        result = mg.solve(paint, rhs, s.tol, s.maxiter, None, on_iteration, prog, ordered=True,
-                          labels=[c.name for c in constraints], warm=warm_start)
+        last = self._last
+        start = (last.ordered if warm_start and last is not None and last.graph == s.graph
+                 else None)
+        result, solved = mg.solve_labelled(paint, rhs, [c.name for c in constraints], start,
+                                           s.tol, s.maxiter, on_iteration, prog, ordered=True)
         full = mg.from_order(result.solution)
         result.solution = full if kept_index is None else rows(full, kept_index)
-        return result, np.ascontiguousarray(full.T)
+        return result, np.ascontiguousarray(full.T), solved
 
     def _warm_start(self, system: InfluenceSystem, constraints) -> np.ndarray | None:
         """Previous influences of constraints with the same name, where shapes allow."""
-        last = self._last
+        last = self.last_influence()
         if last is None or last.values.shape[1] != system.n_samples:
             return None
         x0 = np.zeros_like(system.rhs)

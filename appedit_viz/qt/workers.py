@@ -194,7 +194,7 @@ class PropagationController(QObject):
         self.solve_count += 1
         self.busy.emit("", -1.0)
         t = doc.propagator.timings
-        res = doc.propagator._last.result if doc.propagator._last else None
+        res = last.result if (last := doc.propagator.last_influence()) else None
         iters = int(res.iterations.max()) if res is not None else 0
         self.status.emit(f"solved in {t.get('solve', 0) * 1000:.0f} ms ({iters} iterations)")
         self.solved.emit({"solve": t.get("solve", 0.0), "iterations": iters})

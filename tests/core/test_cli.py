@@ -42,7 +42,7 @@ def test_propagate_end_to_end(tmp_path, material, patches_small):
     edits, _ = edits_file(tmp_path, patches_small)
     out, infl, rep = tmp_path / "out.npz", tmp_path / "infl.npz", tmp_path / "report.json"
     r = run("propagate", material, "--edits", edits, "--out", out, "--influence", infl,
-            "--report", rep, "--solver", "amg", "--tol", "1e-9")
+            "--report", rep, "--solver", "multigrid", "--tol", "1e-9")
     assert r.returncode == 0, r.stderr
     edited = read_npz(out)
     labels = patches_small.extras["labels"]
@@ -211,6 +211,8 @@ def test_unwritable_outputs_fail_before_any_work(tmp_path, material, patches_sma
     ({"neighbors": 10.7}, "'neighbors' must be int"),
     ({"alpha": "0.3"}, "'alpha' must be a number"),
     ({"neighbors": 0}, "'neighbors': neighbors must be in [1, 200]"),
+    ({"solver": "gauss"}, "'solver': unknown solver 'gauss' (choose multigrid, pyamg, jacobi, "
+                          "direct)"),
 ])
 def test_edit_file_settings_are_strictly_typed(tmp_path, material, patches_small, doc, message):
     edits, _ = edits_file(tmp_path, patches_small, **doc)
@@ -244,3 +246,20 @@ def test_the_feature_transform_can_be_chosen_and_is_reported(tmp_path, material,
     r = run("propagate", material, "--edits", edits, "--out", tmp_path / "o.npz", "--report", rep,
             "--features", "sqrt")
     assert r.returncode == 0 and json.loads(rep.read_text())["feature_transform"] == "sqrt"
+
+
+def test_solvers_by_name_old_names_still_work_and_an_unknown_flag_is_one_line(
+        tmp_path, material, patches_small):
+    edits, _ = edits_file(tmp_path, patches_small, solver="cg")  # an edit file's old name
+    rep = tmp_path / "r.json"
+    r = run("propagate", material, "--edits", edits, "--out", tmp_path / "o.npz", "--report", rep)
+    assert r.returncode == 0 and json.loads(rep.read_text())["solver"] == "jacobi", r.stderr
+    for flag, name in (("pyamg", "pyamg"), ("amg", "multigrid"), ("direct", "direct")):
+        r = run("propagate", material, "--edits", edits, "--out", tmp_path / "o.npz",
+                "--report", rep, "--solver", flag)
+        assert r.returncode == 0 and json.loads(rep.read_text())["solver"] == name, r.stderr
+    r = run("propagate", material, "--edits", edits, "--out", tmp_path / "o.npz",
+            "--solver", "gauss")
+    assert r.returncode == 2 and r.stderr.strip().splitlines() == [
+        "appedit-viz: error: --solver: unknown solver 'gauss' (choose multigrid, pyamg, jacobi, "
+        "direct)"], r.stderr

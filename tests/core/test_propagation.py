@@ -107,14 +107,15 @@ def test_a_solve_cancelled_at_the_end_leaves_the_propagator_unchanged(material):
     prop = Propagator(material, model)
     cons = strokes(material, model)
     first = prop.influence(cons)
-    first_solved = prop.multigrid()._solved
     before = dict(prop.timings)
     prog = Progress()
     with pytest.raises(Cancelled):
         prop.influence([Constraint("other", cons[0].samples[:3], [])],
                        preview=lambda it, x, r: prog.cancel(), progress=prog)
-    assert prop._last is first and prop.timings == before
-    assert prop.multigrid()._solved is first_solved
+    assert prop.last_influence() is first and prop.timings == before
+    cold = prop.influence(cons, warm_start=False).result.iterations.max()
+    # the warm start is still the first solve's: the same constraints need (almost) nothing
+    assert prop.influence(cons).result.iterations.max() <= 1 < cold
 
 
 def test_the_linear_transform_also_recovers_the_regions(material):
@@ -128,7 +129,7 @@ def test_the_linear_transform_also_recovers_the_regions(material):
 def test_multigrid_warm_start_follows_constraint_names_and_matches_a_cold_solve(material):
     """The solver-ordered warm start picks columns by name, in any order."""
     model = WardModel()
-    prop = Propagator(material, model, PropagationSettings(solver="amg", tol=1e-9))
+    prop = Propagator(material, model, PropagationSettings(solver="multigrid", tol=1e-9))
     cons = strokes(material, model)
     prop.influence(cons)
     more = np.flatnonzero(material.extras["patch"] == 1)[:10]
@@ -141,7 +142,7 @@ def test_multigrid_warm_start_follows_constraint_names_and_matches_a_cold_solve(
     np.testing.assert_allclose(warm.values.sum(axis=0), 1.0, atol=1e-6)  # partition of unity
 
 
-@pytest.mark.parametrize("solver", ["amg", "jacobi"])
+@pytest.mark.parametrize("solver", ["multigrid", "jacobi"])
 def test_previews_show_the_iterates_on_kept_and_all_samples(solver):
     ds = make_patches(size=48, seed=2, count=6, noise=0.0)  # an unpainted component
     model = WardModel()
@@ -159,3 +160,12 @@ def test_previews_show_the_iterates_on_kept_and_all_samples(solver):
     np.testing.assert_array_equal(shown[-1], inf.values)
     assert np.all(shown[0][:, np.setdiff1d(np.arange(ds.n_samples), kept)] == 0)
     assert np.abs(shown[0] - inf.values).max() > 1e-7  # the first preview is not the end (tol 1e-9)
+
+
+def test_solver_settings_take_the_current_names_map_old_ones_and_refuse_unknown_ones():
+    assert PropagationSettings().solver == "multigrid"
+    assert PropagationSettings(solver="amg").solver == "multigrid"  # its name before
+    assert PropagationSettings(solver="cg").solver == "jacobi"  # the CLI's old flag value
+    with pytest.raises(ValueError, match="^unknown solver 'gauss' \\(choose multigrid, pyamg, "
+                                         "jacobi, direct\\)$"):
+        PropagationSettings(solver="gauss")

@@ -90,6 +90,27 @@ def test_version_0_session_is_migrated(tmp_path, material):
     assert doc.constraints[0].edits == {"kd": {"scale": 0.5}}
 
 
+@pytest.mark.parametrize("old, current", [("amg", "multigrid"), ("cg", "jacobi")])
+def test_a_session_with_an_old_solver_name_loads_with_the_current_name(
+        tmp_path, material, old, current):
+    """Sessions written before the solver names were settled keep "amg" or "cg" in the
+    analysis tools' state; they load, and the names read as today's solvers."""
+    from appedit_viz.analysis.params import AnalysisParams
+
+    path = tmp_path / "old.json"
+    path.write_text(json.dumps({
+        "format": "appedit-viz-session", "version": 1, "dataset": material.name,
+        "constraints": [{"name": "red", "samples": [1, 2, 3], "edits": {}}],
+        "view": {"analysis": {"graph": {"alpha": 0.0, "neighbors": 10,
+                                        "transfer": "gaussian", "solver": old}}},
+    }))
+    doc, view = load_session(path)
+    assert doc.constraints[0].samples.tolist() == [1, 2, 3]
+    assert AnalysisParams.from_json(view["analysis"]).graph.solver == current
+    with pytest.raises(ValueError, match="^unknown solver 'gauss' \\(choose multigrid"):
+        AnalysisParams.from_json({"graph": {"solver": "gauss"}})
+
+
 @pytest.mark.parametrize("content, problem", [
     ("{", "not a readable JSON session"),
     ('{"format": "x"}', "not an appedit-viz session"),

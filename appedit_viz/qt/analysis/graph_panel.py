@@ -36,7 +36,7 @@ from appedit_viz.analysis.graph_tools import (
     unconstrained_components,
 )
 from appedit_viz.core.graph import TRANSFERS
-from appedit_viz.core.solve import SOLVERS
+from appedit_viz.core.solvers import SOLVERS
 from appedit_viz.qt.analysis.context import AnalysisContext
 from appedit_viz.qt.analysis.widgets import Histogram
 

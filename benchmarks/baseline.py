@@ -1,4 +1,4 @@
-"""The paper's algorithm done plainly: the yardstick of ``appedit-viz bench``.
+"""The paper's algorithm done plainly: the yardstick of the benchmark.
 
 Nothing here is tuned: the whole raw feature matrix in memory and a PCA of
 its covariance, exact kd-tree neighbours, the symmetric kNN graph with
@@ -18,6 +18,8 @@ import scipy.sparse.linalg as spla
 from scipy.spatial import cKDTree
 
 from appedit_viz.core.brdf import BRDFModel
+from appedit_viz.core.editfile import load_edit_file
+from appedit_viz.core.edits import EditPlan
 from appedit_viz.core.features import estimate_diameter, raw_features, sample_direction_pairs
 
 BASELINE_TOL = 1e-6
@@ -73,3 +75,22 @@ def solve(z: sp.csr_matrix, constraint_samples: Sequence[np.ndarray],
         out[c] = u
         iterations.append(count[0])
     return out, iterations
+
+
+def laplacian(z: sp.csr_matrix) -> sp.csr_matrix:
+    """``D - Z``, the graph Laplacian of the weights."""
+    return (sp.diags(np.asarray(z.sum(axis=1)).ravel()) - z).tocsr()
+
+
+def propagate(material: str, edits: str, out: str) -> int:
+    """The baseline's ``propagate``: file in, edited file out, nothing cached."""
+    from appedit_viz.materials import load_material, save_material
+
+    dataset, model = load_material(material)
+    constraints = load_edit_file(edits, model, dataset.n_samples).constraints
+    feats = features(model, dataset.params)
+    z = weights(*neighbors(feats, 10))
+    influence, _ = solve(z, [c.samples for c in constraints])
+    edited = EditPlan(model, constraints).apply(dataset.params, np.clip(influence, 0, 1))
+    save_material(out, dataset.with_params(edited))
+    return 0

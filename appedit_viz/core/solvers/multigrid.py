@@ -1,0 +1,489 @@
+"""The multigrid reused across strokes: aggregation, levels, cycles, ``LaplacianMultigrid``.
+
+Only the diagonal of ``A = L + diag(w)`` depends on the paint, so the reverse
+Cuthill-McKee ordering, the aggregation, the prolongators and the coarse
+Laplacians are built once per graph, and a stroke costs the Galerkin product
+of the (sparse) paint diagonal and one cycle per CG iteration (one SpMM per
+level for all constraints). The cycle is float64 like CG: compiled float32
+products were not faster on this data, so halving the bytes bought nothing.
+
+The default cycle is *hybrid*: additive at the finest level (damped Jacobi
+plus the coarse correction, ``z = w D^-1 r + P V(R r)``) and a V-cycle below.
+A fine-level mat-vec (memory-latency bound) is the dominant cost of an
+iteration; the V-cycle spends two per iteration, the hybrid none, so it
+reaches a visually converged re-solve sooner despite a few more iterations
+(docs/performance.md). Every solve starts from ``interactive.corrected_start``.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.linalg import lapack, pinvh
+from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+from appedit_viz.core.kernels import (
+    CompiledOperator,
+    block_product,
+    compiled,
+    jacobi_plus_product,
+)
+from appedit_viz.core.progress import Progress, as_progress
+from appedit_viz.core.solvers.interactive import (
+    COARSE_START_STEPS,
+    COLD_START_STEPS,
+    START_OMEGA,
+    START_SWEEPS,
+    LabelledSolution,
+    corrected_start,
+)
+from appedit_viz.core.solvers.pcg import (
+    DEFAULT_TOL,
+    PreviewCallback,
+    SolveResult,
+    block_pcg,
+    default_maxiter,
+    relative_difference,
+    rows,
+)
+from appedit_viz.core.threads import one_blas_thread
+
+JACOBI_OMEGA = 2.0 / 3.0  # damping of the smoother (Gershgorin: rho(D^-1 A) <= 2 at level 0)
+ADDITIVE_OMEGA = 0.4  # fine-level Jacobi weight of the hybrid cycle (the benchmark's best)
+CYCLES = ("hybrid", "v")
+L1_OMEGA = 4.0 / 3.0  # coarse levels' l1-Jacobi weight (< 2): 2/3 Jacobi where D_l1 = 2 D
+MAX_LEVELS = 10  # as pyamg's default
+SMOOTHING_OMEGA = 4.0 / 3.0  # Jacobi weight of the prolongation smoother (pyamg's default)
+AGGREGATION_SHIFT = 1e-2  # of the mean diagonal: keeps L + shift definite for aggregation
+
+
+# -- set-up: smoothed aggregation of the graph Laplacian -------------------------------
+def smoothed_aggregation(lap: sp.csr_matrix, max_coarse: int
+                         ) -> tuple[list[sp.csr_matrix], list[sp.csr_matrix]]:
+    """Prolongators P_i and coarse Laplacians ``P_i^T L_i P_i`` of smoothed aggregation.
+
+    pyamg's own pieces (symmetric strength, standard aggregation, fitted
+    constant candidates, one weighted-Jacobi smoothing step of P), as its
+    ``smoothed_aggregation_solver`` with our settings, but assembled here:
+    that solver also forms Galerkin products of the shifted matrix, which are
+    not the Laplacians a stroke needs, and estimates rho(D^-1 A) by Arnoldi
+    per level, where a few power steps suffice for the smoother's weight.
+    """
+    from pyamg.aggregation.aggregate import standard_aggregation
+    from pyamg.aggregation.tentative import fit_candidates
+    from pyamg.strength import symmetric_strength_of_connection
+
+    prolongators: list[sp.csr_matrix] = []
+    laplacians: list[sp.csr_matrix] = []
+    current = lap
+    candidates = np.ones((lap.shape[0], 1))
+    while current.shape[0] > max_coarse and len(prolongators) < MAX_LEVELS - 1:
+        diag = current.diagonal()
+        shift = AGGREGATION_SHIFT * max(float(diag.mean()), 1e-12)
+        shifted = (current + sp.diags(np.full(current.shape[0], shift))).tocsr()
+        strength = symmetric_strength_of_connection(shifted, theta=0.0)
+        aggregates, _ = standard_aggregation(strength)
+        if aggregates.shape[1] >= current.shape[0]:  # nothing left to aggregate
+            break
+        tentative, candidates = fit_candidates(aggregates, candidates)
+        inv_diag = 1.0 / (diag + shift)
+        rho = _jacobi_radius(shifted, diag + shift)
+        smoother = sp.diags(SMOOTHING_OMEGA / rho * inv_diag) @ shifted
+        p = (tentative - smoother @ tentative).tocsr()
+        p.sort_indices()
+        current = (p.T @ current @ p).tocsr()
+        prolongators.append(p)
+        laplacians.append(current)
+    return prolongators, laplacians
+
+
+def _jacobi_radius(a: sp.csr_matrix, diag: np.ndarray, steps: int = 15) -> float:
+    """Power-iteration estimate of the spectral radius of ``D^-1 A`` (set-up only)."""
+    v = (np.random.default_rng(0).random(a.shape[0]) + 0.5)[:, None]
+    inv_diag = (1.0 / diag)[:, None]
+    rho = 0.0
+    for _ in range(steps):
+        w = block_product(a, v) * inv_diag
+        rho = _norm(w.ravel()) / max(_norm(v.ravel()), 1e-300)
+        v = w / max(_norm(w.ravel()), 1e-300)
+    return rho
+
+
+def _norm(v: np.ndarray) -> float:
+    """2-norm without BLAS: ``np.linalg.norm`` calls a threaded dot, which stalls on a
+    loaded machine when other threads hold the cores."""
+    return float(np.sqrt(np.einsum("i,i->", v, v)))
+
+
+# -- levels of one paint ----------------------------------------------------------------
+@dataclass
+class Level:
+    """One level of the cycle for the current paint."""
+
+    a: sp.csr_matrix  # the level's operator
+    scaled_inv_diag: np.ndarray  # omega / diag(a), (n, 1)
+    omega: float
+    p: sp.csr_matrix | None = None  # prolongator to this level from the next coarser one
+    r: sp.csr_matrix | None = None  # p.T
+
+
+def _fine_level(a: sp.csr_matrix, diag: np.ndarray, omega: float) -> Level:
+    """The fine level, damped Jacobi: there ``rho(D^-1 A) <= 2`` (Gershgorin), so
+    any ``omega < 1`` keeps the cycle positive definite."""
+    return Level(a, (omega / np.where(diag > 0, diag, 1.0))[:, None], omega)
+
+
+def _l1_level(a: sp.csr_matrix, l1: np.ndarray) -> Level:
+    """A coarse level smoothed by l1-Jacobi, ``omega / sum_j |a_ij|``.
+
+    Coarse Galerkin operators need not be diagonally dominant, so plain Jacobi
+    would need an estimate of rho(D^-1 A) per stroke; for any SPD matrix
+    rho(D_l1^-1 A) <= 1, so omega < 2 is safe without one, and the errors per
+    CG iteration match those of the estimated damping.
+    """
+    return Level(a, (L1_OMEGA / np.where(l1 > 0, l1, 1.0))[:, None], L1_OMEGA)
+
+
+class _CoarseBase:
+    """A coarse Laplacian ``P^T L P`` kept with its sorted positions and l1 row sums,
+    so that a stroke's ``P^T L P + S`` (S: the paint's Galerkin term, a few
+    aggregates) is a copy of the values plus S written at its positions, instead
+    of a sparse sum and a format conversion."""
+
+    def __init__(self, lap: sp.csr_matrix):
+        lap = lap.tocsr()
+        lap.sort_indices()
+        self.matrix = lap
+        self.l1 = np.asarray(abs(lap).sum(axis=1)).ravel()  # sum_j |a_ij| per row
+        rows_ = np.repeat(np.arange(lap.shape[0], dtype=np.int64), np.diff(lap.indptr))
+        self.keys = rows_ * lap.shape[1] + lap.indices  # sorted: rows, then sorted columns
+
+    def plus(self, shift: sp.csr_matrix) -> tuple[sp.csr_matrix, np.ndarray]:
+        """``lap + shift`` and a bound of its l1 row sums: the sum of the terms' (a
+        larger l1 diagonal still keeps rho(D_l1^-1 A) <= 1)."""
+        shift = sp.csr_matrix(shift)
+        shift.sum_duplicates()  # (a no-op on a product's result) so positions are unique
+        shift = shift.tocoo()
+        keys = shift.row.astype(np.int64) * self.matrix.shape[1] + shift.col
+        pos = np.minimum(np.searchsorted(self.keys, keys), len(self.keys) - 1)
+        l1 = self.l1 + np.bincount(shift.row, np.abs(shift.data), minlength=len(self.l1))
+        if not np.array_equal(self.keys[pos], keys):  # an entry outside L's pattern
+            return (self.matrix + shift).tocsr(), l1
+        data = self.matrix.data.copy()
+        data[pos] += shift.data
+        m = self.matrix
+        return sp.csr_matrix((data, m.indices, m.indptr), shape=m.shape, copy=False), l1
+
+
+def coarse_inverse(dense: np.ndarray) -> np.ndarray:
+    """Inverse of the coarsest operator, by Cholesky (a few hundred rows).
+
+    A component without paint makes it singular; then Cholesky fails and the
+    pseudo-inverse is used, which maps that component's zero residual to 0.
+    """
+    with one_blas_thread():
+        c, info = lapack.dpotrf(dense, lower=1)
+        if info == 0:
+            inv, info = lapack.dpotri(c, lower=1)
+        if info != 0:
+            return pinvh(dense)
+    return np.tril(inv) + np.tril(inv, -1).T  # potri fills the lower triangle only
+
+
+def _diagonal_positions(matrix: sp.csr_matrix) -> np.ndarray:
+    """Index into ``matrix.data`` of each diagonal entry (all must be stored)."""
+    rows_ = np.repeat(np.arange(matrix.shape[0]), np.diff(matrix.indptr))
+    pos = np.flatnonzero(rows_ == matrix.indices)
+    if len(pos) != matrix.shape[0]:
+        raise ValueError("every diagonal entry of the Laplacian must be stored")
+    return pos
+
+
+# -- cycles -----------------------------------------------------------------------------
+def v_cycle(levels: list[Level], coarsest: np.ndarray, b: np.ndarray,
+            sweeps: int = 1) -> np.ndarray:
+    """One symmetric V(sweeps, sweeps) cycle with damped Jacobi on an (n, C) block."""
+    dtype = b.dtype
+    rhs = [np.ascontiguousarray(b, dtype=levels[0].a.dtype)]
+    xs: list[np.ndarray] = []
+    for lev in levels[:-1]:
+        x = lev.scaled_inv_diag * rhs[-1]  # the first sweep from 0 needs no product
+        for _ in range(sweeps - 1):
+            x += lev.scaled_inv_diag * (rhs[-1] - block_product(lev.a, x))
+        xs.append(x)
+        rhs.append(block_product(lev.r, rhs[-1] - block_product(lev.a, x)))
+    x = coarsest @ rhs[-1]
+    for lev, b_l, x_l in zip(levels[-2::-1], rhs[-2::-1], xs[::-1], strict=True):
+        block_product(lev.p, x, out=x_l, accumulate=True)
+        for _ in range(sweeps):
+            x_l += lev.scaled_inv_diag * (b_l - block_product(lev.a, x_l))
+        x = x_l
+    return x.astype(dtype, copy=False)
+
+
+def hybrid_cycle(levels: list[Level], coarsest: np.ndarray, b: np.ndarray,
+                 sweeps: int = 1) -> np.ndarray:
+    """Additive at the finest level, V-cycle below: ``w D^-1 b + P V(R b)``.
+
+    A sum of two symmetric positive definite operators, so still a valid CG
+    preconditioner, and it needs no fine-level mat-vec (see the module notes).
+    """
+    return hybrid_cycle_and_dot(levels, coarsest, b, sweeps)[0]
+
+
+def hybrid_cycle_and_dot(levels: list[Level], coarsest: np.ndarray, b: np.ndarray,
+                         sweeps: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """``hybrid_cycle`` (in b's type) and ``b^T z`` per column, which CG needs next:
+    the Jacobi term, the prolongation and the dot product share one pass."""
+    if len(levels) == 1:
+        z = (coarsest @ b).astype(b.dtype, copy=False)
+        return z, np.einsum("ij,ij->j", b, z)
+    fine = levels[0]
+    coarse = v_cycle(levels[1:], coarsest,
+                     block_product(fine.r, np.ascontiguousarray(b)), sweeps)
+    return jacobi_plus_product(fine.p, coarse, fine.scaled_inv_diag, b)
+
+
+class _Cycle:
+    """The multigrid preconditioner of one solve, with ``with_dot`` (``z`` and
+    ``r^T z``), which the hybrid cycle gives in the pass that forms ``z``."""
+
+    def __init__(self, levels: list[Level], coarsest: np.ndarray, sweeps: int, cycle: str):
+        self.levels, self.coarsest, self.sweeps = levels, coarsest, sweeps
+        self.hybrid = cycle == "hybrid"
+
+    def __call__(self, r: np.ndarray) -> np.ndarray:
+        return self.with_dot(r)[0]
+
+    def with_dot(self, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if self.hybrid:
+            return hybrid_cycle_and_dot(self.levels, self.coarsest, r, self.sweeps)
+        z = v_cycle(self.levels, self.coarsest, r, self.sweeps)
+        return z, np.einsum("ij,ij->j", r, z)
+
+    def below_fine(self, r: np.ndarray) -> np.ndarray:
+        """The V-cycle on the levels below the finest (the corrected start's)."""
+        return v_cycle(self.levels[1:], self.coarsest, r, self.sweeps)
+
+
+# -- the solver ---------------------------------------------------------------------------
+class LaplacianMultigrid:
+    """What the solve of ``(L + diag(w)) X = B`` needs that depends only on L.
+
+    Built once per graph: an RCM ordering (cache locality of the mat-vecs),
+    smoothed aggregation of L plus a small shift and the coarse Laplacians
+    ``P^T L P`` (``smoothed_aggregation``). ``prepare(w)`` then forms the exact
+    Galerkin hierarchy of ``L + diag(w)`` cheaply, because ``P^T diag(w) P``
+    only touches the aggregates near painted samples.
+
+    The start's settings (``start_steps``, ``cold_start_steps``,
+    ``start_sweeps``, ``start_omega``, see ``interactive.corrected_start``)
+    and ``sweeps`` (of the coarse cycles) may be changed between solves.
+    The object keeps no solution: ``solve_labelled`` returns the
+    ``LabelledSolution`` the caller passes to the next one.
+    """
+
+    def __init__(self, laplacian: sp.csr_matrix, max_coarse: int = 400,
+                 reorder: bool = True, sweeps: int = 1, progress: Progress | None = None,
+                 cycle: str = "hybrid", coarse_start: bool = True):
+        if cycle not in CYCLES:
+            raise ValueError(f"unknown cycle '{cycle}', choose from {', '.join(CYCLES)}")
+        prog = as_progress(progress)
+        t0 = time.perf_counter()
+        lap = sp.csr_matrix(laplacian, dtype=np.float64)
+        n = lap.shape[0]
+        self.sweeps = sweeps
+        self.cycle = cycle
+        self.coarse_start = coarse_start
+        self.start_steps, self.cold_start_steps = COARSE_START_STEPS, COLD_START_STEPS
+        self.start_sweeps, self.start_omega = START_SWEEPS, START_OMEGA
+        prog.report("solver", 0.0, "compiling the solver kernels (once per machine)")
+        compiled()
+        prog.report("solver", 0.05, "ordering the graph for locality")
+        self.perm = (reverse_cuthill_mckee(lap, symmetric_mode=True).astype(np.int64)
+                     if reorder else np.arange(n))
+        lap = lap[self.perm][:, self.perm].tocsr()
+        lap.sort_indices()
+        self.laplacian = lap
+        self._diag_pos = _diagonal_positions(lap)
+        prog.report("solver", 0.2, "aggregating the graph (multigrid set-up)")
+        self.prolongators, self.coarse_laplacians = smoothed_aggregation(lap, max_coarse)
+        self._restrictors = [p.T.tocsr() for p in self.prolongators]
+        self._lap_diag = lap.diagonal()
+        self._inverse = np.argsort(self.perm)
+        self._coarse = [_CoarseBase(lap) for lap in self.coarse_laplacians]
+        self._fine_data: np.ndarray | None = None  # values of the reused fine operator
+        self._fine_paint: np.ndarray | None = None  # and the paint they hold
+        self._solving = threading.Lock()  # one solve at a time: they share _fine_data
+        self.setup_seconds = time.perf_counter() - t0
+        prog.report("solver", 1.0, f"multigrid ready ({len(self.prolongators) + 1} levels)")
+
+    @property
+    def n(self) -> int:
+        return int(self.laplacian.shape[0])
+
+    @property
+    def levels(self) -> int:
+        """Number of levels of the hierarchy (the fine one included)."""
+        return len(self.prolongators) + 1
+
+    def operator(self, paint: np.ndarray, reuse: bool = False) -> sp.csr_matrix:
+        """``L + diag(w)`` in RCM order: new values on L's (shared) index arrays.
+
+        ``reuse`` rewrites, in values kept by this object, only the diagonal
+        entries whose paint changed, instead of copying all of L's: the matrix
+        is then valid until the next such call (``solve`` holds a lock).
+        """
+        return self._operator(np.take(np.asarray(paint, dtype=np.float64), self.perm), reuse)
+
+    def _operator(self, w: np.ndarray, reuse: bool) -> sp.csr_matrix:
+        base = self.laplacian
+        if reuse:
+            if self._fine_data is None:
+                self._fine_data, self._fine_paint = base.data.copy(), np.zeros(self.n)
+            changed = np.flatnonzero(w != self._fine_paint)
+            self._fine_data[self._diag_pos[changed]] = self._lap_diag[changed] + w[changed]
+            self._fine_paint[changed] = w[changed]
+            data = self._fine_data
+        else:
+            data = base.data.copy()
+            data[self._diag_pos] += w
+        return sp.csr_matrix((data, base.indices, base.indptr), shape=base.shape, copy=False)
+
+    def prepare(self, paint: np.ndarray, reuse: bool = False
+                ) -> tuple[sp.csr_matrix, list[Level], np.ndarray]:
+        """Fine operator (float64), the cycle's levels and the coarsest inverse.
+
+        ``P^T diag(w) P`` is formed from the painted rows of P only, so this
+        costs one write of the changed diagonal (``reuse``, see ``operator``)
+        or a copy of L's values, plus work proportional to the paint.
+        """
+        return self._prepare(np.take(np.asarray(paint, dtype=np.float64), self.perm), reuse)
+
+    def _prepare(self, w: np.ndarray, reuse: bool, painted: np.ndarray | None = None
+                 ) -> tuple[sp.csr_matrix, list[Level], np.ndarray]:
+        fine = self._operator(w, reuse)
+        omega = ADDITIVE_OMEGA if self.cycle == "hybrid" else JACOBI_OMEGA
+        levels = [_fine_level(fine, self._lap_diag + w, omega)]
+        painted_rows = np.flatnonzero(w) if painted is None else painted
+        p_rows = self.prolongators[0][painted_rows] if self.prolongators else None
+        shift = None
+        for i in range(len(self.coarse_laplacians)):
+            if i == 0:
+                shift = (p_rows.T @ sp.diags(w[painted_rows]) @ p_rows).tocsr()
+            else:
+                shift = (self._restrictors[i] @ shift @ self.prolongators[i]).tocsr()
+            levels[-1].p, levels[-1].r = self.prolongators[i], self._restrictors[i]
+            levels.append(_l1_level(*self._coarse[i].plus(shift)))
+        return fine, levels, coarse_inverse(levels[-1].a.toarray())
+
+    def preconditioner(self, levels: list[Level], coarsest: np.ndarray) -> _Cycle:
+        """The configured cycle over ``prepare``'s levels, as CG's preconditioner."""
+        return _Cycle(levels, coarsest, self.sweeps, self.cycle)
+
+    def to_order(self, x: np.ndarray) -> np.ndarray:
+        """Rows of ``x`` (samples in the caller's order) in the solver's (RCM) order."""
+        return rows(x, self.perm)
+
+    def from_order(self, x: np.ndarray, index: np.ndarray | None = None) -> np.ndarray:
+        """Rows of a solver-ordered ``x`` back in the caller's order (``index``: only those
+        samples), in one gather."""
+        return rows(x, self._inverse if index is None else self._inverse[index])
+
+    def from_order_index(self) -> np.ndarray:
+        """Position in the solver's order of each sample (caller's order)."""
+        return self._inverse
+
+    def solve(self, paint: np.ndarray, rhs: np.ndarray, tol: float = DEFAULT_TOL,
+              maxiter: int | None = None, x0: np.ndarray | None = None,
+              preview: PreviewCallback | None = None,
+              progress: Progress | None = None, ordered: bool = False) -> SolveResult:
+        """CG on ``(L + diag(paint)) X = rhs`` from ``x0`` (or 0).
+
+        ``ordered=True``: ``paint``, ``rhs``, ``x0``, the previews and the
+        solution are in the solver's order (``to_order``/``from_order``), which
+        saves a gather of every block per call and per preview; otherwise in
+        the caller's. Solves on one multigrid run one at a time.
+        """
+        with self._solving:
+            w, b = self._paint_and_rhs(paint, rhs, ordered)
+            start = None
+            if x0 is not None:
+                start = np.asarray(x0, dtype=np.float64).reshape(b.shape)
+                start = start if ordered else self.to_order(start)
+            result, _ = self._solve(w, b, start, None, None, tol, maxiter, preview,
+                                    as_progress(progress), ordered)
+            return result
+
+    def solve_labelled(self, paint: np.ndarray, rhs: np.ndarray, labels: Sequence[str],
+                       last: LabelledSolution | None = None, tol: float = DEFAULT_TOL,
+                       maxiter: int | None = None, preview: PreviewCallback | None = None,
+                       progress: Progress | None = None, ordered: bool = False
+                       ) -> tuple[SolveResult, LabelledSolution]:
+        """``solve`` with columns named ``labels``, warm-started from ``last``.
+
+        Each column starts from ``last``'s column of the same label (0 for a
+        new label; ``last=None``: a cold start), and the start's residual comes
+        from ``last``'s ``A x`` and the paint change, without a product.
+        Returns the result and the ``LabelledSolution`` for the next call; a
+        solve cancelled before its end raises and leaves ``last`` as it was.
+        """
+        with self._solving:
+            w, b = self._paint_and_rhs(paint, rhs, ordered)
+            start = residual = changed = None
+            if last is not None:
+                start, residual, changed = last.start_for(labels, w, b)
+            return self._solve(w, b, start, residual, changed, tol, maxiter, preview,
+                               as_progress(progress), ordered, tuple(labels))
+
+    def _paint_and_rhs(self, paint, rhs, ordered: bool) -> tuple[np.ndarray, np.ndarray]:
+        w = np.asarray(paint, dtype=np.float64)  # kept for the next warm start: a copy
+        w = np.array(w) if ordered else np.take(w, self.perm)
+        b = np.asarray(rhs, dtype=np.float64).reshape(self.n, -1)
+        return w, b if ordered else self.to_order(b)
+
+    def _solve(self, w, b, start, residual, changed, tol, maxiter, preview, prog, ordered,
+               labels: tuple[str, ...] | None = None
+               ) -> tuple[SolveResult, LabelledSolution | None]:
+        """The solve in the solver's order. ``changed``: rows whose paint changed since
+        ``start`` was exact (``None``: an arbitrary start, whose residual can be anywhere)."""
+        t0 = time.perf_counter()
+        painted = np.flatnonzero(w)
+        matrix, levels, coarsest = self._prepare(w, True, painted)
+        fine = CompiledOperator(matrix)
+        setup = time.perf_counter() - t0
+        if start is None:
+            support = painted  # b vanishes outside the paint
+        else:
+            support = None if changed is None else np.union1d(painted, changed)
+        wrapped = preview
+        if preview is not None and not ordered:
+            def wrapped(it, x, res):
+                preview(it, self.from_order(x), res)
+        precondition = self.preconditioner(levels, coarsest)
+        corrected = self.coarse_start and len(levels) > 1
+        if corrected:  # a new block, which CG may iterate in
+            start = corrected_start(
+                fine, levels, precondition.below_fine, b, start, residual, support,
+                self.cold_start_steps if start is None else self.start_steps,
+                self.start_sweeps, self.start_omega)
+            residual = None
+        x, iterations = block_pcg(
+            fine, b, precondition, tol, maxiter or default_maxiter(self.n),
+            start, wrapped, prog, residual, overwrite_x0=corrected,
+        )
+        product = fine @ x  # kept: the next warm start's residual comes from it
+        res = relative_difference(b, product)
+        prog.check()  # cancelled at the last moment: the caller keeps its last solution
+        solved = None
+        if labels is not None:
+            x.flags.writeable = False
+            solved = LabelledSolution(labels, w, x, product)
+        result = SolveResult(x if ordered else self.from_order(x), iterations, res,
+                             bool(np.all(res <= tol * 10)), time.perf_counter() - t0, setup)
+        return result, solved

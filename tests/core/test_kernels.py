@@ -1,0 +1,69 @@
+"""The compiled kernels of the hot path, against their numpy meaning (whole and split)."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from appedit_viz.core import kernels
+from appedit_viz.core.kernels import block_product
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_compiled_products_split_over_two_threads_equal_scipy(monkeypatch, dtype):
+    rng = np.random.default_rng(8)
+    m = sp.random(3000, 2000, density=0.01, random_state=9, format="csr", dtype=dtype)
+    x = rng.normal(size=(2000, 5)).astype(dtype)
+    tol = 1e-4 if dtype == np.float32 else 1e-12
+    for split in (10**9, 100):  # one call, then halves (the second in the helper thread)
+        monkeypatch.setattr(kernels, "SPLIT_NNZ", split)
+        np.testing.assert_allclose(block_product(m, x), m @ x, rtol=tol, atol=tol)
+        out = np.ones((3000, 5), dtype)
+        block_product(m, x, out=out, accumulate=True)
+        np.testing.assert_allclose(out, 1 + m @ x, rtol=tol, atol=tol)
+        assert block_product(m, x, out=out) is out  # overwritten, not added to
+        np.testing.assert_allclose(out, m @ x, rtol=tol, atol=tol)
+    mixed = block_product(m, x.astype(np.float64 if dtype == np.float32 else np.float32))
+    np.testing.assert_allclose(mixed, m @ x, rtol=1e-4, atol=1e-4)  # scipy fallback
+
+
+@pytest.mark.parametrize("columns", [3, 5])
+@pytest.mark.parametrize("split", [False, True])
+def test_fused_kernels_match_numpy_in_one_call_and_in_halves(monkeypatch, columns, split):
+    """Every fused kernel against its numpy meaning; ``split`` forces the two
+    row halves (the second in the helper thread), where row offsets can go wrong."""
+    monkeypatch.setattr(kernels, "_cores", lambda: 2)
+    monkeypatch.setattr(kernels, "SPLIT_NNZ", 100 if split else 10**9)
+    monkeypatch.setattr(kernels, "SPLIT_ELEMENTS", 100 if split else 10**9)
+    rng = np.random.default_rng(5)
+    n = 1500
+    m = sp.random(n, n, density=0.01, random_state=3, format="csr")
+    m = (m + m.T + sp.identity(n)).tocsr()
+    x, r, p, ap, z = rng.normal(size=(5, n, columns))
+    step, beta = rng.normal(size=(2, columns))
+    scale = rng.random((n, 1)).astype(np.float32)
+    x1, r1, p1 = x.copy(), r.copy(), p.copy()
+    rr = kernels.cg_update(x1, r1, p1, ap, step)
+    np.testing.assert_allclose(x1, x + p * step)
+    np.testing.assert_allclose(r1, r - ap * step)
+    np.testing.assert_allclose(rr, ((r - ap * step) ** 2).sum(axis=0))
+    kernels.new_direction(p1, z, beta)
+    np.testing.assert_allclose(p1, z + beta * p)
+    product, dots = kernels.product_and_dot(m, x)
+    np.testing.assert_allclose(product, m @ x, atol=1e-12)
+    np.testing.assert_allclose(dots, (x * (m @ x)).sum(axis=0), rtol=1e-10)
+    res, squares = kernels.residual(m, x, r)
+    np.testing.assert_allclose(res, r - m @ x, atol=1e-12)
+    np.testing.assert_allclose(squares, ((r - m @ x) ** 2).sum(axis=0), rtol=1e-10)
+    weight = scale.astype(np.float64)
+    np.testing.assert_allclose(kernels.jacobi_sweep(m, x, r, weight),
+                               x + weight * (r - m @ x), atol=1e-12)
+    prolong = sp.random(n, 200, density=0.02, random_state=4, format="csr", dtype=np.float32)
+    coarse = rng.normal(size=(200, columns)).astype(np.float32)
+    zz, rz = kernels.jacobi_plus_product(prolong, coarse, scale, r)
+    expected = scale * r + (prolong @ coarse).astype(np.float64)
+    np.testing.assert_allclose(zz, expected, rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(rz, (r * zz).sum(axis=0), rtol=1e-10)
+    index = rng.permutation(n)[: n - 7]
+    np.testing.assert_array_equal(kernels.gather_rows(x, index), x[index])
+    np.testing.assert_allclose(kernels.column_dots(x, r), (x * r).sum(axis=0),
+                               rtol=1e-10, atol=1e-10)

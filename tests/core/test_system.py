@@ -1,0 +1,26 @@
+"""Eq. 4: the system is SPD on the painted components; bad constraints are refused."""
+
+import numpy as np
+import pytest
+
+from appedit_viz.core.system import build_system
+
+
+def test_the_system_is_spd_on_the_painted_components(graph, constraints_on):
+    assert graph.n_components == 3
+    system = build_system(graph, constraints_on(graph))
+    a = system.matrix.toarray()
+    assert np.allclose(a, a.T)
+    assert np.linalg.eigvalsh(a).min() > 1e-10
+    assert len(system.kept) == 800
+    assert list(system.unconstrained_components) == [2]
+    assert system.unconstrained_samples == 400
+
+
+def test_overlapping_or_empty_constraints_are_rejected(graph):
+    with pytest.raises(ValueError, match="sample 3 is in constraints 0 and 1"):
+        build_system(graph, [np.array([1, 2, 3]), np.array([3, 4])])
+    with pytest.raises(ValueError):
+        build_system(graph, [])
+    with pytest.raises(ValueError, match="outside"):
+        build_system(graph, [np.array([graph.n_samples])])
