@@ -26,14 +26,14 @@ headless-demo: $(STAMP)
 	$(BIN)/appedit-viz headless-demo
 
 lint: $(STAMP)
-	$(BIN)/ruff check appedit_viz plugins tests
+	$(BIN)/ruff check appedit_viz plugins tests benchmarks
 	$(BIN)/lint-imports
 
 test: $(STAMP) lint
 	$(BIN)/python -m pytest -q -ra
 
 bench: $(STAMP)
-	$(BIN)/appedit-viz bench
+	$(BIN)/python -m benchmarks
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache

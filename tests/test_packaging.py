@@ -20,3 +20,9 @@ def test_every_package_folder_is_listed_in_pyproject():
     }
     assert found <= listed, f"add to [tool.setuptools] packages: {sorted(found - listed)}"
     assert config["package-dir"]["appedit_builtins"] == "plugins/appedit_builtins"
+
+
+def test_the_benchmark_is_not_installed_with_the_application():
+    config = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]
+    assert (REPO / "benchmarks" / "__main__.py").is_file()
+    assert not any(p.split(".")[0] == "benchmarks" for p in config["packages"])

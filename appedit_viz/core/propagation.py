@@ -213,7 +213,7 @@ class Propagator:
         Unpainted components have a zero right-hand side and start, so CG
         leaves them exactly at 0 and the residual equals the kept system's.
         Right-hand side and result stay in the solver's order, and the
-        multigrid warm-starts from its own last solution by constraint name,
+        multigrid warm-starts from the last solution by constraint name,
         so a stroke pays no permutation of (N, C) blocks (nor the product of
         A with its start), and a preview only the gather it shows. Returns
         the result, the (C, N) influences and the solution to keep.
