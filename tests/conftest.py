@@ -25,3 +25,19 @@ def patches_small():
     from appedit_builtins.demos.patches import make_patches
 
     return make_patches(size=64, seed=3, count=8)
+
+
+@pytest.fixture(scope="module")
+def case():
+    """The benchmark's clustered Ward stand-in, small (the solver and benchmark tests)."""
+    from benchmarks.data import standin_case
+
+    return standin_case("tiny", 2500, seed=4)
+
+
+@pytest.fixture(scope="module")
+def strokes(case):
+    """Three disjoint dabs on ``case``, as the benchmark paints them."""
+    from benchmarks.data import make_strokes
+
+    return make_strokes(case.dataset, count=3)

@@ -1,19 +1,8 @@
-"""The solver tests' data: the benchmark's clustered stand-in, small, with three dabs."""
+"""The solver tests' Laplacian: of the stand-in ``case`` (tests/conftest.py)."""
 
 import pytest
 
 from appedit_viz.core.propagation import Propagator
-from benchmarks.data import make_strokes, standin_case
-
-
-@pytest.fixture(scope="module")
-def case():
-    return standin_case("tiny", 2500, seed=4)
-
-
-@pytest.fixture(scope="module")
-def strokes(case):
-    return make_strokes(case.dataset, count=3)
 
 
 @pytest.fixture(scope="module")
