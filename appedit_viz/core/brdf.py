@@ -11,10 +11,14 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from appedit_viz.core.errors import InputError
+
+if TYPE_CHECKING:  # edits.py imports this module
+    from appedit_viz.core.edits import Operation
 
 
 @dataclass(frozen=True)
@@ -41,7 +45,9 @@ class BRDFModel:
 
     Subclasses set ``name`` and implement ``parameters`` and ``evaluate``.
     ``interactive`` is False for models that the viewer cannot shade
-    (their edits are applied off-line).
+    (their edits are applied off-line). The optional hooks below
+    (``for_param_names``, ``edit_operations``, ``sample_valid``) have working
+    defaults; override them when the model has more to offer.
     """
 
     name: str = ""
@@ -129,6 +135,24 @@ class BRDFModel:
 
     def clamp(self, params: np.ndarray) -> np.ndarray:
         return np.clip(params, self.lows, self.highs)
+
+    # -- optional hooks -----------------------------------------------------------
+    def edit_operations(self) -> Sequence[Operation]:
+        """Edit operations this model adds to the base ``scale`` and ``offset``.
+
+        Hue, glossiness and the like only make sense for some parameter
+        layouts, so a model offers them itself. Default: none.
+        """
+        return ()
+
+    def sample_valid(self, rng: np.random.Generator, n: int) -> np.ndarray | None:
+        """``n`` random physically valid parameter rows (directional albedo <= 1), (n, P).
+
+        Only the model knows which parts of its ranges conserve energy; the
+        conformance kit checks the albedo on these draws. Default: None (the
+        model offers no such draws, and the kit skips the energy check).
+        """
+        return None
 
     # -- evaluation -------------------------------------------------------------
     def evaluate(self, params: np.ndarray, wi: np.ndarray, wo: np.ndarray) -> np.ndarray:

@@ -8,7 +8,7 @@ constraint without an operation on a parameter has g = 0 there, which is how
 the model's valid range. Changing edit values never re-solves.
 
 Models may add operations (hue, glossiness ...) by returning ``Operation``
-objects from ``edit_operations()``.
+objects from ``BRDFModel.edit_operations()``.
 """
 
 from __future__ import annotations
@@ -80,9 +80,7 @@ BASE_OPERATIONS: dict[str, Operation] = {"scale": Scale(), "offset": Offset()}
 def operations_of(model: BRDFModel) -> dict[str, Operation]:
     """The base operations plus any the model adds, in application order."""
     ops = dict(BASE_OPERATIONS)
-    extra = getattr(model, "edit_operations", None)
-    if callable(extra):
-        ops.update({op.name: op for op in extra()})
+    ops.update({op.name: op for op in model.edit_operations()})
     return ops
 
 

@@ -44,7 +44,6 @@ from appedit_viz.qt.workers import PropagationController
 
 SK = QKeySequence.StandardKey
 MAX_RECENT = 8
-LAYOUT_DIR = Path(__file__).resolve().parents[2] / "layouts"
 MATERIAL_FILTER = "Materials (*.npz *.vtk *.vtp *.obj *.png *.jpg *.json);;All files (*)"
 
 # (menu, attribute, text, shortcut, method, checkable)
@@ -396,7 +395,8 @@ class MainWindow(QMainWindow):
         layouts.apply_layout(self, name_or_path)
 
     def save_layout_dialog(self) -> None:
-        path, _ = QFileDialog.getSaveFileName(self, "Save layout", str(LAYOUT_DIR), "*.json")
+        folder = layouts.layout_path(layouts.DEFAULT_LAYOUT).parent
+        path, _ = QFileDialog.getSaveFileName(self, "Save layout", str(folder), "*.json")
         if path:
             write_text_atomic(path, json.dumps(self.layout_state(), indent=1) + "\n")
 

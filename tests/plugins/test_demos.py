@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import os
 from importlib import import_module
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,19 +21,15 @@ from appedit_viz.core.graph import GraphSettings
 from appedit_viz.core.propagation import PropagationSettings, Propagator
 from appedit_viz.materials import check_material, load_material
 
-SHARED = Path(__file__).resolve().parents[2] / ".." / "shared"
-HAVE_SHARED = bool(os.environ.get("APPEDIT_SHARED_DATA")) or (SHARED / "data").is_dir()
-needs_shared = pytest.mark.skipif(not HAVE_SHARED, reason="../shared/data is not available")
-
-# name: (small options, expected samples at that size, paper's samples, needs shared data)
+# name: (small options, expected samples at that size, paper's samples)
 CASES = {
-    "maple": ({"size": 48}, 48 * 48, 65_536, False),
-    "dove": ({"size": 60}, 60 * 65, 239_700, False),
-    "sg": ({"size": 60}, 60 * 57, 261_500, False),
-    "steel": ({"size": 14}, 14 * 14 * 22, 495_000, False),
-    "wood": ({"size": 16}, 16 * 16 * 14, 154_350, False),
-    "angel": ({"size": 4000}, 4000, 178_242, True),
-    "bird": ({"size": 50}, 50 * 67 + 2, 216_413, True),
+    "maple": ({"size": 48}, 48 * 48, 65_536),
+    "dove": ({"size": 60}, 60 * 65, 239_700),
+    "sg": ({"size": 60}, 60 * 57, 261_500),
+    "steel": ({"size": 14}, 14 * 14 * 22, 495_000),
+    "wood": ({"size": 16}, 16 * 16 * 14, 154_350),
+    "angel": ({"size": 4000}, 4000, 178_242),
+    "bird": ({"size": 50}, 50 * 67 + 2, 216_413),
 }
 REGIONS = {"maple": 3, "dove": 5, "sg": 5, "steel": 2, "wood": 2, "angel": 5, "bird": 6}
 PURE = 0.02  # samples with blend <= PURE are scored
@@ -42,9 +37,8 @@ _CACHE: dict = {}
 
 
 def params_of(name):
-    opts, n, paper, shared = CASES[name]
-    marks = [needs_shared] if shared else []
-    return pytest.param(name, opts, n, paper, marks=marks, id=name)
+    opts, n, paper = CASES[name]
+    return pytest.param(name, opts, n, paper, id=name)
 
 
 ALL = [params_of(n) for n in CASES]
@@ -178,13 +172,14 @@ def test_sequences_are_frame_major_and_change_over_time(name):
     assert np.all(np.diff(later) >= -1e-9)  # and never recedes
 
 
-@needs_shared
 def test_angel_mesh_refinement_is_exact_and_keeps_the_surface():
-    from appedit_builtins.demos._procedural import shared_file
+    from appedit_builtins.demos._procedural import demo_data
     from appedit_builtins.demos.angel import refine_to
     from appedit_builtins.formats.obj_mesh import read_obj
 
-    mesh = read_obj(shared_file("spot/spot.obj"))
+    with demo_data("spot.obj") as path:
+        mesh = read_obj(path)
+    assert (len(mesh.vertices), len(mesh.faces)) == (2930, 5856)  # the README's Spot
     for target in (3300, 20_000):
         v, uv, f = refine_to(mesh.vertices, mesh.uv, mesh.faces, target)
         assert len(v) == len(uv) == target
@@ -204,15 +199,16 @@ def triangle_areas(v, f):
     return 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
 
 
-@pytest.mark.parametrize("name,missing", [("angel", "spot.obj"), ("bird", "merl_lafortune")])
-def test_mesh_demos_without_shared_data_fail_clearly(monkeypatch, tmp_path, name, missing):
-    monkeypatch.setenv("APPEDIT_SHARED_DATA", str(tmp_path))
-    with pytest.raises(InputError, match=missing) as err:
-        generator(name)(size=CASES[name][0]["size"])
-    assert "\n" not in str(err.value) and str(tmp_path) in str(err.value)
+def test_shipped_demo_data_are_read_through_the_package_and_a_missing_file_is_clear():
+    from appedit_builtins.demos._procedural import demo_data
+
+    with demo_data("merl_lafortune_fits.csv") as path:
+        assert path.parent.name == "data" and path.parent.parent.name == "demos"
+    with pytest.raises(InputError, match="demo data missing") as err, demo_data("no-such.obj"):
+        pass
+    assert "\n" not in str(err.value) and "no-such.obj" in str(err.value)
 
 
-@needs_shared
 def test_bird_mesh_is_closed_and_outward():
     ds = small("bird")
     edges = np.sort(np.concatenate([ds.faces[:, [0, 1]], ds.faces[:, [1, 2]],

@@ -109,22 +109,17 @@ def test_propagate_reads_edits_and_writes_through_the_third_party_plugins(
     assert after.model == "blinn_phong"
 
 
-def test_the_conformance_kit_passes_on_the_third_party_model():
-    sys.path.insert(0, str(EXAMPLE))
-    try:
-        from appedit_phong.blinn_phong import BlinnPhongModel
-    finally:
-        sys.path.remove(str(EXAMPLE))
-    import conformance as kit
-
-    model, rng = BlinnPhongModel(), np.random.default_rng(0)
-    kit.check_schema(model)
-    kit.check_shapes(model, rng)
-    kit.check_non_negative(model, rng)
-    kit.check_reciprocity(model, rng)
-    assert kit.check_albedo(model, model.sample_valid(rng, 50)).max() <= 1 + kit.ALBEDO_TOL
-    kit.check_edits_stay_in_range(model, rng)
-    kit.check_neutral_edits_are_identity(model, rng)
+def test_the_example_runs_the_conformance_kit_in_its_own_test_suite(site, tmp_path):
+    """The example's tests, in a pytest session of their own (no conftest of ours):
+    the kit's fixtures arrive through the ``pytest11`` entry point."""
+    shutil.copytree(EXAMPLE / "tests", tmp_path / "tests")
+    (tmp_path / "pytest.ini").write_text("[pytest]\n")
+    env = dict(os.environ, PYTHONPATH=str(site))
+    r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                        "-p", "no:xvfb", "tests"], capture_output=True, text=True, env=env,
+                       cwd=tmp_path)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "2 passed" in r.stdout
 
 
 def test_a_plugin_that_fails_to_load_does_not_take_the_others_down():

@@ -491,7 +491,7 @@ def test_every_layout_loads_and_shows_its_docks(qtbot, analysis, tmp_path):
     for name in names:
         by_name[f"layout-{name}"].trigger()
         qtbot.wait(20)
-        data = json.loads((layouts.LAYOUT_DIR / f"{name}.json").read_text())
+        data = json.loads(layouts.layout_path(name).read_text())
         current = layouts.docks_of(win)
         for dock_name, spec in data["docks"].items():
             assert current[dock_name].isVisible() == spec["visible"], (name, dock_name)

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import base64
 import json
+from importlib import resources
 from pathlib import Path
 
 from PyQt6.QtCore import QByteArray, Qt
@@ -31,7 +32,7 @@ from appedit_viz.core.errors import InputError
 from appedit_viz.core.jsonfile import read_json
 from appedit_viz.qt.analysis.docks import analysis_context
 
-LAYOUT_DIR = Path(__file__).resolve().parents[3] / "layouts"
+SHIPPED = "appedit_viz.layouts"  # package data: the top-level layouts/ folder
 DEFAULT_LAYOUT = "painting"
 SETTINGS_KEY = "analysis/lastLayout"
 FORMAT = "appedit-viz-layout"
@@ -44,12 +45,18 @@ ORIENTATIONS = {"horizontal": Qt.Orientation.Horizontal, "vertical": Qt.Orientat
 
 
 def layout_names() -> list[str]:
-    return sorted(p.stem for p in LAYOUT_DIR.glob("*.json"))
+    """The shipped layouts, read through ``importlib.resources`` (so a wheel has them)."""
+    return sorted(e.name.removesuffix(".json") for e in resources.files(SHIPPED).iterdir()
+                  if e.name.endswith(".json"))
 
 
 def layout_path(name_or_path: str | Path) -> Path:
+    """A layout file the user named, else the shipped layout of that name."""
     p = Path(name_or_path)
-    return p if p.suffix == ".json" or p.exists() else LAYOUT_DIR / f"{name_or_path}.json"
+    if p.suffix == ".json" or p.exists():
+        return p
+    with resources.as_file(resources.files(SHIPPED) / f"{name_or_path}.json") as shipped:
+        return shipped  # installed packages are plain folders: the path outlives the block
 
 
 def read_layout(name_or_path: str | Path) -> dict:

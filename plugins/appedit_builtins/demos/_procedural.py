@@ -4,52 +4,51 @@ Everything two or more generators use lives here, so the demos stay
 declarative: value noise and fBm on any point set, Voronoi cells and their
 borders (paper colours, cracks), growth rings (wood grain), anti-aliased
 shape coverage layered like paint (blended boundaries), measurement-like
-noise, the parameter layouts of the ``curves``, ``cook_torrance`` and
-``lafortune`` models, the MERL Lafortune fits and the layout of texture-like
-and time-varying grids. All of it is vectorised over samples.
+noise, ``curves`` materials from a lobe width, the MERL Lafortune fits and
+the layout of texture-like and time-varying grids. Parameter names and
+ranges always come from the model instance a demo passes in. All of it is
+vectorised over samples.
 """
 
 from __future__ import annotations
 
 import csv
-import os
+from collections.abc import Iterator
+from contextlib import contextmanager
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
 from scipy.spatial import cKDTree
 
+from appedit_builtins.brdf.curves import THETA_D, THETA_H, CurveModel
+from appedit_viz.core.brdf import BRDFModel
 from appedit_viz.core.dataset import MaterialDataset
 from appedit_viz.core.errors import InputError
 
-# -- shared data -------------------------------------------------------------------
+# -- shipped data ------------------------------------------------------------------
 
 
-def shared_data_dir() -> Path:
-    """``$APPEDIT_SHARED_DATA``, else the ``shared/data`` folder beside the checkout."""
-    env = os.environ.get("APPEDIT_SHARED_DATA")
-    if env:
-        return Path(env)
-    return Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
+@contextmanager
+def demo_data(name: str) -> Iterator[Path]:
+    """A file of ``demos/data/`` (package data), as a real path while the block runs.
+
+    Read through ``importlib.resources``, so an installed wheel finds it as a
+    checkout does; a file missing from a broken install is a one-line InputError.
+    """
+    with resources.as_file(resources.files(__package__) / "data" / name) as path:
+        if not path.is_file():
+            raise InputError("demo data missing from the installation (reinstall appedit-viz)",
+                             path)
+        yield path
 
 
-def shared_file(relative: str) -> Path:
-    """A file of the shared data, or InputError saying where it was looked for."""
-    path = shared_data_dir() / relative
-    if not path.is_file():
-        raise InputError(
-            "shared demo data not found (set APPEDIT_SHARED_DATA to the folder holding "
-            f"'{relative}')", path,
-        )
-    return path
-
-
-def merl_fits(names: tuple[str, ...]) -> np.ndarray:
-    """Single-lobe Lafortune rows (kd rgb, ks rgb, cxy, cz, n) of MERL materials, in order."""
-    path = shared_file("merl_lafortune_fits.csv")
-    with path.open(encoding="utf-8") as fh:
+def merl_fits(model: BRDFModel, names: tuple[str, ...]) -> np.ndarray:
+    """Rows of MERL materials, in order, in the columns of ``model`` (single-lobe Lafortune)."""
+    with demo_data("merl_lafortune_fits.csv") as path, path.open(encoding="utf-8") as fh:
         rows = {r["material"]: r for r in csv.DictReader(line for line in fh
                                                           if not line.startswith("#"))}
-    columns = ("kd_r", "kd_g", "kd_b", "ks_r", "ks_g", "ks_b", "cxy", "cz", "n")
+    columns = model.param_names
     missing = [n for n in names if n not in rows]
     if missing:
         raise InputError(f"no MERL fit named {', '.join(missing)}", path)
@@ -59,26 +58,10 @@ def merl_fits(names: tuple[str, ...]) -> np.ndarray:
         raise InputError(f"malformed MERL fit table ({err})", path) from None
 
 
-LAFORTUNE_NAMES = ("kd_r", "kd_g", "kd_b", "ks_r", "ks_g", "ks_b", "cxy", "cz", "n")
-LAFORTUNE_LOWS = np.array([0, 0, 0, 0, 0, 0, -1, -1, 0.5], dtype=float)
-LAFORTUNE_HIGHS = np.array([1, 1, 1, 10, 10, 10, 1, 1, 1e6], dtype=float)
-
 # -- model layouts ------------------------------------------------------------------
-
-CURVE_H, CURVE_D = 100, 16
-THETA_H = (np.arange(CURVE_H) + 0.5) / CURVE_H * np.pi / 2
-THETA_D = (np.arange(CURVE_D) + 0.5) / CURVE_D * np.pi / 2
-CURVE_NAMES = (
-    ("kd_r", "kd_g", "kd_b", "ks_r", "ks_g", "ks_b")
-    + tuple(f"h{k:03d}" for k in range(CURVE_H))
-    + tuple(f"d{k:02d}" for k in range(CURVE_D))
-)
-CURVE_LOWS = np.r_[np.zeros(6), np.zeros(CURVE_H), np.zeros(CURVE_D)]
-CURVE_HIGHS = np.r_[np.ones(6), np.full(CURVE_H, 1000.0), np.full(CURVE_D, 4.0)]
-
-COOK_TORRANCE_NAMES = ("kd_r", "kd_g", "kd_b", "ks_r", "ks_g", "ks_b", "rough", "f0")
-COOK_TORRANCE_LOWS = np.array([0, 0, 0, 0, 0, 0, 0.01, 0.01], dtype=float)
-COOK_TORRANCE_HIGHS = np.ones(8)
+# Demos take names, ranges and curve angles from the model classes, so a
+# change to a model's schema cannot leave a demo writing a stale layout.
+CURVES = CurveModel()
 
 
 def curve_material(kd, ks, width: float, grazing: float) -> np.ndarray:
@@ -90,7 +73,7 @@ def curve_material(kd, ks, width: float, grazing: float) -> np.ndarray:
     """
     h = np.exp(-((THETA_H / width) ** 2)) / (4.0 * np.pi * width**2)
     d = 1.0 + grazing * (1.0 - np.cos(THETA_D)) ** 5
-    return np.clip(np.r_[kd, ks, h, d], CURVE_LOWS, CURVE_HIGHS)
+    return CURVES.clamp(np.r_[kd, ks, h, d])
 
 
 # -- noise and patterns --------------------------------------------------------------
@@ -228,13 +211,14 @@ def ground_truth(weights: np.ndarray) -> dict[str, np.ndarray]:
 
 
 def measurement_noise(params: np.ndarray, rng: np.random.Generator, level: float,
-                      lows: np.ndarray, highs: np.ndarray, columns=None) -> np.ndarray:
-    """Multiplicative log-normal noise (relative ``level``) on ``columns``, then clip."""
+                      model: BRDFModel, columns=None) -> np.ndarray:
+    """Multiplicative log-normal noise (relative ``level``) on ``columns``, then clip to
+    ``model``'s ranges, in place."""
     cols = slice(None) if columns is None else columns
     sub = params[:, cols]
     sub *= rng.lognormal(0.0, level, size=sub.shape)
     params[:, cols] = sub
-    return np.clip(params, lows, highs, out=params)
+    return np.clip(params, model.lows, model.highs, out=params)
 
 
 # -- layouts -----------------------------------------------------------------------------
@@ -274,27 +258,26 @@ def side(size: int | None, default: int, minimum: int = 8, what: str = "size",
     return value
 
 
-def texture_dataset(model: str, names: tuple[str, ...], params: np.ndarray, rows: int,
-                    cols: int, extras: dict[str, np.ndarray]) -> MaterialDataset:
-    """A static texture-like dataset (one sample per texel, row-major)."""
+def texture_dataset(model: BRDFModel, params: np.ndarray, rows: int, cols: int,
+                    extras: dict[str, np.ndarray]) -> MaterialDataset:
+    """A static texture-like dataset of ``model`` (one sample per texel, row-major)."""
     u, v = grid_uv(rows, cols)
     return MaterialDataset(
-        model=model, param_names=names, params=params,
+        model=model.name, param_names=model.param_names, params=params,
         positions=np.column_stack([u, v, np.zeros_like(u)]), grid_shape=(rows, cols),
         uv=np.column_stack([u, v * cols / rows]), extras=extras,
     )
 
 
-def sequence_dataset(model: str, names: tuple[str, ...], params: np.ndarray, rows: int,
-                     cols: int, times: np.ndarray, extras: dict[str, np.ndarray]
-                     ) -> MaterialDataset:
-    """A time-varying texture: frame-major, each frame a row-major grid."""
+def sequence_dataset(model: BRDFModel, params: np.ndarray, rows: int, cols: int,
+                     times: np.ndarray, extras: dict[str, np.ndarray]) -> MaterialDataset:
+    """A time-varying texture of ``model``: frame-major, each frame a row-major grid."""
     u, v = grid_uv(rows, cols)
     frames = len(times)
     pos = np.tile(np.column_stack([u, v, np.zeros_like(u)]), (frames, 1))
     uv = np.tile(np.column_stack([u, v * cols / rows]), (frames, 1))
     return MaterialDataset(
-        model=model, param_names=names, params=params, positions=pos,
+        model=model.name, param_names=model.param_names, params=params, positions=pos,
         frame=np.repeat(np.arange(frames), rows * cols), frame_times=times,
         grid_shape=(rows, cols), uv=uv, extras=extras,
     )

@@ -2,12 +2,12 @@
 
 The paper's angel figurine (178,242 samples after downsampling) is not
 public; this stand-in paints its kinds of regions onto Keenan Crane's Spot
-(``shared/data/spot/spot.obj``): a gown (body), shoes (hooves), hair
+(``demos/data/spot.obj``): a gown (body), shoes (hooves), hair
 (head), a face (muzzle) and silver parts (horns, ears and small "stars"
 scattered over the gown: disjoint regions of one material). Region borders
 are ragged (3-D fBm) and blended over about two edge lengths; every sample
 has log-normal measurement noise. Each region takes a single-lobe fit from
-``shared/data/merl_lafortune_fits.csv``.
+``demos/data/merl_lafortune_fits.csv``.
 
 Samples are the vertices of Spot refined to exactly the paper's count:
 two midpoint subdivisions (3,225 seam-split vertices -> 48,009), then the
@@ -28,32 +28,32 @@ or 1-to-4). ``uv`` is interpolated; ``faces`` is set.
 | 3     | face (muzzle)       | pink-plastic             |
 | 4     | silver (horns, ears, stars) | silver-metallic-paint |
 
-Spot is read with ``appedit_builtins.formats.obj_mesh.read_obj`` from
-``$APPEDIT_SHARED_DATA`` or ``../shared/data`` beside the checkout; without
-it the generator raises InputError. Extras: ``labels``, ``blend``.
+Spot (public domain) ships with the demos (``demos/data/spot.obj``) and is
+read with ``appedit_builtins.formats.obj_mesh.read_obj``. Extras: ``labels``,
+``blend``.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from appedit_builtins.brdf.lafortune import LafortuneModel
 from appedit_builtins.demos._procedural import (
-    LAFORTUNE_HIGHS,
-    LAFORTUNE_LOWS,
-    LAFORTUNE_NAMES,
     MAX_SCALE,
     coverage,
+    demo_data,
     fbm,
     ground_truth,
     layer,
     measurement_noise,
     merl_fits,
-    shared_file,
     side,
     small_blobs,
 )
 from appedit_viz.core.dataset import MaterialDataset
 from appedit_viz.core.errors import InputError
+
+MODEL = LafortuneModel()  # one lobe: the MERL fits' layout
 
 REGION_MATERIALS = ("white-acrylic", "specular-maroon-phenolic", "gold-paint", "pink-plastic",
                     "silver-metallic-paint")
@@ -69,8 +69,8 @@ def make_angel(size: int | None = None, seed: int = 0, noise: float = 0.04) -> M
     """The angel stand-in; ground truth in ``extras``."""
     from appedit_builtins.formats.obj_mesh import read_obj
 
-    path = shared_file("spot/spot.obj")
-    mesh = read_obj(path)
+    with demo_data("spot.obj") as path:
+        mesh = read_obj(path)
     if mesh.uv is None:
         raise InputError("the Spot mesh has no texture coordinates", path)
     # a sample count, so the bound is the square of a side's: the same 16x
@@ -79,10 +79,10 @@ def make_angel(size: int | None = None, seed: int = 0, noise: float = 0.04) -> M
     vertices, uv, faces = refine_to(mesh.vertices, mesh.uv, mesh.faces, target)
     rng = np.random.default_rng(seed)
     weights = _regions(vertices, rng, _edge_length(vertices, faces))
-    params = weights @ merl_fits(REGION_MATERIALS)
-    measurement_noise(params, rng, noise, LAFORTUNE_LOWS, LAFORTUNE_HIGHS, NOISY_COLUMNS)
+    params = weights @ merl_fits(MODEL, REGION_MATERIALS)
+    measurement_noise(params, rng, noise, MODEL, NOISY_COLUMNS)
     return MaterialDataset(
-        model="lafortune", param_names=LAFORTUNE_NAMES, params=params, positions=vertices,
+        model=MODEL.name, param_names=MODEL.param_names, params=params, positions=vertices,
         faces=faces, uv=uv, extras=ground_truth(weights),
     )
 

@@ -6,7 +6,7 @@ a tail and two feet. On it: blue metallic body, white belly, gold wings, an
 orange beak, two black eyes and two yellow feet (the eyes and the feet are
 disjoint regions of one material). Borders are ragged (3-D fBm) and
 blended over about two edge lengths (one each side); log-normal measurement noise on every
-sample; single-lobe MERL fits from ``shared/data/merl_lafortune_fits.csv``.
+sample; single-lobe MERL fits from ``demos/data/merl_lafortune_fits.csv``.
 
 Samples are the mesh vertices: ``rings`` x ``segments`` plus two poles. At
 the paper's size, 403 x 537 + 2 = 216,413, exactly the paper's count.
@@ -34,10 +34,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from appedit_builtins.brdf.lafortune import LafortuneModel
 from appedit_builtins.demos._procedural import (
-    LAFORTUNE_HIGHS,
-    LAFORTUNE_LOWS,
-    LAFORTUNE_NAMES,
     coverage,
     fbm,
     ground_truth,
@@ -47,6 +45,8 @@ from appedit_builtins.demos._procedural import (
     side,
 )
 from appedit_viz.core.dataset import MaterialDataset
+
+MODEL = LafortuneModel()  # one lobe: the MERL fits' layout
 
 REGION_MATERIALS = ("blue-metallic-paint", "white-paint", "gold-metallic-paint",
                     "orange-paint", "black-obsidian", "yellow-phenolic")
@@ -79,10 +79,10 @@ def make_bird(size: int | None = None, seed: int = 0, noise: float = 0.04) -> Ma
     rng = np.random.default_rng(seed)
     edge = np.pi * 0.7 / rings  # about one edge length, in radians on the unit sphere
     weights = _regions(dirs, positions, rng, edge)
-    params = weights @ merl_fits(REGION_MATERIALS)
-    measurement_noise(params, rng, noise, LAFORTUNE_LOWS, LAFORTUNE_HIGHS, NOISY_COLUMNS)
+    params = weights @ merl_fits(MODEL, REGION_MATERIALS)
+    measurement_noise(params, rng, noise, MODEL, NOISY_COLUMNS)
     return MaterialDataset(
-        model="lafortune", param_names=LAFORTUNE_NAMES, params=params, positions=positions,
+        model=MODEL.name, param_names=MODEL.param_names, params=params, positions=positions,
         faces=faces, uv=uv, extras=ground_truth(weights),
     )
 

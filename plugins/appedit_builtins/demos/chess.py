@@ -20,9 +20,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from appedit_builtins.brdf.radial_profile import PARAMETERS, exponential_profile
+from appedit_builtins.brdf.radial_profile import RadialProfileModel, exponential_profile
 from appedit_builtins.demos._procedural import side
 from appedit_viz.core.dataset import MaterialDataset
+
+MODEL = RadialProfileModel()
 
 # (tint, total reflectance A, mean free path / R_MAX, anisotropy)
 MATERIALS = (
@@ -68,7 +70,7 @@ def make_chess(size: int | None = None, seed: int = 0, noise: float = 0.05, boar
     yy, xx = np.mgrid[0:size, 0:size]
     u, v = (xx.ravel() + 0.5) / size, (yy.ravel() + 0.5) / size
     return MaterialDataset(
-        model="radial_profile", param_names=tuple(p.name for p in PARAMETERS), params=params,
+        model=MODEL.name, param_names=MODEL.param_names, params=params,
         positions=np.column_stack([u, v, np.zeros_like(u)]), grid_shape=(size, size),
         uv=np.column_stack([u, v]), extras={"labels": labels},
     )

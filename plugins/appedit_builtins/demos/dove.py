@@ -30,9 +30,7 @@ from __future__ import annotations
 import numpy as np
 
 from appedit_builtins.demos._procedural import (
-    CURVE_HIGHS,
-    CURVE_LOWS,
-    CURVE_NAMES,
+    CURVES,
     aspect_grid,
     cell_weights,
     coverage,
@@ -80,10 +78,10 @@ def make_dove(size: int | None = None, seed: int = 0, noise: float = 0.04) -> Ma
     crack = _cracks(pts, rng, texel)
     weights = layer(weights, 3, np.maximum(crack, small_blobs(pts, rng, 40, 2.5 * texel)))
     params = weights @ MATERIALS
-    measurement_noise(params, rng, noise, CURVE_LOWS, CURVE_HIGHS)
+    measurement_noise(params, rng, noise, CURVES)
     extras = ground_truth(weights)
     extras["crack"] = crack.astype(np.float32)
-    return texture_dataset("curves", CURVE_NAMES, params, rows, cols, extras)
+    return texture_dataset(CURVES, params, rows, cols, extras)
 
 
 def _dove_coverage(u: np.ndarray, v: np.ndarray, rng: np.random.Generator,

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from appedit_builtins.brdf.ward import WardModel
 from appedit_builtins.demos._procedural import (
     fbm,
     grid_uv,
@@ -44,9 +45,7 @@ from appedit_builtins.demos._procedural import (
 )
 from appedit_viz.core.dataset import MaterialDataset
 
-NAMES = ("kd_r", "kd_g", "kd_b", "ks_r", "ks_g", "ks_b", "alpha")
-LOWS = np.array([0, 0, 0, 0, 0, 0, 0.005])
-HIGHS = np.ones(7)
+MODEL = WardModel()
 # kd rgb, ks rgb, alpha: clear-coated wood, the coat dominates the highlight.
 MATERIALS = np.array([
     [0.66, 0.48, 0.30, 0.07, 0.07, 0.065, 0.06],  # 0 light grain
@@ -74,10 +73,10 @@ def make_maple(size: int | None = None, seed: int = 0, noise: float = 0.04,
     params = weights @ MATERIALS
     gradient = 0.8 + 0.4 * smoothstep(0.0, 1.0, 0.7 * u + 0.3 * v)
     params[:, :3] *= gradient[:, None]
-    measurement_noise(params, rng, noise, LOWS, HIGHS)
+    measurement_noise(params, rng, noise, MODEL)
     extras = ground_truth(weights)
     extras["gradient"] = gradient.astype(np.float32)
-    return texture_dataset("ward", NAMES, params, n, n, extras)
+    return texture_dataset(MODEL, params, n, n, extras)
 
 
 def _vein(u: np.ndarray, v: np.ndarray, rng: np.random.Generator) -> np.ndarray:

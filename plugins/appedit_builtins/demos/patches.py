@@ -17,10 +17,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from appedit_builtins.brdf.ward import PARAMETERS
+from appedit_builtins.brdf.ward import WardModel
 from appedit_builtins.demos._procedural import side
 from appedit_viz.core.dataset import MaterialDataset
 
+MODEL = WardModel()
 PAINT = np.array([0.55, 0.08, 0.06, 0.25, 0.22, 0.2, 0.08])  # red, glossy
 BACKGROUND = np.array([0.18, 0.2, 0.26, 0.02, 0.02, 0.02, 0.35])  # blue-grey, matte
 
@@ -48,12 +49,10 @@ def make_patches(size: int | None = None, seed: int = 0, noise: float = 0.03, co
     labels = (patch >= 0).astype(np.int64)
     params = np.where(labels[:, None] == 1, PAINT, BACKGROUND)
     params = params * rng.lognormal(0.0, noise, size=params.shape)
-    lows = np.array([p.low for p in PARAMETERS])
-    highs = np.array([p.high for p in PARAMETERS])
-    params = np.clip(params, lows, highs)
+    params = MODEL.clamp(params)
     positions = np.column_stack([u, v, np.zeros_like(u)])
     return MaterialDataset(
-        model="ward", param_names=tuple(p.name for p in PARAMETERS), params=params,
+        model=MODEL.name, param_names=MODEL.param_names, params=params,
         positions=positions, grid_shape=(size, size),
         uv=np.column_stack([u, v]), extras={"labels": labels, "patch": patch},
     )

@@ -29,9 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from appedit_builtins.demos._procedural import (
-    CURVE_HIGHS,
-    CURVE_LOWS,
-    CURVE_NAMES,
+    CURVES,
     aspect_grid,
     coverage,
     curve_material,
@@ -81,8 +79,8 @@ def make_sg(size: int | None = None, seed: int = 0, noise: float = 0.04) -> Mate
     flecks = small_blobs(np.column_stack([u, v]), rng, 60, 1.5 * texel)
     weights = layer(weights, 3, flecks)
     params = weights @ MATERIALS
-    measurement_noise(params, rng, noise, CURVE_LOWS, CURVE_HIGHS)
-    return texture_dataset("curves", CURVE_NAMES, params, rows, cols, ground_truth(weights))
+    measurement_noise(params, rng, noise, CURVES)
+    return texture_dataset(CURVES, params, rows, cols, ground_truth(weights))
 
 
 def _border(u: np.ndarray, v: np.ndarray, height: float, texel: float) -> np.ndarray:

@@ -29,10 +29,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from appedit_builtins.brdf.cook_torrance import CookTorranceModel
 from appedit_builtins.demos._procedural import (
-    COOK_TORRANCE_HIGHS,
-    COOK_TORRANCE_LOWS,
-    COOK_TORRANCE_NAMES,
     fbm,
     grid_uv,
     ground_truth,
@@ -41,6 +39,8 @@ from appedit_builtins.demos._procedural import (
     side,
 )
 from appedit_viz.core.dataset import MaterialDataset
+
+MODEL = CookTorranceModel()
 
 # kd rgb, ks rgb, rough (Beckmann m), f0
 MATERIALS = np.array([
@@ -72,13 +72,13 @@ def make_steel(size: int | None = None, seed: int = 0, frames: int = PAPER_FRAME
     params[:, 6] *= np.where(rust < 0.5, np.tile(brushed, frames), 1.0)
     mottled = 0.85 + 0.3 * fbm(np.column_stack([u, v]), rng, 10.0, 3)  # rust colour varies
     params[:, :3] *= np.where(rust >= 0.5, np.tile(mottled, frames), 1.0)[:, None]
-    measurement_noise(params, rng, noise, COOK_TORRANCE_LOWS, COOK_TORRANCE_HIGHS)
+    measurement_noise(params, rng, noise, MODEL)
     extras = ground_truth(weights)
     extras.update(
         rust=rust.astype(np.float32), texel=np.tile(np.arange(n * n), frames),
         rust_time=np.tile(rust_time, frames).astype(np.float32),
     )
-    return sequence_dataset("cook_torrance", COOK_TORRANCE_NAMES, params, n, n, times, extras)
+    return sequence_dataset(MODEL, params, n, n, times, extras)
 
 
 def _rust_time(u: np.ndarray, v: np.ndarray, rng: np.random.Generator, seeds: int,

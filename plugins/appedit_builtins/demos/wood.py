@@ -29,10 +29,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from appedit_builtins.brdf.cook_torrance import CookTorranceModel
 from appedit_builtins.demos._procedural import (
-    COOK_TORRANCE_HIGHS,
-    COOK_TORRANCE_LOWS,
-    COOK_TORRANCE_NAMES,
     fbm,
     grid_uv,
     ground_truth,
@@ -42,6 +40,8 @@ from appedit_builtins.demos._procedural import (
     side,
 )
 from appedit_viz.core.dataset import MaterialDataset
+
+MODEL = CookTorranceModel()
 
 # kd rgb, ks rgb, rough (Beckmann m), f0
 MATERIALS = np.array([
@@ -71,12 +71,12 @@ def make_wood(size: int | None = None, seed: int = 0, frames: int = PAPER_FRAMES
     weights = np.column_stack([1.0 - dry, dry])
     params = weights @ MATERIALS
     params[:, :3] *= (1.0 - 0.4 * np.tile(grain, frames))[:, None]
-    measurement_noise(params, rng, noise, COOK_TORRANCE_LOWS, COOK_TORRANCE_HIGHS)
+    measurement_noise(params, rng, noise, MODEL)
     extras = ground_truth(weights)
     extras.update(dry=dry.astype(np.float32), grain=np.tile(grain, frames).astype(np.float32),
                   texel=np.tile(np.arange(n * n), frames))
     times = steps * MINUTES_PER_FRAME
-    return sequence_dataset("cook_torrance", COOK_TORRANCE_NAMES, params, n, n, times, extras)
+    return sequence_dataset(MODEL, params, n, n, times, extras)
 
 
 def _dry_frame(u: np.ndarray, v: np.ndarray, rng: np.random.Generator,
