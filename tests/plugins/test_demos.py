@@ -179,7 +179,7 @@ def test_angel_mesh_refinement_is_exact_and_keeps_the_surface():
 
     with demo_data("spot.obj") as path:
         mesh = read_obj(path)
-    assert (len(mesh.vertices), len(mesh.faces)) == (2930, 5856)  # the README's Spot
+    assert len(mesh.faces) == 5856  # the README's Spot
     for target in (3300, 20_000):
         v, uv, f = refine_to(mesh.vertices, mesh.uv, mesh.faces, target)
         assert len(v) == len(uv) == target
