@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint system-deps headless-demo bench clean
+.PHONY: run test lint system-deps headless-demo bench clean wheel-smoke
 
 system-deps:
 	bash .ci/system-deps.sh
@@ -31,6 +31,9 @@ lint: $(STAMP)
 
 test: $(STAMP) lint
 	$(BIN)/python -m pytest -q -ra
+
+wheel-smoke:  # the built wheel in a fresh venv outside the checkout (CI runs it after test)
+	bash .ci/wheel-smoke.sh
 
 bench: $(STAMP)
 	$(BIN)/appedit-viz bench
