@@ -171,8 +171,8 @@ class BRDFModel:
 def local_cosines(wi: np.ndarray, wo: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """cos(theta_i), cos(theta_o) and the unit half vector, broadcast to (..., S).
 
-    The length by ``einsum``: ``np.linalg.norm`` over a last axis of 3 took
-    ~15 ms at 240k directions, several times the arithmetic (measured).
+    The length by ``einsum``: ``np.linalg.norm`` over a last axis of 3 costs
+    several times the arithmetic.
     """
     h = wi + wo
     length = np.sqrt(np.einsum("...k,...k->...", h, h))[..., None]

@@ -238,8 +238,8 @@ class EditPlan:
         The same arithmetic in the same order as ``Scale``/``Offset.apply``: numpy
         forms the factors ``exp(u^T g)`` and offsets ``u^T g``, then one compiled
         pass computes ``v * f + o``, clamps what changed and writes ``out``'s
-        columns. numpy made a fresh (N, T) array per step, and their page faults
-        dominated: 240k Ward, 49-78 ms a change (measured).
+        columns, so a change allocates no (N, T) temporaries (their page faults
+        would dominate the cost).
         """
         position = np.full(self.model.n_params, -1)
         position[cols] = np.arange(len(cols))
@@ -274,8 +274,8 @@ class EditBuffer:
     """Edited parameters kept from one edit change to the next.
 
     A fresh (N, P) result per change costs a full copy and, worse, the page
-    faults of a new allocation: 0.1-0.5 s at 240k x 122 curve parameters on
-    the shared machine, for an edit that touches 6 columns. This keeps one
+    faults of a new allocation, for an edit that may touch a few of many
+    columns. This keeps one
     array and rewrites only the columns the current or previous plan
     touches. The array returned is read-only and changes on the next call.
     """

@@ -75,8 +75,8 @@ def raw_features(
     """The unreduced feature matrix (N, 3S) for a chunk of samples (Eq. 1).
 
     The model is called on ``EVAL_VALUES // S`` samples at a time so that its
-    (n, S, 3) temporaries stay in the CPU cache: 1.2-1.5x faster than one
-    call on the whole chunk, and each row is the same whatever the grouping.
+    (n, S, 3) temporaries stay in the CPU cache, and each row is the same
+    whatever the grouping.
     ``out``, an (N, 3S) float64 array, receives the result if given.
     """
     if transform not in TRANSFORMS:
@@ -210,8 +210,8 @@ def _raw_blocks(
         try:
             for job in jobs:
                 # Allocated here, filled there: a block lives on this thread's heap, which
-                # the later stages reuse, not on a worker's (glibc keeps per-thread heaps;
-                # measured +70 MB peak for the whole run without this).
+                # the later stages reuse, not on a worker's (glibc keeps per-thread heaps,
+                # which would otherwise each grow to a block's size).
                 block = np.empty((len(job), 3 * len(wi)))
                 queue.append(pool.submit(raw_features, model, job, wi, wo, transform, block))
                 del block

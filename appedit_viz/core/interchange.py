@@ -106,7 +106,7 @@ def dataset_arrays(dataset: MaterialDataset) -> dict[str, np.ndarray]:
     return out
 
 
-COMPRESS_LIMIT = 64 * 2**20  # zlib runs at ~10 MB/s: larger files are stored plainly
+COMPRESS_LIMIT = 64 * 2**20  # zlib is slow: larger files are stored plainly
 ZLIB_LEVEL = 1  # numpy's level 6 takes up to twice as long for files 1-3 % smaller
 STORE_RATIO = 0.9  # arrays whose probe compresses worse than this are stored plainly
 PROBE_BYTES = 4 * 2**16  # bytes of an array compressed to judge it (4 spread slices)
@@ -119,8 +119,8 @@ def write_npz(
 
     ``compressed=None`` compresses, in files below ``COMPRESS_LIMIT`` only, the
     arrays that compress (``worth_compressing``): measured parameters are
-    mostly random mantissa bits that deflate by 5 %, at 30 MB/s, so they are
-    stored and saving a 240k-sample Ward file takes 0.15 s instead of 0.7 s.
+    mostly random mantissa bits that barely deflate, so they are stored, and
+    saving costs what writing costs.
     ``True`` and ``False`` compress every array (zlib's default level, as
     ``np.savez_compressed``) or none. Any of these loads with plain ``np.load``.
     """

@@ -23,7 +23,7 @@ class InfluenceSystem:
 
     ``matrix`` and ``rhs`` are assembled on first use only: the cached
     multigrid path solves on the full Laplacian in its own order and needs
-    neither (an (N, C) block and a position map are ~5 ms of a stroke at 240k).
+    neither, so a stroke does not pay for an (N, C) block and a position map.
     """
 
     laplacian: sp.csr_matrix  # (N, N) L of the whole graph

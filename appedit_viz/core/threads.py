@@ -10,11 +10,10 @@ _BLAS = None
 def one_blas_thread():
     """A context in which BLAS runs on one thread (process-wide, while it lasts).
 
-    On the shared 2-core machine a second BLAS thread that is not scheduled
-    turns tiny dense work into stalls (a 0.3 ms factorisation took 250 ms),
-    and BLAS threads spinning for work take the cores of our own workers
-    (features: 1.6 instead of 1.0 s at 240k). With one thread, results also
-    no longer depend on the machine's core count.
+    On a small, busy machine a second BLAS thread that is not scheduled turns
+    tiny dense work into stalls, and BLAS threads spinning for work take the
+    cores of our own workers. With one thread, results also no longer depend
+    on the machine's core count.
     """
     global _BLAS
     try:

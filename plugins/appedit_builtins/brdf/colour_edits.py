@@ -36,9 +36,9 @@ BISECTION_STEPS = 24  # chroma found to 6e-8 of its value
 def matrices() -> dict[str, np.ndarray]:
     """colour-science's sRGB and Oklab matrices, composed once.
 
-    Imported on first use: colour-science takes ~1 s to import, which every
+    Imported on first use: colour-science is slow to import, which every
     model module would otherwise pay. The maths is done here rather than by
-    colour.XYZ_to_Oklab, whose per-call overhead is ~10x the arithmetic.
+    colour.XYZ_to_Oklab, whose per-call overhead exceeds the arithmetic.
     """
     from colour.models import RGB_COLOURSPACES
     from colour.models.oklab import MATRIX_1_XYZ_TO_LMS, MATRIX_2_LMS_TO_LAB

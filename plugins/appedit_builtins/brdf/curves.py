@@ -82,8 +82,8 @@ def interpolate(curves: np.ndarray, theta: np.ndarray, n: int) -> np.ndarray:
 def interpolate_columns(params: np.ndarray, first: int, theta: np.ndarray, n: int
                         ) -> np.ndarray:
     """``interpolate(params[:, first:first + n], theta, n)`` for a C-ordered ``params``,
-    by one flat index into it: ``take_along_axis`` builds broadcast index arrays
-    and took ~13 ms a call at 240k samples, the flat take ~5 (measured)."""
+    by one flat index into it: ``take_along_axis`` builds broadcast index arrays,
+    which cost more than the interpolation."""
     i0, w = _segments(theta, n, params.shape[0])
     flat = (np.arange(len(params), dtype=np.int64) * params.shape[1] + first)[:, None] + i0
     values = params.reshape(-1)
