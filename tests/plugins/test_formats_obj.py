@@ -8,8 +8,8 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 
+from appedit_builtins.formats._images import srgb_to_linear
 from appedit_builtins.formats.obj_mesh import ObjMeshFormat, read_obj, sample_grid
-from appedit_builtins.formats.texture_maps import srgb_to_linear
 from appedit_viz.core.errors import InputError
 from appedit_viz.materials import load_material
 from appedit_viz.plugins import format_for

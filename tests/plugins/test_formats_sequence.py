@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 from appedit_builtins.brdf.cook_torrance import CookTorranceModel
+from appedit_builtins.formats._images import srgb_to_linear
 from appedit_builtins.formats.sequence import SequenceFormat, natural_key
-from appedit_builtins.formats.texture_maps import EXACT, srgb_to_linear
+from appedit_builtins.formats.texture_maps import EXACT
 from appedit_viz.core.edits import Constraint, EditPlan, parse_edit
 from appedit_viz.core.errors import InputError
 from appedit_viz.materials import load_material, save_material

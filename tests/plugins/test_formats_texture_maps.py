@@ -13,14 +13,12 @@ import numpy as np
 import pytest
 
 from appedit_builtins.brdf.cook_torrance import CookTorranceModel
+from appedit_builtins.formats._images import read_png16, srgb_to_linear, write_png16
 from appedit_builtins.formats.texture_maps import (
     EXACT,
     LUMA,
     TextureMapFormat,
     map_role,
-    read_png16,
-    srgb_to_linear,
-    write_png16,
 )
 from appedit_viz.core.edits import Constraint, EditPlan, parse_edit
 from appedit_viz.core.errors import InputError

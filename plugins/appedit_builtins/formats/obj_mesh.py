@@ -28,14 +28,12 @@ from pathlib import Path
 
 import numpy as np
 
+from appedit_builtins.formats._images import box_downsample, read_image, srgb_to_linear
 from appedit_builtins.formats.texture_maps import (
     MODEL,
     PARAM_NAMES,
-    box_downsample,
     check_max_size,
-    read_image,
     read_map_set,
-    srgb_to_linear,
     texel_uv,
 )
 from appedit_viz.core.dataset import MaterialDataset

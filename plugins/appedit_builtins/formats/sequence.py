@@ -38,6 +38,13 @@ from pathlib import Path
 
 import numpy as np
 
+from appedit_builtins.formats._images import (
+    box_downsample,
+    linear_to_srgb,
+    read_image,
+    srgb_to_linear,
+    write_png16,
+)
 from appedit_builtins.formats.texture_maps import (
     EXACT,
     MODEL,
@@ -45,22 +52,17 @@ from appedit_builtins.formats.texture_maps import (
     Grids,
     TextureMapFormat,
     _check_options,
-    box_downsample,
     exact_extras,
     exact_params,
     fits,
     image_files,
-    linear_to_srgb,
     load_exact,
     map_role,
-    read_image,
     read_map_set_extras,
     sample_extras,
-    srgb_to_linear,
     texel_uv,
     write_exact,
     write_map_set,
-    write_png16,
 )
 from appedit_viz.core.atomic import write_text_atomic
 from appedit_viz.core.dataset import MaterialDataset

@@ -18,8 +18,8 @@ name backwards (``Metal030_1K_Color.jpg``: "color"):
 | normal    | normal, normals, nrm, nor, normalgl, normaldx     | linear, tangent   |
 | ignored   | displacement, height, ambientocclusion, ao, ...   |                   |
 
-PNG, JPEG, TIFF, TGA, BMP (Pillow; 16-bit PNGs decoded here at full
-precision) and EXR (the OpenEXR package; float maps are taken as linear).
+PNG, JPEG, TIFF, TGA, BMP, EXR (``_images``: 16-bit PNGs at full precision;
+float maps are taken as linear).
 The output model is ``cook_torrance`` (kd_r kd_g kd_b ks_r ks_g ks_b rough
 f0). Metalness workflow: F0 = mix(0.04, base, metal), kd = base (1 - metal).
 Specular workflow: kd = diffuse, F0 = specular (0.04 without a map). Both:
@@ -49,13 +49,19 @@ from __future__ import annotations
 import hashlib
 import json
 import re
-import struct
-import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from appedit_builtins.formats._images import (
+    IMAGE_EXTENSIONS,
+    box_downsample,
+    linear_to_srgb,
+    read_image,
+    srgb_to_linear,
+    write_png16,
+)
 from appedit_viz.core.atomic import atomic_path, write_text_atomic
 from appedit_viz.core.dataset import MaterialDataset
 from appedit_viz.core.errors import InputError
@@ -66,7 +72,6 @@ MODEL = "cook_torrance"
 PARAM_NAMES = ("kd_r", "kd_g", "kd_b", "ks_r", "ks_g", "ks_b", "rough", "f0")
 SIDECAR = "appedit_maps.json"
 EXACT = "appedit_params.npz"  # float64 copy of what the maps hold, with their sha256
-IMAGE_EXTENSIONS = (".exr", ".png", ".tif", ".tiff", ".tga", ".bmp", ".jpg", ".jpeg")
 ROLE_WORDS = {
     "base": ("basecolor", "basecolour", "color", "colour", "albedo", "base"),
     "diffuse": ("diffuse", "diff"),
@@ -168,156 +173,6 @@ def find_maps(folder: Path) -> dict[str, tuple[Path, str]]:
                              folder)
         out[role] = (cands[0][1], cands[0][2])
     return out
-
-
-# -- reading images ----------------------------------------------------------------
-
-def read_image(path: Path) -> tuple[np.ndarray, bool]:
-    """(H, W, C) float64 in [0, 1] (or linear floats) and whether it was integer-coded."""
-    if not path.is_file():
-        raise InputError("no such image", path)
-    try:
-        if path.suffix.lower() == ".exr":
-            data = _read_exr(path)
-        elif path.suffix.lower() == ".png" and _png_is_16bit(path):
-            data = read_png16(path)
-        else:
-            import imageio.v3 as iio
-
-            data = iio.imread(path)
-    except InputError as err:
-        raise err.with_path(path) from None
-    except Exception as err:  # decoders raise many types on truncated or foreign files
-        raise InputError(f"cannot be read as an image ({type(err).__name__}: {err})",
-                         path) from None
-    return _normalise(np.asarray(data), path)
-
-
-def _normalise(data: np.ndarray, path: Path) -> tuple[np.ndarray, bool]:
-    if data.ndim == 2:
-        data = data[:, :, None]
-    if data.ndim != 3 or data.shape[2] > 4 or data.size == 0:
-        raise InputError(f"unexpected image shape {data.shape}", path)
-    data = data[:, :, :3] if data.shape[2] >= 3 else data[:, :, :1]
-    coded = data.dtype.kind in "ub"
-    if coded:
-        out = data.astype(np.float64) / (1 if data.dtype == bool else np.iinfo(data.dtype).max)
-    else:
-        out = data.astype(np.float64)
-    if not np.isfinite(out).all():
-        raise InputError("the image has non-finite values", path)
-    return out, coded
-
-
-def _read_exr(path: Path) -> np.ndarray:
-    try:
-        import OpenEXR
-    except ImportError:
-        raise InputError("reading EXR needs the OpenEXR package (pip install OpenEXR)") from None
-    with OpenEXR.File(str(path), separate_channels=True) as exr:
-        channels = {k.split(".")[-1].upper(): v.pixels for k, v in exr.channels().items()}
-    for names in (("R", "G", "B"), ("Y",)):
-        if all(n in channels for n in names):
-            return np.stack([channels[n] for n in names], axis=-1)
-    if len(channels) == 1:
-        return next(iter(channels.values()))
-    raise InputError(f"EXR channels {sorted(channels)} hold no R, G, B or Y")
-
-
-def _png_is_16bit(path: Path) -> bool:
-    with open(path, "rb") as fh:
-        head = fh.read(29)
-    return head[:8] == b"\x89PNG\r\n\x1a\n" and len(head) == 29 and head[24] == 16
-
-
-PNG_CHANNELS = {0: 1, 2: 3, 4: 2, 6: 4}
-
-
-def read_png16(path: Path) -> np.ndarray:
-    """A 16-bit PNG as uint16 (H, W, C): Pillow would cut colour ones to 8 bits."""
-    blob = path.read_bytes()
-    pos, idat, header = 8, [], None
-    while pos + 8 <= len(blob):
-        length, kind = struct.unpack(">I4s", blob[pos:pos + 8])
-        chunk = blob[pos + 8:pos + 8 + length]
-        if len(chunk) != length:
-            raise InputError("truncated PNG chunk")
-        if kind == b"IHDR":
-            header = struct.unpack(">IIBBBBB", chunk)
-        elif kind == b"IDAT":
-            idat.append(chunk)
-        elif kind == b"IEND":
-            break
-        pos += 12 + length
-    else:
-        raise InputError("truncated PNG (no IEND chunk)")
-    if header is None or header[3] not in PNG_CHANNELS or header[6] != 0:
-        raise InputError("unsupported 16-bit PNG (palette or interlaced)")
-    width, height, channels = header[0], header[1], PNG_CHANNELS[header[3]]
-    raw = np.frombuffer(zlib.decompress(b"".join(idat)), dtype=np.uint8)
-    stride = width * channels * 2
-    if raw.size != height * (stride + 1):
-        raise InputError(f"PNG data holds {raw.size} bytes, expected {height * (stride + 1)}")
-    rows = _unfilter(raw.reshape(height, stride + 1), channels * 2)
-    return rows.view(">u2").reshape(height, width, channels).astype(np.uint16)
-
-
-def _unfilter(rows: np.ndarray, bpp: int) -> np.ndarray:
-    """Undo PNG's per-row filters (None, Sub, Up, Average, Paeth)."""
-    out = np.zeros((rows.shape[0], rows.shape[1] - 1), dtype=np.uint8)
-    prev = np.zeros(rows.shape[1] - 1, dtype=np.int64)
-    for i, row in enumerate(rows):
-        kind, line = int(row[0]), row[1:].astype(np.int64)
-        if kind == 1:
-            line = np.cumsum(line.reshape(-1, bpp), axis=0).ravel()
-        elif kind == 2:
-            line = line + prev
-        elif kind in (3, 4):
-            line = _unfilter_slow(line, prev, bpp, kind)
-        elif kind != 0:
-            raise InputError(f"bad PNG filter type {kind} in row {i}")
-        out[i] = line % 256
-        prev = out[i].astype(np.int64)
-    return out
-
-
-def _unfilter_slow(line: np.ndarray, prev: np.ndarray, bpp: int, kind: int) -> np.ndarray:
-    cur = np.zeros_like(line)
-    for x in range(0, len(line), bpp):
-        a = cur[x - bpp:x] if x else np.zeros(bpp, dtype=np.int64)
-        b = prev[x:x + bpp]
-        if kind == 3:
-            cur[x:x + bpp] = (line[x:x + bpp] + (a + b) // 2) % 256
-            continue
-        c = prev[x - bpp:x] if x else np.zeros(bpp, dtype=np.int64)
-        p = a + b - c
-        pa, pb, pc = np.abs(p - a), np.abs(p - b), np.abs(p - c)
-        pred = np.where((pa <= pb) & (pa <= pc), a, np.where(pb <= pc, b, c))
-        cur[x:x + bpp] = (line[x:x + bpp] + pred) % 256
-    return cur
-
-
-# -- colour and resampling --------------------------------------------------------------
-
-def srgb_to_linear(v: np.ndarray) -> np.ndarray:
-    return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
-
-
-def linear_to_srgb(v: np.ndarray) -> np.ndarray:
-    v = np.clip(v, 0.0, 1.0)
-    return np.where(v <= 0.0031308, v * 12.92, 1.055 * v ** (1 / 2.4) - 0.055)
-
-
-def box_downsample(a: np.ndarray, max_size: int | None) -> np.ndarray:
-    """Average k x k blocks so that no side exceeds ``max_size`` (partial blocks dropped)."""
-    if max_size is None or max(a.shape[:2]) <= max_size:
-        return a
-    k = -(-max(a.shape[:2]) // int(max_size))
-    rows, cols = a.shape[0] // k, a.shape[1] // k
-    if rows == 0 or cols == 0:
-        raise InputError(f"max_size {max_size} leaves no texels of a {a.shape[:2]} map")
-    a = a[:rows * k, :cols * k]
-    return a.reshape(rows, k, cols, k, *a.shape[2:]).mean(axis=(1, 3))
 
 
 # -- map set -> parameters -------------------------------------------------------
@@ -491,27 +346,6 @@ def _grid_normals(ds: MaterialDataset) -> np.ndarray | None:
     if n is None or n.shape != (ds.n_samples, 3) or ds.grid_shape is None:
         return None
     return n.reshape(*ds.grid_shape, 3)
-
-
-def write_png16(path: Path, values: np.ndarray) -> str:
-    """Values in [0, 1] (H, W) or (H, W, 3) as a 16-bit PNG, atomically; its sha256."""
-    v = np.clip(values, 0.0, 1.0)
-    codes = np.round(v * 65535).astype(">u2")
-    height, width = codes.shape[:2]
-    colour = codes.ndim == 3
-    raw = np.zeros((height, 1 + codes[0].size * 2), dtype=np.uint8)
-    raw[:, 1:] = codes.reshape(height, -1).view(np.uint8)
-    ihdr = struct.pack(">IIBBBBB", width, height, 16, 2 if colour else 0, 0, 0, 0)
-    blob = (b"\x89PNG\r\n\x1a\n" + _chunk(b"IHDR", ihdr)
-            + _chunk(b"IDAT", zlib.compress(raw.tobytes(), 6)) + _chunk(b"IEND", b""))
-    with atomic_path(path) as tmp:
-        tmp.write_bytes(blob)
-    return hashlib.sha256(blob).hexdigest()
-
-
-def _chunk(kind: bytes, data: bytes) -> bytes:
-    crc = zlib.crc32(kind + data) & 0xFFFFFFFF
-    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", crc)
 
 
 def write_map_set(folder: Path, params: np.ndarray, normals: np.ndarray | None = None,

@@ -1,0 +1,187 @@
+"""Reading and writing the images of texture-based formats, shared by their plugins.
+
+Decoders: ``pypng`` for 16-bit PNGs (Pillow, behind imageio, cuts 16-bit
+colour PNGs to 8 bits and cannot write them), the ``OpenEXR`` package for EXR
+(imageio has no EXR backend without OpenCV or FreeImage), imageio (Pillow)
+for everything else: 8-bit PNG, JPEG, TIFF, TGA, BMP.
+
+``read_codes`` returns the stored integers (or floats) with every channel, so
+a writer can put back exactly the codes it did not change; ``read_image``
+returns values in [0, 1] (or linear floats) with at most three channels.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+from pathlib import Path
+
+import numpy as np
+
+from appedit_viz.core.atomic import atomic_path
+from appedit_viz.core.errors import InputError
+
+IMAGE_EXTENSIONS = (".exr", ".png", ".tif", ".tiff", ".tga", ".bmp", ".jpg", ".jpeg")
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+JPEG_QUALITY = 95  # re-encoded JPEG maps: close to the input, never the input's own bits
+
+
+def read_codes(source: Path | bytes, name: Path | str | None = None) -> np.ndarray:
+    """The stored pixel values (H, W) or (H, W, C): uint8/uint16 codes, or floats (EXR).
+
+    ``source`` is a file or the encoded bytes (then ``name`` names it in errors).
+    """
+    label = Path(name) if name is not None else (source if isinstance(source, Path) else None)
+    if isinstance(source, Path) and not source.is_file():
+        raise InputError("no such image", source)
+    try:
+        blob = source.read_bytes() if isinstance(source, Path) else bytes(source)
+        if blob[:4] == b"\x76\x2f\x31\x01":  # the OpenEXR magic number
+            return _read_exr(source if isinstance(source, Path) else blob)
+        if _png_bit_depth(blob) == 16:
+            return _read_png16(blob)
+        import imageio.v3 as iio
+
+        suffix = Path(label).suffix.lower() if label is not None else ""
+        if suffix in IMAGE_EXTENSIONS:
+            return np.asarray(iio.imread(blob, extension=suffix))
+        return np.asarray(iio.imread(blob))
+    except InputError as err:
+        raise err.with_path(label) if label is not None else err from None
+    except Exception as err:  # decoders raise many types on truncated or foreign files
+        raise InputError(f"cannot be read as an image ({type(err).__name__}: {err})",
+                         label) from None
+
+
+def read_image(source: Path | bytes, name: Path | str | None = None
+               ) -> tuple[np.ndarray, bool]:
+    """(H, W, C <= 3) float64 in [0, 1] (or linear floats) and whether it was integer-coded."""
+    label = name if name is not None else source if isinstance(source, Path) else None
+    return normalise(read_codes(source, name), label)
+
+
+def normalise(data: np.ndarray, path: Path | str | None = None,
+              keep_alpha: bool = False) -> tuple[np.ndarray, bool]:
+    """Codes -> float64 (H, W, C); alpha dropped unless ``keep_alpha``."""
+    data = np.asarray(data)
+    if data.ndim == 2:
+        data = data[:, :, None]
+    if data.ndim != 3 or data.shape[2] > 4 or data.size == 0:
+        raise InputError(f"unexpected image shape {data.shape}", path)
+    if not keep_alpha:
+        data = data[:, :, :3] if data.shape[2] >= 3 else data[:, :, :1]
+    coded = data.dtype.kind in "ub"
+    if coded:
+        out = data.astype(np.float64) / (1 if data.dtype == bool else np.iinfo(data.dtype).max)
+    else:
+        out = data.astype(np.float64)
+    if not np.isfinite(out).all():
+        raise InputError("the image has non-finite values", path)
+    return out, coded
+
+
+def _png_bit_depth(blob: bytes) -> int | None:
+    if blob[:8] != PNG_MAGIC or len(blob) < 29:
+        return None
+    return blob[24]
+
+
+def _read_png16(blob: bytes) -> np.ndarray:
+    import png
+
+    width, height, rows, info = png.Reader(bytes=blob).asDirect()
+    planes = info["planes"]
+    data = np.vstack([np.asarray(row, dtype=np.uint16) for row in rows])
+    if data.shape != (height, width * planes):
+        raise InputError(f"PNG holds {data.shape} values, expected {(height, width * planes)}")
+    return data.reshape(height, width, planes) if planes > 1 else data.reshape(height, width)
+
+
+def read_png16(path: Path) -> np.ndarray:
+    """A 16-bit PNG as uint16 (H, W, C)."""
+    codes = read_codes(Path(path))
+    return codes[:, :, None] if codes.ndim == 2 else codes
+
+
+def _read_exr(source: Path | bytes) -> np.ndarray:
+    try:
+        import OpenEXR
+    except ImportError:
+        raise InputError("reading EXR needs the OpenEXR package (pip install OpenEXR)") from None
+    if isinstance(source, bytes):  # OpenEXR opens files by name only
+        import tempfile
+
+        with tempfile.TemporaryDirectory() as tmp:
+            (Path(tmp) / "image.exr").write_bytes(source)
+            return _read_exr(Path(tmp) / "image.exr")
+    with OpenEXR.File(str(source), separate_channels=True) as exr:
+        channels = {k.split(".")[-1].upper(): v.pixels for k, v in exr.channels().items()}
+    for names in (("R", "G", "B"), ("Y",)):
+        if all(n in channels for n in names):
+            return np.stack([channels[n] for n in names], axis=-1)
+    if len(channels) == 1:
+        return next(iter(channels.values()))
+    raise InputError(f"EXR channels {sorted(channels)} hold no R, G, B or Y")
+
+
+# -- writing -----------------------------------------------------------------------------
+
+def encode_codes(codes: np.ndarray, suffix: str) -> bytes:
+    """Encode stored values as the format ``suffix`` names (".png" keeps 8 or 16 bits)."""
+    suffix = suffix.lower()
+    codes = np.asarray(codes)
+    if suffix == ".png" and codes.dtype == np.uint16:
+        return _encode_png16(codes)
+    import imageio.v3 as iio
+
+    if suffix in (".jpg", ".jpeg"):
+        return iio.imwrite("<bytes>", codes, extension=".jpg", quality=JPEG_QUALITY)
+    return iio.imwrite("<bytes>", codes, extension=suffix)
+
+
+def _encode_png16(codes: np.ndarray) -> bytes:
+    import png
+
+    height, width = codes.shape[:2]
+    planes = 1 if codes.ndim == 2 else codes.shape[2]
+    writer = png.Writer(width, height, greyscale=planes in (1, 2), alpha=planes in (2, 4),
+                        bitdepth=16, compression=6)
+    buf = io.BytesIO()
+    writer.write(buf, codes.reshape(height, width * planes))
+    return buf.getvalue()
+
+
+def write_bytes_atomic(path: Path, blob: bytes) -> str:
+    """``blob`` to ``path`` atomically; its sha256."""
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(blob)
+    return hashlib.sha256(blob).hexdigest()
+
+
+def write_png16(path: Path, values: np.ndarray) -> str:
+    """Values in [0, 1] (H, W) or (H, W, 3) as a 16-bit PNG, atomically; its sha256."""
+    codes = np.round(np.clip(values, 0.0, 1.0) * 65535).astype(np.uint16)
+    return write_bytes_atomic(Path(path), _encode_png16(codes))
+
+
+# -- colour and resampling ----------------------------------------------------------------
+
+def srgb_to_linear(v: np.ndarray) -> np.ndarray:
+    return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
+
+
+def linear_to_srgb(v: np.ndarray) -> np.ndarray:
+    v = np.clip(v, 0.0, 1.0)
+    return np.where(v <= 0.0031308, v * 12.92, 1.055 * v ** (1 / 2.4) - 0.055)
+
+
+def box_downsample(a: np.ndarray, max_size: int | None) -> np.ndarray:
+    """Average k x k blocks so that no side exceeds ``max_size`` (partial blocks dropped)."""
+    if max_size is None or max(a.shape[:2]) <= max_size:
+        return a
+    k = -(-max(a.shape[:2]) // int(max_size))
+    rows, cols = a.shape[0] // k, a.shape[1] // k
+    if rows == 0 or cols == 0:
+        raise InputError(f"max_size {max_size} leaves no texels of a {a.shape[:2]} map")
+    a = a[:rows * k, :cols * k]
+    return a.reshape(rows, k, cols, k, *a.shape[2:]).mean(axis=(1, 3))
