@@ -280,41 +280,69 @@ def vertex_dataset(mesh: ObjMesh, grid, normals, path: Path) -> MaterialDataset:
                            extras=extras)
 
 
+CANDIDATES_PER_CHUNK = 1 << 22  # texel-triangle pairs tested at once (memory bound)
+
+
 def covering_triangles(mesh: ObjMesh, rows: int, cols: int) -> tuple[np.ndarray, np.ndarray]:
     """Per texel (row-major): the first triangle whose uv covers its centre (-1: none),
-    and the barycentric coordinates there."""
+    and the barycentric coordinates there.
+
+    Vectorised over (triangle, texel of its uv bounding box) pairs, in chunks of
+    triangles; the lowest triangle index wins where uv charts overlap.
+    """
     owner = np.full(rows * cols, -1, dtype=np.int64)
     bary = np.zeros((rows * cols, 3))
-    tri_uv = mesh.uv[mesh.faces] * (cols, rows)  # texel units, v up
-    tri_uv[..., 1] = rows - tri_uv[..., 1]  # row axis points down
-    for t, (a, b, c) in enumerate(tri_uv):
-        lo = np.maximum(np.floor(np.minimum(np.minimum(a, b), c) - 0.5), 0).astype(int)
-        hi = np.minimum(np.ceil(np.maximum(np.maximum(a, b), c) - 0.5),
-                        (cols - 1, rows - 1)).astype(int)
-        if (hi < lo).any():
-            continue
-        xs, ys = np.meshgrid(np.arange(lo[0], hi[0] + 1), np.arange(lo[1], hi[1] + 1))
-        p = np.column_stack([xs.ravel() + 0.5, ys.ravel() + 0.5])
-        w = _barycentric(p, a, b, c)
-        if w is None:
-            continue
-        inside = (w >= -1e-9).all(axis=1)
-        idx = ys.ravel()[inside] * cols + xs.ravel()[inside]
-        free = owner[idx] < 0
-        owner[idx[free]] = t
-        bary[idx[free]] = w[inside][free]
+    tri = mesh.uv[mesh.faces] * (cols, rows)  # texel units, v up
+    tri[..., 1] = rows - tri[..., 1]  # row axis points down
+    lo = np.maximum(np.floor(tri.min(axis=1) - 0.5), 0).astype(np.int64)
+    hi = np.minimum(np.ceil(tri.max(axis=1) - 0.5), (cols - 1, rows - 1)).astype(np.int64)
+    size = np.where((hi >= lo).all(axis=1), np.prod(hi - lo + 1, axis=1), 0)
+    start = 0
+    while start < len(tri):
+        stop = start + max(1, int(np.searchsorted(np.cumsum(size[start:]),
+                                                  CANDIDATES_PER_CHUNK)))
+        _cover_chunk(tri, lo, hi, size, np.arange(start, min(stop, len(tri))), cols,
+                     owner, bary)
+        start = stop
     return owner, bary
 
 
-def _barycentric(p: np.ndarray, a, b, c) -> np.ndarray | None:
-    m = np.array([[b[0] - a[0], c[0] - a[0]], [b[1] - a[1], c[1] - a[1]]])
-    det = m[0, 0] * m[1, 1] - m[0, 1] * m[1, 0]
-    if abs(det) < 1e-15:
-        return None  # degenerate in uv: covers no texel centre
+def _cover_chunk(tri, lo, hi, size, ts, cols, owner, bary) -> None:
+    ts = ts[size[ts] > 0]
+    if not len(ts):
+        return
+    t = np.repeat(ts, size[ts])
+    first = np.cumsum(size[ts]) - size[ts]
+    k = np.arange(len(t)) - np.repeat(first, size[ts])
+    width = (hi[t, 0] - lo[t, 0] + 1)
+    x, y = lo[t, 0] + k % width, lo[t, 1] + k // width
+    w = _barycentric(np.column_stack([x + 0.5, y + 0.5]), tri[t])
+    inside = np.isfinite(w).all(axis=1) & (w >= -1e-9).all(axis=1)
+    idx, t, w = (y * cols + x)[inside], t[inside], w[inside]
+    free = owner[idx] < 0  # taken by an earlier chunk: lower triangle index
+    idx, t, w = idx[free], t[free], w[free]
+    order = np.lexsort((t, idx))
+    idx, t, w = idx[order], t[order], w[order]
+    head = np.ones(len(idx), dtype=bool)
+    head[1:] = idx[1:] != idx[:-1]
+    owner[idx[head]] = t[head]
+    bary[idx[head]] = w[head]
+
+
+def _barycentric(p: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """Barycentric coordinates of points p (n, 2) in triangles (n, 3, 2); NaN if degenerate."""
+    a, b, c = corners[:, 0], corners[:, 1], corners[:, 2]
+    m00, m01 = b[:, 0] - a[:, 0], c[:, 0] - a[:, 0]
+    m10, m11 = b[:, 1] - a[:, 1], c[:, 1] - a[:, 1]
+    det = m00 * m11 - m01 * m10
+    bad = np.abs(det) < 1e-15  # degenerate in uv: covers no texel centre
+    det = np.where(bad, 1.0, det)
     d = p - a
-    w1 = (d[:, 0] * m[1, 1] - d[:, 1] * m[0, 1]) / det
-    w2 = (d[:, 1] * m[0, 0] - d[:, 0] * m[1, 0]) / det
-    return np.column_stack([1.0 - w1 - w2, w1, w2])
+    w1 = (d[:, 0] * m11 - d[:, 1] * m01) / det
+    w2 = (d[:, 1] * m00 - d[:, 0] * m10) / det
+    out = np.column_stack([1.0 - w1 - w2, w1, w2])
+    out[bad] = np.nan
+    return out
 
 
 def texel_dataset(mesh: ObjMesh, grid, normals, path: Path) -> MaterialDataset:
