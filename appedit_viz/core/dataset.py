@@ -19,7 +19,10 @@ class MaterialDataset:
     ``grid_shape`` (rows, cols) with N = rows * cols * frames, row-major per
     frame; mesh data sets ``faces`` (F, 3) into the samples and ``uv`` (N, 2).
     ``extras`` carries any further arrays a reader found (kept on write),
-    e.g. a generator's ground-truth ``labels``.
+    e.g. a generator's ground-truth ``labels``. ``metadata`` is what a reader
+    knows about where things came from (plain JSON-like values; e.g.
+    ``provenance``: one line per parameter naming its file and channel,
+    ``unused_files``, ``warnings``, ``materials``), shown by ``info``.
     """
 
     model: str
@@ -32,6 +35,7 @@ class MaterialDataset:
     faces: np.ndarray | None = None
     uv: np.ndarray | None = None
     extras: dict[str, np.ndarray] = field(default_factory=dict)
+    metadata: dict[str, object] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.param_names = tuple(str(n) for n in self.param_names)
