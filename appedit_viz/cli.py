@@ -11,6 +11,7 @@ import argparse
 import json
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -175,7 +176,9 @@ def cmd_graph(args) -> int:
 
 
 def cmd_info(args) -> int:
-    dataset, model = load_material(args.input)
+    with warnings.catch_warnings(record=True):  # the format's warnings are in its metadata
+        warnings.simplefilter("always")
+        dataset, model = load_material(args.input)
     print(f"file        {args.input}")
     print(f"model       {model.name} ({model.description})")
     print(f"samples     {dataset.n_samples}")
@@ -191,7 +194,21 @@ def cmd_info(args) -> int:
               f"[{p.low:g}, {p.high:g}]")
     if dataset.extras:
         print(f"extras      {', '.join(sorted(dataset.extras))}")
+    _print_metadata(dataset.metadata)
     return 0
+
+
+def _print_metadata(meta: dict) -> None:
+    """What the format said about materials, sources and skipped files (``metadata``)."""
+    materials = meta.get("materials") or ()
+    if materials:
+        print(f"materials   {len(materials)}: " + "; ".join(str(m) for m in materials))
+    for i, line in enumerate(meta.get("provenance") or ()):
+        print(f"{'sources' if i == 0 else '':12s}{line}")
+    for name in meta.get("unused_files") or ():
+        print(f"warning: {name} was not used")
+    for message in meta.get("warnings") or ():
+        print(f"warning: {message}")
 
 
 def cmd_demo(args) -> int:

@@ -278,3 +278,15 @@ def test_packed_map_channels_fill_roughness_and_metalness():
     np.testing.assert_allclose(ds.params[:, 3], arm[r, c, 2] / 255, atol=1e-12)
     assert "tea_set_01: roughness <- textures/tea_set_01_arm_1k.jpg (G) x 1" in \
         ds.metadata["provenance"]
+
+
+def test_info_names_each_parameter_source_and_the_unused_files(tmp_path):
+    src = write_gltf(tmp_path, texture_codes(4))
+    (tmp_path / "spare_roughness.png").write_bytes((tmp_path / "orm.png").read_bytes())
+    r = run_info(src)
+    assert r.returncode == 0, r.stderr
+    assert "materials   2: painted; plain" in r.stdout
+    assert "painted: roughness <- orm.png (G) x 0.5" in r.stdout
+    assert "painted: metalness <- orm.png (B) x 0.75" in r.stdout
+    assert "plain: base_r/g/b <- baseColorFactor x [0.2, 0.4, 0.6]" in r.stdout
+    assert "warning: spare_roughness.png was not used" in r.stdout
