@@ -2,7 +2,9 @@
 
 Texture-like data (``grid_shape``) becomes a plane of texels, image
 convention (row 0 at the top); mesh data (``faces``) keeps its positions with
-area-weighted vertex normals; anything else is a point cloud facing +z.
+area-weighted vertex normals; anything else is a point cloud, facing along
+``extras["surface_normals"]`` where the reader knows the surface (texels
+placed on a mesh), else +z.
 """
 
 from __future__ import annotations
@@ -36,7 +38,10 @@ def geometry_for(dataset: MaterialDataset, frame: int = 0) -> SurfaceGeometry:
     if dataset.faces is not None and len(dataset.faces):
         return _mesh(dataset.positions, dataset.faces, samples)
     pts = dataset.positions[samples]
-    return SurfaceGeometry("points", samples, pts, np.tile([0.0, 0.0, 1.0], (len(pts), 1)))
+    normals = dataset.extras.get("surface_normals")
+    if normals is None or np.shape(normals) != (dataset.n_samples, 3):
+        return SurfaceGeometry("points", samples, pts, np.tile([0.0, 0.0, 1.0], (len(pts), 1)))
+    return SurfaceGeometry("points", samples, pts, np.asarray(normals, float)[samples])
 
 
 def _grid(shape: tuple[int, int], samples: np.ndarray) -> SurfaceGeometry:

@@ -21,7 +21,7 @@ holding its factors. Parameters (model ``metallic_roughness``):
 | metalness         | metallicRoughnessTexture B x metallicFactor (linear)    |
 
 Extras: ``material`` (group index), ``texel`` (row, col; -1 for vertex
-samples), ``normals`` (world-space surface normal), ``normal_map``
+samples), ``surface_normals`` (world-space, what the viewer shades with), ``normal_map``
 (tangent-space, x normalTexture.scale), ``occlusion`` (R, with strength).
 Emissive maps and every other part of the asset are left as they are.
 ``KHR_texture_transform`` on the grid map is applied to the uvs; one on
@@ -612,7 +612,7 @@ def read_groups(asset: Asset) -> tuple[MaterialDataset, list[Group]]:
     dataset = MaterialDataset(
         model=MODEL, param_names=PARAM_NAMES, params=cat["params"], positions=cat["positions"],
         uv=cat["uv"], faces=faces,
-        extras={"material": material, "texel": cat["texel"], "normals": cat["normals"],
+        extras={"material": material, "texel": cat["texel"], "surface_normals": cat["normals"],
                 "normal_map": cat["normal_map"], "occlusion": cat["occlusion"]},
         metadata={"materials": [", ".join(g.names) for g in kept_groups],
                   "provenance": provenance(asset, kept_groups),

@@ -80,10 +80,17 @@ ROLE_WORDS = {
     "rough": ("roughness", "rough"),
     "gloss": ("glossiness", "gloss"),
     "normal": ("normalgl", "normaldx", "normal", "normals", "nrm", "nor"),
+    "packed": ("arm", "orm", "occlusionroughnessmetallic", "occlusionroughmetal",
+               "occlusionroughnessmetalness", "rma", "roughnessmetallicao"),
     "ignored": ("displacement", "disp", "height", "bump", "ambientocclusion", "occlusion",
                 "ao", "opacity", "alpha", "emission", "emissive", "cavity", "preview", "mask"),
 }
 WORD_ROLE = {w: role for role, words in ROLE_WORDS.items() for w in words}
+# the channels of each packed convention: Poly Haven arm, glTF/Unreal ORM (R occlusion,
+# G roughness, B metalness); rma (R roughness, G metalness, B occlusion)
+PACKED_CHANNELS = {w: ("occlusion", "rough", "metal") for w in ROLE_WORDS["packed"]}
+PACKED_CHANNELS.update({"rma": ("rough", "metal", "occlusion"),
+                        "roughnessmetallicao": ("rough", "metal", "occlusion")})
 COLOUR_ROLES = ("base", "diffuse", "specular")  # sRGB-coded when stored as integers
 SCALAR_ROLES = ("metal", "rough", "gloss", "f0")
 LUMA = np.array([0.2126, 0.7152, 0.0722])  # Rec. 709 / sRGB primaries
@@ -110,7 +117,10 @@ class TextureMapFormat(DatasetFormat):
 
     def read(self, path: Path, **options) -> MaterialDataset:
         _check_options(options, path)
-        return grid_dataset(*read_map_set_extras(Path(path), options.get("max_size")))
+        path = Path(path)
+        if not path.is_dir() or (path / SIDECAR).is_file():
+            return grid_dataset(*read_map_set_extras(path, options.get("max_size")))
+        return read_folder(path, options.get("max_size"))
 
     def write(self, path: Path, dataset: MaterialDataset, **options) -> None:
         path = Path(path)
@@ -151,16 +161,40 @@ def map_role(path: Path) -> tuple[str | None, str]:
     words = [w for w in re.split(r"[^a-z0-9]+", path.stem.lower()) if w]
     for word in reversed(words):
         role = WORD_ROLE.get(word)
+        if role == "packed":
+            return role, word
         if role:
             dx = role == "normal" and (word == "normaldx" or "dx" in words)
             return role, "dx" if dx else "gl"
     return None, "gl"
 
 
-def find_maps(folder: Path) -> dict[str, tuple[Path, str]]:
+def material_key(path: Path) -> str:
+    """The file name before its role word (``Metal030_1K_Color.jpg``: "Metal030_1K")."""
+    words = [w for w in re.split(r"[^A-Za-z0-9]+", path.stem) if w]
+    for i in range(len(words) - 1, -1, -1):
+        if WORD_ROLE.get(words[i].lower()):
+            return "_".join(words[:i])
+    return path.stem
+
+
+def material_sets(folder: Path) -> dict[str, list[Path]]:
+    """Material name -> its map files, when the folder holds several materials' colour maps.
+
+    One colour map (or none) keeps the folder one material, whatever the prefixes.
+    """
+    files = image_files(folder)
+    keys = {p: material_key(p) for p in files if map_role(p)[0] not in (None, "ignored")}
+    colour = {keys[p] for p in keys if map_role(p)[0] in ("base", "diffuse")}
+    if len(colour) < 2:
+        return {"": files}
+    return {k: sorted(p for p in keys if keys[p] == k) for k in sorted(colour)}
+
+
+def find_maps(folder: Path, files: list[Path] | None = None) -> dict[str, tuple[Path, str]]:
     """Role -> (file, convention); InputError when two files claim one role."""
     found: dict[str, list[tuple[int, Path, str]]] = {}
-    for p in image_files(folder):
+    for p in image_files(folder) if files is None else files:
         role, conv = map_role(p)
         if role and role != "ignored":
             rank = IMAGE_EXTENSIONS.index(p.suffix.lower()) + (10 if conv == "dx" else 0)
@@ -181,6 +215,7 @@ def find_maps(folder: Path) -> dict[str, tuple[Path, str]]:
 class MapImage:
     values: np.ndarray  # (H, W, C) linear
     path: Path
+    channel: str = ""  # the channel of a packed map it came from
 
 
 def _load_role(path: Path, role: str, max_size: int | None) -> MapImage:
@@ -225,13 +260,21 @@ def read_map_set_extras(folder: Path, max_size: int | None = None) -> Grids:
     return (*_read_decoded(folder, max_size), {})
 
 
-def _read_decoded(folder: Path, max_size: int | None) -> tuple[np.ndarray, np.ndarray | None]:
-    maps = find_maps(folder)
+def _read_decoded(folder: Path, max_size: int | None, files: list[Path] | None = None,
+                  sources: list[str] | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+    """Decode one material's maps; ``sources`` gets one line per parameter's file."""
+    maps = find_maps(folder, files)
     if "base" not in maps and "diffuse" not in maps:
         raise InputError("no base colour or diffuse map (looked for *color*, *albedo*, "
                          "*basecolor*, *diffuse* images)", folder)
-    images = {role: _load_role(p, role, max_size) for role, (p, _) in maps.items()}
+    images = {role: _load_role(p, role, max_size) for role, (p, _) in maps.items()
+              if role != "packed"}
+    if "packed" in maps:
+        _unpack(maps["packed"], images, max_size)
     _check_sizes(images, folder)
+    if sources is not None:
+        sources.extend(_sources(maps, images))
+        sources.extend(f"uses {p.name}" for p, _ in maps.values())  # popped by read_folder
     params = _params(images)
     normals = None
     if "normal" in images:
@@ -239,14 +282,95 @@ def _read_decoded(folder: Path, max_size: int | None) -> tuple[np.ndarray, np.nd
     return params, normals
 
 
+def read_folder(folder: Path, max_size: int | None) -> MaterialDataset:
+    """Decode the maps of one or several materials (side by side in one grid), saying
+    which file filled which parameter and which files were not used."""
+    sets = material_sets(folder)
+    grids, normals, sources, used = [], [], [], set()
+    for name, files in sets.items():
+        lines: list[str] = []
+        try:
+            params, normal = _read_decoded(folder, max_size, files, lines)
+        except InputError as err:
+            raise (err if not name else InputError(f"material {name}: {err}")) from None
+        used |= {line[5:] for line in lines if line.startswith("uses ")}
+        sources += [f"{name}: {line}" if name else line for line in lines
+                    if not line.startswith("uses ")]
+        grids.append(params)
+        normals.append(normal)
+    shapes = {g.shape[:2] for g in grids}
+    if len(shapes) > 1:
+        raise InputError("the materials' maps differ in size (" + ", ".join(
+            f"{n}: {g.shape[1]}x{g.shape[0]}" for n, g in zip(sets, grids, strict=True))
+            + "); one grid needs one size", folder)
+    material = np.concatenate([np.full(g.shape[:2], k) for k, g in enumerate(grids)], axis=1)
+    normal_grid = None
+    if any(n is not None for n in normals):
+        flat = np.zeros(grids[0].shape[:2] + (3,))
+        flat[..., 2] = 1.0
+        normal_grid = np.concatenate([flat if n is None else n for n in normals], axis=1)
+    extras = {"material": material.reshape(-1)} if len(grids) > 1 else {}
+    ds = grid_dataset(np.concatenate(grids, axis=1), normal_grid, extras)
+    unused = sorted(p.name for p in folder.iterdir() if p.is_file() and p.name not in used)
+    ds.metadata.update({"provenance": sources, "unused_files": unused})
+    if len(grids) > 1:
+        ds.metadata["materials"] = list(sets)
+    return ds
+
+
+def _unpack(packed: tuple[Path, str], images: dict[str, MapImage],
+            max_size: int | None) -> None:
+    """Roughness and metalness from a packed map's channels (separate maps win)."""
+    path, word = packed
+    data, _ = read_image(path)
+    if data.shape[2] < 3:
+        raise InputError(f"a packed '{word}' map needs 3 channels, it has {data.shape[2]}",
+                         path)
+    for channel, role in enumerate(PACKED_CHANNELS[word]):
+        if role in ("rough", "metal") and role not in images:
+            images[role] = MapImage(box_downsample(data[:, :, channel:channel + 1], max_size),
+                                    path, "RGB"[channel])
+
+
+ROLE_PARAMS = {"base": "kd, ks, f0 (base colour, sRGB)", "diffuse": "kd (sRGB)",
+               "specular": "ks, f0 (F0 colour, sRGB)", "metal": "kd, ks, f0 (metalness)",
+               "rough": "rough (roughness squared)", "gloss": "rough ((1 - gloss) squared)",
+               "normal": "normals (tangent space)"}
+
+
+def _sources(maps: dict[str, tuple[Path, str]], images: dict[str, MapImage]) -> list[str]:
+    metal_flow = _metalness_workflow(images)
+    lines = [f"{ROLE_PARAMS['base' if role == 'diffuse' and metal_flow else role]} <- "
+             f"{img.path.name}" + (f" ({img.channel})" if img.channel else "")
+             for role, img in images.items()]
+    if "packed" in maps:
+        path, word = maps["packed"]
+        for channel, role in enumerate(PACKED_CHANNELS[word]):
+            if images.get(role) is None or images[role].path != path:
+                lines.append(f"{path.name} ({'RGB'[channel]}, {role}): not used")
+    if "metal" not in images and metal_flow:
+        lines.append("no metalness map: metalness 0 (F0 0.04)")
+    if "rough" not in images and "gloss" not in images:
+        lines.append(f"no roughness map: rough {DEFAULT_ROUGH}")
+    return lines
+
+
+def _metalness_workflow(images: dict[str, MapImage]) -> bool:
+    """Base colour (or a "diff" map beside a metalness map, as Poly Haven names its
+    albedo) with metalness; a diffuse or specular map alone is the specular workflow."""
+    if "specular" in images:
+        return False
+    return "metal" in images or "diffuse" not in images
+
+
 def _params(images: dict[str, MapImage]) -> np.ndarray:
     shape = next(iter(images.values())).values.shape[:2]
-    if "diffuse" in images or ("specular" in images and "metal" not in images):
+    if not _metalness_workflow(images):
         kd = images.get("diffuse", images.get("base")).values
         spec = images["specular"].values if "specular" in images else None
         f0c = np.full(shape + (3,), DEFAULT_F0) if spec is None else spec
     else:
-        base = images["base"].values
+        base = images.get("base", images.get("diffuse")).values
         metal = images["metal"].values if "metal" in images else np.zeros(shape + (1,))
         f0c = DEFAULT_F0 + (base - DEFAULT_F0) * metal
         kd = base * (1.0 - metal)
