@@ -39,7 +39,7 @@ from appedit_viz.qt.analysis.docks import (
     restore_analysis_view_state,
 )
 from appedit_viz.qt.model_view import ModelView
-from appedit_viz.qt.panels import ConstraintPanel, EditPanel
+from appedit_viz.qt.panels import ConstraintPanel, EditPanel, MaterialsPanel
 from appedit_viz.qt.workers import PropagationController
 
 SK = QKeySequence.StandardKey
@@ -96,6 +96,8 @@ class MainWindow(QMainWindow):
         scroll.setWidgetResizable(True)
         scroll.setWidget(self.edit_panel)
         self._dock("editDock", "Edit", scroll)
+        self.materials_panel = MaterialsPanel()
+        self.materials_dock = self._dock("materialsDock", "Materials", self.materials_panel)
         self._build_status()
         self._build_actions()
         self.analysis_docks = install_analysis_docks(self, None)
@@ -160,6 +162,8 @@ class MainWindow(QMainWindow):
         self.view.set_document(doc)
         self.constraints_panel.set_document(doc)
         self.edit_panel.set_document(doc)
+        self.materials_panel.set_document(doc)
+        self.materials_dock.setVisible(bool(doc.dataset.metadata.get("materials")))
         if view_state and view_state.get("camera"):
             self.view.set_camera_state(view_state["camera"])
         for sig in (doc.events.samples, doc.events.edits, doc.events.constraints,

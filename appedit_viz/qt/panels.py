@@ -266,3 +266,44 @@ class EditPanel(QWidget):
                 sp.setValue(float(np.mean(value)))
         finally:
             self._syncing = False
+
+
+class MaterialsPanel(QWidget):
+    """The materials a file holds (``metadata["materials"]``), with where their parameters
+    came from; choosing one selects its samples in every linked view."""
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self.doc: Document | None = None
+        self.list = QListWidget()
+        self.list.setObjectName("materialsList")
+        self.list.currentRowChanged.connect(self._select)
+        self.note = QLabel()
+        self.note.setWordWrap(True)
+        layout = QVBoxLayout(self)
+        layout.addWidget(self.list)
+        layout.addWidget(self.note)
+
+    def set_document(self, doc: Document) -> None:
+        self.doc = None  # no selection while the list is refilled
+        self.list.clear()
+        meta = doc.dataset.metadata
+        names = [str(n) for n in meta.get("materials") or ()]
+        material = doc.dataset.extras.get("material")
+        sources = [str(s) for s in meta.get("provenance") or ()]
+        for k, name in enumerate(names):
+            count = int((material == k).sum()) if material is not None else doc.n_samples
+            item = QListWidgetItem(f"{name}  ({count} samples)")
+            item.setToolTip("\n".join(s for s in sources if s.startswith(name + ":")))
+            self.list.addItem(item)
+        unused = list(meta.get("unused_files") or ()) + list(meta.get("warnings") or ())
+        self.note.setText("one material" if not names else
+                          f"{len(names)} materials" + (f"; {len(unused)} warning(s): "
+                                                       + "; ".join(map(str, unused))
+                                                       if unused else ""))
+        self.doc = doc
+
+    def _select(self, row: int) -> None:
+        material = self.doc.dataset.extras.get("material") if self.doc else None
+        if material is not None and row >= 0:
+            self.doc.selection.update(np.flatnonzero(material == row), "replace")

@@ -48,3 +48,22 @@ def test_edited_texels_change_the_rendered_pixels_on_their_side(tmp_path):
     shift = (after - before)[changed].astype(float)
     assert (shift[:, 1] < 0).all() and (shift[:, 2] < 0).all()  # green and blue fell
     assert shift[:, 1].mean() < -15 and abs(shift[:, 0].mean()) < abs(shift[:, 1].mean()) / 3
+
+
+def test_the_window_lists_a_gltf_assets_materials_and_selects_one(window, tmp_path, qtbot):
+    from appedit_viz.model.session import open_source
+
+    src = write_gltf(tmp_path / "in", texture_codes(8))
+    window.set_document(open_source(str(src)))
+    qtbot.waitUntil(window.idle, timeout=60000)
+    panel = window.materials_panel
+    assert window.materials_dock.isVisibleTo(window)
+    assert [panel.list.item(k).text() for k in range(panel.list.count())] == \
+        ["painted  (64 samples)", "plain  (4 samples)"]
+    assert "orm.png (G)" in panel.list.item(0).toolTip()
+    panel.list.setCurrentRow(1)
+    material = window.doc.dataset.extras["material"]
+    assert np.array_equal(window.doc.selection.indices, np.flatnonzero(material == 1))
+    groups = {box.title() for box in window.edit_panel.findChildren(type(
+        window.edit_panel.findChild(object, "group_base_color")))}
+    assert {"base_color", "metalness", "roughness"} <= groups
