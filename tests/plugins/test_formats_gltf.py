@@ -290,3 +290,27 @@ def test_info_names_each_parameter_source_and_the_unused_files(tmp_path):
     assert "painted: metalness <- orm.png (B) x 0.75" in r.stdout
     assert "plain: base_r/g/b <- baseColorFactor x [0.2, 0.4, 0.6]" in r.stdout
     assert "warning: spare_roughness.png was not used" in r.stdout
+
+
+def test_propagate_writes_an_edited_glb_through_the_cli(tmp_path):
+    src = write_glb(tmp_path / "in", texture_codes(8))
+    ds, _ = load_material(src)
+    rows = painted(ds)
+    edits = tmp_path / "edits.json"
+    edits.write_text(json.dumps({"neighbors": 10, "constraints": [
+        {"name": "red", "samples": rows[:4].tolist(),
+         "edit": {"base_color": {"scale": [1.0, 0.3, 0.3]}}},
+        {"name": "keep", "samples": np.flatnonzero(ds.extras["material"] == 1).tolist(),
+         "edit": {}}]}))
+    outputs = {}
+    for name in ("out.glb", "out.npz"):  # the npz holds the propagated parameters exactly
+        outputs[name] = tmp_path / name
+        r = subprocess.run([sys.executable, "-m", "appedit_viz.cli", "propagate", str(src),
+                            "--edits", str(edits), "--out", str(outputs[name])],
+                           capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, r.stderr
+    back, _ = load_material(outputs["out.glb"])
+    exact, _ = load_material(outputs["out.npz"])
+    assert np.abs(exact.params - ds.params).max() > 0.05  # the edit did something
+    assert np.abs(back.params - exact.params).max() < 13 / 255  # 8-bit sRGB codes
+    assert glb_parts(outputs["out.glb"])[0]["nodes"] == glb_parts(src)[0]["nodes"]

@@ -128,7 +128,7 @@ def load_asset(path: Path) -> Asset:
         doc = json.loads(json_bytes.decode("utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as err:
         raise InputError(f"the glTF JSON cannot be parsed ({err})", path) from None
-    if not isinstance(doc, dict) or str(doc.get("asset", {}).get("version", "")) [:1] != "2":
+    if not isinstance(doc, dict) or str(doc.get("asset", {}).get("version", ""))[:1] != "2":
         raise InputError("not a glTF 2.0 asset (asset.version must be 2.x)", path)
     import pygltflib
 

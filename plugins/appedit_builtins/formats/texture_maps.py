@@ -16,6 +16,7 @@ name backwards (``Metal030_1K_Color.jpg``: "color"):
 | rough     | roughness, rough                                  | linear            |
 | gloss     | glossiness, gloss (rough = 1 - gloss)             | linear            |
 | normal    | normal, normals, nrm, nor, normalgl, normaldx     | linear, tangent   |
+| packed    | arm, orm, occlusionroughnessmetallic, rma, ...    | linear, channels  |
 | ignored   | displacement, height, ambientocclusion, ao, ...   |                   |
 
 PNG, JPEG, TIFF, TGA, BMP, EXR (``_images``: 16-bit PNGs at full precision;
@@ -27,6 +28,13 @@ f0 = max(luminance(F0), 0.01), ks = clip(F0 / f0, 0, 1), rough =
 clip(roughness^2, 0.01, 1) (0.2 without a map). Samples are texels,
 row-major from the top row; positions (u, v, 0) scaled to the aspect; a
 normal map becomes ``extras["normals"]`` (OpenGL convention; DX maps flip y).
+
+Packed maps: arm/orm/OcclusionRoughnessMetallic/OcclusionRoughMetal are R
+occlusion, G roughness, B metalness; rma is R roughness, G metalness, B
+occlusion. Colour maps under two or more name prefixes (``Chair_BaseColor.png``,
+``Table_BaseColor.png``) are several materials: their grids sit side by side,
+``extras["material"]`` says whose each texel is. ``metadata`` names the file
+(and channel) of every parameter and every file that was not used.
 
 Writing makes 16-bit PNGs: ``diffuse.png`` (kd, sRGB), ``specular.png`` (F0,
 sRGB, for other tools), ``roughness.png`` (sqrt(rough)), ``ks.png``,
