@@ -314,3 +314,16 @@ def test_propagate_writes_an_edited_glb_through_the_cli(tmp_path):
     assert np.abs(exact.params - ds.params).max() > 0.05  # the edit did something
     assert np.abs(back.params - exact.params).max() < 13 / 255  # 8-bit sRGB codes
     assert glb_parts(outputs["out.glb"])[0]["nodes"] == glb_parts(src)[0]["nodes"]
+
+
+def test_gltf_and_glb_pass_the_format_conformance_kit(tmp_path):
+    from appedit_viz.testing import check_format
+
+    fmt = GltfFormat()
+    check_format(fmt, write_gltf(tmp_path / "a", texture_codes(4)))  # .bin, images beside it
+    source = GltfFormat().read(write_glb(tmp_path / "b", texture_codes(4)))
+    out = tmp_path / "c"
+    out.mkdir()
+    edited = source.with_params(edit(source, painted(source)))
+    back = check_format(fmt, out / "edited.glb", edited, atol=13 / 255)  # 8-bit sRGB codes
+    assert np.abs(back.params - edited.params).max() > 0  # quantised, not a copy
