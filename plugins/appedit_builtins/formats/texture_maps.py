@@ -16,10 +16,11 @@ name backwards (``Metal030_1K_Color.jpg``: "color"):
 | rough     | roughness, rough                                  | linear            |
 | gloss     | glossiness, gloss (rough = 1 - gloss)             | linear            |
 | normal    | normal, normals, nrm, nor, normalgl, normaldx     | linear, tangent   |
+| packed    | arm, orm, occlusionroughnessmetallic, rma, ...    | linear, channels  |
 | ignored   | displacement, height, ambientocclusion, ao, ...   |                   |
 
-PNG, JPEG, TIFF, TGA, BMP (Pillow; 16-bit PNGs decoded here at full
-precision) and EXR (the OpenEXR package; float maps are taken as linear).
+PNG, JPEG, TIFF, TGA, BMP, EXR (``_images``: 16-bit PNGs at full precision;
+float maps are taken as linear).
 The output model is ``cook_torrance`` (kd_r kd_g kd_b ks_r ks_g ks_b rough
 f0). Metalness workflow: F0 = mix(0.04, base, metal), kd = base (1 - metal).
 Specular workflow: kd = diffuse, F0 = specular (0.04 without a map). Both:
@@ -27,6 +28,13 @@ f0 = max(luminance(F0), 0.01), ks = clip(F0 / f0, 0, 1), rough =
 clip(roughness^2, 0.01, 1) (0.2 without a map). Samples are texels,
 row-major from the top row; positions (u, v, 0) scaled to the aspect; a
 normal map becomes ``extras["normals"]`` (OpenGL convention; DX maps flip y).
+
+Packed maps: arm/orm/OcclusionRoughnessMetallic/OcclusionRoughMetal are R
+occlusion, G roughness, B metalness; rma is R roughness, G metalness, B
+occlusion. Colour maps under two or more name prefixes (``Chair_BaseColor.png``,
+``Table_BaseColor.png``) are several materials: their grids sit side by side,
+``extras["material"]`` says whose each texel is. ``metadata`` names the file
+(and channel) of every parameter and every file that was not used.
 
 Writing makes 16-bit PNGs: ``diffuse.png`` (kd, sRGB), ``specular.png`` (F0,
 sRGB, for other tools), ``roughness.png`` (sqrt(rough)), ``ks.png``,
@@ -49,13 +57,19 @@ from __future__ import annotations
 import hashlib
 import json
 import re
-import struct
-import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from appedit_builtins.formats._images import (
+    IMAGE_EXTENSIONS,
+    box_downsample,
+    linear_to_srgb,
+    read_image,
+    srgb_to_linear,
+    write_png16,
+)
 from appedit_viz.core.atomic import atomic_path, write_text_atomic
 from appedit_viz.core.dataset import MaterialDataset
 from appedit_viz.core.errors import InputError
@@ -66,7 +80,6 @@ MODEL = "cook_torrance"
 PARAM_NAMES = ("kd_r", "kd_g", "kd_b", "ks_r", "ks_g", "ks_b", "rough", "f0")
 SIDECAR = "appedit_maps.json"
 EXACT = "appedit_params.npz"  # float64 copy of what the maps hold, with their sha256
-IMAGE_EXTENSIONS = (".exr", ".png", ".tif", ".tiff", ".tga", ".bmp", ".jpg", ".jpeg")
 ROLE_WORDS = {
     "base": ("basecolor", "basecolour", "color", "colour", "albedo", "base"),
     "diffuse": ("diffuse", "diff"),
@@ -75,10 +88,17 @@ ROLE_WORDS = {
     "rough": ("roughness", "rough"),
     "gloss": ("glossiness", "gloss"),
     "normal": ("normalgl", "normaldx", "normal", "normals", "nrm", "nor"),
+    "packed": ("arm", "orm", "occlusionroughnessmetallic", "occlusionroughmetal",
+               "occlusionroughnessmetalness", "rma", "roughnessmetallicao"),
     "ignored": ("displacement", "disp", "height", "bump", "ambientocclusion", "occlusion",
                 "ao", "opacity", "alpha", "emission", "emissive", "cavity", "preview", "mask"),
 }
 WORD_ROLE = {w: role for role, words in ROLE_WORDS.items() for w in words}
+# the channels of each packed convention: Poly Haven arm, glTF/Unreal ORM (R occlusion,
+# G roughness, B metalness); rma (R roughness, G metalness, B occlusion)
+PACKED_CHANNELS = {w: ("occlusion", "rough", "metal") for w in ROLE_WORDS["packed"]}
+PACKED_CHANNELS.update({"rma": ("rough", "metal", "occlusion"),
+                        "roughnessmetallicao": ("rough", "metal", "occlusion")})
 COLOUR_ROLES = ("base", "diffuse", "specular")  # sRGB-coded when stored as integers
 SCALAR_ROLES = ("metal", "rough", "gloss", "f0")
 LUMA = np.array([0.2126, 0.7152, 0.0722])  # Rec. 709 / sRGB primaries
@@ -105,7 +125,10 @@ class TextureMapFormat(DatasetFormat):
 
     def read(self, path: Path, **options) -> MaterialDataset:
         _check_options(options, path)
-        return grid_dataset(*read_map_set_extras(Path(path), options.get("max_size")))
+        path = Path(path)
+        if not path.is_dir() or (path / SIDECAR).is_file():
+            return grid_dataset(*read_map_set_extras(path, options.get("max_size")))
+        return read_folder(path, options.get("max_size"))
 
     def write(self, path: Path, dataset: MaterialDataset, **options) -> None:
         path = Path(path)
@@ -146,16 +169,40 @@ def map_role(path: Path) -> tuple[str | None, str]:
     words = [w for w in re.split(r"[^a-z0-9]+", path.stem.lower()) if w]
     for word in reversed(words):
         role = WORD_ROLE.get(word)
+        if role == "packed":
+            return role, word
         if role:
             dx = role == "normal" and (word == "normaldx" or "dx" in words)
             return role, "dx" if dx else "gl"
     return None, "gl"
 
 
-def find_maps(folder: Path) -> dict[str, tuple[Path, str]]:
+def material_key(path: Path) -> str:
+    """The file name before its role word (``Metal030_1K_Color.jpg``: "Metal030_1K")."""
+    words = [w for w in re.split(r"[^A-Za-z0-9]+", path.stem) if w]
+    for i in range(len(words) - 1, -1, -1):
+        if WORD_ROLE.get(words[i].lower()):
+            return "_".join(words[:i])
+    return path.stem
+
+
+def material_sets(folder: Path) -> dict[str, list[Path]]:
+    """Material name -> its map files, when the folder holds several materials' colour maps.
+
+    One colour map (or none) keeps the folder one material, whatever the prefixes.
+    """
+    files = image_files(folder)
+    keys = {p: material_key(p) for p in files if map_role(p)[0] not in (None, "ignored")}
+    colour = {keys[p] for p in keys if map_role(p)[0] in ("base", "diffuse")}
+    if len(colour) < 2:
+        return {"": files}
+    return {k: sorted(p for p in keys if keys[p] == k) for k in sorted(colour)}
+
+
+def find_maps(folder: Path, files: list[Path] | None = None) -> dict[str, tuple[Path, str]]:
     """Role -> (file, convention); InputError when two files claim one role."""
     found: dict[str, list[tuple[int, Path, str]]] = {}
-    for p in image_files(folder):
+    for p in image_files(folder) if files is None else files:
         role, conv = map_role(p)
         if role and role != "ignored":
             rank = IMAGE_EXTENSIONS.index(p.suffix.lower()) + (10 if conv == "dx" else 0)
@@ -170,162 +217,13 @@ def find_maps(folder: Path) -> dict[str, tuple[Path, str]]:
     return out
 
 
-# -- reading images ----------------------------------------------------------------
-
-def read_image(path: Path) -> tuple[np.ndarray, bool]:
-    """(H, W, C) float64 in [0, 1] (or linear floats) and whether it was integer-coded."""
-    if not path.is_file():
-        raise InputError("no such image", path)
-    try:
-        if path.suffix.lower() == ".exr":
-            data = _read_exr(path)
-        elif path.suffix.lower() == ".png" and _png_is_16bit(path):
-            data = read_png16(path)
-        else:
-            import imageio.v3 as iio
-
-            data = iio.imread(path)
-    except InputError as err:
-        raise err.with_path(path) from None
-    except Exception as err:  # decoders raise many types on truncated or foreign files
-        raise InputError(f"cannot be read as an image ({type(err).__name__}: {err})",
-                         path) from None
-    return _normalise(np.asarray(data), path)
-
-
-def _normalise(data: np.ndarray, path: Path) -> tuple[np.ndarray, bool]:
-    if data.ndim == 2:
-        data = data[:, :, None]
-    if data.ndim != 3 or data.shape[2] > 4 or data.size == 0:
-        raise InputError(f"unexpected image shape {data.shape}", path)
-    data = data[:, :, :3] if data.shape[2] >= 3 else data[:, :, :1]
-    coded = data.dtype.kind in "ub"
-    if coded:
-        out = data.astype(np.float64) / (1 if data.dtype == bool else np.iinfo(data.dtype).max)
-    else:
-        out = data.astype(np.float64)
-    if not np.isfinite(out).all():
-        raise InputError("the image has non-finite values", path)
-    return out, coded
-
-
-def _read_exr(path: Path) -> np.ndarray:
-    try:
-        import OpenEXR
-    except ImportError:
-        raise InputError("reading EXR needs the OpenEXR package (pip install OpenEXR)") from None
-    with OpenEXR.File(str(path), separate_channels=True) as exr:
-        channels = {k.split(".")[-1].upper(): v.pixels for k, v in exr.channels().items()}
-    for names in (("R", "G", "B"), ("Y",)):
-        if all(n in channels for n in names):
-            return np.stack([channels[n] for n in names], axis=-1)
-    if len(channels) == 1:
-        return next(iter(channels.values()))
-    raise InputError(f"EXR channels {sorted(channels)} hold no R, G, B or Y")
-
-
-def _png_is_16bit(path: Path) -> bool:
-    with open(path, "rb") as fh:
-        head = fh.read(29)
-    return head[:8] == b"\x89PNG\r\n\x1a\n" and len(head) == 29 and head[24] == 16
-
-
-PNG_CHANNELS = {0: 1, 2: 3, 4: 2, 6: 4}
-
-
-def read_png16(path: Path) -> np.ndarray:
-    """A 16-bit PNG as uint16 (H, W, C): Pillow would cut colour ones to 8 bits."""
-    blob = path.read_bytes()
-    pos, idat, header = 8, [], None
-    while pos + 8 <= len(blob):
-        length, kind = struct.unpack(">I4s", blob[pos:pos + 8])
-        chunk = blob[pos + 8:pos + 8 + length]
-        if len(chunk) != length:
-            raise InputError("truncated PNG chunk")
-        if kind == b"IHDR":
-            header = struct.unpack(">IIBBBBB", chunk)
-        elif kind == b"IDAT":
-            idat.append(chunk)
-        elif kind == b"IEND":
-            break
-        pos += 12 + length
-    else:
-        raise InputError("truncated PNG (no IEND chunk)")
-    if header is None or header[3] not in PNG_CHANNELS or header[6] != 0:
-        raise InputError("unsupported 16-bit PNG (palette or interlaced)")
-    width, height, channels = header[0], header[1], PNG_CHANNELS[header[3]]
-    raw = np.frombuffer(zlib.decompress(b"".join(idat)), dtype=np.uint8)
-    stride = width * channels * 2
-    if raw.size != height * (stride + 1):
-        raise InputError(f"PNG data holds {raw.size} bytes, expected {height * (stride + 1)}")
-    rows = _unfilter(raw.reshape(height, stride + 1), channels * 2)
-    return rows.view(">u2").reshape(height, width, channels).astype(np.uint16)
-
-
-def _unfilter(rows: np.ndarray, bpp: int) -> np.ndarray:
-    """Undo PNG's per-row filters (None, Sub, Up, Average, Paeth)."""
-    out = np.zeros((rows.shape[0], rows.shape[1] - 1), dtype=np.uint8)
-    prev = np.zeros(rows.shape[1] - 1, dtype=np.int64)
-    for i, row in enumerate(rows):
-        kind, line = int(row[0]), row[1:].astype(np.int64)
-        if kind == 1:
-            line = np.cumsum(line.reshape(-1, bpp), axis=0).ravel()
-        elif kind == 2:
-            line = line + prev
-        elif kind in (3, 4):
-            line = _unfilter_slow(line, prev, bpp, kind)
-        elif kind != 0:
-            raise InputError(f"bad PNG filter type {kind} in row {i}")
-        out[i] = line % 256
-        prev = out[i].astype(np.int64)
-    return out
-
-
-def _unfilter_slow(line: np.ndarray, prev: np.ndarray, bpp: int, kind: int) -> np.ndarray:
-    cur = np.zeros_like(line)
-    for x in range(0, len(line), bpp):
-        a = cur[x - bpp:x] if x else np.zeros(bpp, dtype=np.int64)
-        b = prev[x:x + bpp]
-        if kind == 3:
-            cur[x:x + bpp] = (line[x:x + bpp] + (a + b) // 2) % 256
-            continue
-        c = prev[x - bpp:x] if x else np.zeros(bpp, dtype=np.int64)
-        p = a + b - c
-        pa, pb, pc = np.abs(p - a), np.abs(p - b), np.abs(p - c)
-        pred = np.where((pa <= pb) & (pa <= pc), a, np.where(pb <= pc, b, c))
-        cur[x:x + bpp] = (line[x:x + bpp] + pred) % 256
-    return cur
-
-
-# -- colour and resampling --------------------------------------------------------------
-
-def srgb_to_linear(v: np.ndarray) -> np.ndarray:
-    return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
-
-
-def linear_to_srgb(v: np.ndarray) -> np.ndarray:
-    v = np.clip(v, 0.0, 1.0)
-    return np.where(v <= 0.0031308, v * 12.92, 1.055 * v ** (1 / 2.4) - 0.055)
-
-
-def box_downsample(a: np.ndarray, max_size: int | None) -> np.ndarray:
-    """Average k x k blocks so that no side exceeds ``max_size`` (partial blocks dropped)."""
-    if max_size is None or max(a.shape[:2]) <= max_size:
-        return a
-    k = -(-max(a.shape[:2]) // int(max_size))
-    rows, cols = a.shape[0] // k, a.shape[1] // k
-    if rows == 0 or cols == 0:
-        raise InputError(f"max_size {max_size} leaves no texels of a {a.shape[:2]} map")
-    a = a[:rows * k, :cols * k]
-    return a.reshape(rows, k, cols, k, *a.shape[2:]).mean(axis=(1, 3))
-
-
 # -- map set -> parameters -------------------------------------------------------
 
 @dataclass
 class MapImage:
     values: np.ndarray  # (H, W, C) linear
     path: Path
+    channel: str = ""  # the channel of a packed map it came from
 
 
 def _load_role(path: Path, role: str, max_size: int | None) -> MapImage:
@@ -370,13 +268,21 @@ def read_map_set_extras(folder: Path, max_size: int | None = None) -> Grids:
     return (*_read_decoded(folder, max_size), {})
 
 
-def _read_decoded(folder: Path, max_size: int | None) -> tuple[np.ndarray, np.ndarray | None]:
-    maps = find_maps(folder)
+def _read_decoded(folder: Path, max_size: int | None, files: list[Path] | None = None,
+                  sources: list[str] | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+    """Decode one material's maps; ``sources`` gets one line per parameter's file."""
+    maps = find_maps(folder, files)
     if "base" not in maps and "diffuse" not in maps:
         raise InputError("no base colour or diffuse map (looked for *color*, *albedo*, "
                          "*basecolor*, *diffuse* images)", folder)
-    images = {role: _load_role(p, role, max_size) for role, (p, _) in maps.items()}
+    images = {role: _load_role(p, role, max_size) for role, (p, _) in maps.items()
+              if role != "packed"}
+    if "packed" in maps:
+        _unpack(maps["packed"], images, max_size)
     _check_sizes(images, folder)
+    if sources is not None:
+        sources.extend(_sources(maps, images))
+        sources.extend(f"uses {p.name}" for p, _ in maps.values())  # popped by read_folder
     params = _params(images)
     normals = None
     if "normal" in images:
@@ -384,14 +290,95 @@ def _read_decoded(folder: Path, max_size: int | None) -> tuple[np.ndarray, np.nd
     return params, normals
 
 
+def read_folder(folder: Path, max_size: int | None) -> MaterialDataset:
+    """Decode the maps of one or several materials (side by side in one grid), saying
+    which file filled which parameter and which files were not used."""
+    sets = material_sets(folder)
+    grids, normals, sources, used = [], [], [], set()
+    for name, files in sets.items():
+        lines: list[str] = []
+        try:
+            params, normal = _read_decoded(folder, max_size, files, lines)
+        except InputError as err:
+            raise (err if not name else InputError(f"material {name}: {err}")) from None
+        used |= {line[5:] for line in lines if line.startswith("uses ")}
+        sources += [f"{name}: {line}" if name else line for line in lines
+                    if not line.startswith("uses ")]
+        grids.append(params)
+        normals.append(normal)
+    shapes = {g.shape[:2] for g in grids}
+    if len(shapes) > 1:
+        raise InputError("the materials' maps differ in size (" + ", ".join(
+            f"{n}: {g.shape[1]}x{g.shape[0]}" for n, g in zip(sets, grids, strict=True))
+            + "); one grid needs one size", folder)
+    material = np.concatenate([np.full(g.shape[:2], k) for k, g in enumerate(grids)], axis=1)
+    normal_grid = None
+    if any(n is not None for n in normals):
+        flat = np.zeros(grids[0].shape[:2] + (3,))
+        flat[..., 2] = 1.0
+        normal_grid = np.concatenate([flat if n is None else n for n in normals], axis=1)
+    extras = {"material": material.reshape(-1)} if len(grids) > 1 else {}
+    ds = grid_dataset(np.concatenate(grids, axis=1), normal_grid, extras)
+    unused = sorted(p.name for p in folder.iterdir() if p.is_file() and p.name not in used)
+    ds.metadata.update({"provenance": sources, "unused_files": unused})
+    if len(grids) > 1:
+        ds.metadata["materials"] = list(sets)
+    return ds
+
+
+def _unpack(packed: tuple[Path, str], images: dict[str, MapImage],
+            max_size: int | None) -> None:
+    """Roughness and metalness from a packed map's channels (separate maps win)."""
+    path, word = packed
+    data, _ = read_image(path)
+    if data.shape[2] < 3:
+        raise InputError(f"a packed '{word}' map needs 3 channels, it has {data.shape[2]}",
+                         path)
+    for channel, role in enumerate(PACKED_CHANNELS[word]):
+        if role in ("rough", "metal") and role not in images:
+            images[role] = MapImage(box_downsample(data[:, :, channel:channel + 1], max_size),
+                                    path, "RGB"[channel])
+
+
+ROLE_PARAMS = {"base": "kd, ks, f0 (base colour, sRGB)", "diffuse": "kd (sRGB)",
+               "specular": "ks, f0 (F0 colour, sRGB)", "metal": "kd, ks, f0 (metalness)",
+               "rough": "rough (roughness squared)", "gloss": "rough ((1 - gloss) squared)",
+               "normal": "normals (tangent space)"}
+
+
+def _sources(maps: dict[str, tuple[Path, str]], images: dict[str, MapImage]) -> list[str]:
+    metal_flow = _metalness_workflow(images)
+    lines = [f"{ROLE_PARAMS['base' if role == 'diffuse' and metal_flow else role]} <- "
+             f"{img.path.name}" + (f" ({img.channel})" if img.channel else "")
+             for role, img in images.items()]
+    if "packed" in maps:
+        path, word = maps["packed"]
+        for channel, role in enumerate(PACKED_CHANNELS[word]):
+            if images.get(role) is None or images[role].path != path:
+                lines.append(f"{path.name} ({'RGB'[channel]}, {role}): not used")
+    if "metal" not in images and metal_flow:
+        lines.append("no metalness map: metalness 0 (F0 0.04)")
+    if "rough" not in images and "gloss" not in images:
+        lines.append(f"no roughness map: rough {DEFAULT_ROUGH}")
+    return lines
+
+
+def _metalness_workflow(images: dict[str, MapImage]) -> bool:
+    """Base colour (or a "diff" map beside a metalness map, as Poly Haven names its
+    albedo) with metalness; a diffuse or specular map alone is the specular workflow."""
+    if "specular" in images:
+        return False
+    return "metal" in images or "diffuse" not in images
+
+
 def _params(images: dict[str, MapImage]) -> np.ndarray:
     shape = next(iter(images.values())).values.shape[:2]
-    if "diffuse" in images or ("specular" in images and "metal" not in images):
+    if not _metalness_workflow(images):
         kd = images.get("diffuse", images.get("base")).values
         spec = images["specular"].values if "specular" in images else None
         f0c = np.full(shape + (3,), DEFAULT_F0) if spec is None else spec
     else:
-        base = images["base"].values
+        base = images.get("base", images.get("diffuse")).values
         metal = images["metal"].values if "metal" in images else np.zeros(shape + (1,))
         f0c = DEFAULT_F0 + (base - DEFAULT_F0) * metal
         kd = base * (1.0 - metal)
@@ -491,27 +478,6 @@ def _grid_normals(ds: MaterialDataset) -> np.ndarray | None:
     if n is None or n.shape != (ds.n_samples, 3) or ds.grid_shape is None:
         return None
     return n.reshape(*ds.grid_shape, 3)
-
-
-def write_png16(path: Path, values: np.ndarray) -> str:
-    """Values in [0, 1] (H, W) or (H, W, 3) as a 16-bit PNG, atomically; its sha256."""
-    v = np.clip(values, 0.0, 1.0)
-    codes = np.round(v * 65535).astype(">u2")
-    height, width = codes.shape[:2]
-    colour = codes.ndim == 3
-    raw = np.zeros((height, 1 + codes[0].size * 2), dtype=np.uint8)
-    raw[:, 1:] = codes.reshape(height, -1).view(np.uint8)
-    ihdr = struct.pack(">IIBBBBB", width, height, 16, 2 if colour else 0, 0, 0, 0)
-    blob = (b"\x89PNG\r\n\x1a\n" + _chunk(b"IHDR", ihdr)
-            + _chunk(b"IDAT", zlib.compress(raw.tobytes(), 6)) + _chunk(b"IEND", b""))
-    with atomic_path(path) as tmp:
-        tmp.write_bytes(blob)
-    return hashlib.sha256(blob).hexdigest()
-
-
-def _chunk(kind: bytes, data: bytes) -> bytes:
-    crc = zlib.crc32(kind + data) & 0xFFFFFFFF
-    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", crc)
 
 
 def write_map_set(folder: Path, params: np.ndarray, normals: np.ndarray | None = None,
