@@ -1,4 +1,4 @@
-"""Plugin discovery: BRDF models, dataset formats and demo generators.
+"""Plugin discovery: BRDF models, dataset formats, demo generators and propagation methods.
 
 Built-ins and third-party packages register the same way, through entry
 points in the groups below. Entry points are loaded lazily, on first use of
@@ -22,6 +22,7 @@ GROUPS = {
     "brdf": "appedit_viz.brdf",
     "format": "appedit_viz.formats",
     "demo": "appedit_viz.demos",
+    "method": "appedit_viz.methods",
 }
 
 
@@ -103,7 +104,8 @@ class Registry:
 
 
 def _label(kind: str) -> str:
-    return {"brdf": "BRDF model", "format": "format", "demo": "demo"}[kind]
+    return {"brdf": "BRDF model", "format": "format", "demo": "demo",
+            "method": "propagation method"}[kind]
 
 
 REGISTRY = Registry()
@@ -143,3 +145,13 @@ def format_for(path: str | os.PathLike, writing: bool = False) -> DatasetFormat:
 
 def demo_generator(name: str) -> Callable:
     return REGISTRY.get("demo", name)
+
+
+def propagation_method(name: str, options=None):
+    """An instance of method ``name`` with ``options`` (a dict, or ``key=value`` strings)."""
+    cls = REGISTRY.get("method", name)
+    if options is None:
+        return cls()
+    if isinstance(options, dict):
+        return cls(**options)
+    return cls.from_strings(list(options))

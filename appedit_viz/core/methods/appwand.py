@@ -1,0 +1,32 @@
+"""``appwand``: the paper's method, through the Propagator's own solve.
+
+Graph, solver and tolerance come from the Propagator's ``PropagationSettings``
+(the CLI's graph and solver flags), so this method has no options of its own
+and its influences are exactly those of ``Propagator.influence``.
+"""
+
+from __future__ import annotations
+
+from appedit_viz.core.methods.base import PropagationMethod
+
+
+class AppWandMethod(PropagationMethod):
+    name = "appwand"
+    summary = ("Pellacini & Lawrence 2007: sparse appearance graph (kNN in feature space), "
+               "one SPD solve per constraint")
+    options = ()
+    # (W + L) sum_c u_c = W 1 = (W + L) 1, so the influences add up to one in every
+    # graph component with paint, to the solver's tolerance.
+    sums_to_one = True
+
+    def _values(self, propagator, constraints, progress):
+        inf = propagator.influence(constraints, progress=progress)
+        result = inf.result
+        details = {
+            "iterations": [int(i) for i in result.iterations],
+            "relative_residuals": [float(r) for r in result.residuals],
+            "converged": bool(result.converged),
+            "solver": propagator.settings.solver,
+            "unchanged_samples": int(inf.system.unconstrained_samples),
+        }
+        return inf.values, details, inf
