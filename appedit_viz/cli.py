@@ -26,6 +26,13 @@ from appedit_viz.core.knn import BACKENDS
 from appedit_viz.core.propagation import PropagationSettings, Propagator
 from appedit_viz.core.solve import DEFAULT_TOL, SOLVERS
 from appedit_viz.materials import check_material, load_material, save_material
+from appedit_viz.method_commands import (
+    add_compare_parser,
+    add_method_flags,
+    method_from_args,
+    print_method_summary,
+    run_with_method,
+)
 from appedit_viz.plugins import REGISTRY, demo_generator, format_for
 
 EXIT_INPUT = 2
@@ -57,14 +64,20 @@ def cmd_propagate(args) -> int:
     for extra in (args.influence, args.report):
         if extra:
             check_writable(extra)
+    method = method_from_args(args)  # a bad method or setting fails before loading
     dataset, model = load_material(args.input)
     edit_file = load_edit_file(args.edits, model, dataset.n_samples)
     file_settings = edit_file.settings
     settings = _settings(args, file_settings, Path(args.edits))
     prop = Propagator(dataset, model, settings)
+    printer = ProgressPrinter(args.quiet)
     try:
-        edited, influence, report = prop.run(edit_file.constraints, ProgressPrinter(args.quiet),
-                                             in_place=True)  # the input is not needed after
+        if method is None:
+            edited, influence, report = prop.run(edit_file.constraints, printer,
+                                                 in_place=True)  # the input is not needed after
+        else:
+            edited, influence, report = run_with_method(prop, method, edit_file.constraints,
+                                                        printer)
     except InputError as err:
         raise err.with_path(args.input) from None
     save_material(args.out, edited)
@@ -73,7 +86,10 @@ def cmd_propagate(args) -> int:
                          names=np.array(influence.names))
     if args.report:
         write_text_atomic(args.report, json.dumps(report, indent=2) + "\n")
-    _print_summary(report, args.out)
+    if method is None or influence.native is not None:
+        _print_summary(report, args.out)
+    else:
+        print_method_summary(report, args.out)
     return 0
 
 
@@ -294,7 +310,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="cg: Jacobi-preconditioned CG (the paper's); amg: multigrid-"
                         "preconditioned CG (default)")
     p.add_argument("--tol", type=float, help=f"relative residual (default {DEFAULT_TOL:g})")
+    add_method_flags(p)
     p.set_defaults(func=cmd_propagate)
+    add_compare_parser(sub)
 
     p = sub.add_parser("graph", help="appearance-graph statistics (the paper's Table 1)")
     p.add_argument("input")

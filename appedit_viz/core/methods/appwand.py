@@ -18,6 +18,11 @@ class AppWandMethod(PropagationMethod):
     # (W + L) sum_c u_c = W 1 = (W + L) 1, so the influences add up to one in every
     # graph component with paint, to the solver's tolerance.
     sums_to_one = True
+    single_threaded = False  # the Propagator sets its own thread limits
+
+    def prepare(self, propagator, progress=None):
+        """The graph and the solver's multigrid: per dataset, before the first stroke."""
+        propagator.prepare(progress)
 
     def _values(self, propagator, constraints, progress):
         inf = propagator.influence(constraints, progress=progress)

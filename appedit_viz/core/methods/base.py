@@ -12,6 +12,7 @@ range) when the method is made, so a bad value fails before any work.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -114,6 +115,10 @@ class PropagationMethod:
     summary: ClassVar[str] = ""
     options: ClassVar[tuple[Option, ...]] = ()
     sums_to_one: ClassVar[bool] = False
+    # Library thread pools (OpenMP, BLAS) limited to one thread while the method runs:
+    # on a shared machine, spinning pool threads turn a 30 ms k-means into seconds.
+    # AppWand manages its own threads (core/threads.py) and sets this False.
+    single_threaded: ClassVar[bool] = True
 
     def __init__(self, **settings: Any):
         known = {o.name: o for o in self.options}
@@ -152,6 +157,9 @@ class PropagationMethod:
                 raise InputError(f"constraint '{con.name}' has sample indices outside "
                                  f"[0, {n_samples - 1}]")
 
+    def prepare(self, propagator: Propagator, progress: Progress | None = None) -> None:
+        """Work that depends on the data only, not on the strokes (none by default)."""
+
     def influence(self, propagator: Propagator, constraints: Sequence[Constraint],
                   progress: Progress | None = None) -> MethodInfluence:
         """The influence functions of ``constraints`` on ``propagator``'s dataset."""
@@ -159,7 +167,8 @@ class PropagationMethod:
         self.check(propagator.dataset.n_samples, constraints)
         propagator.features(prog)  # shared by every method, not part of the method's time
         t0 = time.perf_counter()
-        values, details, native = self._values(propagator, list(constraints), prog)
+        with _thread_limit(self.single_threaded):
+            values, details, native = self._values(propagator, list(constraints), prog)
         seconds = time.perf_counter() - t0
         values = np.clip(np.asarray(values, dtype=np.float64), 0.0, 1.0)
         return MethodInfluence(values, [c.name for c in constraints], self.name,
@@ -168,6 +177,16 @@ class PropagationMethod:
     def _values(self, propagator: Propagator, constraints: list[Constraint],
                 progress) -> tuple[np.ndarray, dict, Influence | None]:
         raise NotImplementedError
+
+
+def _thread_limit(single: bool):
+    if not single:
+        return contextlib.nullcontext()
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # optional: without it, only speed is lost
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1)
 
 
 def stroke_means(vectors: np.ndarray, constraints: Sequence[Constraint]) -> np.ndarray:

@@ -12,6 +12,7 @@ cluster when the region's materials differ).
 from __future__ import annotations
 
 import numpy as np
+from sklearn.cluster import KMeans  # at import: not in the timing
 
 from appedit_viz.core.methods.base import Option, PropagationMethod, stroke_means
 
@@ -26,8 +27,6 @@ class KMeansMethod(PropagationMethod):
     sums_to_one = True  # one-hot
 
     def _values(self, propagator, constraints, progress):
-        from sklearn.cluster import KMeans
-
         x = propagator.features(progress).vectors
         seeds = stroke_means(x, constraints).astype(x.dtype)
         km = KMeans(n_clusters=len(constraints), init=seeds, n_init=1,

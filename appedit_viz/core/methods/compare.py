@@ -5,12 +5,15 @@ while the method runs (numpy reports its buffers to tracemalloc), above what
 was allocated when it started. Memory that a C library allocates on its own
 (SuperLU's factors, BLAS work space) is not seen, so it is a lower bound for
 ``image-space``. Features are computed once, before any method is timed, and
-shared (they are the same input to every method).
+shared (they are the same input to every method). A method's ``prepare``
+(work on the data alone: AppWand's graph and multigrid) is timed apart
+from its per-stroke ``seconds`` and outside the memory trace.
 """
 
 from __future__ import annotations
 
 import gc
+import time
 import tracemalloc
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -28,6 +31,7 @@ class MethodRun:
     influence: MethodInfluence
     peak_bytes: int
     scores: dict | None
+    prepare_seconds: float = 0.0
 
     def summary(self) -> dict:
         inf = self.influence
@@ -36,6 +40,7 @@ class MethodRun:
         return {
             "method": inf.method,
             "settings": inf.settings,
+            "prepare_seconds": round(self.prepare_seconds, 6),
             "seconds": round(inf.seconds, 6),
             "peak_memory_mb": round(self.peak_bytes / 2**20, 3),
             "reached_samples": int(reached.sum()),
@@ -52,6 +57,9 @@ def run_method(method: PropagationMethod, propagator, constraints: Sequence[Cons
     """One method, timed and memory-traced; scored when ``labels`` are given."""
     prog = as_progress(progress)
     propagator.features(prog)  # shared input, outside the measurement
+    t0 = time.perf_counter()
+    method.prepare(propagator, prog)  # per dataset (AppWand's graph), timed on its own
+    prepare_seconds = time.perf_counter() - t0
     gc.collect()
     started = not tracemalloc.is_tracing()
     if started:
@@ -67,7 +75,7 @@ def run_method(method: PropagationMethod, propagator, constraints: Sequence[Cons
     scores = None
     if labels is not None:
         scores = score(inf.assignment(), labels, constraints, blend, max_blend)
-    return MethodRun(inf, max(0, peak - base), scores)
+    return MethodRun(inf, max(0, peak - base), scores, prepare_seconds)
 
 
 def run_methods(methods: Sequence[PropagationMethod], propagator,

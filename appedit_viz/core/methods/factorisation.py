@@ -32,6 +32,7 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
+from sklearn.decomposition import non_negative_factorization  # at import: not in the timing
 
 from appedit_viz.core.methods.appearance import appearance_matrix
 from appedit_viz.core.methods.base import Option, PropagationMethod, stroke_means
@@ -51,8 +52,6 @@ class FactorisationMethod(PropagationMethod):
     sums_to_one = True
 
     def _values(self, propagator, constraints, progress):
-        from sklearn.decomposition import non_negative_factorization
-
         y = appearance_matrix(propagator.model, propagator.dataset.params,
                               self.settings["directions"], propagator.settings.feature_seed)
         y /= max(float(y.mean()), 1e-12)  # entries O(1), so the penalties mean the same anywhere
