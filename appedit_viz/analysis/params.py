@@ -81,6 +81,27 @@ class TimeParams:
 
 
 @dataclass
+class CompareParams:
+    """The compare view: which methods its panes show, and whose edit the model view shows."""
+
+    methods: str = "appwand,kmeans"  # comma-separated, 2 to 4 registered methods
+    model: str = "appwand"  # the method whose influences drive the model view's edit
+
+    def method_list(self) -> list[str]:
+        return [m.strip() for m in self.methods.split(",") if m.strip()]
+
+    def check(self) -> None:
+        from appedit_viz.plugins import REGISTRY
+
+        known = REGISTRY.names("method")
+        names = self.method_list()
+        if not 2 <= len(names) <= 4:
+            raise ValueError(f"methods must name 2 to 4 methods, got '{self.methods}'")
+        for name in [*names, self.model]:
+            _one_of("method", name, known)
+
+
+@dataclass
 class AnalysisParams:
     """All tools' parameters; ``to_json`` / ``from_json`` round-trip exactly."""
 
@@ -88,6 +109,7 @@ class AnalysisParams:
     embedding: EmbeddingParams = field(default_factory=EmbeddingParams)
     graph: GraphParams = field(default_factory=GraphParams)
     time: TimeParams = field(default_factory=TimeParams)
+    compare: CompareParams = field(default_factory=CompareParams)
 
     def to_json(self) -> dict:
         return asdict(self)

@@ -15,6 +15,7 @@ from PyQt6.QtWidgets import QDockWidget, QMainWindow, QScrollArea
 
 from appedit_viz.analysis.selecting import nearest_point
 from appedit_viz.model.document import Document
+from appedit_viz.qt.analysis.compare_view import MethodCompareView
 from appedit_viz.qt.analysis.context import AnalysisContext
 from appedit_viz.qt.analysis.embedding_view import EmbeddingView
 from appedit_viz.qt.analysis.graph_panel import GraphPanel, InspectionPanel
@@ -31,7 +32,9 @@ DOCKS = {
     "inspectionDock": ("Graph Inspection", Area.LeftDockWidgetArea),
     "graphDock": ("Graph", Area.LeftDockWidgetArea),
     "timeDock": ("Time", Area.BottomDockWidgetArea),
+    "compareDock": ("Compare Methods", Area.BottomDockWidgetArea),
 }
+HIDDEN_AT_START = ("compareDock",)  # shown by the compare layout (it runs extra methods)
 
 
 def install_analysis_docks(main_window: QMainWindow, document: Document | None
@@ -55,6 +58,8 @@ def install_analysis_docks(main_window: QMainWindow, document: Document | None
         "inspectionDock": InspectionPanel(ctx),
         "graphDock": _scrolled(GraphPanel(ctx)),
         "timeDock": TimeSlider(ctx),
+        "compareDock": MethodCompareView(
+            ctx, camera_source=lambda: model_view.plotter.renderer.GetActiveCamera()),
     }
     docks = {}
     for name, widget in widgets.items():
@@ -63,6 +68,7 @@ def install_analysis_docks(main_window: QMainWindow, document: Document | None
         dock.setObjectName(name)
         dock.setWidget(widget)
         main_window.addDockWidget(area, dock)
+        dock.setVisible(name not in HIDDEN_AT_START)
         docks[name] = dock
     ModelViewLink(ctx, main_window)
     _follow_documents(main_window, ctx)
@@ -162,6 +168,8 @@ class ModelViewLink(QObject):
     def close_views(self) -> None:
         for view in self.window.findChildren(InfluenceView):
             view.close()
+        for compare in self.window.findChildren(MethodCompareView):
+            compare.close_views()
         for emb in self.window.findChildren(EmbeddingView):
             if emb.worker is not None:
                 emb.worker.wait()

@@ -1,0 +1,72 @@
+"""The compare layout: several methods on the same strokes, scored, cameras linked."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.gui
+
+SOLVE_TIMEOUT = 60000
+
+
+def _paint(doc, samples, edits=None):
+    c = doc.add_constraint(edits=edits)
+    doc.begin_stroke()
+    doc.stroke_paint(np.asarray(samples))
+    doc.end_stroke()
+    return c
+
+
+def _compare_ready(view, names):
+    return all(n in view.results for n in names)
+
+
+def test_compare_layout_shows_each_method_scored_and_switches_the_model_edit(qtbot, window):
+    from appedit_viz.analysis.influence import dominant_colours
+    from appedit_viz.core.methods.scoring import score
+
+    win, doc = window, window.doc
+    win.apply_layout("compare")
+    dock = win.analysis_docks["compareDock"]
+    view = dock.widget()
+    assert dock.isVisible() and not win.analysis_docks["influenceDock"].isVisible()
+    assert [p.method.currentText() for p in view.panes] == ["appwand", "kmeans", "image-space"]
+    labels = doc.dataset.extras["labels"]
+    solved = win.controller.solve_count
+    red = _paint(doc, np.flatnonzero(labels == 1)[::40], {"kd": {"scale": 0.5}})
+    blue = _paint(doc, np.flatnonzero(labels == 0)[::300])
+    qtbot.waitUntil(lambda: win.controller.solve_count > solved and win.idle(),
+                    timeout=SOLVE_TIMEOUT)
+    qtbot.waitUntil(lambda: _compare_ready(view, ["appwand", "kmeans", "image-space"]),
+                    timeout=SOLVE_TIMEOUT)
+    cids = [red.cid, blue.cid]
+    own = np.array([doc.influence_of(c) for c in cids])
+    colours = np.array([red.colour, blue.colour])
+    constraints = [doc.constraint(c).to_core(doc.model) for c in cids]
+    for pane in view.panes:
+        name = pane.method.currentText()
+        values = view.results[name][0]
+        expected = score(np.argmax(values, axis=0), labels, constraints)
+        assert pane.title.text() == (f"{name}: worst class {expected['worst_class']} "
+                                     f"{expected['worst_accuracy']:.3f}, overall "
+                                     f"{expected['accuracy']:.3f}")
+        np.testing.assert_array_equal(pane.colours, dominant_colours(values, colours))
+        # every pane looks through the model view's camera
+        assert pane.plotter.renderer.GetActiveCamera() is \
+            win.view.plotter.renderer.GetActiveCamera()
+    np.testing.assert_array_equal(view.results["appwand"][0], own)
+    assert view.scores["appwand"]["worst_accuracy"] == 1.0
+    assert view.scores["image-space"]["worst_accuracy"] < 0.9  # the patches are disjoint
+    # the model view shows the chosen method's edit, and the own solve again after
+    before = doc.displayed_params().copy()
+    view.model_method.setCurrentText("image-space")
+    qtbot.waitUntil(lambda: np.array_equal(doc.influence_of(red.cid),
+                                           view.results["image-space"][0][0]),
+                    timeout=SOLVE_TIMEOUT)
+    changed = np.abs(doc.displayed_params() - before).max(axis=1) > 1e-9
+    assert changed.sum() > 100
+    view.model_method.setCurrentText("appwand")
+    qtbot.waitUntil(lambda: np.array_equal(doc.influence_of(red.cid), own[0]),
+                    timeout=SOLVE_TIMEOUT)
+    np.testing.assert_allclose(doc.displayed_params(), before)
