@@ -1,7 +1,7 @@
 """The paper's Sec. 7 comparisons as a table: every method on the demos' strokes.
 
     python -m benchmarks.methods [--size paper|small] [--setups fig12,fig13,maple]
-                                 [--methods a,b] [--repeats 3] [--out docs/methods.md]
+                                 [--methods a,b] [--seeds 0,1,2] [--out docs/methods.md]
 
 Set-ups (strokes from ``appedit_viz.analysis.paper_setups``):
 
@@ -15,10 +15,14 @@ Set-ups (strokes from ``appedit_viz.analysis.paper_setups``):
 * ``maple``: one constraint per region (two strokes each), pure samples.
 
 ``paper`` sizes are the paper's sample counts (angel 178,242, dove 239,700,
-maple 65,536); ``small`` is a quick check. Each method runs ``repeats``
-times on the same features and strokes; the table gives medians and each
-method's per-stroke time as a ratio to AppWand's, measured in the same
-process. Memory is tracemalloc's peak (see ``core/methods/compare.py``).
+maple 65,536); ``small`` is a quick check. Each method runs once per
+stroke seed (``--seeds``: different strokes on the same features); the
+table gives the median over seeds of time, memory and accuracy, the lowest
+worst-class accuracy over seeds, and each method's per-stroke time as a
+ratio to AppWand's, measured in the same process. AppWand solves from zero
+(``warm_start=0``), so no run reuses the previous seed's solution; its
+``prepare`` (graph and multigrid, once per dataset) is the first run's.
+Memory is tracemalloc's peak (see ``core/methods/compare.py``).
 """
 
 from __future__ import annotations
@@ -50,56 +54,62 @@ def maple_regions(dataset, seed: int = 0) -> list[Constraint]:
 ALL_SETUPS = {**SETUPS, "maple": ("maple", maple_regions, 0.02)}
 
 
-def run_setup(name: str, size: str, methods: list[str], repeats: int, log=print) -> list[dict]:
+def run_setup(name: str, size: str, methods: list[str], seeds: list[int], log=print
+              ) -> list[dict]:
     demo, make, max_blend = ALL_SETUPS[name]
     t0 = time.perf_counter()
     data = demo_generator(demo)(size=None if size == "paper" else SMALL[demo])
     model = brdf_model(data.model, data.param_names)
-    constraints = make(data)
     prop = Propagator(data, model)
     prop.features()
     log(f"{name}: {demo}, {data.n_samples} samples, features {prop.timings['features']:.1f} s "
         f"(set-up {time.perf_counter() - t0:.1f} s)")
     labels, blend = data.extras["labels"], data.extras.get("blend")
     crack = data.extras["crack"] > 0.5 if "crack" in data.extras else None
+    strokes_of = {seed: make(data, seed) for seed in seeds}
     rows = []
     for method_name in methods:
-        runs = [run_method(propagation_method(method_name), prop, constraints, labels, blend,
-                           max_blend) for _ in range(repeats)]
-        last = runs[-1]
+        options = {"warm_start": 0} if method_name == "appwand" else {}
+        runs = [run_method(propagation_method(method_name, options), prop, strokes_of[seed],
+                           labels, blend, max_blend) for seed in seeds]
+        worst = [r.scores["worst_accuracy"] for r in runs]
         row = {
             "setup": name, "demo": demo, "samples": data.n_samples, "method": method_name,
-            "prepare": statistics.median(r.prepare_seconds for r in runs),
+            "prepare": runs[0].prepare_seconds,
             "seconds": statistics.median(r.influence.seconds for r in runs),
             "memory_mb": statistics.median(r.peak_bytes for r in runs) / 2**20,
-            "worst_class": last.scores["worst_class"],
-            "worst": last.scores["worst_accuracy"], "overall": last.scores["accuracy"],
-            "per_class": {k: v["accuracy"] for k, v in last.scores["per_class"].items()},
-            "cracks": None if crack is None else
-            float(np.mean(last.influence.assignment()[crack] == 0)),
+            "worst": statistics.median(worst), "worst_min": min(worst),
+            "overall": statistics.median(r.scores["accuracy"] for r in runs),
+            "per_class": {k: statistics.median(r.scores["per_class"][k]["accuracy"] for r in runs)
+                          for k in runs[0].scores["per_class"]
+                          if all(k in r.scores["per_class"] for r in runs)},
+            "cracks": None if crack is None else statistics.median(
+                float(np.mean(r.influence.assignment()[crack] == 0)) for r in runs),
+            "seeds": len(seeds),
         }
         rows.append(row)
         log(f"  {method_name:14s} prepare {row['prepare']:6.2f} s  strokes {row['seconds']:7.2f} s"
-            f"  {row['memory_mb']:8.1f} MB  worst {row['worst']:.3f} (class {row['worst_class']})"
-            f"  overall {row['overall']:.3f}"
+            f"  {row['memory_mb']:8.1f} MB  worst class " + " ".join(f"{w:.3f}" for w in worst)
+            + f"  overall {row['overall']:.3f}"
             + ("" if row["cracks"] is None else f"  cracks {row['cracks']:.3f}"))
     return rows
 
 
-def markdown(rows: list[dict], repeats: int) -> str:
+def markdown(rows: list[dict]) -> str:
     lines = ["| set-up | samples | method | prepare (s) | strokes (s) | vs AppWand | peak MB "
-             "| worst class (acc.) | overall | per class | cracks |",
+             "| worst class, median (min) | overall | per class (label: accuracy) | cracks |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     base = {r["setup"]: r["seconds"] for r in rows if r["method"] == "appwand"}
     for r in rows:
         ratio = f"{r['seconds'] / base[r['setup']]:.2f}x" if base.get(r["setup"]) else "-"
-        per = " ".join(f"{k}:{v:.2f}" for k, v in r["per_class"].items())
         cracks = "-" if r["cracks"] is None else f"{r['cracks']:.3f}"
+        per = " ".join(f"{k}: {v:.2f}" for k, v in r["per_class"].items())
         lines.append(f"| {r['setup']} | {r['samples']:,} | {r['method']} | {r['prepare']:.2f} "
                      f"| {r['seconds']:.2f} | {ratio} | {r['memory_mb']:.1f} "
-                     f"| {r['worst_class']} ({r['worst']:.3f}) | {r['overall']:.3f} | {per} "
-                     f"| {cracks} |")
-    lines.append(f"\nMedians of {repeats} run(s) per method, in one process.")
+                     f"| {r['worst']:.3f} ({r['worst_min']:.3f}) | {r['overall']:.3f} "
+                     f"| {per} | {cracks} |")
+    seeds = rows[0]["seeds"] if rows else 0
+    lines.append(f"\nMedians over {seeds} stroke seed(s) per set-up, one process.")
     return "\n".join(lines) + "\n"
 
 
@@ -110,21 +120,25 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--setups", default="fig12,fig13,maple")
     p.add_argument("--methods", default=",".join(
         ["appwand", "kmeans", "cmeans", "factorisation", "image-space", "appprop"]))
-    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--seeds", default="0,1,2", help="stroke seeds (one run each)")
     p.add_argument("--out", help="write the markdown table here")
     args = p.parse_args(argv)
     setups = [s for s in args.setups.split(",") if s]
     methods = [m for m in args.methods.split(",") if m]
     bad = [s for s in setups if s not in ALL_SETUPS] + [
         m for m in methods if m not in REGISTRY.names("method")]
-    if bad or args.repeats < 1:
-        print(f"benchmarks.methods: error: unknown set-up or method {bad}, or repeats < 1",
+    try:
+        seeds = [int(v) for v in args.seeds.split(",") if v.strip()]
+    except ValueError:
+        seeds = []
+    if bad or not seeds:
+        print(f"benchmarks.methods: error: unknown set-up or method {bad}, or no seeds",
               file=sys.stderr)
         return 2
     rows = []
     for s in setups:
-        rows += run_setup(s, args.size, methods, args.repeats)
-    table = markdown(rows, args.repeats)
+        rows += run_setup(s, args.size, methods, seeds)
+    table = markdown(rows)
     print(table)
     if args.out:
         from appedit_viz.core.atomic import write_text_atomic
