@@ -1,7 +1,8 @@
 """The paper's Sec. 7 comparisons as a table: every method on the demos' strokes.
 
     python -m benchmarks.methods [--size paper|small] [--setups fig12,fig13,maple]
-                                 [--methods a,b] [--seeds 0,1,2] [--out docs/methods.md]
+                                 [--methods a,b] [--seeds 0,1,2] [--features linear|sqrt]
+                                 [--out docs/methods-table.md]
 
 Set-ups (strokes from ``appedit_viz.analysis.paper_setups``):
 
@@ -36,8 +37,9 @@ import numpy as np
 
 from appedit_viz.analysis.paper_setups import SETUPS, strokes
 from appedit_viz.core.edits import Constraint
+from appedit_viz.core.features import TRANSFORMS
 from appedit_viz.core.methods.compare import run_method
-from appedit_viz.core.propagation import Propagator
+from appedit_viz.core.propagation import PropagationSettings, Propagator
 from appedit_viz.plugins import REGISTRY, brdf_model, demo_generator, propagation_method
 
 SMALL = {"angel": 20_000, "dove": 120, "maple": 64}
@@ -54,15 +56,19 @@ def maple_regions(dataset, seed: int = 0) -> list[Constraint]:
 ALL_SETUPS = {**SETUPS, "maple": ("maple", maple_regions, 0.02)}
 
 
-def run_setup(name: str, size: str, methods: list[str], seeds: list[int], log=print
-              ) -> list[dict]:
+def run_setup(name: str, size: str, methods: list[str], seeds: list[int], log=print,
+              features: str | None = None) -> list[dict]:
     demo, make, max_blend = ALL_SETUPS[name]
     t0 = time.perf_counter()
     data = demo_generator(demo)(size=None if size == "paper" else SMALL[demo])
     model = brdf_model(data.model, data.param_names)
-    prop = Propagator(data, model)
+    settings = PropagationSettings()
+    if features is not None:
+        settings.feature_transform = features
+    prop = Propagator(data, model, settings)
     prop.features()
-    log(f"{name}: {demo}, {data.n_samples} samples, features {prop.timings['features']:.1f} s "
+    log(f"{name}: {demo}, {data.n_samples} samples, {settings.feature_transform} features "
+        f"{prop.timings['features']:.1f} s "
         f"(set-up {time.perf_counter() - t0:.1f} s)")
     labels, blend = data.extras["labels"], data.extras.get("blend")
     crack = data.extras["crack"] > 0.5 if "crack" in data.extras else None
@@ -121,6 +127,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--methods", default=",".join(
         ["appwand", "kmeans", "cmeans", "factorisation", "image-space", "appprop"]))
     p.add_argument("--seeds", default="0,1,2", help="stroke seeds (one run each)")
+    p.add_argument("--features", choices=TRANSFORMS,
+                   help="feature transform (default: the Propagator's, the paper's distance)")
     p.add_argument("--out", help="write the markdown table here")
     args = p.parse_args(argv)
     setups = [s for s in args.setups.split(",") if s]
@@ -137,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     rows = []
     for s in setups:
-        rows += run_setup(s, args.size, methods, seeds)
+        rows += run_setup(s, args.size, methods, seeds, features=args.features)
     table = markdown(rows)
     print(table)
     if args.out:
