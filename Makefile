@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint system-deps headless-demo bench clean
+.PHONY: run test lint system-deps headless-demo bench clean wheel-smoke
 
 system-deps:
 	bash .ci/system-deps.sh
@@ -26,14 +26,17 @@ headless-demo: $(STAMP)
 	$(BIN)/appedit-viz headless-demo
 
 lint: $(STAMP)
-	$(BIN)/ruff check appedit_viz plugins tests
+	$(BIN)/ruff check appedit_viz plugins tests benchmarks
 	$(BIN)/lint-imports
 
 test: $(STAMP) lint
 	$(BIN)/python -m pytest -q -ra
 
+wheel-smoke:  # the built wheel in a fresh venv outside the checkout (CI runs it after test)
+	bash .ci/wheel-smoke.sh
+
 bench: $(STAMP)
-	$(BIN)/appedit-viz bench
+	$(BIN)/python -m benchmarks
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache
