@@ -121,7 +121,8 @@ class MethodCompareView(QWidget):
         ctx.document_changed.connect(self.rebuild)
         ctx.frame_changed.connect(lambda _f: self.rebuild())
         ctx.params_changed.connect(self._params_changed)
-        self._sync_panes()
+        self._built = False  # panes (VTK windows) are made when the view is first shown
+        self._sync_model_method()
 
     # -- parameters -------------------------------------------------------------------
     @property
@@ -132,9 +133,17 @@ class MethodCompareView(QWidget):
         self.ctx.apply_params({"compare": changes})
 
     def _params_changed(self, tool: str) -> None:
-        if tool == "compare":
+        if tool != "compare":
+            return
+        self._sync_model_method()
+        if self._built:
             self._sync_panes()
             self.rebuild()
+
+    def _sync_model_method(self) -> None:
+        self.model_method.blockSignals(True)
+        self.model_method.setCurrentText(self.params.model)
+        self.model_method.blockSignals(False)
 
     def _sync_panes(self) -> None:
         names = self.params.method_list()
@@ -152,9 +161,6 @@ class MethodCompareView(QWidget):
             pane.method.blockSignals(True)
             pane.method.setCurrentText(name)
             pane.method.blockSignals(False)
-        self.model_method.blockSignals(True)
-        self.model_method.setCurrentText(self.params.model)
-        self.model_method.blockSignals(False)
 
     def _set_pane(self, index: int, name: str) -> None:
         names = self.params.method_list()
@@ -164,7 +170,8 @@ class MethodCompareView(QWidget):
     # -- document -----------------------------------------------------------------------
     def rebuild(self) -> None:
         doc = self.ctx.doc
-        if doc is None:
+        if doc is None or not self._built:
+            self._dirty = True
             return
         geometry = geometry_for(doc.dataset, doc.frame)
         camera = self.camera_source() if self.camera_source else None
@@ -204,7 +211,11 @@ class MethodCompareView(QWidget):
 
     def showEvent(self, event) -> None:  # noqa: N802 (Qt API)
         super().showEvent(event)
-        if self._dirty:
+        if not self._built:
+            self._built = True
+            self._sync_panes()
+            self.rebuild()
+        elif self._dirty:
             self.recompute()
 
     # -- computing ------------------------------------------------------------------------
