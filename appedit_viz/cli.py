@@ -24,6 +24,7 @@ from appedit_viz.core.graph import GraphSettings
 from appedit_viz.core.interchange import write_arrays_npz
 from appedit_viz.core.knn import BACKENDS
 from appedit_viz.core.propagation import PropagationSettings, Propagator
+from appedit_viz.core.reduction import DEFAULT_TOLERANCE, ReductionSettings
 from appedit_viz.core.solve import DEFAULT_TOL, SOLVERS
 from appedit_viz.materials import check_material, load_material, save_material
 from appedit_viz.plugins import REGISTRY, demo_generator, format_for
@@ -78,7 +79,7 @@ def cmd_propagate(args) -> int:
 
 
 SETTING_TYPES = {"neighbors": int, "alpha": float, "transfer": str, "sigma": float,
-                 "solver": str, "tol": float, "features": str}
+                 "solver": str, "tol": float, "features": str, "tolerance": float}
 
 
 def _settings(args, file_settings: dict, source: Path) -> PropagationSettings:
@@ -129,11 +130,27 @@ def _settings(args, file_settings: dict, source: Path) -> PropagationSettings:
     if transform not in TRANSFORMS:
         raise blame(ValueError(f"unknown feature transform '{transform}' "
                                f"(choose {' or '.join(TRANSFORMS)})"), "features")
-    return PropagationSettings(graph=graph, solver=solver, tol=tol, feature_transform=transform)
+    try:
+        reduction = ReductionSettings(tolerance=pick("tolerance", DEFAULT_TOLERANCE),
+                                      enabled=not getattr(args, "per_sample", False))
+    except ValueError as err:
+        raise blame(err, "tolerance") from None
+    return PropagationSettings(graph=graph, solver=solver, tol=tol, feature_transform=transform,
+                               reduction=reduction)
+
+
+def _reduction_line(red: dict) -> str:
+    """Samples, distinct appearances, nodes, ratio and tolerance, on one line."""
+    if not red.get("enabled"):
+        return f"reduction off: {red['samples']} samples are the graph's nodes"
+    return (f"{red['samples']} samples, {red['distinct_appearances']} distinct appearances, "
+            f"{red['nodes']} nodes (ratio {red['reduction_ratio']:.4g}, "
+            f"tolerance {red['tolerance']:g})")
 
 
 def _print_summary(report: dict, out) -> None:
     t = report["timings"]
+    print(_reduction_line(report["reduction"]))
     print(f"{report['samples']} samples, nnz(A) = {report['nnz_A']}, "
           f"{report['components']} component(s), "
           f"{report['components_without_constraints']} without constraints "
@@ -152,12 +169,14 @@ def cmd_graph(args) -> int:
     settings = _settings(args, {}, Path(args.input))
     prop = Propagator(dataset, model, settings)
     graph = prop.graph(ProgressPrinter(args.quiet))
-    stats = {"samples": dataset.n_samples, "nnz_A": graph.nnz_system, **graph.stats,
+    stats = {**graph.stats, "samples": dataset.n_samples, "nnz_A": graph.nnz_system,
+             "reduction": prop.reduction_report(),
              "timings": {k: round(v, 4) for k, v in prop.timings.items()}}
     if args.json:
         print(json.dumps(stats, indent=2))
         return 0
     print(f"samples            {stats['samples']}")
+    print(f"reduction          {_reduction_line(stats['reduction'])}")
     print(f"nnz(A)             {stats['nnz_A']}")
     print(f"degree min/mean/max {stats['degree_min']} / {stats['degree_mean']:.2f} / "
           f"{stats['degree_max']}")
@@ -166,7 +185,8 @@ def cmd_graph(args) -> int:
           f"largest {stats['largest_component']})")
     print(f"k-th neighbour distance median {stats['kth_distance_median']:.4f}, "
           f"99.9% {stats['kth_distance_p999']:.4f}")
-    print(f"distinct rows      {stats['distinct']} (most copies of one: {stats['most_copies']})")
+    print(f"distinct {'nodes' if prop.reduced else 'rows '}     {stats['distinct']} "
+          f"(most copies of one: {stats['most_copies']})")
     hint = graph.hint()
     if hint:
         print(f"note: {hint}")
@@ -191,6 +211,9 @@ def cmd_info(args) -> int:
               f"[{p.low:g}, {p.high:g}]")
     if dataset.extras:
         print(f"extras      {', '.join(sorted(dataset.extras))}")
+    settings = _settings(args, {}, Path(args.input))
+    prop = Propagator(dataset, model, settings)
+    print(f"appearances {_reduction_line(prop.reduction_report())}")
     return 0
 
 
@@ -272,6 +295,17 @@ def _graph_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--features", choices=TRANSFORMS,
                    help="feature transform: sqrt(rho cos) (default) or rho sqrt(cos), the "
                         "paper's exact distance (docs/algorithm.md)")
+    _reduction_flags(p)
+
+
+def _reduction_flags(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--tolerance", type=float,
+                   help=f"appearances closer than this (feature units, diameter 1) share a "
+                        f"graph node; 0 merges identical ones only (default "
+                        f"{DEFAULT_TOLERANCE:g})")
+    p.add_argument("--per-sample", action="store_true",
+                   help="no appearance reduction: one graph node per sample (the plain "
+                        "pipeline; slow and copy-sensitive on texture sets)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -304,6 +338,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("info", help="describe a material file")
     p.add_argument("input")
+    _reduction_flags(p)
+    p.add_argument("--alpha", type=float, help="locality used for the node count (default 0)")
     p.set_defaults(func=cmd_info)
 
     p = sub.add_parser("demo", help="write a built-in demo material")

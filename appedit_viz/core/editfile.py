@@ -18,7 +18,7 @@ from appedit_viz.core.brdf import BRDFModel
 from appedit_viz.core.edits import Constraint, parse_edit
 from appedit_viz.core.errors import InputError
 
-TOP_KEYS = {"alpha", "neighbors", "transfer", "sigma", "solver", "tol", "features",
+TOP_KEYS = {"alpha", "neighbors", "transfer", "sigma", "solver", "tol", "features", "tolerance",
             "constraints", "version"}
 CONSTRAINT_KEYS = {"name", "samples", "edit", "color"}
 

@@ -7,6 +7,12 @@ solver it also keeps, per graph, a ``LaplacianMultigrid`` (RCM ordering,
 aggregation, coarse Laplacians), so a stroke pays only for its own solve;
 ``prepare()`` builds all of it ahead of the first stroke. The CLI runs it
 once; the GUI keeps one per open document.
+
+By default (``PropagationSettings.reduction``) the graph, the system and the
+solve run on appearance nodes (core/reduction.py): distinct parameter rows,
+merged within a feature tolerance (and split by space-time cells when
+alpha > 0), each carrying its member count; influences are scattered back to
+every sample. ``ReductionSettings(enabled=False)`` is the per-sample pipeline.
 """
 
 from __future__ import annotations
@@ -29,6 +35,16 @@ from appedit_viz.core.features import (
 )
 from appedit_viz.core.graph import AppearanceGraph, GraphSettings, build_graph
 from appedit_viz.core.progress import Progress, as_progress
+from appedit_viz.core.reduction import (
+    DistinctRows,
+    ReducedSystem,
+    Reduction,
+    ReductionSettings,
+    build_reduced_system,
+    check_memory,
+    distinct_rows,
+    reduce_samples,
+)
 from appedit_viz.core.solve import (
     DEFAULT_TOL,
     LaplacianMultigrid,
@@ -52,6 +68,7 @@ class PropagationSettings:
     n_components: int = DEFAULT_COMPONENTS
     feature_seed: int = DEFAULT_SEED
     feature_transform: str = "sqrt"  # or "linear": see core/features.py
+    reduction: ReductionSettings = field(default_factory=ReductionSettings)
 
 
 @dataclass
@@ -60,8 +77,9 @@ class Influence:
 
     values: np.ndarray  # (C, N) float64, 0 in unconstrained components
     names: list[str]
-    system: InfluenceSystem
+    system: InfluenceSystem | ReducedSystem
     result: SolveResult
+    node_values: np.ndarray | None = None  # (C, M) on the graph's nodes, when reduced
 
 
 class Propagator:
@@ -76,13 +94,65 @@ class Propagator:
         self.settings = settings or PropagationSettings()
         self.timings: dict[str, float] = {}
         self._features: Features | None = None
-        self._graphs: dict[GraphSettings, tuple[AppearanceGraph, object]] = {}
+        self._rows: DistinctRows | None = None
+        self._row_features: Features | None = None
+        self._reductions: dict[tuple[float, float], Reduction] = {}
+        self._graphs: dict[tuple, tuple[AppearanceGraph, object]] = {}
         self._last: Influence | None = None
-        self._multigrid: dict[GraphSettings, LaplacianMultigrid] = {}
+        self._multigrid: dict[tuple, LaplacianMultigrid] = {}
         self.graph_capacity = 4  # graphs (with Laplacian and multigrid) kept, least recent out
 
     # -- stages ---------------------------------------------------------------
+    @property
+    def reduced(self) -> bool:
+        """Whether the graph's nodes are appearances (True) or samples."""
+        return self.settings.reduction.enabled
+
+    def distinct(self, progress: Progress | None = None) -> DistinctRows:
+        """The dataset's distinct parameter rows (checks the memory first)."""
+        if self._rows is None:
+            check_memory(self.dataset.n_samples, self.dataset.n_params)
+            as_progress(progress).report("features", 0.0, "finding distinct appearances")
+            t0 = time.perf_counter()
+            self._rows = distinct_rows(self.dataset.params)
+            self.timings["distinct"] = time.perf_counter() - t0
+        return self._rows
+
+    def row_features(self, progress: Progress | None = None) -> Features:
+        """Features of the distinct parameter rows (``distinct().first`` order)."""
+        if self._row_features is None:
+            rows = self.distinct(progress)
+            t0 = time.perf_counter()
+            s = self.settings
+            self._row_features = compute_features(
+                self.model, self.dataset.params[rows.first], s.n_directions, s.n_components,
+                s.feature_seed, progress=progress, transform=s.feature_transform,
+            )
+            self.timings["features"] = time.perf_counter() - t0
+        return self._row_features
+
+    def reduction(self, progress: Progress | None = None) -> Reduction:
+        """Samples grouped into the graph's nodes for the current settings."""
+        tol = self.settings.reduction.tolerance
+        alpha = self.settings.graph.alpha
+        key = (tol, alpha)
+        if key not in self._reductions:
+            feats = self.row_features(progress)
+            t0 = time.perf_counter()
+            self._reductions[key] = reduce_samples(
+                self.distinct(), feats.vectors, tol, self.dataset.positions,
+                self.dataset.sample_times(), alpha)
+            self.timings["reduction"] = time.perf_counter() - t0
+        return self._reductions[key]
+
     def features(self, progress: Progress | None = None) -> Features:
+        """Features of every sample (reduced: copied from each sample's distinct row)."""
+        if self._features is None and self.reduced:
+            feats = self.row_features(progress)
+            self._features = Features(
+                vectors=feats.vectors[self.distinct().row_of], mean=feats.mean,
+                basis=feats.basis, scale=feats.scale, explained=feats.explained,
+                n_directions=feats.n_directions, seed=feats.seed, transform=feats.transform)
         if self._features is None:
             t0 = time.perf_counter()
             s = self.settings
@@ -93,14 +163,25 @@ class Propagator:
             self.timings["features"] = time.perf_counter() - t0
         return self._features
 
+    def _key(self, settings: GraphSettings | None = None) -> tuple:
+        return (settings or self.settings.graph, self.settings.reduction)
+
     def graph(self, progress: Progress | None = None) -> AppearanceGraph:
-        key = self.settings.graph
+        """The graph the solve runs on: over nodes when reduced, else over samples."""
+        key = self._key()
         if key not in self._graphs:
-            feats = self.features(progress).vectors
-            t0 = time.perf_counter()
-            g = build_graph(
-                feats, key, self.dataset.positions, self.dataset.sample_times(), progress
-            )
+            gs = self.settings.graph
+            if self.reduced:
+                red = self.reduction(progress)
+                t0 = time.perf_counter()
+                g = red.weight_graph(build_graph(red.vectors, gs, red.positions, red.times,
+                                                 progress))
+            else:
+                feats = self.features(progress).vectors
+                t0 = time.perf_counter()
+                g = build_graph(
+                    feats, gs, self.dataset.positions, self.dataset.sample_times(), progress
+                )
             self._graphs[key] = (g, g.laplacian())
             self._evict()
             self.timings["graph"] = time.perf_counter() - t0
@@ -109,11 +190,11 @@ class Propagator:
 
     def has_graph(self, settings: GraphSettings) -> bool:
         """Whether the graph of ``settings`` is cached (selecting it costs nothing)."""
-        return settings in self._graphs
+        return self._key(settings) in self._graphs
 
     def cached_graphs(self) -> list[GraphSettings]:
         """Settings of the cached graphs, least recently used first."""
-        return list(self._graphs)
+        return [k[0] for k in self._graphs if k[1] == self.settings.reduction]
 
     def _evict(self) -> None:
         while len(self._graphs) > max(1, self.graph_capacity):
@@ -123,7 +204,7 @@ class Propagator:
 
     def multigrid(self, progress: Progress | None = None) -> LaplacianMultigrid:
         """The per-graph part of the ``amg`` solve, built once and kept."""
-        key = self.settings.graph
+        key = self._key()
         if key not in self._multigrid:
             self.graph(progress)
             t0 = time.perf_counter()
@@ -156,8 +237,16 @@ class Propagator:
         graph = self.graph(prog)
         if self.settings.solver == "amg":
             self.multigrid(prog)  # per graph; timed as solver_setup, never as solve
-        lap = self._graphs[self.settings.graph][1]
-        system = build_system(graph, [c.samples for c in constraints], lap)
+        lap = self._graphs[self._key()][1]
+        samples = [c.samples for c in constraints]
+        red = self.reduction() if self.reduced else None
+        system = (build_system(graph, samples, lap) if red is None
+                  else build_reduced_system(graph, red, samples, lap))
+        if red is not None and preview_values is not None:
+            sink = preview_values
+
+            def preview_values(it: int, node_values: np.ndarray) -> None:
+                sink(it, red.scatter(node_values))
         prog.report("solve", 0.0, f"solving {len(constraints)} influence function(s)")
         t0 = time.perf_counter()
         s = self.settings
@@ -173,7 +262,9 @@ class Propagator:
             values = system.scatter(result.solution)
         seconds = time.perf_counter() - t0
         np.clip(values, 0.0, 1.0, out=values)  # exact solution lies in [0, 1]
-        inf = Influence(values, [c.name for c in constraints], system, result)
+        names = [c.name for c in constraints]
+        inf = (Influence(values, names, system, result) if red is None
+               else Influence(red.scatter(values), names, system, result, values))
         prog.check()  # a solve cancelled at the last moment changes nothing
         self.timings["solve"] = seconds
         self._last = inf
@@ -196,10 +287,14 @@ class Propagator:
         paint = np.zeros(n)
         rhs = np.zeros((n, n_c))
         position = mg.from_order_index()
-        for c, con in enumerate(constraints):
-            rows_c = position[con.samples]
-            paint[rows_c] = 1.0
-            rhs[rows_c, c] = 1.0
+        if isinstance(system, ReducedSystem):
+            paint[position] = system.paint
+            rhs[position] = system.node_rhs
+        else:
+            for c, con in enumerate(constraints):
+                rows_c = position[con.samples]
+                paint[rows_c] = 1.0
+                rhs[rows_c, c] = 1.0
         kept_index = None if len(system.kept) == n else system.kept
         on_iteration = _ordered_previews(mg, kept_index, preview, preview_values,
                                          preview_interval)
@@ -213,12 +308,14 @@ class Propagator:
     def _warm_start(self, system: InfluenceSystem, constraints) -> np.ndarray | None:
         """Previous influences of constraints with the same name, where shapes allow."""
         last = self._last
-        if last is None or last.values.shape[1] != system.n_samples:
+        values = None if last is None else (
+            last.values if last.node_values is None else last.node_values)
+        if values is None or values.shape[1] != system.n_samples:
             return None
         x0 = np.zeros_like(system.rhs)
         for c, con in enumerate(constraints):
             if con.name in last.names:
-                x0[:, c] = last.values[last.names.index(con.name), system.kept]
+                x0[:, c] = values[last.names.index(con.name), system.kept]
         return x0
 
     def apply(self, constraints: Sequence[Constraint], influence: Influence,
@@ -251,6 +348,7 @@ class Propagator:
         system, result = influence.system, influence.result
         return {
             "samples": self.dataset.n_samples,
+            "reduction": self.reduction_report(),
             "model": self.model.name,
             "nnz_A": graph.nnz_system,
             "components": graph.n_components,
@@ -265,11 +363,13 @@ class Propagator:
             "solver": self.settings.solver,
             "tol": self.settings.tol,
             "timings": {k: round(v, 6) for k, v in self.timings.items()
-                        if k in ("features", "graph", "solver_setup", "solve", "edit")},
+                        if k in ("distinct", "features", "reduction", "graph", "solver_setup",
+                                 "solve", "edit")},
             "constraints": [
                 {
                     "name": name,
                     "samples": len(system.constraint_samples[c]),
+                    "nodes": int(np.count_nonzero(system.rhs[:, c])),
                     "iterations": int(result.iterations[c]),
                     "relative_residual": float(result.residuals[c]),
                 }
@@ -277,6 +377,15 @@ class Propagator:
             ],
             "converged": result.converged,
         }
+
+
+    def reduction_report(self) -> dict:
+        """Samples, distinct appearances, nodes, ratio and tolerance of the graph."""
+        n = self.dataset.n_samples
+        if not self.reduced:
+            return {"samples": n, "distinct_appearances": None, "nodes": n,
+                    "reduction_ratio": 1.0, "tolerance": None, "enabled": False}
+        return {**self.reduction().stats(), "enabled": True}
 
 
 def _preview_callback(on_kept, on_all, inner, sink, interval: float):

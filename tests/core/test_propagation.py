@@ -8,6 +8,9 @@ from appedit_builtins.demos.patches import make_patches
 from appedit_viz.core.edits import Constraint, parse_edit
 from appedit_viz.core.graph import GraphSettings
 from appedit_viz.core.propagation import PropagationSettings, Propagator
+from appedit_viz.core.reduction import ReductionSettings
+
+PER_SAMPLE = ReductionSettings(enabled=False)
 
 
 @pytest.fixture(scope="module")
@@ -62,7 +65,8 @@ def test_alpha_confines_the_edit_to_the_painted_patch():
 def test_unpainted_components_keep_their_parameters_exactly():
     ds = make_patches(size=48, seed=2, count=6, noise=0.0)  # two exact materials
     model = WardModel()
-    prop = Propagator(ds, model)
+    # Per sample: the copies of one material form components of their own.
+    prop = Propagator(ds, model, PropagationSettings(reduction=PER_SAMPLE))
     paint = np.flatnonzero(ds.extras["patch"] == 0)[:5]
     edit = parse_edit(model, {"kd": {"offset": 0.2}})
     edited, inf, report = prop.run([Constraint("paint", paint, edit)])
@@ -145,7 +149,8 @@ def test_multigrid_warm_start_follows_constraint_names_and_matches_a_cold_solve(
 def test_previews_show_the_iterates_on_kept_and_all_samples(solver):
     ds = make_patches(size=48, seed=2, count=6, noise=0.0)  # an unpainted component
     model = WardModel()
-    prop = Propagator(ds, model, PropagationSettings(solver=solver, tol=1e-9))
+    prop = Propagator(ds, model, PropagationSettings(solver=solver, tol=1e-9,
+                                                     reduction=PER_SAMPLE))
     paint = np.flatnonzero(ds.extras["patch"] == 0)[:5]
     kept_iterates, shown = [], []
     inf = prop.influence([Constraint("paint", paint, [])],

@@ -1,0 +1,331 @@
+"""Appearance reduction: the graph is built over appearances, not samples.
+
+Texture sets hold millions of texels but far fewer appearances (8-bit maps:
+a 1K metal set has 659 distinct parameter rows among 1,048,576 texels), and
+k nearest neighbours among many copies of one appearance find only each
+other. So samples are grouped into *nodes* before the graph is built:
+
+1. exact de-duplication of the parameter rows (a 64-bit row hash, verified
+   against the rows, so a collision can never merge two different rows);
+2. features (Eq. 1, 2) of the distinct rows only;
+3. clustering of the features on a grid of side ``tolerance`` (feature units,
+   where the data's diameter is 1): rows whose coordinates fall in one cell
+   merge, so members of a node differ by less than ``tolerance`` per
+   coordinate. ``tolerance = 0`` merges only identical feature vectors;
+4. with alpha > 0 (Eq. 5) the nodes are also split by cells of the joint
+   space's position and time part, of the same side in joint units, so a
+   local edit stays local.
+
+A node carries its member count; the graph, the system and the solve run on
+the nodes and the influences are scattered back (splat / solve / slice).
+The reduced system is the paper's energy restricted to one value per node,
+with counts in both terms (derivation in docs/algorithm.md): the data weight
+of a node is its number of painted members, the right-hand side of a
+constraint its number of members painted by it, and an edge between nodes
+a, b weighs ``t(d_ab) / max degree * min(n_a, n_b)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+import scipy.sparse as sp
+
+from appedit_viz.core.duplicates import _row_hashes
+from appedit_viz.core.errors import InputError
+from appedit_viz.core.graph import AppearanceGraph
+from appedit_viz.core.system import check_disjoint
+
+DEFAULT_TOLERANCE = 1e-3
+MAX_TOLERANCE = 0.05  # well below the graph's k-th neighbour distances (0.007-0.06)
+
+
+@dataclass(frozen=True)
+class ReductionSettings:
+    """How samples merge into nodes; ``enabled=False`` is the plain per-sample pipeline."""
+
+    tolerance: float = DEFAULT_TOLERANCE
+    enabled: bool = True
+
+    def __post_init__(self) -> None:
+        tol = self.tolerance
+        if not (isinstance(tol, int | float) and 0.0 <= tol <= MAX_TOLERANCE):
+            raise ValueError(f"tolerance must be in [0, {MAX_TOLERANCE}], got {tol}")
+
+
+@dataclass
+class DistinctRows:
+    """The distinct parameter rows of a dataset: ``params[first]`` holds them."""
+
+    first: np.ndarray  # (R,) sample index of each row's first occurrence, ascending
+    row_of: np.ndarray  # (N,) index into ``first`` of every sample
+    counts: np.ndarray  # (R,) samples per row
+
+    @property
+    def n_rows(self) -> int:
+        return len(self.first)
+
+
+def distinct_rows(params: np.ndarray) -> DistinctRows:
+    """Exact de-duplication of the rows of ``params``, in order of first occurrence.
+
+    Rows are grouped by a 64-bit hash, then every row is compared with its
+    group's first row: on a collision (never seen) the exact ``np.unique`` runs.
+    """
+    params = np.ascontiguousarray(params)
+    hashes = _row_hashes(params)
+    _, first, inverse = np.unique(hashes, return_index=True, return_inverse=True)
+    if not np.array_equal(params, params[first[inverse]]):
+        _, first, inverse = np.unique(params, axis=0, return_index=True, return_inverse=True)
+    return _first_occurrence_order(first, inverse.ravel())
+
+
+def _first_occurrence_order(first: np.ndarray, inverse: np.ndarray) -> DistinctRows:
+    """Renumber groups by their first member, so data without copies keeps its order."""
+    order = np.argsort(first, kind="stable")
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    row_of = rank[inverse].astype(np.int64)
+    counts = np.bincount(row_of, minlength=len(order)).astype(np.int64)
+    return DistinctRows(np.asarray(first)[order].astype(np.int64), row_of, counts)
+
+
+@dataclass
+class Reduction:
+    """Samples grouped into nodes; what the graph and the solve see."""
+
+    node_of: np.ndarray  # (N,) node of every sample
+    counts: np.ndarray  # (M,) float64, members per node
+    vectors: np.ndarray  # (M, D) float32, count-weighted mean features of the members
+    positions: np.ndarray | None  # (M, 3) mean member positions (alpha > 0), else None
+    times: np.ndarray | None  # (M,) mean member times (alpha > 0, time-varying), else None
+    rows: DistinctRows
+    tolerance: float
+    alpha: float
+
+    @property
+    def n_samples(self) -> int:
+        return len(self.node_of)
+
+    @property
+    def n_nodes(self) -> int:
+        return len(self.counts)
+
+    @property
+    def ratio(self) -> float:
+        """Nodes per sample (1 = no reduction)."""
+        return self.n_nodes / max(self.n_samples, 1)
+
+    def stats(self) -> dict:
+        return {"samples": self.n_samples, "distinct_appearances": self.rows.n_rows,
+                "nodes": self.n_nodes, "reduction_ratio": self.ratio,
+                "tolerance": self.tolerance, "largest_node": int(self.counts.max())}
+
+    @cached_property
+    def members(self) -> sp.csr_matrix:
+        """(M, N) membership matrix P^T (1 where a sample belongs to a node)."""
+        n = self.n_samples
+        return sp.csr_matrix((np.ones(n), (self.node_of, np.arange(n))),
+                             shape=(self.n_nodes, n))
+
+    def scatter(self, values: np.ndarray) -> np.ndarray:
+        """(C, M) node values -> (C, N) sample values (every member gets its node's)."""
+        return np.take(np.asarray(values), self.node_of, axis=1)
+
+    def node_counts(self, samples: np.ndarray) -> np.ndarray:
+        """(M,) number of the given samples in each node."""
+        return np.bincount(self.node_of[samples], minlength=self.n_nodes).astype(np.float64)
+
+    def weight_graph(self, graph: AppearanceGraph) -> AppearanceGraph:
+        """Multiply each edge (a, b) by min(n_a, n_b): the member pairs it stands for."""
+        w = graph.weights.tocsr(copy=True)
+        rows = np.repeat(np.arange(w.shape[0]), np.diff(w.indptr))
+        w.data *= np.minimum(self.counts[rows], self.counts[w.indices])
+        stats = {**graph.stats, **self.stats()}
+        return AppearanceGraph(weights=w, degree=graph.degree, components=graph.components,
+                               n_components=graph.n_components, settings=graph.settings,
+                               stats=stats)
+
+
+def reduce_samples(
+    rows: DistinctRows, row_vectors: np.ndarray, tolerance: float,
+    positions: np.ndarray | None = None, times: np.ndarray | None = None, alpha: float = 0.0,
+) -> Reduction:
+    """Nodes from distinct rows and their features (see the module docstring)."""
+    cluster = _grid_clusters(np.asarray(row_vectors, dtype=np.float32), tolerance)
+    local = alpha > 0.0 and positions is not None
+    if local:
+        cells = _joint_cells(positions, times, alpha, max(tolerance, LOCAL_CELL_MIN))
+        key = cluster.labels[rows.row_of] * np.int64(cells.max() + 1) + cells
+        _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+        node_of = _first_occurrence_order(first, inverse.ravel()).row_of
+    else:
+        node_of = cluster.labels[rows.row_of]
+    m = int(node_of.max()) + 1
+    counts = np.bincount(node_of, minlength=m).astype(np.float64)
+    vectors = _node_means(node_of, rows.row_of, row_vectors, counts)
+    node_pos = node_times = None
+    if local:
+        node_pos = np.stack([np.bincount(node_of, positions[:, d], m) for d in range(3)],
+                            axis=1) / counts[:, None]
+        if times is not None:
+            node_times = np.bincount(node_of, times, m) / counts
+    return Reduction(node_of=node_of, counts=counts, vectors=vectors, positions=node_pos,
+                     times=node_times, rows=rows, tolerance=float(tolerance), alpha=alpha)
+
+
+LOCAL_CELL_MIN = 0.002  # joint-space side of a position/time cell when tolerance is 0
+
+
+@dataclass
+class _Clusters:
+    labels: np.ndarray  # (R,) cluster of each distinct row, in first-occurrence order
+
+
+def _grid_clusters(vectors: np.ndarray, tolerance: float) -> _Clusters:
+    """Rows in one grid cell of side ``tolerance`` share a label; 0: identical rows only."""
+    if tolerance > 0:
+        keys = np.floor(vectors.astype(np.float64) / tolerance).astype(np.int64)
+    else:
+        keys = np.ascontiguousarray(vectors)
+    groups = distinct_rows(keys)
+    return _Clusters(groups.row_of)
+
+
+def _joint_cells(positions, times, alpha: float, side: float) -> np.ndarray:
+    """One int64 cell index per sample for the space-time part of Eq. 5's coordinates."""
+    pos = np.asarray(positions, dtype=np.float64)
+    size = float(np.linalg.norm(pos.max(axis=0) - pos.min(axis=0))) or 1.0
+    parts = [alpha * (pos - pos.min(axis=0)) / size]
+    if times is not None:
+        t = np.asarray(times, dtype=np.float64)
+        parts.append(alpha * ((t - t.min()) / (float(t.max() - t.min()) or 1.0))[:, None])
+    grid = np.floor(np.hstack(parts) / side).astype(np.int64)
+    span = grid.max(axis=0) + 1
+    cell = np.zeros(len(grid), dtype=np.int64)
+    for d in range(grid.shape[1]):
+        cell = cell * span[d] + grid[:, d]
+    return cell
+
+
+def _node_means(node_of, row_of, row_vectors, counts) -> np.ndarray:
+    """Count-weighted mean feature vector of each node's members."""
+    m = len(counts)
+    out = np.empty((m, row_vectors.shape[1]), dtype=np.float64)
+    vec = np.asarray(row_vectors, dtype=np.float64)
+    for d in range(vec.shape[1]):
+        out[:, d] = np.bincount(node_of, vec[row_of, d], m)
+    return (out / counts[:, None]).astype(np.float32)
+
+
+# -- memory ---------------------------------------------------------------------
+BYTES_PER_SAMPLE_FIXED = 64  # row hash, sort keys, row and node maps, positions (float64)
+
+
+def required_bytes(n_samples: int, n_params: int, n_constraints: int = 1) -> int:
+    """Peak bytes of a reduced propagate beyond the loaded dataset, per sample count.
+
+    The per-sample arrays: hash and sort work (24 B), row and node indices (16 B),
+    the edited parameters (8 P B), the influences (8 C B) and the sample-level
+    scatter of one column (8 B); the node graph is small next to them.
+    """
+    per = BYTES_PER_SAMPLE_FIXED + 8 * n_params + 8 * max(n_constraints, 1)
+    return int(n_samples) * per
+
+
+def available_bytes() -> int | None:
+    """MemAvailable of this machine (Linux), or None where unknown."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        return None
+    return None
+
+
+def check_memory(n_samples: int, n_params: int, n_constraints: int = 1,
+                 available: int | None = None) -> None:
+    """InputError, before any work, if the run cannot fit in the available memory."""
+    need = required_bytes(n_samples, n_params, n_constraints)
+    have = available_bytes() if available is None else available
+    if have is not None and need > have:
+        raise InputError(f"{n_samples} samples need about {need / 2**30:.1f} GB of memory "
+                         f"beyond the loaded data, {have / 2**30:.1f} GB are available")
+
+
+# -- the reduced system -----------------------------------------------------------
+@dataclass
+class ReducedSystem:
+    """(L + diag(W)) U_c = B_c on the nodes of the painted components.
+
+    ``paint[a]`` = painted members of node a (W), ``node_rhs[a, c]`` = members
+    painted by constraint c (B). A node holding members of two constraints, or
+    painted and unpainted members, gets one value: the minimiser of the energy
+    restricted to one value per node, so the influences of all constraints
+    still sum to 1 where every component is painted.
+    """
+
+    laplacian: sp.csr_matrix  # (M, M) L of the node graph (count-weighted edges)
+    paint: np.ndarray  # (M,) W
+    node_rhs: np.ndarray  # (M, C) B
+    constraint_samples: tuple[np.ndarray, ...]  # sample indices of each constraint
+    kept: np.ndarray  # node indices in the system, ascending
+    n_samples: int  # nodes (the system's "samples")
+    unconstrained_components: np.ndarray
+    unconstrained_samples: int  # samples (not nodes) in components without paint
+
+    @property
+    def painted(self) -> np.ndarray:
+        return self.paint > 0
+
+    @property
+    def n_constraints(self) -> int:
+        return len(self.constraint_samples)
+
+    @cached_property
+    def rhs(self) -> np.ndarray:
+        return np.ascontiguousarray(self.node_rhs[self.kept])
+
+    @cached_property
+    def matrix(self) -> sp.csr_matrix:
+        kept, lap = self.kept, self.laplacian
+        lap_kept = lap[kept][:, kept] if len(kept) < self.n_samples else lap
+        return (lap_kept + sp.diags(self.paint[kept])).tocsr()
+
+    def scatter(self, solution: np.ndarray, dtype=np.float64) -> np.ndarray:
+        """(M_kept, C) solution -> (C, M) node values, 0 outside."""
+        out = np.zeros((solution.shape[1], self.n_samples), dtype=dtype)
+        out[:, self.kept] = solution.T
+        return out
+
+    def gather(self, influence: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(np.asarray(influence, dtype=np.float64)[:, self.kept].T)
+
+
+def build_reduced_system(graph: AppearanceGraph, reduction: Reduction,
+                         constraint_samples, laplacian: sp.csr_matrix) -> ReducedSystem:
+    """The node system for these constraints (sample indices, checked and disjoint)."""
+    if not constraint_samples:
+        raise ValueError("at least one constraint is needed")
+    samples = tuple(np.asarray(s, dtype=np.int64) for s in constraint_samples)
+    check_disjoint(samples, reduction.n_samples)
+    m = reduction.n_nodes
+    node_rhs = np.zeros((m, len(samples)))
+    for c, s in enumerate(samples):
+        node_rhs[:, c] = reduction.node_counts(s)
+    paint = node_rhs.sum(axis=1)
+    touched = np.unique(graph.components[paint > 0])
+    unconstrained = np.setdiff1d(np.arange(graph.n_components), touched)
+    if len(unconstrained):
+        kept_mask = ~np.isin(graph.components, unconstrained)
+        kept = np.flatnonzero(kept_mask)
+        left = int(reduction.counts[~kept_mask].sum())
+    else:
+        kept, left = np.arange(m), 0
+    return ReducedSystem(laplacian=laplacian, paint=paint, node_rhs=node_rhs,
+                         constraint_samples=samples, kept=kept, n_samples=m,
+                         unconstrained_components=unconstrained, unconstrained_samples=left)

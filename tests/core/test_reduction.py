@@ -1,0 +1,174 @@
+"""The appearance reduction: the reduced solve against the per-sample one, with numbers."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from scipy.sparse.linalg import spsolve
+
+from appedit_builtins.brdf.ward import WardModel
+from appedit_builtins.demos.patches import make_patches
+from appedit_viz.core.dataset import MaterialDataset
+from appedit_viz.core.edits import Constraint
+from appedit_viz.core.errors import InputError
+from appedit_viz.core.propagation import PropagationSettings, Propagator
+from appedit_viz.core.reduction import (
+    ReductionSettings,
+    check_memory,
+    distinct_rows,
+)
+
+PER_SAMPLE = ReductionSettings(enabled=False)
+EXACT = ReductionSettings(tolerance=0.0)
+TIGHT = 1e-10
+
+
+def _paint(ds, fraction=0.02, label=0, seed=0):
+    rng = np.random.default_rng(seed)
+    pool = np.flatnonzero(ds.extras["patch"] == label)
+    return np.sort(rng.choice(pool, max(1, int(fraction * len(pool))), replace=False))
+
+
+def _copied(ds: MaterialDataset, copies: np.ndarray, seed: int = 1):
+    """Every sample repeated copies[i] times, shuffled; returns (dataset, source index)."""
+    source = np.repeat(np.arange(ds.n_samples), copies)
+    source = source[np.random.default_rng(seed).permutation(len(source))]
+    out = MaterialDataset(model=ds.model, param_names=ds.param_names,
+                          params=ds.params[source], positions=ds.positions[source])
+    return out, source
+
+
+def test_distinct_rows_keep_first_occurrence_order():
+    params = np.array([[1.0, 2.0], [0.0, 1.0], [1.0, 2.0], [3.0, 3.0], [0.0, 1.0]])
+    rows = distinct_rows(params)
+    assert rows.first.tolist() == [0, 1, 3]
+    assert rows.row_of.tolist() == [0, 1, 0, 2, 1]
+    assert rows.counts.tolist() == [2, 2, 1]
+
+
+def test_without_copies_the_reduced_pipeline_is_the_per_sample_one():
+    ds = make_patches(size=40, seed=3)
+    model = WardModel()
+    con = [Constraint("a", _paint(ds), [])]
+    plain = Propagator(ds, model, PropagationSettings(tol=TIGHT, reduction=PER_SAMPLE))
+    reduced = Propagator(ds, model, PropagationSettings(tol=TIGHT, reduction=EXACT))
+    assert reduced.reduction().n_nodes == ds.n_samples
+    u0 = plain.influence(con).values
+    u1 = reduced.influence(con).values
+    assert np.abs(u0 - u1).max() < 1e-8
+
+
+@pytest.mark.parametrize("solver", ["amg", "direct"])
+def test_uniform_exact_copies_equal_the_unreduced_solve_on_the_distinct_rows(solver):
+    """Each row copied 3 times: counts scale A and b alike, so u is the same."""
+    ds = make_patches(size=40, seed=4)
+    model = WardModel()
+    paint = _paint(ds, 0.03)
+    plain = Propagator(ds, model, PropagationSettings(tol=TIGHT, solver=solver,
+                                                      reduction=PER_SAMPLE))
+    u_plain = plain.influence([Constraint("a", paint, [])]).values[0]
+    big, source = _copied(ds, np.full(ds.n_samples, 3))
+    painted_copies = np.flatnonzero(np.isin(source, paint))
+    reduced = Propagator(big, model, PropagationSettings(tol=TIGHT, solver=solver,
+                                                         reduction=EXACT))
+    inf = reduced.influence([Constraint("a", painted_copies, [])])
+    assert reduced.reduction().n_nodes == ds.n_samples
+    assert inf.result.residuals.max() < 1e-9
+    err = np.abs(inf.values[0] - u_plain[source]).max()
+    assert err < 1e-6, err
+
+
+def test_reduced_solution_minimises_the_member_level_energy_restricted_to_nodes():
+    """Non-uniform copies: the node system is P^T A* P for the sample graph G* of
+    docs/algorithm.md (min(n_a, n_b) member pairs per node edge, t / max degree each)."""
+    ds = make_patches(size=24, seed=5)
+    model = WardModel()
+    copies = np.random.default_rng(2).integers(1, 6, ds.n_samples)
+    big, source = _copied(ds, copies)
+    paint = np.flatnonzero(np.isin(source, _paint(ds, 0.05)))[::2]  # nodes partly painted
+    prop = Propagator(big, model, PropagationSettings(tol=TIGHT, solver="direct",
+                                                      reduction=EXACT))
+    inf = prop.influence([Constraint("a", paint, [])])
+    red, graph = prop.reduction(), prop.graph()
+    # G*: the unscaled node edge weights, each repeated on min(n_a, n_b) member pairs.
+    members = [np.flatnonzero(red.node_of == a) for a in range(red.n_nodes)]
+    w = sp.triu(graph.weights, 1).tocoo()
+    scale = np.minimum(red.counts[w.row], red.counts[w.col])
+    rows, cols, vals = [], [], []
+    for a, b, z in zip(w.row, w.col, w.data / scale, strict=True):
+        m = min(len(members[a]), len(members[b]))
+        rows += list(members[a][:m])
+        cols += list(members[b][:m])
+        vals += [z] * m
+    z_star = sp.coo_matrix((vals, (rows, cols)), shape=(big.n_samples,) * 2).tocsr()
+    z_star = z_star + z_star.T
+    weights = np.zeros(big.n_samples)
+    weights[paint] = 1.0
+    a_star = sp.diags(weights + np.asarray(z_star.sum(axis=1)).ravel()) - z_star
+    p = red.members.T.tocsr()  # (N, M)
+    restricted = spsolve((p.T @ a_star @ p).tocsc(), p.T @ weights)
+    assert np.abs(restricted - inf.node_values[0]).max() < 1e-8
+
+
+@pytest.mark.parametrize("noise", [0.003, 0.006])
+def test_merging_stays_within_two_hundredths_of_the_exact_solve(noise):
+    """Default tolerance against exact de-duplication: 99th percentile of |du| < 0.02."""
+    ds = make_patches(size=64, seed=6, noise=noise)
+    model = WardModel()
+    # Two strokes on one material (its left and right ends) and one on another.
+    first = _paint(ds, 0.05)
+    x = ds.positions[first, 0]
+    con = [Constraint("a", first[x < np.quantile(x, 0.3)], []),
+           Constraint("b", first[x > np.quantile(x, 0.7)], []),
+           Constraint("c", _paint(ds, 0.05, 1), [])]
+    exact = Propagator(ds, model, PropagationSettings(reduction=EXACT)).influence(con).values
+    merged_prop = Propagator(ds, model)
+    merged = merged_prop.influence(con).values
+    assert merged_prop.reduction().ratio < 0.97  # the default tolerance really merged samples
+    assert np.quantile(np.abs(merged - exact), 0.99) < 0.02
+
+
+def _model_of(ds):
+    from appedit_viz.plugins import brdf_model
+
+    return brdf_model(ds.model, ds.param_names)
+
+
+def test_partition_of_unity_holds_on_nodes_painted_by_two_constraints():
+    ds, _ = _copied(make_patches(size=24, seed=7), np.full(576, 4))
+    model = WardModel()
+    half = np.arange(ds.n_samples)
+    con = [Constraint("a", half[::3], []), Constraint("b", half[1::3], [])]
+    inf = Propagator(ds, model, PropagationSettings(tol=TIGHT)).influence(con)
+    assert np.abs(inf.values.sum(axis=0) - 1.0).max() < 1e-6
+
+
+def test_alpha_splits_nodes_by_position_so_copies_far_apart_differ():
+    ds, _ = _copied(make_patches(size=32, seed=8), np.full(1024, 2))
+    ds.positions = np.random.default_rng(3).random((ds.n_samples, 3)) * [1, 1, 0]
+    model = WardModel()
+    n_plain = Propagator(ds, model).reduction().n_nodes
+    local = Propagator(ds, model, PropagationSettings(graph=_alpha(0.5)))
+    assert local.reduction().n_nodes > n_plain
+    cells = local.reduction()
+    spread = [np.ptp(ds.positions[cells.node_of == a], axis=0).max()
+              for a in range(0, cells.n_nodes, 97)]
+    assert max(spread) < 0.05 * np.ptp(ds.positions, axis=0).max()
+
+
+def _alpha(a):
+    from appedit_viz.core.graph import GraphSettings
+
+    return GraphSettings(alpha=a)
+
+
+def test_tolerance_out_of_range_is_refused():
+    with pytest.raises(ValueError, match="tolerance"):
+        ReductionSettings(tolerance=-1e-3)
+    with pytest.raises(ValueError, match="tolerance"):
+        ReductionSettings(tolerance=0.5)
+
+
+def test_a_set_too_large_for_memory_says_how_much_it_needs():
+    with pytest.raises(InputError, match=r"16777216 samples need about [0-9.]+ GB"):
+        check_memory(16_777_216, 8, available=2**30)
+    check_memory(1000, 8, available=2**30)
