@@ -70,7 +70,8 @@ def search(points, k: int, backend: str = "auto", seed: int = 0,
         backend, tree = choose_backend(points, k)
     if backend in ("exact", "approx"):
         prog.report("graph", 0.0, f"{backend} kd-tree neighbour search")
-        dist, idx = _tree_query(points, k, tree, APPROX_EPS if backend == "approx" else 0.0)
+        dist, idx = _tree_query(points, k, tree, APPROX_EPS if backend == "approx" else 0.0,
+                                prog)
     else:
         dist, idx = _descent(points, k, seed, prog, build_neighbors)
     return (*_drop_self(idx, dist, k), backend)
@@ -103,7 +104,8 @@ def intrinsic_dimension(points: np.ndarray, k: int = 10, tree: cKDTree | None = 
     return float(1.0 / max(log_ratio.mean(), 1e-12))
 
 
-def _tree_query(points: np.ndarray, k: int, tree: cKDTree | None, eps: float):
+def _tree_query(points: np.ndarray, k: int, tree: cKDTree | None, eps: float,
+                progress: Progress | None = None):
     """kd-tree query in leaf order (cache-friendly), results in the points' order.
 
     The queries go to the threads in blocks of ``QUERY_BLOCK``, not in one
@@ -121,11 +123,20 @@ def _tree_query(points: np.ndarray, k: int, tree: cKDTree | None, eps: float):
         return tree.query(queries[s : s + QUERY_BLOCK], k=k + 1, eps=eps)
 
     threads = min(_cpu_count(), len(starts))
+    prog = as_progress(progress)
+    parts = []
+
+    def done(part) -> None:  # on the calling thread, so the fraction moves per block
+        parts.append(part)
+        prog.report("graph", 0.8 * len(parts) / len(starts), "kd-tree neighbour search")
+
     if threads > 1:
         with ThreadPoolExecutor(threads, thread_name_prefix="knn") as pool:
-            parts = list(pool.map(block, starts))
+            for part in pool.map(block, starts):
+                done(part)
     else:
-        parts = [block(s) for s in starts]
+        for s in starts:
+            done(block(s))
     out_dist = np.empty((len(points), k + 1))
     out_idx = np.empty((len(points), k + 1), dtype=np.intp)
     out_dist[order] = np.concatenate([d.reshape(-1, k + 1) for d, _ in parts])
