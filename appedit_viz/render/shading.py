@@ -5,6 +5,15 @@ light, then tone mapped (exposure, clip) to 8-bit sRGB. Directions go into
 each sample's local frame (z = normal). ``Shader`` caches the last colours
 and re-shades only the samples whose parameters changed, so an edit change
 stays interactive on large data.
+
+Each distinct appearance is shaded once: rows whose parameters *and* local
+light and view directions are identical give identical colours, so the BRDF
+is evaluated on the distinct rows only and the colours are scattered. This is
+exact (per-texel normals and view directions still apply: rows that differ in
+either are different rows); it pays where directions repeat (a texture set on
+a plane under a distant or orthographic view, copies of 8-bit maps), and is
+skipped when nearly every texel has its own directions (a close perspective
+eye), where grouping would only cost.
 """
 
 from __future__ import annotations
@@ -12,6 +21,9 @@ from __future__ import annotations
 import numpy as np
 
 from appedit_viz.core.brdf import BRDFModel
+from appedit_viz.core.reduction import distinct_rows
+
+GROUPING_MAX_FRACTION = 0.5  # group rows only if at most this fraction is distinct
 
 
 def tangent_frames(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -36,6 +48,26 @@ def radiance(model: BRDFModel, params: np.ndarray, wi: np.ndarray, wo: np.ndarra
     rho = model.evaluate(params, wi[:, None, :], wo[:, None, :])[:, 0, :]
     cos_i = np.clip(wi[:, 2], 0.0, None)
     return (rho * (cos_i * intensity)[:, None]).astype(np.float32)
+
+
+def radiance_once(model: BRDFModel, params: np.ndarray, wi: np.ndarray, wo: np.ndarray,
+                  intensity: float = 1.0, directions: np.ndarray | None = None,
+                  ) -> tuple[np.ndarray, int]:
+    """``radiance`` evaluated once per distinct (parameters, wi, wo) row, and the
+    number of rows evaluated. ``directions``: a label per row with equal labels for
+    equal (wi, wo) (or None: group by the directions themselves)."""
+    params = np.ascontiguousarray(params, dtype=np.float64)
+    n = len(params)
+    if directions is None:
+        key = np.hstack([params, wi, wo])
+    else:
+        key = np.hstack([params, directions[:, None].astype(np.float64)])
+    groups = distinct_rows(key)
+    if groups.n_rows > GROUPING_MAX_FRACTION * n:
+        return radiance(model, params, wi, wo, intensity), n
+    first = groups.first
+    lin = radiance(model, params[first], wi[first], wo[first], intensity)
+    return lin[groups.row_of], groups.n_rows
 
 
 def srgb8(linear: np.ndarray, exposure: float = 1.0) -> np.ndarray:
@@ -72,11 +104,15 @@ class Shader:
         self._params: np.ndarray | None = None
         self._rgb: np.ndarray | None = None
         self.last_shaded = 0  # how many samples the last call re-shaded
+        self.last_evaluated = 0  # how many BRDF evaluations that took (distinct rows)
+        self._directions: np.ndarray | None = None  # label per equal (wi, wo), or None
+        self._directions_known = False
 
     def set_light(self, direction: np.ndarray) -> None:
         d = np.asarray(direction, dtype=np.float64)
         self._wi = to_local(self.frames, d / np.linalg.norm(d))
         self._rgb = None
+        self._directions_known = False
 
     def set_eye(self, eye: np.ndarray) -> None:
         """Per-sample view directions towards the camera position."""
@@ -84,6 +120,28 @@ class Shader:
         v /= np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-12)
         self._wo = to_local(self.frames, v)
         self._rgb = None
+        self._directions_known = False
+
+    def _direction_labels(self) -> np.ndarray | None:
+        """Equal labels for rows with equal (wi, wo); None if nearly all differ."""
+        if not self._directions_known:
+            groups = distinct_rows(np.hstack([self._wi, self._wo]))
+            few = groups.n_rows <= GROUPING_MAX_FRACTION * len(self._wi)
+            self._directions = groups.row_of if few else None
+            self._directions_known = True
+        return self._directions
+
+    def _shade(self, params: np.ndarray, rows: np.ndarray | None) -> np.ndarray:
+        """Linear colours of ``rows`` (all if None), once per distinct appearance."""
+        labels = self._direction_labels()
+        wi, wo = (self._wi, self._wo) if rows is None else (self._wi[rows], self._wo[rows])
+        p = params if rows is None else params[rows]
+        if labels is None:
+            self.last_evaluated = len(p)
+            return radiance(self.model, p, wi, wo, self.intensity)
+        lin, self.last_evaluated = radiance_once(
+            self.model, p, wi, wo, self.intensity, labels if rows is None else labels[rows])
+        return lin
 
     def colours(self, params: np.ndarray, candidates: np.ndarray | None = None,
                 columns: np.ndarray | None = None) -> np.ndarray:
@@ -109,13 +167,12 @@ class Shader:
             rows = self._changed_rows(params, candidates, columns)
         if rows.size > len(params) // 2:  # most rows: shade all, no fancy-index copies
             self._keep(params, None, columns)
-            self._rgb[:] = srgb8(radiance(self.model, params, self._wi, self._wo,
-                                          self.intensity), self.exposure)
+            self._rgb[:] = srgb8(self._shade(params, None), self.exposure)
         elif rows.size:
             self._keep(params, rows, columns)
-            lin = radiance(self.model, params[rows], self._wi[rows], self._wo[rows],
-                           self.intensity)
-            self._rgb[rows] = srgb8(lin, self.exposure)
+            self._rgb[rows] = srgb8(self._shade(params, rows), self.exposure)
+        else:
+            self.last_evaluated = 0
         self.last_shaded = int(rows.size)
         return self._rgb
 

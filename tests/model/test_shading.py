@@ -149,3 +149,37 @@ def test_edit_schema_offers_operations_only_where_they_act():
     schema = {g.group: [o.op for o in g.ops] for g in edit_schema(brdf_model("ward"))}
     assert schema["kd"][:2] == ["scale", "offset"]
     assert "glossiness" in schema["alpha"] and "glossiness" not in schema["kd"]
+
+
+def test_shader_evaluates_each_distinct_appearance_once_and_matches_per_row_shading():
+    """A texture on a plane under a distant eye: 4 appearances x 2 normals, 2000 texels."""
+    model = brdf_model("ward")
+    rng = np.random.default_rng(3)
+    looks = model.clamp(model.defaults * rng.lognormal(0, 0.3, (4, 7)))
+    n = 2000
+    params = looks[rng.integers(0, 4, n)]
+    tilted = np.array([0.0, 0.3, 1.0]) / np.linalg.norm([0.0, 0.3, 1.0])
+    normals = np.where(rng.random((n, 1)) < 0.5, [[0.0, 0.0, 1.0]], tilted)
+    shader = Shader(model, np.zeros((n, 3)), normals)  # one position: equal view directions
+    shader.set_light([0.2, 0.1, 1.0])
+    shader.set_eye([0.5, 0.5, 3.0])
+    rgb = shader.colours(params).copy()
+    assert shader.last_shaded == n and shader.last_evaluated == 8
+    frames = tangent_frames(normals)
+    light = np.array([0.2, 0.1, 1.0]) / np.linalg.norm([0.2, 0.1, 1.0])
+    eye = np.array([0.5, 0.5, 3.0]) / np.linalg.norm([0.5, 0.5, 3.0])
+    expected = srgb8(radiance(model, params, to_local(frames, light), to_local(frames, eye), 3.0))
+    np.testing.assert_array_equal(rgb, expected)
+    params[:300] = looks[0]  # an edit: only changed rows, each appearance once
+    shader.colours(params)
+    assert shader.last_evaluated <= 2 and shader.last_shaded <= 300
+
+
+def test_shader_skips_grouping_when_every_texel_has_its_own_view():
+    model = brdf_model("ward")
+    n = 500
+    shader = Shader(model, np.random.default_rng(0).random((n, 3)), np.tile([0, 0, 1.0], (n, 1)))
+    shader.set_light([0.2, 0.1, 1.0])
+    shader.set_eye([0.5, 0.5, 3.0])
+    shader.colours(np.tile(model.defaults, (n, 1)))
+    assert shader.last_evaluated == n
