@@ -48,6 +48,10 @@ def spectral_embedding(graph: AppearanceGraph, dims: int = 3, seed: int = 0,
     Coordinates are ``D^-1/2 v`` (the random-walk eigenvectors), each scaled to
     unit maximum magnitude so axes are comparable.
     """
+    node_of = getattr(graph, "node_of", None)
+    if node_of is not None:  # a SampleGraph: embed its nodes, every sample takes its node's
+        coords, vals = spectral_embedding(graph.nodes, dims, seed, tol, maxiter)
+        return coords[node_of], vals
     n = graph.n_samples
     if n <= dims + 1:
         raise ValueError(f"a spectral embedding in {dims}-D needs more than {dims + 1} samples")

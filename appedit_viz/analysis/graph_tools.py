@@ -80,7 +80,7 @@ def table1_stats(graph: AppearanceGraph, painted: np.ndarray) -> dict:
     }
 
 
-STAGES = ("features", "graph", "solver_setup", "solve", "edit")
+STAGES = ("distinct", "features", "reduction", "graph", "solver_setup", "solve", "edit")
 
 
 def stage_timings(propagator: Propagator) -> dict[str, float]:

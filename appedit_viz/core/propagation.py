@@ -41,6 +41,7 @@ from appedit_viz.core.reduction import (
     ReducedSystem,
     Reduction,
     ReductionSettings,
+    SampleGraph,
     build_reduced_system,
     check_memory,
     distinct_rows,
@@ -101,6 +102,7 @@ class Propagator:
         self._graphs: dict[tuple, tuple[AppearanceGraph, object]] = {}
         self._last: Influence | None = None
         self._multigrid: dict[tuple, LaplacianMultigrid] = {}
+        self._sample_graph: SampleGraph | None = None
         self.graph_capacity = 4  # graphs (with Laplacian and multigrid) kept, least recent out
 
     # -- stages ---------------------------------------------------------------
@@ -188,6 +190,16 @@ class Propagator:
             self.timings["graph"] = time.perf_counter() - t0
         self._graphs[key] = self._graphs.pop(key)  # most recently used last
         return self._graphs[key][0]
+
+    def sample_graph(self, progress: Progress | None = None):
+        """The graph indexed by samples (what views show): ``graph()`` itself when
+        not reduced, else a ``SampleGraph`` over it."""
+        graph = self.graph(progress)
+        if not self.reduced:
+            return graph
+        if self._sample_graph is None or self._sample_graph.nodes is not graph:
+            self._sample_graph = SampleGraph(graph, self.reduction())
+        return self._sample_graph
 
     def has_graph(self, settings: GraphSettings) -> bool:
         """Whether the graph of ``settings`` is cached (selecting it costs nothing)."""

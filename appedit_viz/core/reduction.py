@@ -75,11 +75,45 @@ def distinct_rows(params: np.ndarray) -> DistinctRows:
     group's first row: on a collision (never seen) the exact ``np.unique`` runs.
     """
     params = np.ascontiguousarray(params)
-    hashes = _row_hashes(params)
-    _, first, inverse = np.unique(hashes, return_index=True, return_inverse=True)
-    if not np.array_equal(params, params[first[inverse]]):
+    first, inverse = _group(row_hashes(params))
+    chunks = (slice(s, s + HASH_CHUNK) for s in range(0, len(params), HASH_CHUNK))
+    if not all(np.array_equal(params[c], params[first[inverse[c]]]) for c in chunks):
         _, first, inverse = np.unique(params, axis=0, return_index=True, return_inverse=True)
     return _first_occurrence_order(first, inverse.ravel())
+
+
+def _group(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(first index of each distinct key, group of every key), by one unstable sort."""
+    order = np.argsort(keys)
+    ordered = keys[order]
+    new = np.empty(len(keys), dtype=bool)
+    new[:1] = True
+    np.not_equal(ordered[1:], ordered[:-1], out=new[1:])
+    del ordered
+    group = np.empty(len(keys), dtype=np.int64)
+    group[order] = np.cumsum(new) - 1
+    first = np.minimum.reduceat(order, np.flatnonzero(new))
+    return first, group
+
+
+HASH_CHUNK = 1 << 20  # rows verified at a time
+HASH_MULTIPLIER = np.uint64(0x9E3779B97F4A7C15)  # odd: multiplication is a bijection mod 2^64
+
+
+def row_hashes(rows: np.ndarray) -> np.ndarray:
+    """A 64-bit hash of each row's bytes, one column of 8-byte words at a time
+    (xor, multiply, xor-shift: elementwise passes, no (N, words) temporary)."""
+    rows = np.ascontiguousarray(rows)
+    if rows.dtype.itemsize != 8 or rows.ndim != 2:
+        return _row_hashes(rows)
+    words = rows.view(np.uint64)
+    h = np.full(len(rows), 0x243F6A8885A308D3, dtype=np.uint64)
+    with np.errstate(over="ignore"):
+        for j in range(words.shape[1]):
+            h ^= words[:, j]
+            h *= HASH_MULTIPLIER
+            h ^= h >> np.uint64(29)
+    return h
 
 
 def _first_occurrence_order(first: np.ndarray, inverse: np.ndarray) -> DistinctRows:
@@ -159,13 +193,16 @@ def reduce_samples(
     if local:
         cells = _joint_cells(positions, times, alpha, max(tolerance, LOCAL_CELL_MIN))
         key = cluster.labels[rows.row_of] * np.int64(cells.max() + 1) + cells
-        _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
-        node_of = _first_occurrence_order(first, inverse.ravel()).row_of
+        node_of = _first_occurrence_order(*_group(key)).row_of
     else:
         node_of = cluster.labels[rows.row_of]
     m = int(node_of.max()) + 1
     counts = np.bincount(node_of, minlength=m).astype(np.float64)
-    vectors = _node_means(node_of, rows.row_of, row_vectors, counts)
+    if local:  # nodes split rows: average over samples
+        vectors = _node_means(node_of, rows.row_of, row_vectors, counts)
+    else:  # nodes are unions of rows: average over rows, weighted by their counts
+        vectors = _node_means(cluster.labels, np.arange(rows.n_rows), row_vectors, counts,
+                              rows.counts.astype(np.float64))
     node_pos = node_times = None
     if local:
         node_pos = np.stack([np.bincount(node_of, positions[:, d], m) for d in range(3)],
@@ -210,13 +247,15 @@ def _joint_cells(positions, times, alpha: float, side: float) -> np.ndarray:
     return cell
 
 
-def _node_means(node_of, row_of, row_vectors, counts) -> np.ndarray:
-    """Count-weighted mean feature vector of each node's members."""
+def _node_means(node_of, row_of, row_vectors, counts, weights=None) -> np.ndarray:
+    """Mean feature vector of each node's members: ``node_of[k]`` is the node of item
+    k, ``row_of[k]`` its distinct row, ``weights[k]`` how many samples it stands for."""
     m = len(counts)
     out = np.empty((m, row_vectors.shape[1]), dtype=np.float64)
     vec = np.asarray(row_vectors, dtype=np.float64)
     for d in range(vec.shape[1]):
-        out[:, d] = np.bincount(node_of, vec[row_of, d], m)
+        values = vec[row_of, d] if weights is None else vec[row_of, d] * weights
+        out[:, d] = np.bincount(node_of, values, m)
     return (out / counts[:, None]).astype(np.float32)
 
 
@@ -329,3 +368,61 @@ def build_reduced_system(graph: AppearanceGraph, reduction: Reduction,
     return ReducedSystem(laplacian=laplacian, paint=paint, node_rhs=node_rhs,
                          constraint_samples=samples, kept=kept, n_samples=m,
                          unconstrained_components=unconstrained, unconstrained_samples=left)
+
+
+# -- the graph as views see it ---------------------------------------------------------
+class SampleGraph:
+    """The node graph seen per sample, for views that index samples.
+
+    Components and degrees are each sample's node's; a sample's neighbours are
+    the first members of its node's neighbour nodes (with the node edge
+    weights); ``nodes`` and ``reduction`` give the graph the solve runs on.
+    """
+
+    def __init__(self, nodes: AppearanceGraph, reduction: Reduction):
+        self.nodes = nodes
+        self.reduction = reduction
+        self.settings = nodes.settings
+        self.stats = nodes.stats
+        self.n_components = nodes.n_components
+
+    @property
+    def n_samples(self) -> int:
+        return self.reduction.n_samples
+
+    @property
+    def node_of(self) -> np.ndarray:
+        return self.reduction.node_of
+
+    @cached_property
+    def components(self) -> np.ndarray:
+        return self.nodes.components[self.node_of]
+
+    @cached_property
+    def degree(self) -> np.ndarray:
+        return self.nodes.degree[self.node_of]
+
+    @cached_property
+    def first_member(self) -> np.ndarray:
+        """(M,) the first sample of every node."""
+        _, first = np.unique(self.node_of, return_index=True)
+        return first.astype(np.int64)
+
+    @property
+    def nnz_system(self) -> int:
+        return self.nodes.nnz_system
+
+    @property
+    def weights(self) -> sp.csr_matrix:
+        """The node graph's weights (M, M): per-sample weights are never formed."""
+        return self.nodes.weights
+
+    def hint(self) -> str:
+        return self.nodes.hint()
+
+    def laplacian(self) -> sp.csr_matrix:
+        return self.nodes.laplacian()
+
+    def neighbors_of(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        idx, w = self.nodes.neighbors_of(int(self.node_of[i]))
+        return self.first_member[idx], w

@@ -192,7 +192,8 @@ class Document:
         return self.dataset.with_params(self.edited_params().copy())
 
     def graph(self) -> AppearanceGraph:
-        return self.propagator.graph()
+        """The graph indexed by samples (a view of the node graph when reduced)."""
+        return self.propagator.sample_graph()
 
     # -- commands -----------------------------------------------------------------
     def execute(self, command: Command) -> None:

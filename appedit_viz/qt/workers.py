@@ -112,7 +112,8 @@ class PropagationController(QObject):
         hint = g.hint()
         self.busy.emit("", -1.0)
         self.status.emit(
-            f"graph ready: {g.n_samples} samples, {g.n_components} component(s), "
+            f"graph ready: {doc.n_samples} samples, {g.n_samples} node(s), "
+            f"{g.n_components} component(s), "
             f"features {t.get('features', 0):.2f} s, graph {t.get('graph', 0):.2f} s, "
             f"solver set-up {t.get('solver_setup', 0):.2f} s"
             + (f"; {hint}" if hint else "")

@@ -147,8 +147,14 @@ class GraphPanel(QWidget):
         painted = doc.labels() >= 0
         s = table1_stats(g, painted)
         cache = self.ctx.cache
+        red = doc.propagator.reduction_report()
+        reduction = ("one node per sample (reduction off)" if not red["enabled"] else
+                     f"distinct appearances: {red['distinct_appearances']}\n"
+                     f"nodes: {red['nodes']} (ratio {red['reduction_ratio']:.4g}, "
+                     f"tolerance {red['tolerance']:g})")
         self.stats.setText(
-            f"samples: {s['samples']}\nnnz(A): {s['nnz_A']}\ncomponents: {s['components']}\n"
+            f"samples: {s['samples']}\n{reduction}\n"
+            f"nnz(A): {s['nnz_A']}\ncomponents: {s['components']}\n"
             f"components without constraints: {s['unconstrained_components']}\n"
             f"degree: min {s['degree_min']}, mean {s['degree_mean']:.2f}, max {s['degree_max']}"
             f"\ncached graphs: {len(cache.entries)} (hits {cache.hits})")
