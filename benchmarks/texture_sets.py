@@ -38,10 +38,10 @@ SHARED = (REPO / ".." / "shared" / "data").resolve()
 TARGETS = {1: (10.0, 1.0), 2: (20.0, 2.0), 4: (60.0, 4.0)}  # K -> (s, GB), issue 15
 
 
-def resolve_set(name: str, work: Path) -> Path:
-    """A texture-map folder for ``name`` (``4k`` is made from the 2K wood)."""
+def resolve_set(name: str, made: Path) -> Path:
+    """A texture-map folder for ``name`` (``4k`` is made from the 2K wood, into ``made``)."""
     if name == "4k":
-        return make_4k(SHARED / "materialx_wood_2k", work / "wood_4k")
+        return make_4k(SHARED / "materialx_wood_2k", made / "wood_4k")
     path = Path(name)
     return path if path.is_dir() else SHARED / name
 
@@ -111,18 +111,20 @@ def measure(folder: Path, repeats: int, work: Path, extra: list[str]) -> dict:
             "runs": [round(r["seconds"], 2) for r in runs], "report": runs[-1]["report"]}
 
 
-def bench(names: list[str], repeats: int, plain_repeats: int, plain_max: int) -> str:
+def bench(names: list[str], repeats: int, plain_repeats: int, plain_max: int,
+          plain_sets: list[str] | None, made: Path) -> str:
     rows, plain_ref = [], None
     with tempfile.TemporaryDirectory(prefix="texture-bench-") as tmp:
         work = Path(tmp)
         for name in names:
-            folder = resolve_set(name, work)
+            folder = resolve_set(name, made)
             shape = grid_shape(folder)
             write_edits(shape, work / "edits.json")
             texels = shape[0] * shape[1]
             reduced = measure(folder, repeats, work, [])
             plain = None
-            if texels <= plain_max and plain_repeats > 0:
+            wanted = plain_sets is None or name in plain_sets
+            if texels <= plain_max and plain_repeats > 0 and wanted:
                 plain = measure(folder, plain_repeats, work, ["--per-sample"])
                 plain_ref = (plain, texels)
             rows.append((name, shape, texels, reduced, plain))
@@ -181,9 +183,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--plain-repeats", type=int, default=1)
     parser.add_argument("--plain-max", type=int, default=1_100_000,
                         help="largest texel count the plain pipeline is run on")
+    parser.add_argument("--plain-sets", nargs="*",
+                        help="run the plain pipeline on these sets only (default: all that fit)")
+    parser.add_argument("--made", default=str(Path(tempfile.gettempdir()) / "texture-bench-sets"),
+                        help="where generated sets (4k) are kept between runs")
     parser.add_argument("--out", help="also write the table here")
     args = parser.parse_args(argv)
-    text = bench(args.sets, args.repeats, args.plain_repeats, args.plain_max)
+    text = bench(args.sets, args.repeats, args.plain_repeats, args.plain_max, args.plain_sets,
+                 Path(args.made))
     print(text)
     if args.out:
         Path(args.out).write_text(text)
