@@ -102,7 +102,7 @@ class Propagator:
         self._graphs: dict[tuple, tuple[AppearanceGraph, object]] = {}
         self._last: Influence | None = None
         self._multigrid: dict[tuple, LaplacianMultigrid] = {}
-        self._sample_graph: SampleGraph | None = None
+        self._sample_graphs: dict[tuple, SampleGraph] = {}  # one per cached graph
         self.graph_capacity = 4  # graphs (with Laplacian and multigrid) kept, least recent out
 
     # -- stages ---------------------------------------------------------------
@@ -197,9 +197,13 @@ class Propagator:
         graph = self.graph(progress)
         if not self.reduced:
             return graph
-        if self._sample_graph is None or self._sample_graph.nodes is not graph:
-            self._sample_graph = SampleGraph(graph, self.reduction())
-        return self._sample_graph
+        key = self._key()
+        views = self._sample_graphs
+        if key not in views or views[key].nodes is not graph:
+            views[key] = SampleGraph(graph, self.reduction())
+        for old in [k for k in views if k not in self._graphs]:  # evicted graphs
+            del views[old]
+        return views[key]
 
     def has_graph(self, settings: GraphSettings) -> bool:
         """Whether the graph of ``settings`` is cached (selecting it costs nothing)."""

@@ -70,8 +70,12 @@ def test_inspection_signals_and_masks(propagator):
 
 def test_unconstrained_components_are_the_unpainted_material(exact_patches):
     from appedit_builtins.brdf.ward import WardModel
+    from appedit_viz.core.reduction import ReductionSettings
 
-    prop = Propagator(exact_patches, WardModel())
+    # Per sample, the copies of each exact material form components of their own
+    # (reduced, the two appearances are two neighbouring nodes of one component).
+    per_sample = PropagationSettings(reduction=ReductionSettings(enabled=False))
+    prop = Propagator(exact_patches, WardModel(), per_sample)
     g = prop.graph()
     labels = exact_patches.extras["labels"]
     assert g.n_components >= 2
@@ -121,7 +125,7 @@ def test_stage_timings_follow_the_pipeline(propagator, patches_small):
     cons = [Constraint("a", np.arange(10))]
     propagator.influence(cons)
     t = stage_timings(propagator)
-    assert list(t)[:2] == ["features", "graph"] and "solve" in t
+    assert list(t)[:4] == ["distinct", "features", "reduction", "graph"] and "solve" in t
     assert all(v >= 0 for v in t.values())
 
 

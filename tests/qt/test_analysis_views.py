@@ -7,6 +7,7 @@ installs the analysis docks on it, as the application will.
 from __future__ import annotations
 
 import json
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -264,8 +265,9 @@ def test_clicking_a_sample_highlights_exactly_its_graph_neighbours(qtbot, analys
     qtbot.mouseClick(emb.canvas, Qt.MouseButton.LeftButton,
                      pos=QPoint(int(target[0]), int(target[1])))
     expect = nearest_point(screen, target, 8.0)
-    g = doc.graph()
-    row = g.weights.getrow(expect)
+    g = doc.graph()  # per sample (a view of the node graph when reduced)
+    idx, weights = g.neighbors_of(expect)
+    row = SimpleNamespace(indices=idx, data=weights)
     assert ctx.inspection.sample == expect
     assert set(ctx.inspection.current.indices) == set(row.indices)
     # the inspection table lists them with their edge weights
