@@ -172,3 +172,18 @@ def test_a_set_too_large_for_memory_says_how_much_it_needs():
     with pytest.raises(InputError, match=r"16777216 samples need about [0-9.]+ GB"):
         check_memory(16_777_216, 8, available=2**30)
     check_memory(1000, 8, available=2**30)
+
+
+def test_cli_reports_the_reduction_and_refuses_a_bad_tolerance(tmp_path, capsys):
+    from appedit_viz.cli import main
+    from appedit_viz.core.interchange import write_npz
+
+    ds, _ = _copied(make_patches(size=24, seed=9), np.full(576, 3))
+    path = tmp_path / "copies.npz"
+    write_npz(path, ds)
+    assert main(["-q", "graph", str(path), "--tolerance", "0"]) == 0
+    out = capsys.readouterr().out
+    assert "1728 samples, 576 distinct appearances, 576 nodes (ratio 0.3333, tolerance 0)" in out
+    assert main(["-q", "info", str(path), "--tolerance", "0.5"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "tolerance must be in [0, 0.05], got 0.5" in err[0]
