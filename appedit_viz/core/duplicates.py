@@ -12,7 +12,9 @@ a large enough alpha (Eq. 5) joins copies by position.
 Joining each group of copies by a tree and the groups member to member was
 tried and left out: the copies' influences then differed by up to 0.24 on a
 quantised test curve, because the copies followed their own chains across the
-groups. Solving once per distinct appearance is the sound way (not built yet).
+groups. Solving once per distinct appearance is the sound way: that is the
+appearance reduction (core/reduction.py), the default pipeline; this check
+now only speaks for the per-sample pipeline (``--per-sample``).
 """
 
 from __future__ import annotations
