@@ -105,7 +105,9 @@ def run_once(folder: Path, edits: Path, work: Path, extra: list[str]) -> dict:
 
 def measure(folder: Path, repeats: int, work: Path, extra: list[str]) -> dict:
     runs = [run_once(folder, work / "edits.json", work, extra) for _ in range(repeats)]
+    core = [sum(r["report"]["timings"].values()) for r in runs]
     return {"seconds": statistics.median(r["seconds"] for r in runs),
+            "core": statistics.median(core),
             "peak": statistics.median(r["peak"] for r in runs),
             "cpu": statistics.median(r["cpu"] for r in runs),
             "runs": [round(r["seconds"], 2) for r in runs], "report": runs[-1]["report"]}
@@ -138,12 +140,14 @@ def table(rows, plain_ref, repeats: int, plain_repeats: int) -> str:
         f"Medians of {repeats} run(s) (reduced) and {plain_repeats} (plain), file to file, "
         "one child process per run; peak = the child's maximum resident set; cpu = the "
         "child's user + system seconds (on a shared, overloaded machine the wall time "
-        "mostly measures the wait for a core).",
+        "mostly measures the wait for a core); core = the report's stage timings (distinct "
+        "rows to edit), the rest is reading and writing the maps and starting Python.",
         "",
-        "| set | texels | distinct | nodes | nodes/texels | reduced wall s | reduced cpu s "
+        "| set | texels | distinct | nodes | nodes/texels | reduced wall s | of it core s "
+        "| reduced cpu s "
         "| reduced peak GB | target s / GB | plain wall s | plain cpu s | plain peak GB "
         "| wall reduced/plain | cpu reduced/plain |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     notes = []
     for name, shape, texels, red, plain in rows:
@@ -166,7 +170,8 @@ def table(rows, plain_ref, repeats: int, plain_repeats: int) -> str:
             plain_cells = "not run | - | - | - | -"
         lines.append(
             f"| {name} | {texels:,} | {r['distinct_appearances']:,} | {r['nodes']:,} | "
-            f"{r['reduction_ratio']:.4f} | {red['seconds']:.1f} | {red['cpu']:.1f} | "
+            f"{r['reduction_ratio']:.4f} | {red['seconds']:.1f} | {red['core']:.1f} | "
+            f"{red['cpu']:.1f} | "
             f"{red['peak'] / 2**30:.2f} | "
             f"{target} | {plain_cells} |")
     if notes:
