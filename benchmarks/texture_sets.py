@@ -132,10 +132,10 @@ def bench(names: list[str], repeats: int, plain_repeats: int, plain_max: int,
             rows.append((name, shape, texels, reduced, plain))
             print(f"{name}: reduced {reduced['runs']} s"
                   + (f", plain {plain['runs']} s" if plain else ""), file=sys.stderr)
-    return table(rows, plain_ref, repeats, plain_repeats)
+    return table(rows, plain_ref, repeats, plain_repeats, plain_max)
 
 
-def table(rows, plain_ref, repeats: int, plain_repeats: int) -> str:
+def table(rows, plain_ref, repeats: int, plain_repeats: int, plain_max: int) -> str:
     lines = [
         f"Medians of {repeats} run(s) (reduced) and {plain_repeats} (plain), file to file, "
         "one child process per run; peak = the child's maximum resident set; cpu = the "
@@ -165,7 +165,7 @@ def table(rows, plain_ref, repeats: int, plain_repeats: int) -> str:
                            f"~{p['peak'] / 2**30 * f:.1f}* | "
                            f"{red['seconds'] / (p['seconds'] * f):.3f}* | "
                            f"{red['cpu'] / (p['cpu'] * f):.3f}*")
-            notes.append(name)
+            notes.append((name, texels > plain_max))
         else:
             plain_cells = "not run | - | - | - | -"
         lines.append(
@@ -174,10 +174,17 @@ def table(rows, plain_ref, repeats: int, plain_repeats: int) -> str:
             f"{red['cpu']:.1f} | "
             f"{red['peak'] / 2**30:.2f} | "
             f"{target} | {plain_cells} |")
-    if notes:
-        lines += ["", f"* {', '.join(notes)}: the plain pipeline does not fit in memory at this "
-                  "size; its time is the largest plain run of this benchmark scaled per texel "
-                  "(an underestimate: its graph and solve grow faster than linearly)."]
+    big = [n for n, too_big in notes if too_big]
+    skipped = [n for n, too_big in notes if not too_big]
+    scaled = ("its figures are the last plain run of this benchmark scaled per texel (an "
+              "underestimate: its graph and solve grow faster than linearly).")
+    if big:
+        lines += ["", f"* {', '.join(big)}: above ``--plain-max`` the plain pipeline is not "
+                  f"run (it needs about 2.2 GB per million texels, and its 1K run already "
+                  f"takes minutes here); " + scaled]
+    if skipped:
+        lines += ["", f"* {', '.join(skipped)}: the plain pipeline was not run (``--plain-sets``, "
+                  f"to keep the run short); " + scaled]
     return "\n".join(lines) + "\n"
 
 
