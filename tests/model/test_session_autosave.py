@@ -75,7 +75,7 @@ def test_session_keeps_graph_settings(tmp_path, material):
     path = tmp_path / "g.json"
     save_session(path, doc)
     again, _ = load_session(path)
-    assert again.propagator.settings.graph == doc.propagator.settings.graph
+    assert again.graph_settings == doc.graph_settings
 
 
 def test_version_0_session_is_migrated(tmp_path, material):
@@ -88,6 +88,27 @@ def test_version_0_session_is_migrated(tmp_path, material):
     assert doc.constraints[0].name == "red"
     assert doc.constraints[0].samples.tolist() == [1, 2, 3]
     assert doc.constraints[0].edits == {"kd": {"scale": 0.5}}
+
+
+@pytest.mark.parametrize("old, current", [("amg", "multigrid"), ("cg", "jacobi")])
+def test_a_session_with_an_old_solver_name_loads_with_the_current_name(
+        tmp_path, material, old, current):
+    """Sessions written before the solver names were settled keep "amg" or "cg" in the
+    analysis tools' state; they load, and the names read as today's solvers."""
+    from appedit_viz.analysis.params import AnalysisParams
+
+    path = tmp_path / "old.json"
+    path.write_text(json.dumps({
+        "format": "appedit-viz-session", "version": 1, "dataset": material.name,
+        "constraints": [{"name": "red", "samples": [1, 2, 3], "edits": {}}],
+        "view": {"analysis": {"graph": {"alpha": 0.0, "neighbors": 10,
+                                        "transfer": "gaussian", "solver": old}}},
+    }))
+    doc, view = load_session(path)
+    assert doc.constraints[0].samples.tolist() == [1, 2, 3]
+    assert AnalysisParams.from_json(view["analysis"]).graph.solver == current
+    with pytest.raises(ValueError, match="^unknown solver 'gauss' \\(choose multigrid"):
+        AnalysisParams.from_json({"graph": {"solver": "gauss"}})
 
 
 @pytest.mark.parametrize("content, problem", [
@@ -236,7 +257,7 @@ def test_the_good_session_and_defaults_load(tmp_path, material):
     assert [c.name for c in doc.constraints] == ["red", "keep"]
     assert [c.samples.tolist() for c in doc.constraints] == [[1, 2, 3], [10, 11]]
     assert doc.constraints[1].colour == (0.0, 0.5, 1.0) and doc.active == 1
-    assert doc.light_intensity == 2.5 and doc.propagator.settings.graph.neighbors == 8
+    assert doc.light_intensity == 2.5 and doc.graph_settings.neighbors == 8
     minimal = {"format": "appedit-viz-session", "version": 1, "dataset": str(material),
                "active": -1, "constraints": [{"samples": [4]}, {"samples": []}]}
     path.write_text(json.dumps(minimal))

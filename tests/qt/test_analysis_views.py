@@ -171,7 +171,7 @@ def test_lasso_selects_samples_that_light_up_and_become_a_propagating_constraint
     # the selection lights up in the model view: white points over the selected texels
     after = grab(win)
     view = win.view
-    disp = view._projection()[:, :2]
+    disp = view.display_positions()
     sel = np.flatnonzero(doc.selection.mask)[:40]
     lit = np.array([pixel(win, after, disp[i], r=1) for i in sel])
     dark = np.array([pixel(win, before, disp[i], r=1) for i in sel])
@@ -184,9 +184,15 @@ def test_lasso_selects_samples_that_light_up_and_become_a_propagating_constraint
     lower = paint_pts & ~upper
     drag(qtbot, canvas, lasso_around(screen, lower, pad=0.4), Qt.KeyboardModifier.ShiftModifier)
     assert (doc.selection.mask == paint_pts).mean() > 0.999
-    drag(qtbot, canvas, lasso_around(screen, lower, pad=0.4),
-         Qt.KeyboardModifier.ControlModifier)
-    np.testing.assert_array_equal(doc.selection.mask, expect)
+    joined = doc.selection.mask.copy()
+    removed = points_in_polygon(screen, drag(qtbot, canvas, lasso_around(screen, lower, pad=0.4),
+                                             Qt.KeyboardModifier.ControlModifier))
+    # Ctrl removes what the lasso encloses; its box around the lower half may also enclose
+    # a few points of the upper half next to the median line
+    np.testing.assert_array_equal(doc.selection.mask, joined & ~removed)
+    assert not (doc.selection.mask & ~expect).any()
+    assert doc.selection.mask.sum() > 0.95 * expect.sum()
+    expect = doc.selection.mask.copy()
     # selection -> new constraint, then propagation reaches the unselected paint
     solved = win.controller.solve_count
     qtbot.mouseClick(emb.to_new, Qt.MouseButton.LeftButton)
@@ -202,12 +208,12 @@ def test_lasso_selects_samples_that_light_up_and_become_a_propagating_constraint
     doc.selection.update(np.flatnonzero(lower), "replace")
     steps = len(doc.undo)
     qtbot.mouseClick(emb.to_active, Qt.MouseButton.LeftButton)
-    assert c.count == paint_pts.sum() - (paint_pts & keep.mask).sum()
+    assert c.count == ((expect | lower) & ~keep.mask).sum()
     assert len(doc.undo) == steps + 1
 
 
 def test_embedding_scatter_is_fast_at_250k_points(qtbot):
-    from appedit_viz.qt.analysis.embedding_view import ScatterCanvas
+    from appedit_viz.qt.analysis.embedding_view import BACKGROUND, ScatterCanvas
 
     canvas = ScatterCanvas()
     qtbot.addWidget(canvas)
@@ -218,12 +224,13 @@ def test_embedding_scatter_is_fast_at_250k_points(qtbot):
     colours = rng.integers(0, 255, (n, 3), dtype=np.uint8)
     canvas.set_data(coords, colours, np.zeros(n, bool))
     canvas.set_highlights({"selection": np.arange(0, n, 10)})
-    assert canvas.last_render_seconds < 1.0  # measured 0.12-0.22 s on 2 loaded cores
+    assert canvas.last_render_seconds < 1.0  # interactive, with room for a loaded machine
     # every point lands where the projection says
     i = 12345
     x, y = np.rint(canvas.screen[i]).astype(int)
     if 0 <= x < 800 and 0 <= y < 500:
-        assert canvas._buffer[y, x].tolist() != [36, 39, 43]
+        shown = canvas.grab().toImage().pixelColor(x, y)
+        assert [shown.red(), shown.green(), shown.blue()] != BACKGROUND.tolist()
 
 
 def test_spectral_and_3d_embedding_with_rotation(qtbot, analysis):
@@ -232,8 +239,8 @@ def test_spectral_and_3d_embedding_with_rotation(qtbot, analysis):
     win, docks = analysis
     emb, doc = docks["embeddingDock"].widget(), win.doc
     emb.method.setCurrentText("spectral")
-    qtbot.waitUntil(lambda: bool(emb._spectral) and emb.canvas.coords.shape[0] == doc.n_samples,
-                    timeout=SOLVE_TIMEOUT)
+    qtbot.waitUntil(lambda: emb.spectral_seconds > 0
+                    and emb.canvas.coords.shape[0] == doc.n_samples, timeout=SOLVE_TIMEOUT)
     ref = normalise_coordinates(spectral_embedding(doc.graph(), dims=2)[0])
     np.testing.assert_allclose(np.abs(emb.canvas.coords), np.abs(ref), atol=1e-3)
     # two components (the two materials): the first axis is constant on each, and differs
@@ -285,7 +292,7 @@ def test_clicking_a_sample_highlights_exactly_its_graph_neighbours(qtbot, analys
     np.testing.assert_array_equal(np.sort(inf_overlay.shown["neighbours"]), np.sort(row.indices))
     # Ctrl+click in the model view probes the texel under the cursor
     view = win.view
-    disp = view._projection()[:, :2]
+    disp = view.display_positions()
     k = int(np.flatnonzero(doc.dataset.extras["labels"] == 0)[300])
     qtbot.mouseClick(widget_of(win), Qt.MouseButton.LeftButton,
                      Qt.KeyboardModifier.ControlModifier, to_qt(win, disp[k]))
@@ -342,7 +349,7 @@ def test_alpha_slider_rebuilds_the_graph_and_confines_the_edit(qtbot, tmp_path):
         panel.alpha.setFocus()
         for _ in range(3):
             qtbot.keyClick(panel.alpha, Qt.Key.Key_PageUp)  # page step 10 = alpha 0.1
-        qtbot.waitUntil(lambda: doc.propagator.settings.graph.alpha == pytest.approx(0.3),
+        qtbot.waitUntil(lambda: doc.graph_settings.alpha == pytest.approx(0.3),
                         timeout=5000)
         wait_solved(qtbot, win, solved)
         assert doc.graph() is not graph0 and panel.last_switch_cached is False
@@ -356,10 +363,16 @@ def test_alpha_slider_rebuilds_the_graph_and_confines_the_edit(qtbot, tmp_path):
         solved = win.controller.solve_count
         for _ in range(3):
             qtbot.keyClick(panel.alpha, Qt.Key.Key_PageDown)
-        qtbot.waitUntil(lambda: doc.propagator.settings.graph.alpha == 0.0, timeout=5000)
+        qtbot.waitUntil(lambda: doc.graph_settings.alpha == 0.0, timeout=5000)
         wait_solved(qtbot, win, solved)
         assert panel.last_switch_cached is True and doc.graph() is graph0
         np.testing.assert_allclose(doc.influence_of(c.cid), u0, atol=1e-4)
+        # a graph switch is an undo step: the panel follows and the cached graph serves
+        solved = win.controller.solve_count
+        doc.do_undo()
+        assert doc.graph_settings.alpha == pytest.approx(0.3) and panel.alpha.value() == 30
+        wait_solved(qtbot, win, solved)
+        np.testing.assert_allclose(doc.influence_of(c.cid), u3, atol=1e-4)
     finally:
         close_window(win)
 
@@ -378,7 +391,7 @@ def test_influence_view_shows_the_values_the_core_computed(qtbot, analysis, patc
     from appedit_builtins.brdf.ward import WardModel
 
     core = Propagator(patches, WardModel(), PropagationSettings(
-        graph=doc.propagator.settings.graph, solver="direct"))
+        graph=doc.graph_settings, solver="direct"))
     ref = core.influence([Constraint("r", paint_s), Constraint("b", bg_s)]).values
     iv = docks["influenceDock"].widget()
     np.testing.assert_allclose(iv.values, ref[0], atol=1e-5)
@@ -439,7 +452,7 @@ def test_time_slider_changes_the_frame_of_every_view(qtbot, tmp_path):
         iv, emb = docks["influenceDock"].widget(), docks["embeddingDock"].widget()
         assert ts.isEnabled() and ts.slider.maximum() == 2
         view = win.view
-        disp = view._projection()[:, :2]
+        disp = view.display_positions()
         n = ds.n_samples // 3
         lab0, lab1 = ds.extras["labels"][:n], ds.extras["labels"][n: 2 * n]
         changes = disp[np.flatnonzero((lab0 == 1) & (lab1 == 0))[5]]  # paint, then background
@@ -493,7 +506,7 @@ def test_every_layout_loads_and_shows_its_docks(qtbot, analysis, tmp_path):
     for name in names:
         by_name[f"layout-{name}"].trigger()
         qtbot.wait(20)
-        data = json.loads((layouts.LAYOUT_DIR / f"{name}.json").read_text())
+        data = json.loads(layouts.layout_path(name).read_text())
         current = layouts.docks_of(win)
         for dock_name, spec in data["docks"].items():
             assert current[dock_name].isVisible() == spec["visible"], (name, dock_name)
