@@ -7,6 +7,12 @@ With the ``multigrid`` solver it also keeps, per graph, a ``LaplacianMultigrid``
 (RCM ordering, aggregation, coarse Laplacians), so a stroke pays only for its
 own solve; ``prepare()`` builds all of it ahead of the first stroke. The CLI
 runs it once; the GUI keeps one per open document.
+
+By default (``PropagationSettings.reduction``) the graph, the system and the
+solve run on appearance nodes (core/reduction.py): distinct parameter rows,
+merged within a feature tolerance (and split by space-time cells when
+alpha > 0), each carrying its member count; influences are scattered back to
+every sample. ``ReductionSettings(enabled=False)`` is the per-sample pipeline.
 """
 
 from __future__ import annotations
@@ -30,6 +36,17 @@ from appedit_viz.core.features import (
 )
 from appedit_viz.core.graph import AppearanceGraph, GraphSettings, build_graph
 from appedit_viz.core.progress import Progress, as_progress
+from appedit_viz.core.reduction import (
+    DistinctRows,
+    ReducedSystem,
+    Reduction,
+    ReductionSettings,
+    SampleGraph,
+    build_reduced_system,
+    check_memory,
+    distinct_rows,
+    reduce_samples,
+)
 from appedit_viz.core.solvers import (
     DEFAULT_SOLVER,
     DEFAULT_TOL,
@@ -56,6 +73,7 @@ class PropagationSettings:
     n_components: int = DEFAULT_COMPONENTS
     feature_seed: int = DEFAULT_SEED
     feature_transform: str = DEFAULT_TRANSFORM  # see core/features.py
+    reduction: ReductionSettings = field(default_factory=ReductionSettings)
 
     def __post_init__(self) -> None:
         self.solver = solver_name(self.solver)
@@ -67,8 +85,9 @@ class Influence:
 
     values: np.ndarray  # (C, N) float64, 0 in unconstrained components
     names: list[str]
-    system: InfluenceSystem
+    system: InfluenceSystem | ReducedSystem
     result: SolveResult
+    node_values: np.ndarray | None = None  # (C, M) on the graph's nodes, when reduced
 
 
 @dataclass
@@ -80,7 +99,7 @@ class _LastSolve:
     """
 
     influence: Influence
-    graph: GraphSettings
+    graph: tuple  # the Propagator's graph key (graph and reduction settings)
     ordered: LabelledSolution | None = None
 
 
@@ -96,13 +115,66 @@ class Propagator:
         self.settings = settings or PropagationSettings()
         self.timings: dict[str, float] = {}
         self._features: Features | None = None
-        self._graphs: dict[GraphSettings, tuple[AppearanceGraph, object]] = {}
+        self._rows: DistinctRows | None = None
+        self._row_features: Features | None = None
+        self._reductions: dict[tuple[float, float], Reduction] = {}
+        self._graphs: dict[tuple, tuple[AppearanceGraph, object]] = {}
         self._last: _LastSolve | None = None  # the one warm-start cache
-        self._multigrid: dict[GraphSettings, LaplacianMultigrid] = {}
+        self._multigrid: dict[tuple, LaplacianMultigrid] = {}
+        self._sample_graphs: dict[tuple, SampleGraph] = {}  # one per cached graph
         self.graph_capacity = 4  # graphs (with Laplacian and multigrid) kept, least recent out
 
     # -- stages ---------------------------------------------------------------
+    @property
+    def reduced(self) -> bool:
+        """Whether the graph's nodes are appearances (True) or samples."""
+        return self.settings.reduction.enabled
+
+    def distinct(self, progress: Progress | None = None) -> DistinctRows:
+        """The dataset's distinct parameter rows (checks the memory first)."""
+        if self._rows is None:
+            check_memory(self.dataset.n_samples, self.dataset.n_params)
+            as_progress(progress).report("features", 0.0, "finding distinct appearances")
+            t0 = time.perf_counter()
+            self._rows = distinct_rows(self.dataset.params)
+            self.timings["distinct"] = time.perf_counter() - t0
+        return self._rows
+
+    def row_features(self, progress: Progress | None = None) -> Features:
+        """Features of the distinct parameter rows (``distinct().first`` order)."""
+        if self._row_features is None:
+            rows = self.distinct(progress)
+            t0 = time.perf_counter()
+            s = self.settings
+            self._row_features = compute_features(
+                self.model, self.dataset.params[rows.first], s.n_directions, s.n_components,
+                s.feature_seed, progress=progress, transform=s.feature_transform,
+            )
+            self.timings["features"] = time.perf_counter() - t0
+        return self._row_features
+
+    def reduction(self, progress: Progress | None = None) -> Reduction:
+        """Samples grouped into the graph's nodes for the current settings."""
+        tol = self.settings.reduction.tolerance
+        alpha = self.settings.graph.alpha
+        key = (tol, alpha)
+        if key not in self._reductions:
+            feats = self.row_features(progress)
+            t0 = time.perf_counter()
+            self._reductions[key] = reduce_samples(
+                self.distinct(), feats.vectors, tol, self.dataset.positions,
+                self.dataset.sample_times(), alpha)
+            self.timings["reduction"] = time.perf_counter() - t0
+        return self._reductions[key]
+
     def features(self, progress: Progress | None = None) -> Features:
+        """Features of every sample (reduced: copied from each sample's distinct row)."""
+        if self._features is None and self.reduced:
+            feats = self.row_features(progress)
+            self._features = Features(
+                vectors=feats.vectors[self.distinct().row_of], mean=feats.mean,
+                basis=feats.basis, scale=feats.scale, explained=feats.explained,
+                n_directions=feats.n_directions, seed=feats.seed, transform=feats.transform)
         if self._features is None:
             t0 = time.perf_counter()
             s = self.settings
@@ -113,27 +185,52 @@ class Propagator:
             self.timings["features"] = time.perf_counter() - t0
         return self._features
 
+    def _key(self, settings: GraphSettings | None = None) -> tuple:
+        return (settings or self.settings.graph, self.settings.reduction)
+
     def graph(self, progress: Progress | None = None) -> AppearanceGraph:
-        key = self.settings.graph
+        """The graph the solve runs on: over nodes when reduced, else over samples."""
+        key = self._key()
         if key not in self._graphs:
-            feats = self.features(progress).vectors
-            t0 = time.perf_counter()
-            g = build_graph(
-                feats, key, self.dataset.positions, self.dataset.sample_times(), progress
-            )
+            gs = self.settings.graph
+            if self.reduced:
+                red = self.reduction(progress)
+                t0 = time.perf_counter()
+                g = red.weight_graph(build_graph(red.vectors, gs, red.positions, red.times,
+                                                 progress))
+            else:
+                feats = self.features(progress).vectors
+                t0 = time.perf_counter()
+                g = build_graph(
+                    feats, gs, self.dataset.positions, self.dataset.sample_times(), progress
+                )
             self._graphs[key] = (g, g.laplacian())
             self._evict()
             self.timings["graph"] = time.perf_counter() - t0
         self._graphs[key] = self._graphs.pop(key)  # most recently used last
         return self._graphs[key][0]
 
+    def sample_graph(self, progress: Progress | None = None):
+        """The graph indexed by samples (what views show): ``graph()`` itself when
+        not reduced, else a ``SampleGraph`` over it."""
+        graph = self.graph(progress)
+        if not self.reduced:
+            return graph
+        key = self._key()
+        views = self._sample_graphs
+        if key not in views or views[key].nodes is not graph:
+            views[key] = SampleGraph(graph, self.reduction())
+        for old in [k for k in views if k not in self._graphs]:  # evicted graphs
+            del views[old]
+        return views[key]
+
     def has_graph(self, settings: GraphSettings) -> bool:
         """Whether the graph of ``settings`` is cached (selecting it costs nothing)."""
-        return settings in self._graphs
+        return self._key(settings) in self._graphs
 
     def cached_graphs(self) -> list[GraphSettings]:
         """Settings of the cached graphs, least recently used first."""
-        return list(self._graphs)
+        return [k[0] for k in self._graphs if k[1] == self.settings.reduction]
 
     def _evict(self) -> None:
         while len(self._graphs) > max(1, self.graph_capacity):
@@ -145,7 +242,7 @@ class Propagator:
 
     def multigrid(self, progress: Progress | None = None) -> LaplacianMultigrid:
         """The per-graph part of the ``multigrid`` solve, built once and kept."""
-        key = self.settings.graph
+        key = self._key()
         if key not in self._multigrid:
             self.graph(progress)
             t0 = time.perf_counter()
@@ -182,8 +279,16 @@ class Propagator:
         graph = self.graph(prog)
         if self.settings.solver == "multigrid":
             self.multigrid(prog)  # per graph; timed as solver_setup, never as solve
-        lap = self._graphs[self.settings.graph][1]
-        system = build_system(graph, [c.samples for c in constraints], lap)
+        lap = self._graphs[self._key()][1]
+        samples = [c.samples for c in constraints]
+        red = self.reduction() if self.reduced else None
+        system = (build_system(graph, samples, lap) if red is None
+                  else build_reduced_system(graph, red, samples, lap))
+        if red is not None and preview_values is not None:
+            sink = preview_values
+
+            def preview_values(it: int, node_values: np.ndarray) -> None:
+                sink(it, red.scatter(node_values))
         prog.report("solve", 0.0, f"solving {len(constraints)} influence function(s)")
         t0 = time.perf_counter()
         s = self.settings
@@ -200,10 +305,12 @@ class Propagator:
             values = system.scatter(result.solution)
         seconds = time.perf_counter() - t0
         np.clip(values, 0.0, 1.0, out=values)  # exact solution lies in [0, 1]
-        inf = Influence(values, [c.name for c in constraints], system, result)
+        names = [c.name for c in constraints]
+        inf = (Influence(values, names, system, result) if red is None
+               else Influence(red.scatter(values), names, system, result, values))
         prog.check()  # a solve cancelled at the last moment changes nothing
         self.timings["solve"] = seconds
-        self._last = _LastSolve(inf, s.graph, ordered)
+        self._last = _LastSolve(inf, self._key(), ordered)
         prog.report("solve", 1.0, "solved")
         return inf
 
@@ -224,16 +331,20 @@ class Propagator:
         paint = np.zeros(n)
         rhs = np.zeros((n, n_c))
         position = mg.from_order_index()
-        for c, con in enumerate(constraints):
-            rows_c = position[con.samples]
-            paint[rows_c] = 1.0
-            rhs[rows_c, c] = 1.0
+        if isinstance(system, ReducedSystem):
+            paint[position] = system.paint
+            rhs[position] = system.node_rhs
+        else:
+            for c, con in enumerate(constraints):
+                rows_c = position[con.samples]
+                paint[rows_c] = 1.0
+                rhs[rows_c, c] = 1.0
         kept_index = None if len(system.kept) == n else system.kept
         on_iteration = _ordered_previews(mg, kept_index, preview, preview_values,
                                          preview_interval)
         s = self.settings
         last = self._last
-        start = (last.ordered if warm_start and last is not None and last.graph == s.graph
+        start = (last.ordered if warm_start and last is not None and last.graph == self._key()
                  else None)
         result, solved = mg.solve_labelled(paint, rhs, [c.name for c in constraints], start,
                                            s.tol, s.maxiter, on_iteration, prog, ordered=True)
@@ -244,12 +355,14 @@ class Propagator:
     def _warm_start(self, system: InfluenceSystem, constraints) -> np.ndarray | None:
         """Previous influences of constraints with the same name, where shapes allow."""
         last = self.last_influence()
-        if last is None or last.values.shape[1] != system.n_samples:
+        values = None if last is None else (
+            last.values if last.node_values is None else last.node_values)
+        if values is None or values.shape[1] != system.n_samples:
             return None
         x0 = np.zeros_like(system.rhs)
         for c, con in enumerate(constraints):
             if con.name in last.names:
-                x0[:, c] = last.values[last.names.index(con.name), system.kept]
+                x0[:, c] = values[last.names.index(con.name), system.kept]
         return x0
 
     def apply(self, constraints: Sequence[Constraint], influence: Influence,
@@ -282,6 +395,7 @@ class Propagator:
         system, result = influence.system, influence.result
         return {
             "samples": self.dataset.n_samples,
+            "reduction": self.reduction_report(),
             "model": self.model.name,
             "nnz_A": graph.nnz_system,
             "components": graph.n_components,
@@ -296,11 +410,13 @@ class Propagator:
             "solver": self.settings.solver,
             "tol": self.settings.tol,
             "timings": {k: round(v, 6) for k, v in self.timings.items()
-                        if k in ("features", "graph", "solver_setup", "solve", "edit")},
+                        if k in ("distinct", "features", "reduction", "graph", "solver_setup",
+                                 "solve", "edit")},
             "constraints": [
                 {
                     "name": name,
                     "samples": len(system.constraint_samples[c]),
+                    "nodes": int(np.count_nonzero(system.rhs[:, c])),
                     "iterations": int(result.iterations[c]),
                     "relative_residual": float(result.residuals[c]),
                 }
@@ -308,6 +424,15 @@ class Propagator:
             ],
             "converged": result.converged,
         }
+
+
+    def reduction_report(self) -> dict:
+        """Samples, distinct appearances, nodes, ratio and tolerance of the graph."""
+        n = self.dataset.n_samples
+        if not self.reduced:
+            return {"samples": n, "distinct_appearances": None, "nodes": n,
+                    "reduction_ratio": 1.0, "tolerance": None, "enabled": False}
+        return {**self.reduction().stats(), "enabled": True}
 
 
 def _preview_callback(on_kept, on_all, inner, sink, interval: float):
