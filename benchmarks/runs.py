@@ -23,6 +23,7 @@ from appedit_viz.core.errors import InputError
 from appedit_viz.core.graph import GraphSettings, graph_from_neighbors
 from appedit_viz.core.knn import nearest_neighbors, recall
 from appedit_viz.core.propagation import PropagationSettings, Propagator
+from appedit_viz.core.reduction import ReductionSettings
 from appedit_viz.core.solvers import LaplacianMultigrid, solve
 from appedit_viz.core.system import build_system
 from benchmarks import baseline
@@ -86,10 +87,16 @@ def _timed_influence(s: Samples, key: str, prop: Propagator, cons, ref, warm: bo
     return inf
 
 
+# Table 1 compares per-sample pipelines: the paper's has no appearance reduction, and the
+# figures below index the graph by sample (benchmarks/texture_sets.py measures the reduction).
+PER_SAMPLE = ReductionSettings(enabled=False)
+
+
 def run_ours(s: Samples, case: Case, strokes, refs: Refs | None, info: dict):
     """Table 1 stages and the interactive loop, through the Propagator the app uses."""
     ds, model = case.dataset, case.model
-    prop = Propagator(ds, model, PropagationSettings(solver="multigrid", tol=INTERACTIVE_TOL))
+    prop = Propagator(ds, model, PropagationSettings(solver="multigrid", tol=INTERACTIVE_TOL,
+                                                     reduction=PER_SAMPLE))
     cons = make_constraints(model, strokes)
     feats = s.timed("ours.features", prop.features)
     graph = s.timed("ours.graph", prop.graph)
@@ -242,7 +249,9 @@ def bench_case(case: Case, repeats: int, log: Callable[[str], None]) -> dict:
             prop, feats, _ = run_ours(s, case, strokes, refs, info)
             run_baseline(s, case, strokes, refs)
             run_knn(s, feats.vectors, info)
-            run_solvers(s, Propagator(case.dataset, case.model), strokes, refs.ours)
+            run_solvers(s, Propagator(case.dataset, case.model,
+                                      PropagationSettings(reduction=PER_SAMPLE)),
+                        strokes, refs.ours)
             run_end_to_end(s, material, edits, Path(tmp))
     s.add("ours.vs_exact_graph", max_error(refs.ours, refs.exact_graph))
     s.add("ours.vs_exact_graph.p999", float(np.quantile(np.abs(refs.ours - refs.exact_graph),
