@@ -4,7 +4,12 @@ Mouse (on the interactor widget, handled before VTK sees it):
   left drag paint into the active constraint, right drag (or E mode) erase,
   Shift + left drag move the light, Alt + left drag / middle drag rotate / pan
   the camera, wheel zoom, Ctrl + wheel brush size. Esc cancels the stroke.
-The view listens to the document only; it redraws on document events.
+The view listens to the document only; it redraws on document events, never
+on a timer: renders are requested and coalesced into one per event-loop turn.
+A drag paints the brush swept along the segment between consecutive mouse
+positions (the release point included), picked from a screen-space index
+that is rebuilt only when the camera moves; painting re-tints only the
+samples whose constraint changed.
 """
 
 from __future__ import annotations
@@ -13,7 +18,7 @@ import time
 
 import numpy as np
 import vtk
-from PyQt6.QtCore import QEvent, QObject, Qt, pyqtSignal
+from PyQt6.QtCore import QEvent, QObject, Qt, QTimer, pyqtSignal
 from PyQt6.QtWidgets import QVBoxLayout, QWidget
 from pyvistaqt import QtInteractor
 from vtkmodules.util.numpy_support import vtk_to_numpy
@@ -21,7 +26,7 @@ from vtkmodules.util.numpy_support import vtk_to_numpy
 from appedit_viz.model.document import Document
 from appedit_viz.render.actors import BrushCursor, MaterialActor
 from appedit_viz.render.geometry import SurfaceGeometry, geometry_for
-from appedit_viz.render.picking import brush_pick, front_facing, project
+from appedit_viz.render.picking import ScreenIndex, front_facing, project
 from appedit_viz.render.shading import Shader, overlay
 
 MIN_RADIUS, MAX_RADIUS = 2.0, 300.0
@@ -36,7 +41,8 @@ class ModelView(QWidget):
     def __init__(self, parent: QWidget | None = None):
         super().__init__(parent)
         self.setObjectName("modelView")
-        self.plotter = QtInteractor(self)
+        # no auto_update: pyvistaqt's default re-renders every 200 ms, at idle too
+        self.plotter = QtInteractor(self, auto_update=False)
         self.plotter.set_background("#30343a")
         layout = QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
@@ -55,6 +61,14 @@ class ModelView(QWidget):
         self._display: np.ndarray | None = None
         self._zbuffer: np.ndarray | None = None
         self.last_shade_seconds = 0.0
+        self._stroke_last: tuple[float, float] | None = None
+        self._index: ScreenIndex | None = None
+        self._shown_labels: np.ndarray | None = None  # per displayed sample, as tinted
+        self._base_rgb: np.ndarray | None = None  # shaded colours before the tint
+        self._render_timer = QTimer(self)
+        self._render_timer.setSingleShot(True)
+        self._render_timer.setInterval(0)
+        self._render_timer.timeout.connect(self.render_now)
         self.plotter.interactor.installEventFilter(self)
         self.plotter.iren.add_observer("EndInteractionEvent", self._camera_moved)
 
@@ -66,9 +80,10 @@ class ModelView(QWidget):
             self.plotter.view_xy()
         else:
             self.plotter.reset_camera()
-        for sig in (doc.events.samples, doc.events.edits, doc.events.influence,
-                    doc.events.display, doc.events.constraints):
+        for sig in (doc.events.edits, doc.events.influence, doc.events.display,
+                    doc.events.constraints):
             sig.connect(self._on_change)
+        doc.events.samples.connect(self._on_samples)
         doc.events.light.connect(self._on_light)
         self._update_eye()
         self.refresh()
@@ -87,6 +102,8 @@ class ModelView(QWidget):
         self._prev_rows = np.empty(0, dtype=np.int64)
         self._shaded_source: np.ndarray | None = None  # dataset params the shader last saw
         self._proj_key = None
+        self._index = None
+        self._shown_labels = self._base_rgb = None
         self.actor = MaterialActor(self.plotter, self.geometry)
         self.shader = Shader(doc.model, self.geometry.points, self.geometry.normals,
                              doc.light_intensity)
@@ -95,6 +112,36 @@ class ModelView(QWidget):
 
     def _on_change(self, *_args) -> None:
         self.refresh()
+
+    def _on_samples(self, *_args) -> None:
+        """Painted masks changed: re-tint only the samples whose constraint changed."""
+        if not self._retint():
+            self.refresh()
+
+    def _retint(self) -> bool:
+        """In-place tint update; False when a full refresh is needed instead."""
+        doc, g = self.doc, self.geometry
+        if (doc is None or self._shown_labels is None or self._base_rgb is None
+                or doc.show_original or doc.frame != self._frame):
+            return False
+        labels = doc.labels()
+        labels = labels if self._identity else labels[g.samples]
+        rows = np.flatnonzero(labels != self._shown_labels)
+        if rows.size:
+            colours = np.array([c.colour for c in doc.constraints]).reshape(-1, 3)
+            self.actor.set_colours_rows(
+                rows, overlay(self._base_rgb[rows], labels[rows], colours))
+            self._shown_labels[rows] = labels[rows]
+            self.request_render()
+        return True
+
+    def request_render(self) -> None:
+        """Render at the next event-loop turn; many requests before it make one render."""
+        self._render_timer.start()
+
+    def render_now(self) -> None:
+        self._render_timer.stop()
+        self.plotter.render()
 
     def _on_light(self) -> None:
         self.shader.set_light(self.doc.light)
@@ -121,13 +168,15 @@ class ModelView(QWidget):
                                       candidates, doc.edited_columns() if same else None)
         else:  # the model cannot shade: flat grey, strokes still drawn and editable
             rgb = np.full((g.n, 3), 150, dtype=np.uint8)
+        self._base_rgb, self._shown_labels = rgb, None
         if not doc.show_original:
             labels = doc.labels()
+            self._shown_labels = labels if self._identity else labels[g.samples]
             colours = np.array([c.colour for c in doc.constraints]).reshape(-1, 3)
-            rgb = overlay(rgb, labels if self._identity else labels[g.samples], colours)
+            rgb = overlay(rgb, self._shown_labels, colours)
         self.actor.set_colours(rgb)
         self.last_shade_seconds = time.perf_counter() - t0
-        self.plotter.render()
+        self.request_render()
         self.rendered.emit(self.last_shade_seconds)
 
     # -- camera ------------------------------------------------------------------------
@@ -182,13 +231,13 @@ class ModelView(QWidget):
     def set_radius(self, radius: float) -> None:
         self.radius = float(min(max(radius, MIN_RADIUS), MAX_RADIUS))
         self.brush.show(*self._last_pos, self.radius, self._brush_colour())
-        self.plotter.render()
+        self.request_render()
         self.message.emit(f"brush radius {self.radius:.0f} px")
 
     def set_erase_mode(self, on: bool) -> None:
         self.erase_mode = bool(on)
         self.brush.show(*self._last_pos, self.radius, self._brush_colour())
-        self.plotter.render()
+        self.request_render()
 
     def _brush_colour(self) -> tuple[float, float, float]:
         if self.erase_mode or self._drag == "erase":
@@ -220,6 +269,9 @@ class ModelView(QWidget):
             g = self.geometry  # on-screen distance between neighbouring texels
             self._pitch = (float(np.linalg.norm(self._display[1, :2] - self._display[0, :2]))
                            if g.kind == "grid" and g.n > 1 else 0.0)
+            depth = self._display[:, 2]
+            self._index = ScreenIndex(self._display, (depth >= 0) & (depth <= 1) & self._facing,
+                                      size, cell=max(8.0, self.radius))
         return self._display
 
     def _capture_depth(self) -> None:
@@ -228,7 +280,7 @@ class ModelView(QWidget):
         if self.geometry.kind == "grid":
             return
         self.brush.hide()
-        self.plotter.render()
+        self.render_now()
         win = self.plotter.render_window
         w, h = win.GetSize()
         arr = vtk.vtkFloatArray()
@@ -237,9 +289,13 @@ class ModelView(QWidget):
 
     def samples_under_brush(self, x: float, y: float) -> np.ndarray:
         """Dataset indices of the visible samples within the brush radius of (x, y)."""
-        display = self._projection()
-        idx = brush_pick(display, (x, y), self.radius, self._facing, self._zbuffer,
-                         pitch=self._pitch)
+        return self.samples_along(x, y, x, y)
+
+    def samples_along(self, x0: float, y0: float, x1: float, y1: float) -> np.ndarray:
+        """Dataset indices of the visible samples the brush sweeps from (x0, y0) to (x1, y1)."""
+        self._projection()
+        idx = self._index.pick_segment((x0, y0), (x1, y1), self.radius, self._zbuffer,
+                                       pitch=self._pitch)
         return self.geometry.samples[idx]
 
     # -- mouse and keys ------------------------------------------------------------------
@@ -261,7 +317,7 @@ class ModelView(QWidget):
             return True  # VTK's own keys (e = exit, w = wireframe ...) stay off
         if t == QEvent.Type.Leave:
             self.brush.hide()
-            self.plotter.render()
+            self.request_render()
         return False
 
     def _press(self, ev) -> bool:
@@ -281,6 +337,7 @@ class ModelView(QWidget):
         self._drag = "erase" if erase else "paint"
         self._capture_depth()
         self.doc.begin_stroke(erase=erase)
+        self._stroke_last = None
         self._paint_at(self._to_display(ev.position()))
         return True
 
@@ -296,7 +353,7 @@ class ModelView(QWidget):
         self._last_pos = (x, y)
         if self.doc is not None and not self.navigate_mode:
             self.brush.show(x, y, self.radius, self._brush_colour())
-            self.plotter.render()
+            self.request_render()
         return False
 
     def _release(self, ev) -> bool:
@@ -305,16 +362,20 @@ class ModelView(QWidget):
             return True
         if drag in ("paint", "erase"):
             if self.doc.stroke_active:
+                self._paint_at(self._to_display(ev.position()))  # the end is always painted
                 self.doc.end_stroke()
+            self._stroke_last = None
             return True
         return False
 
     def _paint_at(self, xy: tuple[float, float]) -> None:
-        self._last_pos = xy
+        """Paint the brush swept from the previous stroke position to ``xy``."""
+        start = self._stroke_last or xy
+        self._stroke_last = self._last_pos = xy
         self.brush.show(*xy, self.radius, self._brush_colour())
         if self.doc.stroke_active:
-            self.doc.stroke_paint(self.samples_under_brush(*xy))  # emits -> refresh
-        self.plotter.render()
+            self.doc.stroke_paint(self.samples_along(*start, *xy))  # emits -> _retint
+        self.request_render()
 
     def cancel_stroke(self) -> bool:
         """Esc: drop the stroke in progress (its samples return to what they were)."""

@@ -74,6 +74,20 @@ class MaterialActor:
             self._mesh.point_data.GetArray("rgb").Modified()
             self._mesh.Modified()
 
+    def set_colours_rows(self, rows: np.ndarray, rgb: np.ndarray) -> None:
+        """Colours of some displayed samples only (a stroke's re-tint), in place."""
+        if self.geometry.kind == "grid":
+            _, cols = self.geometry.grid_shape
+            r, c = np.divmod(rows, cols)
+            # image row 0 is at the top; VTK texture row 0 at the bottom
+            self._texels[(self.geometry.grid_shape[0] - 1 - r) * cols + c] = rgb
+            self._image.GetPointData().GetScalars().Modified()
+            self._image.Modified()
+        else:
+            self._mesh.point_data["rgb"][rows] = rgb
+            self._mesh.point_data.GetArray("rgb").Modified()
+            self._mesh.Modified()
+
     def texel_rgb(self) -> np.ndarray:
         """The colours as shown, in displayed-sample order (for tests)."""
         if self.geometry.kind == "grid":

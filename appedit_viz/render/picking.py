@@ -55,3 +55,87 @@ def brush_pick(display: np.ndarray, centre: tuple[float, float], radius: float,
         y = np.clip(display[idx, 1].astype(np.int64), 0, h - 1)
         idx = idx[display[idx, 2] <= zbuffer[y, x] + depth_tolerance]
     return idx
+
+
+def segment_distance2(points: np.ndarray, a: tuple[float, float],
+                      b: tuple[float, float]) -> np.ndarray:
+    """Squared distance of 2-D ``points`` (n, 2+) to the segment from ``a`` to ``b``."""
+    ax, ay = a
+    dx, dy = b[0] - ax, b[1] - ay
+    px, py = points[:, 0] - ax, points[:, 1] - ay
+    length2 = dx * dx + dy * dy
+    if length2 <= 0.0:
+        return px * px + py * py
+    t = np.clip((px * dx + py * dy) / length2, 0.0, 1.0)
+    ex, ey = px - t * dx, py - t * dy
+    return ex * ex + ey * ey
+
+
+class ScreenIndex:
+    """Visible samples bucketed into square screen cells, for brush queries.
+
+    Built once per camera pose (projection, facing test), it answers "which
+    samples lie in this rectangle" by reading one contiguous run of the
+    cell-sorted order per cell row, so a brush query costs the samples near
+    the brush, not all of them.
+    """
+
+    def __init__(self, display: np.ndarray, valid: np.ndarray, size: tuple[int, int],
+                 cell: float = 16.0):
+        self.display = display
+        self.cell = float(cell)
+        w, h = size
+        self.cols = max(int(np.ceil(w / cell)), 1)
+        self.rows = max(int(np.ceil(h / cell)), 1)
+        cx = np.floor(display[:, 0] / cell)
+        cy = np.floor(display[:, 1] / cell)
+        inside = valid & (display[:, 0] >= 0) & (display[:, 0] < w) & (display[:, 1] >= 0) \
+            & (display[:, 1] < h)  # on screen: a brush never paints what is not shown
+        idx = np.flatnonzero(inside)
+        key = cy[idx].astype(np.int64) * self.cols + cx[idx].astype(np.int64)
+        order = np.argsort(key, kind="stable")
+        self.order = idx[order]
+        self.starts = np.searchsorted(key[order], np.arange(self.rows * self.cols + 1))
+
+    def candidates(self, lo: tuple[float, float], hi: tuple[float, float]) -> np.ndarray:
+        """Indices of the indexed samples in cells overlapping the rectangle [lo, hi]."""
+        c0 = max(int(np.floor(lo[0] / self.cell)), 0)
+        c1 = min(int(np.floor(hi[0] / self.cell)), self.cols - 1)
+        r0 = max(int(np.floor(lo[1] / self.cell)), 0)
+        r1 = min(int(np.floor(hi[1] / self.cell)), self.rows - 1)
+        if c0 > c1 or r0 > r1:
+            return np.empty(0, dtype=np.int64)
+        runs = [self.order[self.starts[r * self.cols + c0]: self.starts[r * self.cols + c1 + 1]]
+                for r in range(r0, r1 + 1)]
+        return np.concatenate(runs) if runs else np.empty(0, dtype=np.int64)
+
+    def pick_segment(self, a: tuple[float, float], b: tuple[float, float], radius: float,
+                     zbuffer: np.ndarray | None = None, depth_tolerance: float = 2e-3,
+                     pitch: float = 0.0) -> np.ndarray:
+        """Visible samples within ``radius`` of the segment a-b: the brush swept from a to b.
+
+        The union of brush stamps at every point of the segment (stamp spacing
+        going to zero), so a fast drag leaves a connected swath. When samples
+        are farther apart on screen than the brush (zoomed-in texels, ``pitch``
+        pixels apart) the one nearest ``b`` is picked, so a click always paints
+        what is under it.
+        """
+        reach = radius + pitch
+        lo = (min(a[0], b[0]) - reach, min(a[1], b[1]) - reach)
+        hi = (max(a[0], b[0]) + reach, max(a[1], b[1]) + reach)
+        cand = self.candidates(lo, hi)
+        if not cand.size:
+            return cand
+        d2 = segment_distance2(self.display[cand], a, b)
+        idx = cand[d2 <= radius * radius]
+        if not idx.size and pitch > 0:
+            end = segment_distance2(self.display[cand], b, b)
+            near = int(np.argmin(end))
+            if end[near] <= reach * reach:
+                idx = cand[near:near + 1]
+        if zbuffer is not None and idx.size:
+            h, w = zbuffer.shape
+            x = np.clip(self.display[idx, 0].astype(np.int64), 0, w - 1)
+            y = np.clip(self.display[idx, 1].astype(np.int64), 0, h - 1)
+            idx = idx[self.display[idx, 2] <= zbuffer[y, x] + depth_tolerance]
+        return np.sort(idx)

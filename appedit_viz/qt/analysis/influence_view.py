@@ -40,7 +40,7 @@ class InfluenceView(QWidget):
         self.setObjectName("influenceView")
         self.ctx = ctx
         self.camera_source = camera_source  # () -> the model view's vtkCamera, or None
-        self.plotter = QtInteractor(self)
+        self.plotter = QtInteractor(self, auto_update=False)  # render on change only
         self.plotter.set_background("#30343a")
         self.geometry: SurfaceGeometry | None = None
         self.actor: MaterialActor | None = None
