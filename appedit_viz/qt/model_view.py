@@ -25,7 +25,8 @@ from vtkmodules.util.numpy_support import vtk_to_numpy
 
 from appedit_viz.model.document import Document
 from appedit_viz.render.actors import BrushCursor, MaterialActor
-from appedit_viz.render.geometry import SurfaceGeometry, geometry_for
+from appedit_viz.render.camera import home_camera
+from appedit_viz.render.geometry import SurfaceGeometry, geometry_for, up_axis
 from appedit_viz.render.picking import ScreenIndex, front_facing, project
 from appedit_viz.render.shading import Shader, overlay
 
@@ -76,10 +77,7 @@ class ModelView(QWidget):
     def set_document(self, doc: Document) -> None:
         self.doc = doc
         self._build_scene()
-        if self.geometry.kind == "grid":
-            self.plotter.view_xy()
-        else:
-            self.plotter.reset_camera()
+        self.home_camera(self.plotter)
         for sig in (doc.events.edits, doc.events.influence, doc.events.display,
                     doc.events.constraints):
             sig.connect(self._on_change)
@@ -221,11 +219,14 @@ class ModelView(QWidget):
         self._camera_moved()
 
     def reset_camera(self) -> None:
-        if self.geometry is not None and self.geometry.kind == "grid":
-            self.plotter.view_xy()
-        else:
-            self.plotter.reset_camera()
+        """R: back to the opening view (upright, framed)."""
+        self.home_camera(self.plotter)
         self._camera_moved()
+
+    def home_camera(self, plotter) -> None:
+        """The opening view of the document in ``plotter`` (the model view or a linked one)."""
+        if self.doc is not None:
+            home_camera(plotter, self.geometry, up_axis(self.doc.dataset))
 
     # -- brush -------------------------------------------------------------------------
     def set_radius(self, radius: float) -> None:

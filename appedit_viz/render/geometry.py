@@ -69,3 +69,29 @@ def vertex_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
     norm = np.linalg.norm(out, axis=1, keepdims=True)
     out = np.where(norm > 0, out / np.maximum(norm, 1e-300), [0.0, 0.0, 1.0])
     return out
+
+
+Y_UP = np.array([0.0, 1.0, 0.0])
+
+
+def up_axis(dataset: MaterialDataset) -> np.ndarray:
+    """The model's up direction: an ``up_axis`` extra (3 values) if the file gives one,
+    else +Y, the convention of OBJ and glTF (and of the built-in mesh demos)."""
+    up = np.asarray(dataset.extras.get("up_axis", Y_UP), dtype=np.float64).ravel()
+    n = np.linalg.norm(up) if up.shape == (3,) else 0.0
+    return up / n if n > 0 and np.isfinite(n) else Y_UP.copy()
+
+
+def default_view(up: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(direction from the focal point to the camera, view up) of the opening view.
+
+    A three-quarter view from the front (+Z for Y-up, the OBJ/glTF facing
+    direction), a little from above, with ``up`` pointing up on screen.
+    """
+    up = up / np.linalg.norm(up)
+    helper = np.array([0.0, 0.0, 1.0]) if abs(up[2]) < 0.9 else np.array([0.0, -1.0, 0.0])
+    front = helper - up * np.dot(helper, up)
+    front /= np.linalg.norm(front)
+    right = np.cross(up, front)
+    direction = 0.6 * front + right + 0.4 * up
+    return direction / np.linalg.norm(direction), up

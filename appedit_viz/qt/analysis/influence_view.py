@@ -28,7 +28,8 @@ from appedit_viz.qt.analysis.context import AnalysisContext
 from appedit_viz.qt.analysis.overlay import SampleOverlay, highlight_all
 from appedit_viz.qt.analysis.widgets import ColourBar
 from appedit_viz.render.actors import MaterialActor
-from appedit_viz.render.geometry import SurfaceGeometry, geometry_for
+from appedit_viz.render.camera import home_camera
+from appedit_viz.render.geometry import SurfaceGeometry, geometry_for, up_axis
 from appedit_viz.render.picking import project
 
 CLICK_PIXELS = 4  # a press and release closer than this is a click, not a drag
@@ -136,10 +137,8 @@ class InfluenceView(QWidget):
         self.refresh()
 
     def _reset_camera(self) -> None:
-        if self.geometry is not None and self.geometry.kind == "grid":
-            self.plotter.view_xy()
-        else:
-            self.plotter.reset_camera()
+        if self.ctx.doc is not None:
+            home_camera(self.plotter, self.geometry, up_axis(self.ctx.doc.dataset))
 
     def apply_camera_link(self) -> None:
         """Share the model view's camera object (linked) or use an own copy."""
