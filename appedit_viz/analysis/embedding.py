@@ -76,12 +76,18 @@ def _lobpcg(lap, sqrt_d, k, seed, tol, maxiter):
     return vals[order], vecs[:, order]
 
 
-def normalise_coordinates(coords: np.ndarray) -> np.ndarray:
-    """Centre on the median and scale each axis to about [-1, 1] (robust to outliers)."""
+def normalisation(coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per axis (centre, span): the median and the 99.5 % quantile of the distance to it."""
     c = np.asarray(coords, dtype=np.float64)
     centre = np.median(c, axis=0)
-    span = np.quantile(np.abs(c - centre), 0.995, axis=0)
-    return ((c - centre) / np.maximum(span, 1e-12)).astype(np.float32)
+    span = np.maximum(np.quantile(np.abs(c - centre), 0.995, axis=0), 1e-12)
+    return centre, span
+
+
+def normalise_coordinates(coords: np.ndarray) -> np.ndarray:
+    """Centre on the median and scale each axis to about [-1, 1] (robust to outliers)."""
+    centre, span = normalisation(coords)
+    return ((np.asarray(coords, dtype=np.float64) - centre) / span).astype(np.float32)
 
 
 def rotation(yaw: float, pitch: float) -> np.ndarray:

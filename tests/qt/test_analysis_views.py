@@ -10,7 +10,7 @@ import json
 
 import numpy as np
 import pytest
-from PyQt6.QtCore import QPoint, QSettings, Qt
+from PyQt6.QtCore import QPoint, QPointF, QSettings, Qt
 from PyQt6.QtGui import QImage
 from PyQt6.QtTest import QTest
 from PyQt6.QtWidgets import QApplication
@@ -183,9 +183,11 @@ def test_lasso_selects_samples_that_light_up_and_become_a_propagating_constraint
     lower = paint_pts & ~upper
     drag(qtbot, canvas, lasso_around(screen, lower, pad=0.4), Qt.KeyboardModifier.ShiftModifier)
     assert (doc.selection.mask == paint_pts).mean() > 0.999
-    drag(qtbot, canvas, lasso_around(screen, lower, pad=0.4),
-         Qt.KeyboardModifier.ControlModifier)
-    np.testing.assert_array_equal(doc.selection.mask, expect)
+    cut = drag(qtbot, canvas, lasso_around(screen, lower, pad=0.4),
+               Qt.KeyboardModifier.ControlModifier)
+    np.testing.assert_array_equal(doc.selection.mask, expect & ~points_in_polygon(screen, cut))
+    assert (doc.selection.mask == expect).mean() > 0.995
+    expect = doc.selection.mask.copy()
     # selection -> new constraint, then propagation reaches the unselected paint
     solved = win.controller.solve_count
     qtbot.mouseClick(emb.to_new, Qt.MouseButton.LeftButton)
@@ -201,7 +203,7 @@ def test_lasso_selects_samples_that_light_up_and_become_a_propagating_constraint
     doc.selection.update(np.flatnonzero(lower), "replace")
     steps = len(doc.undo)
     qtbot.mouseClick(emb.to_active, Qt.MouseButton.LeftButton)
-    assert c.count == paint_pts.sum() - (paint_pts & keep.mask).sum()
+    assert c.count == ((expect | lower) & ~keep.mask).sum()
     assert len(doc.undo) == steps + 1
 
 
@@ -567,3 +569,90 @@ def test_embedding_follows_edit_values_only_when_it_shows_rendered_colours(qtbot
     edited = labels == 1
     assert (np.abs(emb.canvas.colours[edited].astype(int) - shown[edited]).max(axis=1)
             > 0).mean() > 0.9
+
+
+# -- embedding: axes, zoom, pan, hover, selection drawing -------------------------------
+def wheel(widget, pos: QPoint, notches: int) -> None:
+    from PyQt6.QtGui import QWheelEvent
+    from PyQt6.QtWidgets import QApplication
+
+    ev = QWheelEvent(QPointF(pos), QPointF(widget.mapToGlobal(pos)), QPoint(0, 0),
+                     QPoint(0, 120 * notches), Qt.MouseButton.NoButton,
+                     Qt.KeyboardModifier.NoModifier, Qt.ScrollPhase.NoScrollPhase, False)
+    QApplication.sendEvent(widget, ev)
+
+
+def test_embedding_axes_are_labelled_and_zoom_and_pan_move_the_range(qtbot, analysis):
+    win, docks = analysis
+    emb, doc = docks["embeddingDock"].widget(), win.doc
+    canvas = emb.canvas
+    xname, yname = canvas.axis_names
+    assert xname.startswith("PC0 (") and "% of feature variance" in xname
+    assert yname.startswith("PC1 (")
+    xt, yt = canvas.ticks()
+    assert len(xt) >= 2 and len(yt) >= 2
+    assert all(float(label.replace("\u2212", "-")) == float(label.replace("\u2212", "-"))
+               for _, label in xt + yt)
+    # the two axes fill the frame each (robust limits), not one scale for both
+    r = canvas.plot_rect()
+    inside = ((canvas.screen[:, 0] >= r.left()) & (canvas.screen[:, 0] <= r.right())
+              & (canvas.screen[:, 1] >= r.top()) & (canvas.screen[:, 1] <= r.bottom()))
+    assert inside.mean() > 0.98
+    assert np.ptp(canvas.screen[inside, 0]) > 0.7 * r.width()
+    assert np.ptp(canvas.screen[inside, 1]) > 0.7 * r.height()
+    # wheel: one notch in scales both spans by ZOOM_STEP about the cursor
+    from appedit_viz.qt.analysis.embedding_view import ZOOM_STEP
+
+    before = canvas.view_range.copy()
+    at = QPoint(int(r.left() + 0.3 * r.width()), int(r.top() + 0.6 * r.height()))
+    anchor = canvas.to_plot(QPointF(at))
+    wheel(canvas, at, 1)
+    spans = np.diff(canvas.view_range.reshape(2, 2), axis=1).ravel()
+    np.testing.assert_allclose(spans, np.diff(before.reshape(2, 2), axis=1).ravel() * ZOOM_STEP)
+    np.testing.assert_allclose(canvas.to_plot(QPointF(at)), anchor, atol=1e-9)
+    wheel(canvas, at, -1)
+    np.testing.assert_allclose(canvas.view_range, before, atol=1e-9)
+    # right drag pans: the content follows the mouse by the dragged pixels
+    i = int(np.argmin(np.abs(canvas.screen - [r.center().x(), r.center().y()]).sum(axis=1)))
+    start = canvas.screen[i].copy()
+    c = r.center().toPoint()
+    qtbot.mousePress(canvas, Qt.MouseButton.RightButton, pos=c)
+    QTest.mouseMove(canvas, c + QPoint(60, -25))
+    qtbot.mouseRelease(canvas, Qt.MouseButton.RightButton, pos=c + QPoint(60, -25))
+    np.testing.assert_allclose(canvas.screen[i] - start, [60, -25], atol=1e-6)
+    np.testing.assert_allclose(np.diff(canvas.view_range.reshape(2, 2), axis=1),
+                               np.diff(before.reshape(2, 2), axis=1))
+    qtbot.mouseClick(emb.fit, Qt.MouseButton.LeftButton)
+    np.testing.assert_allclose(canvas.view_range, before)
+    # hover names the sample under the cursor and its parameters
+    QTest.mouseMove(canvas, QPoint(*np.rint(canvas.screen[i]).astype(int)))
+    assert emb.hover_text.startswith(f"sample {i}")
+    assert doc.dataset.param_names[0] in emb.hover_text
+    # spectral coordinates are labelled as such
+    emb.method.setCurrentText("spectral")
+    qtbot.waitUntil(lambda: canvas.axis_names[0].startswith("spectral coordinate"),
+                    timeout=SOLVE_TIMEOUT)
+
+
+def test_selection_keeps_the_constraint_tint_visible_and_clears(qtbot, analysis):
+    win, docks = analysis
+    emb, doc = docks["embeddingDock"].widget(), win.doc
+    canvas = emb.canvas
+    emb.colour_by.setCurrentText("constraint")
+    labels = doc.dataset.extras["labels"]
+    chosen = np.flatnonzero(labels == 1)[::5]
+    doc.selection.update(chosen, "replace")
+    qtbot.mouseClick(emb.to_new, Qt.MouseButton.LeftButton)
+    tint = np.rint(np.array(doc.active_constraint.colour) * 255)
+    x, y = np.floor(canvas.screen[chosen]).astype(int).T
+    shown = canvas._buffer[y, x].astype(float)
+    # the selected points keep their constraint's hue (not white) ...
+    ratio = shown / np.maximum(shown.max(axis=1, keepdims=True), 1)
+    np.testing.assert_allclose(np.median(ratio, axis=0), tint / tint.max(), atol=0.08)
+    # ... with a white outline around them
+    ring = canvas._buffer[y - 2, x].astype(int)
+    assert (ring.min(axis=1) == 255).mean() > 0.3
+    qtbot.mouseClick(emb.clear_selection, Qt.MouseButton.LeftButton)
+    assert not doc.selection.mask.any()
+    ring = canvas._buffer[y - 2, x].astype(int)
+    assert (ring.min(axis=1) == 255).mean() < 0.05

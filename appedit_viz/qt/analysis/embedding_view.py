@@ -14,6 +14,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from matplotlib.ticker import MaxNLocator, ScalarFormatter
 from PyQt6.QtCore import QPointF, QRectF, Qt, pyqtSignal
 from PyQt6.QtGui import QColor, QImage, QPainter, QPen, QPolygonF
 from PyQt6.QtWidgets import (
@@ -22,12 +23,13 @@ from PyQt6.QtWidgets import (
     QLabel,
     QPushButton,
     QSpinBox,
+    QToolTip,
     QVBoxLayout,
     QWidget,
 )
 
 from appedit_viz.analysis.embedding import (
-    normalise_coordinates,
+    normalisation,
     pca_coordinates,
     project,
     spectral_embedding,
@@ -49,22 +51,33 @@ from appedit_viz.qt.workers import Worker
 from appedit_viz.render.shading import radiance, srgb8
 
 BACKGROUND = np.array([36, 39, 43], dtype=np.uint8)
+FRAME = np.array([48, 52, 58], dtype=np.uint8)  # around the plot, where the axes are
+MARGINS = (64, 8, 12, 40)  # left, top, right, bottom pixels for ticks and axis titles
+ZOOM_STEP = 0.8  # visible range per wheel notch
+DENSITY_DEPTH = 0.5  # a lone point is drawn at 1 - this of its colour's brightness
 UNPAINTED = np.array([150, 150, 150], dtype=np.uint8)
 HIGHLIGHT = {"selection": (255, 255, 255), "neighbours": (26, 242, 242), "probe": (255, 26, 255)}
 CLICK_PIXELS = 4
 
 
 class ScatterCanvas(QWidget):
-    """Rasterised scatter with lasso/box drawing; emits picks in canvas pixels."""
+    """Rasterised scatter in a plot frame with axes; lasso/box, zoom, pan and hover.
+
+    2-D: x and y each fill the plot frame (robust percentile limits), the wheel
+    zooms about the cursor, right or middle drag pans, ticks and labels name
+    the axes. 3-D: right drag rotates, middle drag pans, one scale for all axes.
+    Overlapping points are shaded by density (brighter where more fall on a pixel).
+    """
 
     lasso = pyqtSignal(object, str)  # (N,) bool mask over samples, combine mode
     clicked = pyqtSignal(int)  # sample index
+    hovered = pyqtSignal(int, object)  # sample index (-1: none), global position
     rotated = pyqtSignal()
 
     def __init__(self, parent: QWidget | None = None):
         super().__init__(parent)
-        self.setMinimumSize(240, 200)
-        self.setMouseTracking(False)
+        self.setMinimumSize(320, 220)
+        self.setMouseTracking(True)
         self.coords = np.zeros((0, 2), dtype=np.float32)
         self.colours = np.zeros((0, 3), dtype=np.uint8)
         self.dim = np.zeros(0, dtype=bool)
@@ -74,64 +87,144 @@ class ScatterCanvas(QWidget):
         self.tool = "lasso"
         self.screen = np.zeros((0, 2))
         self.last_render_seconds = 0.0
+        self.view_range = np.array([-1.0, 1.0, -1.0, 1.0])  # x0, x1, y0, y1 (plot units)
+        self.axis_names = ("", "")
+        self.axis_offset, self.axis_span = np.zeros(2), np.ones(2)  # plot unit -> axis value
         self._image: QImage | None = None
         self._buffer: np.ndarray | None = None
         self._path: list[QPointF] = []
         self._drag: str | None = None
         self._last = QPointF()
+        self._stale = False
 
     # -- data ------------------------------------------------------------------------
-    def set_data(self, coords: np.ndarray, colours: np.ndarray, dim: np.ndarray) -> None:
+    def set_data(self, coords: np.ndarray, colours: np.ndarray, dim: np.ndarray,
+                 keep_view: bool = False) -> None:
+        same_shape = coords.shape == self.coords.shape
         self.coords, self.colours, self.dim = coords, colours, dim
+        if not (keep_view and same_shape):
+            self.view_range = self.home_range()
         self.redraw()
+
+    def set_axes(self, names: tuple[str, str], offset=(0.0, 0.0), span=(1.0, 1.0)) -> None:
+        """Axis titles, and the affine map from plot units to the values the ticks show."""
+        self.axis_names = names
+        self.axis_offset, self.axis_span = np.asarray(offset, float), np.asarray(span, float)
+        self.update()
 
     def set_highlights(self, highlights: dict[str, np.ndarray]) -> None:
         self.highlights = highlights
         self.redraw()
 
+    def home_range(self) -> np.ndarray:
+        """2-D: the 0.5-99.5 percentiles of each axis plus a margin; 3-D: one scale."""
+        r = self.plot_rect()
+        if self.coords.shape[1] == 3 or not len(self.coords):
+            aspect = r.width() / max(r.height(), 1)
+            sx, sy = 1.15 * max(aspect, 1.0), 1.15 * max(1.0 / aspect, 1.0)
+            return np.array([-sx, sx, -sy, sy])
+        lo, hi = np.percentile(self.coords[:, :2], [0.5, 99.5], axis=0)
+        pad = np.where(hi > lo, 0.06 * (hi - lo), 0.5)
+        return np.array([lo[0] - pad[0], hi[0] + pad[0], lo[1] - pad[1], hi[1] + pad[1]])
+
+    def reset_view(self) -> None:
+        self.view_range = self.home_range()
+        self.redraw()
+
+    def plot_rect(self) -> QRectF:
+        left, top, right, bottom = MARGINS if self.coords.shape[1] == 2 else (4, 4, 4, 4)
+        return QRectF(left, top, max(self.width() - left - right, 1),
+                      max(self.height() - top - bottom, 1))
+
     def screen_positions(self) -> tuple[np.ndarray, np.ndarray]:
         """(N, 2) canvas pixel positions (Qt convention, y down) and depth."""
         xy, depth = project(self.coords, self.yaw, self.pitch) if len(self.coords) else (
             np.zeros((0, 2)), np.zeros(0))
-        w, h = self.width(), self.height()
-        scale = 0.45 * min(w, h)
-        px = np.column_stack([w / 2 + xy[:, 0] * scale, h / 2 - xy[:, 1] * scale])
+        r, (x0, x1, y0, y1) = self.plot_rect(), self.view_range
+        px = np.column_stack([r.left() + (xy[:, 0] - x0) / (x1 - x0) * r.width(),
+                              r.bottom() - (xy[:, 1] - y0) / (y1 - y0) * r.height()])
         return px, depth
+
+    def to_plot(self, pos: QPointF) -> tuple[float, float]:
+        """Canvas pixel -> plot units."""
+        r, (x0, x1, y0, y1) = self.plot_rect(), self.view_range
+        return (x0 + (pos.x() - r.left()) / r.width() * (x1 - x0),
+                y0 + (r.bottom() - pos.y()) / r.height() * (y1 - y0))
+
+    def zoom(self, factor: float, about: QPointF | None = None) -> None:
+        """Scale the visible range by ``factor`` (< 1 zooms in) about a canvas point."""
+        cx, cy = self.to_plot(about if about is not None else self.plot_rect().center())
+        x0, x1, y0, y1 = self.view_range
+        self.view_range = np.array([cx + (x0 - cx) * factor, cx + (x1 - cx) * factor,
+                                    cy + (y0 - cy) * factor, cy + (y1 - cy) * factor])
+        self.redraw()
+
+    def pan(self, dx: float, dy: float) -> None:
+        """Move the content by (dx, dy) canvas pixels."""
+        r, (x0, x1, y0, y1) = self.plot_rect(), self.view_range
+        sx, sy = -dx / r.width() * (x1 - x0), dy / r.height() * (y1 - y0)
+        self.view_range = np.array([x0 + sx, x1 + sx, y0 + sy, y1 + sy])
+        self.redraw()
 
     # -- rasterising -------------------------------------------------------------------
     def redraw(self) -> None:
+        if self.window().isVisible() and not self.isVisible():  # in a hidden dock
+            self._stale = True
+            return
+        self._stale = False
         t0 = time.perf_counter()
         w, h = max(self.width(), 1), max(self.height(), 1)
         buf = np.empty((h, w, 3), dtype=np.uint8)
-        buf[:] = BACKGROUND
+        buf[:] = FRAME
+        r = self.plot_rect()
+        left, top = int(r.left()), int(r.top())
+        plot = buf[top: top + int(r.height()), left: left + int(r.width())]
+        plot[:] = BACKGROUND
         self.screen, depth = self.screen_positions()
         if len(self.screen):
+            local = self.screen - (left, top)
             order = np.argsort(depth, kind="stable") if self.coords.shape[1] == 3 else None
-            cols = self.colours.copy()
+            cols = _density_shaded(self.colours, local, plot.shape[:2], ~self.dim)
             cols[self.dim] = (cols[self.dim].astype(np.uint16) * 3 // 10).astype(np.uint8)
             # dimmed samples first, so the current frame's samples stay on top
             idx = np.arange(len(cols)) if order is None else order
             idx = np.concatenate([idx[self.dim[idx]], idx[~self.dim[idx]]])
-            _splat(buf, self.screen[idx], cols[idx], self.point_size)
-            for kind, size in (("selection", self.point_size + 1), ("neighbours",
-                                                                     self.point_size + 2),
+            _splat(plot, local[idx], cols[idx], self.point_size)
+            sel = self.highlights.get("selection")
+            if sel is not None and len(sel):  # a white ring, the point's own colour inside
+                _splat(plot, local[sel], np.array([HIGHLIGHT["selection"]], np.uint8),
+                       self.point_size + 2)
+                _splat(plot, local[sel], cols[sel], self.point_size)
+            for kind, size in (("neighbours", self.point_size + 2),
                                ("probe", self.point_size + 5)):
-                sel = self.highlights.get(kind)
-                if sel is not None and len(sel):
-                    _splat(buf, self.screen[sel], np.array([HIGHLIGHT[kind]], np.uint8), size)
+                pick = self.highlights.get(kind)
+                if pick is not None and len(pick):
+                    _splat(plot, local[pick], np.array([HIGHLIGHT[kind]], np.uint8), size)
         self._buffer = buf
         self._image = QImage(buf.data, w, h, 3 * w, QImage.Format.Format_RGB888)
         self.last_render_seconds = time.perf_counter() - t0
         self.update()
 
+    def showEvent(self, ev) -> None:  # noqa: N802 (Qt API)
+        super().showEvent(ev)
+        if self._stale:
+            self.redraw()
+
     def resizeEvent(self, ev) -> None:  # noqa: N802 (Qt API)
         super().resizeEvent(ev)
+        if self.coords.shape[1] == 3:
+            self.view_range = self.home_range()
         self.redraw()
 
     def paintEvent(self, _ev) -> None:  # noqa: N802 (Qt API)
         p = QPainter(self)
         if self._image is not None:
             p.drawImage(0, 0, self._image)
+        if self.coords.shape[1] == 2:
+            self._draw_axes(p)
+        elif self.axis_names[0]:
+            p.setPen(QColor(200, 200, 200))
+            p.drawText(QPointF(8, 16), self.axis_names[0])
         if self._path and self._drag == "select":
             p.setPen(QPen(QColor(255, 255, 255), 1, Qt.PenStyle.DashLine))
             if self.tool == "box":
@@ -140,26 +233,86 @@ class ScatterCanvas(QWidget):
                 p.drawPolyline(QPolygonF(self._path))
         p.end()
 
+    def ticks(self) -> tuple[list[tuple[float, str]], list[tuple[float, str]]]:
+        """Per axis, (canvas pixel, label) of the ticks inside the plot frame."""
+        r, (x0, x1, y0, y1) = self.plot_rect(), self.view_range
+        out = []
+        for k, (lo, hi, a, b) in enumerate(((x0, x1, r.left(), r.right()),
+                                            (y0, y1, r.bottom(), r.top()))):
+            off, span = self.axis_offset[k], self.axis_span[k]
+            vlo, vhi = sorted((off + lo * span, off + hi * span))
+            nbins = max(int((abs(b - a)) // (90 if k == 0 else 45)), 2)
+            values = MaxNLocator(nbins=nbins).tick_values(vlo, vhi)
+            fmt = ScalarFormatter(useOffset=False)
+            fmt.create_dummy_axis()
+            fmt.set_locs(values)
+            axis = []
+            for v in values:
+                t = ((v - off) / span - lo) / (hi - lo)
+                if 0 <= t <= 1:
+                    axis.append((a + t * (b - a), fmt(v)))
+            out.append(axis)
+        return out[0], out[1]
+
+    def _draw_axes(self, p: QPainter) -> None:
+        r = self.plot_rect()
+        fg = QColor(210, 210, 210)
+        p.setPen(QPen(fg, 1))
+        p.drawRect(r)
+        xt, yt = self.ticks()
+        fm = p.fontMetrics()
+        for x, label in xt:
+            p.drawLine(QPointF(x, r.bottom()), QPointF(x, r.bottom() + 4))
+            p.drawText(QPointF(x - fm.horizontalAdvance(label) / 2, r.bottom() + 4 + fm.ascent()),
+                       label)
+        for y, label in yt:
+            p.drawLine(QPointF(r.left() - 4, y), QPointF(r.left(), y))
+            p.drawText(QPointF(r.left() - 6 - fm.horizontalAdvance(label), y + fm.ascent() / 2
+                               - 1), label)
+        xname, yname = self.axis_names
+        p.drawText(QPointF(r.center().x() - fm.horizontalAdvance(xname) / 2,
+                           self.height() - 4), xname)
+        p.save()
+        p.translate(fm.ascent() + 1, r.center().y() + fm.horizontalAdvance(yname) / 2)
+        p.rotate(-90)
+        p.drawText(QPointF(0, 0), yname)
+        p.restore()
+
     # -- mouse -------------------------------------------------------------------------
     def mousePressEvent(self, ev) -> None:  # noqa: N802 (Qt API)
-        if ev.button() == Qt.MouseButton.LeftButton:
+        b, three_d = ev.button(), self.coords.shape[1] == 3
+        if b == Qt.MouseButton.LeftButton:
             self._drag = "select"
             self._path = [ev.position()]
-        elif ev.button() == Qt.MouseButton.RightButton and self.coords.shape[1] == 3:
+        elif b == Qt.MouseButton.RightButton and three_d:
             self._drag = "rotate"
+        elif b in (Qt.MouseButton.RightButton, Qt.MouseButton.MiddleButton):
+            self._drag = "pan"
         self._last = ev.position()
 
     def mouseMoveEvent(self, ev) -> None:  # noqa: N802 (Qt API)
+        d = ev.position() - self._last
         if self._drag == "select":
             self._path.append(ev.position())
             self.update()
         elif self._drag == "rotate":
-            d = ev.position() - self._last
             self.yaw += d.x() * 0.01
             self.pitch = float(np.clip(self.pitch + d.y() * 0.01, -1.5, 1.5))
             self._last = ev.position()
             self.redraw()
             self.rotated.emit()
+        elif self._drag == "pan":
+            self._last = ev.position()
+            self.pan(d.x(), d.y())
+        elif self._drag is None and len(self.screen):
+            i = nearest_point(self.screen, (ev.position().x(), ev.position().y()), 8.0)
+            self.hovered.emit(-1 if i is None else int(i), ev.globalPosition().toPoint())
+
+    def wheelEvent(self, ev) -> None:  # noqa: N802 (Qt API)
+        steps = ev.angleDelta().y() / 120.0
+        if steps:
+            self.zoom(ZOOM_STEP ** steps, ev.position())
+        ev.accept()
 
     def mouseReleaseEvent(self, ev) -> None:  # noqa: N802 (Qt API)
         drag, self._drag = self._drag, None
@@ -186,6 +339,22 @@ class ScatterCanvas(QWidget):
         return points_in_polygon(self.screen, np.array(path))
 
 
+def _density_shaded(colours: np.ndarray, px: np.ndarray, shape: tuple[int, int],
+                    counted: np.ndarray) -> np.ndarray:
+    """Colours dimmed where few points fall on a pixel, full where many do (log scale)."""
+    h, w = shape
+    x, y = np.floor(px[:, 0]).astype(np.int64), np.floor(px[:, 1]).astype(np.int64)
+    ok = (x >= 0) & (x < w) & (y >= 0) & (y < h)
+    cell = np.where(ok, y * w + x, 0)
+    counts = np.bincount(cell[ok & counted], minlength=w * h)
+    top = counts.max() if counts.size else 0
+    if top <= 1:
+        return colours.copy()
+    level = np.log1p(counts[cell]) / np.log1p(top)
+    factor = (1.0 - DENSITY_DEPTH) + DENSITY_DEPTH * level
+    return np.clip(colours * factor[:, None], 0, 255).astype(np.uint8)
+
+
 def _splat(buf: np.ndarray, px: np.ndarray, colours: np.ndarray, size: int) -> None:
     """Square points of ``size`` pixels, later points over earlier ones."""
     h, w = buf.shape[:2]
@@ -209,11 +378,14 @@ class EmbeddingView(QWidget):
         self.canvas = ScatterCanvas(self)
         self._coords_key = None
         self._raw: np.ndarray | None = None
-        self._spectral: dict = {}  # (graph id, dims) -> coordinates
+        self._spectral: dict = {}  # (graph id, dims) -> (coordinates, eigenvalues)
+        self._axis_info: tuple = ((), np.zeros(0), np.ones(0))  # names, centre, span
+        self.hover_text = ""
         self.worker: Worker | None = None
         self._build_controls()
         self.canvas.lasso.connect(lambda mask, mode: self.ctx.select(mask, mode))
         self.canvas.clicked.connect(self.ctx.probe)
+        self.canvas.hovered.connect(self._hover)
         ctx.document_changed.connect(self.rebuild)
         ctx.graph_changed.connect(self._graph_changed)
         ctx.frame_changed.connect(lambda _f: self.recolour())
@@ -226,15 +398,18 @@ class EmbeddingView(QWidget):
         self.dims = QComboBox()
         self.dims.addItems(["2-D", "3-D"])
         self.axes = [QSpinBox() for _ in range(3)]
-        for i, box in enumerate(self.axes):
+        for box in self.axes:
             box.setRange(0, 63)
-            box.setPrefix("PC" if i == 0 else "")
         self.colour_by = QComboBox()
         self.colour_by.addItems(COLOUR_BY)
         self.tool = QComboBox()
         self.tool.addItems(["lasso", "box"])
         self.to_new = QPushButton("Selection -> new constraint")
         self.to_active = QPushButton("Add selection to active")
+        self.clear_selection = QPushButton("Clear selection")
+        self.fit = QPushButton("Fit")
+        self.fit.setToolTip("Show all points again after zooming or panning (wheel zooms, "
+                            "right or middle drag pans)")
         self.info = QLabel()
         top = QHBoxLayout()
         for w in (self.method, self.dims, QLabel("axes"), *self.axes, QLabel("colour"),
@@ -242,7 +417,7 @@ class EmbeddingView(QWidget):
             top.addWidget(w)
         top.addStretch(1)
         bottom = QHBoxLayout()
-        for w in (self.to_new, self.to_active, self.info):
+        for w in (self.to_new, self.to_active, self.clear_selection, self.fit, self.info):
             bottom.addWidget(w)
         bottom.addStretch(1)
         lay = QVBoxLayout(self)
@@ -259,6 +434,9 @@ class EmbeddingView(QWidget):
         self.tool.currentTextChanged.connect(self._set_tool)
         self.to_new.clicked.connect(self.ctx.selection_to_new_constraint)
         self.to_active.clicked.connect(self.ctx.selection_to_active)
+        self.clear_selection.clicked.connect(
+            lambda: self.ctx.doc is not None and self.ctx.doc.selection.clear())
+        self.fit.clicked.connect(self.canvas.reset_view)
 
     @property
     def params(self):
@@ -283,6 +461,7 @@ class EmbeddingView(QWidget):
         self.colour_by.setCurrentText(p.colour_by)
         for box, a in zip(self.axes, p.axes, strict=True):
             box.setValue(a)
+            box.setPrefix("PC" if p.method == "pca" else "coordinate ")
         self.axes[2].setEnabled(p.dims == 3)
         for w in widgets:
             w.blockSignals(False)
@@ -312,10 +491,12 @@ class EmbeddingView(QWidget):
             if graph is None:
                 self.info.setText("spectral embedding: waiting for the graph")
                 return None
-            full = self._spectral_of(graph, max(axes) + 1)
-            if full is None:
+            found = self._spectral_of(graph, max(axes) + 1)
+            if found is None:
                 return None
+            full, values = found
             coords = full[:, list(axes)]
+            names = [f"spectral coordinate {a} (eigenvalue {values[a]:.3g})" for a in axes]
         else:
             if not self.ctx.graph_ready():  # features come with the graph job
                 self.info.setText("PCA: waiting for the features")
@@ -326,7 +507,12 @@ class EmbeddingView(QWidget):
             except ValueError as err:
                 self.info.setText(str(err))
                 return None
-        self._raw = normalise_coordinates(coords)
+            total = float(np.var(vectors, axis=0).sum()) or 1.0
+            names = [f"PC{a} ({100 * float(np.var(vectors[:, a])) / total:.1f} % of feature "
+                     f"variance)" for a in axes]
+        centre, span = normalisation(coords)
+        self._axis_info = (tuple(names), centre, span)
+        self._raw = ((coords - centre) / span).astype(np.float32)
         self._coords_key = key
         return self._raw
 
@@ -340,7 +526,8 @@ class EmbeddingView(QWidget):
 
         def job(_progress, _preview):
             t0 = time.perf_counter()
-            return key, spectral_embedding(graph, dims=dims)[0], time.perf_counter() - t0
+            coords, values = spectral_embedding(graph, dims=dims)
+            return key, (coords, values), time.perf_counter() - t0
 
         self.worker = w = Worker(job, self)
         w.done.connect(self._spectral_done)
@@ -368,8 +555,32 @@ class EmbeddingView(QWidget):
             self.canvas.set_data(np.zeros((0, 2), np.float32), np.zeros((0, 3), np.uint8),
                                  np.zeros(0, bool))
             return
-        self.canvas.set_data(coords, self.sample_colours(), self._dimmed())
+        names, centre, span = self._axis_info
+        if coords.shape[1] == 2:
+            self.canvas.set_axes(names[:2], centre[:2], span[:2])
+        else:
+            self.canvas.set_axes(("x: " + ", y: ".join(names[:2]) + ", z: " + names[2], ""))
+        self.canvas.set_data(coords, self.sample_colours(), self._dimmed(), keep_view=True)
         self.highlight()
+
+    def _hover(self, i: int, where) -> None:
+        """The sample under the cursor and its parameters, as a tooltip."""
+        doc = self.ctx.doc
+        if i < 0 or doc is None or i >= doc.n_samples:
+            self.hover_text = ""
+            QToolTip.hideText()
+            return
+        ds = doc.dataset
+        lines = [f"sample {i}" + (f", frame {int(ds.frame[i])}" if ds.frame is not None else "")]
+        label = int(doc.labels()[i])
+        if label >= 0:
+            lines.append(f"painted into {doc.constraints[label].name}")
+        values = doc.displayed_params()[i]
+        shown = [f"{n} = {v:.4g}" for n, v in zip(ds.param_names, values, strict=True)]
+        lines.append(", ".join(shown[:6]) + (f" (+{len(shown) - 6} more)" if len(shown) > 6
+                                            else ""))
+        self.hover_text = "\n".join(lines)
+        QToolTip.showText(where, self.hover_text, self.canvas)
 
     def _on_doc(self, *_args) -> None:
         self.recolour()
