@@ -24,6 +24,7 @@ from PyQt6.QtWidgets import (
     QProgressBar,
     QPushButton,
     QScrollArea,
+    QSizePolicy,
 )
 
 from appedit_viz.core.atomic import atomic_path, write_text_atomic
@@ -121,8 +122,12 @@ class MainWindow(QMainWindow):
 
     def _build_status(self) -> None:
         self.status_label = QLabel()
+        self.status_label.setMinimumWidth(80)  # elided by show_status, never pushes the bar
+        self.status_label.setSizePolicy(QSizePolicy.Policy.Ignored,
+                                        QSizePolicy.Policy.Preferred)
         self.progress = QProgressBar()
-        self.progress.setMaximumWidth(220)
+        self.progress.setMinimumWidth(260)  # "solving: iteration 16 50 %" unclipped
+        self.progress.setMaximumWidth(360)
         self.progress.setRange(0, 100)
         self.cancel_button = QPushButton("Cancel")
         self.cancel_button.clicked.connect(self.cancel_jobs)
@@ -330,7 +335,21 @@ class MainWindow(QMainWindow):
 
     # -- status, autosave, layouts ------------------------------------------------------------
     def show_status(self, text: str) -> None:
-        self.status_label.setText(text)
+        """One line in the status bar; what does not fit is elided, in full in the tooltip."""
+        self._status_text = text
+        self._fit_status()
+
+    def _fit_status(self) -> None:
+        text = getattr(self, "_status_text", "")
+        fm = self.status_label.fontMetrics()
+        width = max(self.status_label.width() - 8, 40)
+        shown = fm.elidedText(text, Qt.TextElideMode.ElideRight, width)
+        self.status_label.setText(shown)
+        self.status_label.setToolTip(text if shown != text else "")
+
+    def resizeEvent(self, ev) -> None:  # noqa: N802 (Qt API)
+        super().resizeEvent(ev)
+        self._fit_status()
 
     def _busy(self, stage: str, fraction: float) -> None:
         idle = fraction < 0

@@ -24,13 +24,14 @@ from pyvistaqt import QtInteractor
 from vtkmodules.util.numpy_support import vtk_to_numpy
 
 from appedit_viz.model.document import Document
-from appedit_viz.render.actors import BrushCursor, MaterialActor
+from appedit_viz.render.actors import BrushCursor, LightGizmo, MaterialActor
 from appedit_viz.render.camera import home_camera
 from appedit_viz.render.geometry import SurfaceGeometry, geometry_for, up_axis
 from appedit_viz.render.picking import ScreenIndex, front_facing, project
 from appedit_viz.render.shading import Shader, overlay
 
 MIN_RADIUS, MAX_RADIUS = 2.0, 300.0
+MIN_ELEVATION = np.radians(5.0)  # the light stays this far above the horizon
 
 
 class ModelView(QWidget):
@@ -53,6 +54,7 @@ class ModelView(QWidget):
         self.actor: MaterialActor | None = None
         self.shader: Shader | None = None
         self.brush = BrushCursor(self.plotter.renderer)
+        self.gizmo = LightGizmo(self.plotter.renderer)
         self.radius = 12.0
         self.erase_mode = False
         self.navigate_mode = False
@@ -84,6 +86,7 @@ class ModelView(QWidget):
         doc.events.samples.connect(self._on_samples)
         doc.events.light.connect(self._on_light)
         self._update_eye()
+        self._place_gizmo()
         self.refresh()
 
     def _build_scene(self) -> None:
@@ -143,7 +146,21 @@ class ModelView(QWidget):
 
     def _on_light(self) -> None:
         self.shader.set_light(self.doc.light)
+        self._place_gizmo()
         self.refresh()
+
+    def _place_gizmo(self) -> None:
+        cam = self.plotter.renderer.GetActiveCamera()
+        up = np.array(cam.GetViewUp())
+        right = np.cross(np.array(cam.GetDirectionOfProjection()), up)
+        self.gizmo.update(self.doc.light, right / np.linalg.norm(right), up)
+
+    def light_axis(self) -> np.ndarray:
+        """The pole of the hemisphere the light may move on: a texture's normal (+z),
+        or for other data the direction towards the viewer, so what is seen stays lit."""
+        if self.geometry is not None and self.geometry.kind == "grid":
+            return np.array([0.0, 0.0, 1.0])
+        return -np.array(self.plotter.renderer.GetActiveCamera().GetDirectionOfProjection())
 
     def refresh(self) -> None:
         """Re-colour from the document (only changed samples are re-shaded) and render."""
@@ -180,6 +197,8 @@ class ModelView(QWidget):
     # -- camera ------------------------------------------------------------------------
     def _camera_moved(self, *_args) -> None:
         self._update_eye()
+        if self.doc is not None:
+            self._place_gizmo()
         self.refresh()
 
     def _update_eye(self) -> None:
@@ -395,10 +414,12 @@ class ModelView(QWidget):
         right = np.cross(fwd, up)
         light = _rotate(self.doc.light, up, dx * 0.01)
         light = _rotate(light, right, -dy * 0.01)
-        self.doc.set_light(light)
+        axis = self.light_axis()
+        self.doc.set_light(above_horizon(light, axis, MIN_ELEVATION))
         n = self.doc.light
+        elevation = np.degrees(np.arcsin(np.clip(np.dot(n, axis), -1, 1)))
         self.message.emit(f"light: azimuth {np.degrees(np.arctan2(n[1], n[0])):.0f} deg, "
-                          f"elevation {np.degrees(np.arcsin(np.clip(n[2], -1, 1))):.0f} deg")
+                          f"elevation {elevation:.0f} deg above the surface")
 
     def close(self) -> bool:
         self.plotter.close()
@@ -413,6 +434,22 @@ def _union(a: np.ndarray, b: np.ndarray, n: int) -> np.ndarray | None:
     mask[a] = True
     mask[b] = True
     return np.flatnonzero(mask)
+
+
+def above_horizon(light: np.ndarray, axis: np.ndarray, min_elevation: float) -> np.ndarray:
+    """``light`` moved onto the hemisphere around ``axis`` at least ``min_elevation`` above
+    its horizon (unchanged when already there); unit length."""
+    light = light / np.linalg.norm(light)
+    axis = axis / np.linalg.norm(axis)
+    lowest = np.sin(min_elevation)
+    e = float(np.dot(light, axis))
+    if e >= lowest:
+        return light
+    flat = light - e * axis
+    if np.linalg.norm(flat) < 1e-9:  # straight below: any horizon direction will do
+        flat = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0])
+    flat /= np.linalg.norm(flat)
+    return flat * np.cos(min_elevation) + axis * lowest
 
 
 def _rotate(v: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:

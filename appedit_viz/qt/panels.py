@@ -21,6 +21,7 @@ from PyQt6.QtWidgets import (
     QListWidget,
     QListWidgetItem,
     QPushButton,
+    QSizePolicy,
     QSlider,
     QVBoxLayout,
     QWidget,
@@ -29,7 +30,10 @@ from PyQt6.QtWidgets import (
 from appedit_viz.model.document import Document
 from appedit_viz.model.editschema import edit_schema
 
-SCALE_STEPS = 25  # slider ticks per doubling: 2 ** ((v - 100) / 25), v in 0..200
+SCALE_STEPS = 100  # slider ticks per doubling: factor 2 ** ((v - CENTRE) / SCALE_STEPS)
+SLIDER_DOUBLINGS = 1.5  # the slider spans x0.35 .. x2.8, so a drag stays fine; typing goes on
+CENTRE = int(SCALE_STEPS * SLIDER_DOUBLINGS)  # the slider value of x1
+TYPED_RANGE = (1 / 256, 256.0)
 
 
 def swatch(colour: tuple[float, float, float], size: int = 14) -> QIcon:
@@ -47,6 +51,7 @@ class ConstraintPanel(QWidget):
         self.doc: Document | None = None
         self.list = QListWidget()
         self.list.setObjectName("constraintList")
+        self.list.setMinimumHeight(60)
         self.add_button = QPushButton("Add")
         self.colour_button = QPushButton("Colour...")
         self.delete_button = QPushButton("Delete")
@@ -57,6 +62,7 @@ class ConstraintPanel(QWidget):
         layout.addWidget(self.list)
         self.counts_label = QLabel()
         self.counts_label.setObjectName("constraintCounts")
+        self.counts_label.setSizePolicy(QSizePolicy.Policy.Ignored, QSizePolicy.Policy.Fixed)
         layout.addWidget(self.counts_label)
         layout.addLayout(buttons)
         self._filling = False
@@ -88,9 +94,10 @@ class ConstraintPanel(QWidget):
             item.setToolTip(f"{c.count} samples painted")
             item.setData(Qt.ItemDataRole.UserRole, c.cid)
         self.list.setCurrentRow(doc.active)
-        self.counts_label.setText(
-            "\n".join(f"{c.name}: {c.count} samples" for c in doc.constraints)
-            or "no constraint yet: paint to create one")
+        # one line, however many constraints: the dock keeps its height and buttons their place
+        counts = "; ".join(f"{c.name}: {c.count} samples" for c in doc.constraints)
+        self.counts_label.setText(counts or "no constraint yet: paint to create one")
+        self.counts_label.setToolTip(counts.replace("; ", "\n"))
         self._filling = False
 
     def counts(self) -> list[int]:
@@ -141,6 +148,7 @@ class EditPanel(QWidget):
         self.layout_.addWidget(self.body)
         self.layout_.addStretch(1)
         self.sliders: dict[tuple[str, str], QSlider] = {}
+        self.typed: dict[tuple[str, str], QDoubleSpinBox] = {}
         self.spins: dict[tuple[str, str], QDoubleSpinBox] = {}
         self.tints: dict[str, QPushButton] = {}
         self._syncing = False
@@ -159,7 +167,7 @@ class EditPanel(QWidget):
         self.layout_.insertWidget(1, self.body)
         form = QVBoxLayout(self.body)
         form.setContentsMargins(0, 0, 0, 0)
-        self.sliders, self.spins, self.tints = {}, {}, {}
+        self.sliders, self.typed, self.spins, self.tints = {}, {}, {}, {}
         for g in edit_schema(self.doc.model):
             box = QGroupBox(g.group)
             box.setObjectName(f"group_{g.group}")
@@ -179,20 +187,32 @@ class EditPanel(QWidget):
             form.addWidget(box)
 
     def _slider_row(self, group: str, op: str) -> QWidget:
+        """A log-scale slider (x0.35 .. x2.8, 0.7 % per step) and a typed factor beside it."""
         w = QWidget()
         h = QHBoxLayout(w)
         h.setContentsMargins(0, 0, 0, 0)
         s = QSlider(Qt.Orientation.Horizontal)
         s.setObjectName(f"{op}_{group}")
-        s.setRange(0, 200)
-        s.setValue(100)
-        label = QLabel("1.00")
-        label.setMinimumWidth(40)
-        s.valueChanged.connect(lambda v, g=group, o=op, lab=label: self._slider(g, o, v, lab))
+        s.setRange(0, 2 * CENTRE)
+        s.setSingleStep(1)
+        s.setPageStep(SCALE_STEPS // 4)
+        s.setValue(CENTRE)
+        s.setToolTip("drag: x0.35 .. x2.8 (log scale); type any factor from 1/256 to 256")
+        typed = QDoubleSpinBox()
+        typed.setObjectName(f"{op}_{group}_value")
+        typed.setRange(*TYPED_RANGE)
+        typed.setDecimals(3)
+        typed.setStepType(QDoubleSpinBox.StepType.AdaptiveDecimalStepType)
+        typed.setPrefix("x")
+        typed.setValue(1.0)
+        typed.setKeyboardTracking(False)  # applied on Enter or focus out, not per keystroke
+        s.valueChanged.connect(lambda v, g=group, o=op, t=typed: self._slider(g, o, v, t))
         s.sliderReleased.connect(lambda: self.doc.undo.seal())
+        typed.valueChanged.connect(lambda v, g=group, o=op: self._typed(g, o, v))
         self.sliders[(group, op)] = s
-        h.addWidget(s)
-        h.addWidget(label)
+        self.typed[(group, op)] = typed
+        h.addWidget(s, 1)
+        h.addWidget(typed)
         return w
 
     def _spin(self, key: str, op: str, low: float, high: float, step: float) -> QDoubleSpinBox:
@@ -207,13 +227,25 @@ class EditPanel(QWidget):
         return sp
 
     # -- user -> document -------------------------------------------------------------
-    def _slider(self, group: str, op: str, v: int, label: QLabel) -> None:
-        factor = 2.0 ** ((v - 100) / SCALE_STEPS)
-        label.setText(f"{factor:.2f}")
+    def _slider(self, group: str, op: str, v: int, typed: QDoubleSpinBox) -> None:
+        factor = 2.0 ** ((v - CENTRE) / SCALE_STEPS)
         c = self.doc.active_constraint if self.doc else None
         if self._syncing or c is None:
             return
-        self._set(c.cid, group, op, None if v == 100 else factor, merge=True)
+        self._show_typed(typed, factor)
+        self._set(c.cid, group, op, None if v == CENTRE else factor, merge=True)
+
+    def _typed(self, group: str, op: str, factor: float) -> None:
+        c = self.doc.active_constraint if self.doc else None
+        if self._syncing or c is None:
+            return
+        self._set(c.cid, group, op, None if factor == 1.0 else float(factor))
+        self.doc.undo.seal()
+
+    def _show_typed(self, typed: QDoubleSpinBox, factor: float) -> None:
+        typed.blockSignals(True)
+        typed.setValue(factor)
+        typed.blockSignals(False)
 
     def _spin_changed(self, key: str, op: str, v: float) -> None:
         c = self.doc.active_constraint if self.doc else None
@@ -260,7 +292,8 @@ class EditPanel(QWidget):
             for (group, op), slider in self.sliders.items():
                 value = (c.edits.get(group, {}).get(op) if c else None) or [1.0]
                 mean = float(np.exp(np.mean(np.log(value))))
-                slider.setValue(int(round(100 + SCALE_STEPS * math.log2(mean))))
+                slider.setValue(int(round(CENTRE + SCALE_STEPS * math.log2(mean))))
+                self._show_typed(self.typed[(group, op)], mean)
             for (key, op), sp in self.spins.items():
                 value = (c.edits.get(key, {}).get(op) if c else None) or [0.0]
                 sp.setValue(float(np.mean(value)))

@@ -120,3 +120,42 @@ class BrushCursor:
 
     def hide(self) -> None:
         self.actor.VisibilityOff()
+
+
+class LightGizmo:
+    """Where the light comes from: a disc (the lit hemisphere, seen from the viewer) in a
+    corner of the view with a dot at the light direction's screen projection."""
+
+    def __init__(self, renderer: vtk.vtkRenderer, radius: float = 34.0):
+        self.radius = radius
+        self.centre = (radius + 14.0, radius + 14.0)
+        self.disc = vtk.vtkRegularPolygonSource()
+        self.disc.SetNumberOfSides(48)
+        self.disc.GeneratePolygonOff()
+        self.disc.SetRadius(radius)
+        self.disc.SetCenter(*self.centre, 0.0)
+        self.dot = vtk.vtkRegularPolygonSource()
+        self.dot.SetNumberOfSides(16)
+        self.dot.SetRadius(5.0)
+        self.line = vtk.vtkLineSource()
+        self.actors = []
+        for source, colour, width in ((self.disc, (0.75, 0.75, 0.75), 1.0),
+                                      (self.line, (1.0, 0.85, 0.3), 1.5),
+                                      (self.dot, (1.0, 0.85, 0.3), 1.0)):
+            mapper = vtk.vtkPolyDataMapper2D()
+            mapper.SetInputConnection(source.GetOutputPort())
+            actor = vtk.vtkActor2D()
+            actor.SetMapper(mapper)
+            actor.GetProperty().SetColor(*colour)
+            actor.GetProperty().SetLineWidth(width)
+            renderer.AddViewProp(actor)
+            self.actors.append(actor)
+
+    def update(self, light: np.ndarray, right: np.ndarray, up: np.ndarray) -> tuple[float, float]:
+        """Place the dot for unit ``light`` given the camera's screen axes; returns it."""
+        x = self.centre[0] + self.radius * float(np.dot(light, right))
+        y = self.centre[1] + self.radius * float(np.dot(light, up))
+        self.dot.SetCenter(x, y, 0.0)
+        self.line.SetPoint1(*self.centre, 0.0)
+        self.line.SetPoint2(x, y, 0.0)
+        return x, y

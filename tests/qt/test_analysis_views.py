@@ -468,6 +468,22 @@ def test_time_slider_changes_the_frame_of_every_view(qtbot, tmp_path):
         for f in range(3):
             assert u[paint_all & (ds.frame == f)].mean() > 0.9, f
             assert u[~paint_all & (ds.frame == f)].mean() < 0.1, f
+        # a click on the groove jumps there; frame keys work wherever the focus is
+        qtbot.mouseClick(ts.slider, Qt.MouseButton.LeftButton,
+                         pos=QPoint(ts.slider.width() - 3, ts.slider.height() // 2))
+        assert doc.frame == 2
+        qtbot.mouseClick(ts.slider, Qt.MouseButton.LeftButton,
+                         pos=QPoint(3, ts.slider.height() // 2))
+        assert doc.frame == 0
+        QApplication.setActiveWindow(win)  # shortcuts fire in the active window (no WM here)
+        win.view.plotter.interactor.setFocus()
+        qtbot.keyClick(win.view.plotter.interactor, Qt.Key.Key_Right,
+                       Qt.KeyboardModifier.AltModifier)
+        assert doc.frame == 1
+        qtbot.keyClick(win.view.plotter.interactor, Qt.Key.Key_Period)
+        assert doc.frame == 2
+        qtbot.keyClick(win.view.plotter.interactor, Qt.Key.Key_Comma)
+        assert doc.frame == 1
         # play with loop: frames advance and wrap
         seen = set()
         ctx = ctx_of(win)

@@ -12,6 +12,8 @@ from PyQt6.QtCore import QPoint, QPointF, Qt
 from PyQt6.QtGui import QWheelEvent
 from PyQt6.QtWidgets import QApplication, QMessageBox
 
+from appedit_viz.qt.panels import CENTRE
+
 pytestmark = pytest.mark.gui
 
 
@@ -52,12 +54,14 @@ def test_stroke_paints_samples_under_brush_and_propagates(qtbot, window):
     before = grab(window)
     ca, cb, cbg, a, b, red = paint_edit_and_keep(qtbot, window)
     doc, view = window.doc, window.view
-    # the brush picked every sample within its radius along the path, not one
+    # the brush picked every sample it swept over along the path, not one
+    from appedit_viz.render.picking import segment_distance2
+
     disp = display_of(window, np.arange(doc.n_samples))
-    path = [ca + [-3, 0], ca, ca + [3, 0]]
+    path = [to_display(window, p) for p in (ca + [-3, 0], ca, ca + [3, 0])]
     expect = np.zeros(doc.n_samples, bool)
-    for p in path:
-        expect |= np.linalg.norm(disp - to_display(window, p), axis=1) <= view.radius
+    for p, q in zip(path[:-1], path[1:], strict=True):
+        expect |= segment_distance2(disp, tuple(p), tuple(q)) <= view.radius ** 2
     np.testing.assert_array_equal(red.mask, expect)
     assert red.count > 5  # many samples, not just the one under the cursor
     assert set(labels_of(window)[red.samples]) == {a}
@@ -142,8 +146,8 @@ def test_edit_slider_changes_picture_without_solve(qtbot, window):
     img0 = grab(window)
     slider = window.edit_panel.sliders[("alpha", "scale")]
     t0 = time.perf_counter()
-    slider.setValue(40)  # alpha * 2 ** (-60 / 25): sharper highlights
-    window.edit_panel.sliders[("kd", "lightness")].setValue(150)
+    slider.setValue(CENTRE - 140)  # alpha * 2 ** -1.4: sharper highlights
+    window.edit_panel.sliders[("kd", "lightness")].setValue(CENTRE + 140)
     elapsed = time.perf_counter() - t0
     img1 = grab(window)
     assert window.controller.solve_count == solves and not window.controller.busy_now()
@@ -152,7 +156,7 @@ def test_edit_slider_changes_picture_without_solve(qtbot, window):
         <= 2
     assert elapsed < 1.0
     red = window.doc.constraints[0]
-    assert red.edits["alpha"]["scale"] == pytest.approx(2 ** (-60 / 25))
+    assert red.edits["alpha"]["scale"] == pytest.approx(2 ** -1.4)
     assert_view_colours_are_a_fresh_shading(window)
     window.original_action.setChecked(True)  # before/after: compared in edited columns only
     assert_view_colours_are_a_fresh_shading(window)

@@ -76,7 +76,7 @@ class ScatterCanvas(QWidget):
 
     def __init__(self, parent: QWidget | None = None):
         super().__init__(parent)
-        self.setMinimumSize(320, 220)
+        self.setMinimumSize(240, 180)
         self.setMouseTracking(True)
         self.coords = np.zeros((0, 2), dtype=np.float32)
         self.colours = np.zeros((0, 3), dtype=np.uint8)

@@ -44,6 +44,9 @@ ALPHA_STEPS = 100  # slider resolution: alpha = value / ALPHA_STEPS
 MAX_LISTED = 200  # components listed at most (largest first)
 
 
+MIN_TABLE_HEIGHT = 110  # pixels, about four rows; a dock squeezed smaller scrolls instead
+MIN_LIST_HEIGHT = 60
+
 class GraphPanel(QWidget):
     def __init__(self, ctx: AnalysisContext, parent: QWidget | None = None):
         super().__init__(parent)
@@ -167,10 +170,12 @@ class InspectionPanel(QWidget):
         self.title = QLabel("click a sample in a view (Ctrl+click in the model view)")
         self.title.setWordWrap(True)
         self.table = QTableWidget(0, 3)
+        self.table.setMinimumHeight(MIN_TABLE_HEIGHT)  # never one row
         self.table.setHorizontalHeaderLabels(["neighbour", "edge weight", "component"])
         self.table.verticalHeader().setVisible(False)
         self.select_neighbours = QPushButton("Select neighbours")
         self.components = QListWidget()
+        self.components.setMinimumHeight(MIN_LIST_HEIGHT)
         self.select_component = QPushButton("Select component")
         lay = QVBoxLayout(self)
         lay.addWidget(self.title)

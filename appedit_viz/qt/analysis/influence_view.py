@@ -32,6 +32,7 @@ from appedit_viz.render.camera import home_camera
 from appedit_viz.render.geometry import SurfaceGeometry, geometry_for, up_axis
 from appedit_viz.render.picking import project
 
+MIN_VIEW_SIZE = (220, 160)  # pixels
 CLICK_PIXELS = 4  # a press and release closer than this is a click, not a drag
 
 
@@ -42,6 +43,7 @@ class InfluenceView(QWidget):
         self.ctx = ctx
         self.camera_source = camera_source  # () -> the model view's vtkCamera, or None
         self.plotter = QtInteractor(self, auto_update=False)  # render on change only
+        self.plotter.interactor.setMinimumSize(*MIN_VIEW_SIZE)  # never a thumbnail
         self.plotter.set_background("#30343a")
         self.geometry: SurfaceGeometry | None = None
         self.actor: MaterialActor | None = None

@@ -1,5 +1,9 @@
 """The time slider: frame, play/pause, step with the arrow keys, fps, loop.
 
+A click on the groove jumps to that frame (no page steps). Frame stepping has
+window-wide shortcuts of its own (Alt+Left / Alt+Right and , / ., as napari's
+dims slider), so it works whatever has the focus and never moves an edit slider.
+
 It drives ``AnalysisContext.set_frame``; every view follows through the
 context's ``frame_changed`` and the document's display event.
 """
@@ -7,6 +11,7 @@ context's ``frame_changed`` and the document's display event.
 from __future__ import annotations
 
 from PyQt6.QtCore import Qt, QTimer
+from PyQt6.QtGui import QKeySequence, QShortcut
 from PyQt6.QtWidgets import (
     QCheckBox,
     QDoubleSpinBox,
@@ -15,11 +20,41 @@ from PyQt6.QtWidgets import (
     QPushButton,
     QSizePolicy,
     QSlider,
+    QStyle,
+    QStyleOptionSlider,
     QWidget,
 )
 
 from appedit_viz.analysis.timeline import frame_label
 from appedit_viz.qt.analysis.context import AnalysisContext
+
+STEP_KEYS = {-1: ("Alt+Left", ","), 1: ("Alt+Right", ".")}
+
+
+class JumpSlider(QSlider):
+    """A slider whose groove click sets the value under the mouse, then drags from there."""
+
+    def mousePressEvent(self, ev) -> None:  # noqa: N802 (Qt API)
+        if ev.button() == Qt.MouseButton.LeftButton:
+            opt = QStyleOptionSlider()
+            self.initStyleOption(opt)
+            handle = self.style().subControlRect(QStyle.ComplexControl.CC_Slider, opt,
+                                                 QStyle.SubControl.SC_SliderHandle, self)
+            if not handle.contains(ev.position().toPoint()):
+                self.setValue(self.value_at(ev.position().x()))
+        super().mousePressEvent(ev)
+
+    def value_at(self, x: float) -> int:
+        opt = QStyleOptionSlider()
+        self.initStyleOption(opt)
+        groove = self.style().subControlRect(QStyle.ComplexControl.CC_Slider, opt,
+                                             QStyle.SubControl.SC_SliderGroove, self)
+        handle = self.style().subControlRect(QStyle.ComplexControl.CC_Slider, opt,
+                                             QStyle.SubControl.SC_SliderHandle, self)
+        span = groove.width() - handle.width()
+        pos = int(x - groove.x() - handle.width() / 2)
+        return QStyle.sliderValueFromPosition(self.minimum(), self.maximum(), pos, max(span, 1),
+                                              opt.upsideDown)
 
 
 class TimeSlider(QWidget):
@@ -27,7 +62,7 @@ class TimeSlider(QWidget):
         super().__init__(parent)
         self.setObjectName("timeSlider")
         self.ctx = ctx
-        self.slider = QSlider(Qt.Orientation.Horizontal)
+        self.slider = JumpSlider(Qt.Orientation.Horizontal)
         self.slider.setFocusPolicy(Qt.FocusPolicy.StrongFocus)
         self.play = QPushButton("Play")
         self.play.setCheckable(True)
@@ -40,6 +75,12 @@ class TimeSlider(QWidget):
         lay = QHBoxLayout(self)
         for w in (self.play, self.slider, self.label, self.fps, self.loop):
             lay.addWidget(w, 1 if w is self.slider else 0)
+        self.shortcuts = []
+        for step, keys in STEP_KEYS.items():
+            for key in keys:
+                sc = QShortcut(QKeySequence(key), self, context=Qt.ShortcutContext.WindowShortcut)
+                sc.activated.connect(lambda s=step: self.step(s))
+                self.shortcuts.append(sc)
         self.timer = QTimer(self)
         self.timer.timeout.connect(self._tick)
         self.slider.valueChanged.connect(self.ctx.set_frame)
@@ -101,10 +142,15 @@ class TimeSlider(QWidget):
         self.ctx.params.time.loop = bool(on)
         self.ctx.timeline.loop = bool(on)
 
+    def step(self, step: int) -> None:
+        """One frame back (-1) or on (+1)."""
+        if self.ctx.doc is not None and self.ctx.timeline.n_frames > 1:
+            self.ctx.set_frame(self.ctx.timeline.step(step))
+
     def keyPressEvent(self, ev) -> None:  # noqa: N802 (Qt API)
         step = {Qt.Key.Key_Right: 1, Qt.Key.Key_Left: -1}.get(ev.key())
         if step is not None:
-            self.ctx.set_frame(self.ctx.timeline.step(step))
+            self.step(step)
         elif ev.key() == Qt.Key.Key_Space:
             self.set_playing(not self.ctx.timeline.playing)
         else:
