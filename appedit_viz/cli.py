@@ -223,7 +223,7 @@ def cmd_plugins(args) -> int:
 def cmd_gui(args) -> int:
     """Open the main window (the GUI lives in appedit_viz.qt, imported only here)."""
     try:
-        from appedit_viz.qt.app import run_gui
+        from appedit_viz.qt.launch import run_gui
     except ImportError as err:
         hint = "install with: pip install -e '.[gui]'"
         raise InputError(f"the GUI cannot start: {err} ({hint})") from None

@@ -41,7 +41,7 @@ from appedit_viz.qt.analysis.docks import (
 )
 from appedit_viz.qt.model_view import ModelView
 from appedit_viz.qt.panels import ConstraintPanel, EditPanel
-from appedit_viz.qt.workers import PropagationController
+from appedit_viz.qt.workers import PropagationController, Worker
 
 SK = QKeySequence.StandardKey
 MAX_RECENT = 8
@@ -78,6 +78,7 @@ class MainWindow(QMainWindow):
     """The application window; other tools follow ``document_changed``."""
 
     document_changed = pyqtSignal(object)  # the new Document, after views were bound
+    opened = pyqtSignal(object)  # a background open finished: None, or its InputError
 
     def __init__(self, settings: QSettings | None = None, autosave: Autosave | None = None):
         super().__init__()
@@ -87,6 +88,8 @@ class MainWindow(QMainWindow):
         self.autosave = autosave or Autosave()
         self.doc: Document | None = None
         self.session_path: Path | None = None
+        self._loading: str | None = None  # the source a worker is reading, if any
+        self._open_worker: Worker | None = None
         self.view = ModelView(self)
         self.setCentralWidget(self.view)
         self.controller = PropagationController(self)
@@ -106,8 +109,9 @@ class MainWindow(QMainWindow):
         self._autosave_timer.setSingleShot(True)
         self._autosave_timer.setInterval(1000)
         self._autosave_timer.timeout.connect(self.write_autosave)
-        self.controller.status.connect(self.show_status)
-        self.controller.busy.connect(self._busy)
+        # while another file loads, the old document's jobs must not report over it
+        self.controller.status.connect(lambda t: self._loading is None and self.show_status(t))
+        self.controller.busy.connect(lambda s, f: self._loading is None and self._busy(s, f))
         self.view.message.connect(self.show_status)
         self.setAcceptDrops(True)
         self.resize(1400, 900)
@@ -210,15 +214,66 @@ class MainWindow(QMainWindow):
             self._add_recent(str(Path(path).resolve()))
         return True
 
+    def open_in_background(self, source: str | Path, remember: bool = True) -> None:
+        """Read a material or a session (``.json``) in a worker; the window stays live.
+
+        The status bar says what is loading from the start (never the previous
+        file's state) and the progress bar runs; ``opened`` reports the outcome.
+        """
+        source = str(source)
+        self.controller.cancel_all()
+        self._loading = source
+        name = source if source.startswith("demo:") else Path(source).name
+        self._busy(f"opening {name}", 0.0)
+        self.progress.setRange(0, 0)  # reading a file reports no fraction: a busy bar
+        self.cancel_button.setVisible(False)
+        self.show_status(f"opening {source} ...")
+
+        def job(_progress, _preview):
+            try:
+                if source.endswith(".json"):
+                    return load_session(source), None
+                return (open_source(source), {}), None
+            except InputError as err:  # a reader's one-line error, shown, never raised here
+                return None, err
+
+        self._open_worker = w = Worker(job, self)
+        w.done.connect(lambda result: self._opened(source, remember, *result))
+        w.failed.connect(lambda m: self._opened(
+            source, remember, None, InputError(f"unexpected error while reading: {m}", source)))
+        w.start()
+
+    def _opened(self, source: str, remember: bool, loaded, error) -> None:
+        if source != self._loading:
+            return  # a newer open replaced this one
+        self._loading = None
+        self.progress.setRange(0, 100)
+        self._busy("", -1.0)
+        if error is not None:
+            self.show_status(f"cannot open {source}: {error}")
+            self.opened.emit(error)
+            if self.doc is not None:  # at start-up the caller reports it (one line, status 2)
+                QMessageBox.warning(self, "Cannot open", str(error))
+            return
+        doc, view = loaded
+        self.session_path = Path(source) if source.endswith(".json") else None
+        self.set_document(doc, view)
+        if remember and not source.startswith("demo:"):
+            self._add_recent(str(Path(source).resolve()))
+        self.opened.emit(None)
+
+    def loading(self) -> bool:
+        return self._loading is not None
+
     def open_dialog(self) -> None:
         path, _ = QFileDialog.getOpenFileName(self, "Open material", "", MATERIAL_FILTER)
         if path:
-            self.open_path(path)
+            self.open_in_background(path)
 
     def open_session_dialog(self) -> None:
         path, _ = QFileDialog.getOpenFileName(self, "Open session", "", "Sessions (*.json)")
         if path:
-            self.open_path(path)
+            self.open_in_background(path)
 
     def view_state(self) -> dict:
         return {"camera": self.view.camera_state(), "brush_radius": self.view.radius,
@@ -270,7 +325,7 @@ class MainWindow(QMainWindow):
         self.recent_menu.clear()
         for p in self.recent_files():
             act = self.recent_menu.addAction(p)
-            act.triggered.connect(lambda _=False, p=p: self.open_path(p))
+            act.triggered.connect(lambda _=False, p=p: self.open_in_background(p))
         self.recent_menu.setEnabled(bool(self.recent_files()))
 
     def dragEnterEvent(self, ev) -> None:  # noqa: N802 (Qt API)
@@ -280,7 +335,7 @@ class MainWindow(QMainWindow):
     def dropEvent(self, ev) -> None:  # noqa: N802 (Qt API)
         for url in ev.mimeData().urls():
             if url.isLocalFile():
-                self.open_path(url.toLocalFile())
+                self.open_in_background(url.toLocalFile())
                 ev.acceptProposedAction()
                 return
 
@@ -360,7 +415,8 @@ class MainWindow(QMainWindow):
             self.progress.setFormat(f"{stage} %p%")
 
     def idle(self) -> bool:
-        return self.controller.ready and not self.controller.busy_now()
+        return (self._loading is None and self.controller.ready
+                and not self.controller.busy_now())
 
     def write_autosave(self) -> None:
         if self.doc is not None:
@@ -431,6 +487,8 @@ class MainWindow(QMainWindow):
     def closeEvent(self, ev) -> None:  # noqa: N802 (Qt API)
         self.controller.cancel_all()
         self.controller.wait()
+        if self._open_worker is not None:
+            self._open_worker.wait()
         self._autosave_timer.stop()
         self.autosave.discard()  # a clean exit leaves nothing to recover
         self.settings.setValue("windowState", self.saveState())
@@ -439,15 +497,14 @@ class MainWindow(QMainWindow):
 
 
 def run_gui(path: str | None = None, session: str | None = None, layout: str | None = None,
-            screenshot: str | None = None) -> int:
-    """Open the window (on FILE, a session or the demo); with ``screenshot``, grab and exit."""
-    if session:
-        doc, view = load_session(session)
-    else:
-        doc, view = open_source(path if path else "demo:patches"), {}
+            screenshot: str | None = None, splash=None) -> int:
+    """Open the window at once, then FILE, a session or the demo behind a progress bar.
+
+    With ``screenshot``, grab the window when everything is done and exit. A
+    file that cannot be read is raised as its InputError (one line, status 2).
+    """
     app = QApplication.instance() or QApplication(sys.argv[:1])
     window = MainWindow()
-    window.set_document(doc, view)
     if layout:
         window.apply_layout(layout)
     elif screenshot:
@@ -457,12 +514,25 @@ def run_gui(path: str | None = None, session: str | None = None, layout: str | N
         saved = window.settings.value("windowState")
         if saved is not None:
             window.restoreState(saved)  # the exact arrangement the user left
-    window.session_path = Path(session) if session else None
     window.show()
-    if screenshot:
-        return _screenshot_and_exit(app, window, screenshot)
-    window.offer_recovery()
-    return app.exec()
+    if splash is not None:
+        splash.finish(window)
+    outcome: dict = {}
+
+    def opened(error) -> None:
+        outcome["error"] = error
+        if error is not None and window.doc is None:  # nothing to show: report and leave
+            window.close()
+            app.exit(2)
+        elif error is None and not screenshot:
+            window.offer_recovery()
+
+    window.opened.connect(opened)
+    window.open_in_background(session or path or "demo:patches", remember=False)
+    code = _screenshot_and_exit(app, window, screenshot) if screenshot else app.exec()
+    if outcome.get("error") is not None and window.doc is None:
+        raise outcome["error"]
+    return code
 
 
 def _screenshot_and_exit(app: QApplication, window: MainWindow, out: str,

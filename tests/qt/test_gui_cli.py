@@ -83,3 +83,15 @@ def test_every_named_layout_opens_from_the_command_line(tmp_path, layout):
     assert proc.returncode == 0, proc.stderr
     img = read_png(out)
     assert img.shape[0] > 500 and img[..., :3].std() > 10  # a real picture, not blank
+
+
+def test_a_window_is_shown_before_the_3d_modules_load(tmp_path, material):
+    """The splash comes up before VTK is imported; the main window follows with the file."""
+    env = dict(os.environ, APPEDIT_VIZ_AUTOSAVE_DIR=str(tmp_path / "autosave"),
+               XDG_CONFIG_HOME=str(tmp_path / "config"), APPEDIT_VIZ_REPORT_SHOWN="1")
+    proc = subprocess.run([sys.executable, "-m", "appedit_viz.cli", "gui", str(material),
+                           "--screenshot", str(tmp_path / "x.png")], env=env,
+                          capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stderr
+    shown = [ln for ln in proc.stderr.splitlines() if ln.startswith("APPEDIT_VIZ_REPORT_SHOWN")]
+    assert len(shown) == 1 and shown[0].endswith("vtk_loaded=0")

@@ -371,7 +371,8 @@ def test_drop_a_file_opens_it_and_standard_shortcuts(qtbot, window, tmp_path):
     ev = QDropEvent(QPointF(50, 50), Qt.DropAction.CopyAction, mime,
                     Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier)
     window.dropEvent(ev)
-    assert window.doc.n_samples == 1600
+    assert window.status_label.text().startswith("opening")  # read in the background
+    qtbot.waitUntil(lambda: window.doc.n_samples == 1600, timeout=30000)
     assert window.recent_files()[0] == str(other.resolve())
     qtbot.waitUntil(window.idle, timeout=30000)
     sk = QKeySequence.StandardKey
@@ -379,3 +380,34 @@ def test_drop_a_file_opens_it_and_standard_shortcuts(qtbot, window, tmp_path):
                         (window.undo_action, sk.Undo), (window.redo_action, sk.Redo),
                         (window.quit_action, sk.Quit)):
         assert action.shortcut() == QKeySequence(key)
+
+
+def test_opening_another_file_says_so_and_hides_the_old_files_state(qtbot, window, tmp_path):
+    from appedit_builtins.demos.patches import make_patches
+    from appedit_viz.core.interchange import write_npz
+
+    other = tmp_path / "other.npz"
+    write_npz(other, make_patches(size=48, seed=2, count=3))
+    old = window.doc
+    window.open_in_background(other)
+    assert window.status_label.text().startswith("opening") and window.loading()
+    assert window.progress.isVisible() and window.progress.maximum() == 0  # a busy bar
+    window.controller.status.emit("graph ready: the old file")  # late news of the old one
+    window.controller.busy.emit("multigrid ready", 0.0)
+    assert window.status_label.text().startswith("opening")
+    assert window.doc is old and not window.idle()
+    qtbot.waitUntil(window.idle, timeout=60000)
+    assert window.doc.n_samples == 48 * 48 and window.doc is not old
+    assert "2304 samples" in window.status_label.toolTip() + window.status_label.text()
+
+
+def test_a_bad_file_opened_from_the_window_keeps_the_current_one(qtbot, window, tmp_path,
+                                                                  monkeypatch):
+    bad = tmp_path / "bad.npz"
+    bad.write_text("not a zip")
+    warned = []
+    monkeypatch.setattr(QMessageBox, "warning", lambda *a: warned.append(a[2]))
+    old = window.doc
+    window.open_in_background(bad)
+    qtbot.waitUntil(lambda: not window.loading(), timeout=30000)
+    assert window.doc is old and len(warned) == 1 and str(bad) in warned[0]
