@@ -10,7 +10,7 @@ each other.
 from __future__ import annotations
 
 import numpy as np
-from PyQt6.QtCore import QObject, pyqtSignal
+from PyQt6.QtCore import QObject, QTimer, pyqtSignal
 
 from appedit_viz.analysis.graph_tools import GraphCache
 from appedit_viz.analysis.inspection import Inspection
@@ -19,6 +19,8 @@ from appedit_viz.analysis.selecting import normalise_mode
 from appedit_viz.analysis.timeline import Timeline
 from appedit_viz.core.graph import AppearanceGraph
 from appedit_viz.model.document import Document
+
+GRAPH_SWITCH_POLL_MS = 20  # how often a graph switch checks that cancelled jobs returned
 
 
 class AnalysisContext(QObject):
@@ -116,11 +118,12 @@ class AnalysisContext(QObject):
 
     # -- graph ------------------------------------------------------------------------
     def set_graph(self, alpha: float, neighbors: int, transfer: str) -> bool:
-        """Switch the graph; True if it came from the cache (no rebuild needed).
+        """Switch the graph; True if it comes from the cache (no rebuild needed).
 
         Running jobs are cancelled first so no solve reads a half-switched
-        propagator; a missing graph is built by the controller's worker, which
-        reports progress and re-solves when it is ready.
+        propagator. The switch waits for them on the event loop (polling),
+        never by blocking the GUI thread; a missing graph is then built by the
+        controller's worker, which reports progress and re-solves when ready.
         """
         if self.doc is None or self.cache is None:
             return False
@@ -130,15 +133,25 @@ class AnalysisContext(QObject):
         if settings == self.doc.propagator.settings.graph and self.controller.ready:
             return True
         self.controller.cancel_all()
-        self.controller.wait()
+        self._pending_graph = (self.doc, settings)
+        self._switch_graph_when_idle()
+        return self.doc.propagator.has_graph(settings)
+
+    def _switch_graph_when_idle(self) -> None:
+        doc, settings = getattr(self, "_pending_graph", (None, None))
+        if doc is None or doc is not self.doc:
+            return
+        if self.controller.busy_now():  # a cancelled job has not returned yet
+            QTimer.singleShot(GRAPH_SWITCH_POLL_MS, self._switch_graph_when_idle)
+            return
+        self._pending_graph = (None, None)
         if self.cache.select(settings):
             self.controller.ready = True
             self._graph_ready()
             self.controller.solve_now()
-            return True
+            return
         self.controller.ready = False
         self.controller.build_graph()
-        return False
 
     def set_solver(self, solver: str) -> None:
         if self.doc is None or solver == self.doc.propagator.settings.solver:
