@@ -31,6 +31,7 @@ from appedit_viz.render.picking import ScreenIndex, front_facing, project
 from appedit_viz.render.shading import Shader, overlay
 
 MIN_RADIUS, MAX_RADIUS = 2.0, 300.0
+MIN_FRAME_SECONDS = 0.05  # at most 20 frames a second: input is handled in between
 MIN_ELEVATION = np.radians(5.0)  # the light stays this far above the horizon
 
 
@@ -70,8 +71,9 @@ class ModelView(QWidget):
         self._base_rgb: np.ndarray | None = None  # shaded colours before the tint
         self._render_timer = QTimer(self)
         self._render_timer.setSingleShot(True)
-        self._render_timer.setInterval(0)
         self._render_timer.timeout.connect(self.render_now)
+        self._last_render = 0.0
+        self._frame_cost = 0.0  # seconds from render to the frame on screen, last frame
         self.plotter.interactor.installEventFilter(self)
         self.plotter.iren.add_observer("EndInteractionEvent", self._camera_moved)
 
@@ -137,12 +139,26 @@ class ModelView(QWidget):
         return True
 
     def request_render(self) -> None:
-        """Render at the next event-loop turn; many requests before it make one render."""
-        self._render_timer.start()
+        """Render soon; many requests before it make one frame.
+
+        Frames are paced so that drawing takes at most half of the GUI
+        thread's time (and never more than 1 / MIN_FRAME_SECONDS frames a
+        second): with software OpenGL a frame can cost 100-300 ms, and input
+        (paint events, the brush) must still be handled in between.
+        """
+        if self._render_timer.isActive():
+            return
+        since = time.perf_counter() - self._last_render
+        wait = self._frame_cost + max(MIN_FRAME_SECONDS, self._frame_cost) - since
+        self._render_timer.start(max(int(wait * 1000), 0))
 
     def render_now(self) -> None:
         self._render_timer.stop()
+        t0 = time.perf_counter()
         self.plotter.render()
+        self.plotter.interactor.repaint()  # on screen now, so the frame's whole cost is known
+        self._last_render = t0
+        self._frame_cost = time.perf_counter() - t0
 
     def _on_light(self) -> None:
         self.shader.set_light(self.doc.light)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from PyQt6.QtCore import Qt
+from PyQt6.QtCore import Qt, QTimer
 from PyQt6.QtGui import QColor, QIcon, QPixmap
 from PyQt6.QtWidgets import (
     QColorDialog,
@@ -30,6 +30,8 @@ from PyQt6.QtWidgets import (
 from appedit_viz.model.document import Document
 from appedit_viz.model.editschema import edit_schema
 
+COLOUR_ROLE = Qt.ItemDataRole.UserRole + 1  # the colour its swatch icon shows
+COUNTS_REFRESH_MS = 0  # counts are refreshed at the next event-loop turn, once
 SCALE_STEPS = 100  # slider ticks per doubling: factor 2 ** ((v - CENTRE) / SCALE_STEPS)
 SLIDER_DOUBLINGS = 1.5  # the slider spans x0.35 .. x2.8, so a drag stays fine; typing goes on
 CENTRE = int(SCALE_STEPS * SLIDER_DOUBLINGS)  # the slider value of x1
@@ -66,6 +68,10 @@ class ConstraintPanel(QWidget):
         layout.addWidget(self.counts_label)
         layout.addLayout(buttons)
         self._filling = False
+        self._counts_timer = QTimer(self)
+        self._counts_timer.setSingleShot(True)
+        self._counts_timer.setInterval(COUNTS_REFRESH_MS)
+        self._counts_timer.timeout.connect(self._refresh)
         self.add_button.clicked.connect(lambda: self.doc and self.doc.add_constraint())
         self.delete_button.clicked.connect(self._delete)
         self.colour_button.clicked.connect(self._recolour)
@@ -74,8 +80,12 @@ class ConstraintPanel(QWidget):
 
     def set_document(self, doc: Document) -> None:
         self.doc = doc
-        for sig in (doc.events.constraints, doc.events.samples, doc.events.active):
+        for sig in (doc.events.constraints, doc.events.active):
             sig.connect(self._refresh)
+        # counts change with every paint event; a new label text re-lays out the whole
+        # window (a frame of the 3-D view), so during a stroke they follow at its end
+        doc.events.samples.connect(lambda *_: doc.stroke_active or self._counts_timer.start())
+        doc.events.stroke.connect(lambda kind: kind != "begin" and self._counts_timer.start())
         self._refresh()
 
     def _refresh(self, *_args) -> None:
@@ -89,15 +99,21 @@ class ConstraintPanel(QWidget):
                 self.list.addItem(item)
         for i, c in enumerate(doc.constraints):
             item = self.list.item(i)
-            item.setText(c.name)
-            item.setIcon(swatch(c.colour))
+            if item.text() != c.name:
+                item.setText(c.name)
+            if item.data(COLOUR_ROLE) != c.colour:
+                item.setIcon(swatch(c.colour))
+                item.setData(COLOUR_ROLE, c.colour)
             item.setToolTip(f"{c.count} samples painted")
             item.setData(Qt.ItemDataRole.UserRole, c.cid)
-        self.list.setCurrentRow(doc.active)
+        if self.list.currentRow() != doc.active:
+            self.list.setCurrentRow(doc.active)
         # one line, however many constraints: the dock keeps its height and buttons their place
         counts = "; ".join(f"{c.name}: {c.count} samples" for c in doc.constraints)
-        self.counts_label.setText(counts or "no constraint yet: paint to create one")
-        self.counts_label.setToolTip(counts.replace("; ", "\n"))
+        text = counts or "no constraint yet: paint to create one"
+        if self.counts_label.text() != text:
+            self.counts_label.setText(text)
+            self.counts_label.setToolTip(counts.replace("; ", "\n"))
         self._filling = False
 
     def counts(self) -> list[int]:

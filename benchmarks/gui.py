@@ -1,0 +1,321 @@
+"""The real window under synthetic input: stalls, paint rate, preview latency, idle cost.
+
+Run under a display (Xvfb)::
+
+    xvfb-run -a -s "-screen 0 1600x1000x24" .venv/bin/python benchmarks/gui.py --size 490
+
+It opens the main window on the patches demo (``--size`` texels a side; 490
+is 240,100 samples), waits for the graph, then measures, each ``--repeats``
+times (medians reported):
+
+- longest GUI-thread stall while a solve runs and while a graph rebuild runs:
+  a 10 ms QTimer records how late it fires (its lateness is the stall);
+- paint events handled per second during a 60-step drag fed at 100 Hz, and
+  the same drag through the previous way of painting (every event a full
+  re-colour and a synchronous render), as the in-process baseline;
+- stroke release to the first rendered frame that shows a solve's preview;
+- idle CPU over 2 s (process CPU time / wall time), and the same with
+  pyvistaqt's default 5 Hz auto-render switched back on, as the baseline;
+- window shown after launch: a separate ``appedit-viz gui`` process reports
+  when its first window (the splash) is on screen.
+
+The machine-speed gauge is the median of a fixed numpy workload, so numbers
+from a loaded machine can be read against it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+STEPS = 60
+FEED_MS = 10  # one synthetic mouse move per 10 ms: a 100 Hz mouse
+PROBE_MS = 10
+
+
+def speed_gauge(runs: int = 7) -> float:
+    """Median seconds of a fixed numpy workload (a 400 x 400 matrix product, sorts)."""
+    rng = np.random.default_rng(0)
+    a = rng.random((400, 400))
+    v = rng.random(200_000)
+    times = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        a @ a
+        np.sort(v)
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+class LatencyProbe:
+    """A 10 ms timer on the GUI thread; how late each tick comes is how long the loop stalled."""
+
+    def __init__(self):
+        from PyQt6.QtCore import QTimer
+
+        self.timer = QTimer()
+        self.timer.setInterval(PROBE_MS)
+        self.timer.timeout.connect(self._tick)
+        self.lateness: list[float] = []
+        self._last = None
+
+    def start(self) -> None:
+        self.lateness.clear()
+        self._last = time.perf_counter()
+        self.timer.start()
+
+    def _tick(self) -> None:
+        now = time.perf_counter()
+        self.lateness.append(max(now - self._last - PROBE_MS / 1000, 0.0))
+        self._last = now
+
+    def stop(self) -> float:
+        self.timer.stop()
+        return max(self.lateness, default=0.0)
+
+
+def wait_until(app, condition, timeout: float = 600.0) -> None:
+    end = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > end:
+            raise TimeoutError("gave up waiting")
+        app.processEvents()
+        time.sleep(0.002)
+
+
+def spin(app, seconds: float) -> None:
+    end = time.perf_counter() + seconds
+    while time.perf_counter() < end:
+        app.processEvents()
+        time.sleep(0.001)
+
+
+def open_window(size: int):
+    from PyQt6.QtCore import QSettings
+    from PyQt6.QtWidgets import QApplication
+
+    from appedit_builtins.demos.patches import make_patches
+    from appedit_viz.core.interchange import write_npz
+    from appedit_viz.model.autosave import Autosave
+    from appedit_viz.qt.analysis import layouts
+    from appedit_viz.qt.app import MainWindow
+
+    app = QApplication.instance() or QApplication(sys.argv[:1])
+    folder = Path(tempfile.mkdtemp(prefix="appedit-gui-bench-"))
+    path = folder / "patches.npz"
+    write_npz(path, make_patches(size=size, seed=3, count=12))
+    settings = QSettings(str(folder / "settings.ini"), QSettings.Format.IniFormat)
+    win = MainWindow(settings=settings, autosave=Autosave(folder / "autosave"))
+    layouts.reset_layout(win)
+    win.resize(1400, 900)
+    win.show()
+    win.open_in_background(path, remember=False)
+    wait_until(app, win.idle)
+    return app, win
+
+
+def drag_path(win) -> np.ndarray:
+    """A zigzag across the texture in VTK display pixels."""
+    disp = win.view._projection()[:, :2]
+    lo, hi = disp.min(axis=0), disp.max(axis=0)
+    t = np.linspace(0.0, 1.0, STEPS)
+    u = 0.1 + 0.8 * np.abs(((4 * t + 1) % 2) - 1)
+    return np.column_stack([lo[0] + u * (hi[0] - lo[0]),
+                            lo[1] + (0.15 + 0.7 * t) * (hi[1] - lo[1])])
+
+
+def to_qt(win, xy):
+    from PyQt6.QtCore import QPoint
+
+    w = win.view.plotter.interactor
+    s = w.devicePixelRatioF()
+    return QPoint(int(round(xy[0] / s)), int(round(w.height() - 1 - xy[1] / s)))
+
+
+def fed_drag(app, win, path: np.ndarray, release: bool = True) -> float:
+    """Press, moves fed by a 100 Hz timer, release; returns paint events handled per second."""
+    from PyQt6.QtCore import Qt, QTimer
+    from PyQt6.QtTest import QTest
+
+    w = win.view.plotter.interactor
+    handled = []
+    paint = win.view._paint_at
+    win.view._paint_at = lambda xy: (handled.append(time.perf_counter()), paint(xy))[1]
+    pending = [to_qt(win, p) for p in path[1:]]
+    feeder = QTimer()
+    feeder.setInterval(FEED_MS)
+    feeder.timeout.connect(lambda: pending and QTest.mouseMove(w, pending.pop(0)))
+    QTest.mousePress(w, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier,
+                     to_qt(win, path[0]))
+    t0 = time.perf_counter()
+    feeder.start()
+    wait_until(app, lambda: not pending)
+    feeder.stop()
+    elapsed = time.perf_counter() - t0
+    if release:
+        QTest.mouseRelease(w, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier,
+                           to_qt(win, path[-1]))
+    win.view._paint_at = paint
+    return (len(handled) - 1) / elapsed
+
+
+def old_way_of_painting(win):
+    """Context manager: every paint event a full re-colour and a synchronous render."""
+    import contextlib
+
+    @contextlib.contextmanager
+    def patched():
+        view = win.view
+        saved = view._retint, view.request_render
+        view._retint = lambda: False
+        view.request_render = view.render_now
+        try:
+            yield
+        finally:
+            view._retint, view.request_render = saved
+
+    return patched()
+
+
+def release_to_preview(app, win, path: np.ndarray, probe: LatencyProbe) -> tuple[float, float]:
+    """Seconds from a stroke's release to the first frame rendered with a solve's result,
+    and the longest stall while that solve ran."""
+    from PyQt6.QtCore import Qt
+    from PyQt6.QtTest import QTest
+
+    doc, view = win.doc, win.view
+    w = view.plotter.interactor
+    marks: dict = {}
+
+    def on_influence(*_args) -> None:
+        marks.setdefault("influence", time.perf_counter())
+
+    doc.events.influence.connect(on_influence)
+    tag = view.plotter.render_window.AddObserver(
+        "EndEvent", lambda *_: "influence" in marks and marks.setdefault(
+            "frame", time.perf_counter()))
+    fed_drag(app, win, path, release=False)
+    solves = win.controller.solve_count
+    probe.start()
+    released = time.perf_counter()
+    QTest.mouseRelease(w, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier,
+                       to_qt(win, path[-1]))
+    wait_until(app, lambda: win.controller.solve_count > solves and win.idle())
+    stall = probe.stop()
+    view.plotter.render_window.RemoveObserver(tag)
+    doc.events.influence.disconnect(on_influence)
+    return marks.get("frame", float("nan")) - released, stall
+
+
+def rebuild_stall(app, win, probe: LatencyProbe, alpha: float) -> float:
+    """The longest stall while the graph is rebuilt (a new alpha) and re-solved."""
+    from appedit_viz.qt.analysis.docks import analysis_context
+
+    ctx = analysis_context(win)
+    g = ctx.params.graph
+    probe.start()
+    ctx.set_graph(alpha, g.neighbors, g.transfer)
+    spin(app, 0.05)
+    wait_until(app, win.idle)
+    return probe.stop()
+
+
+def idle_cpu(app, seconds: float = 2.0) -> float:
+    spin(app, 0.3)
+    c0, t0 = time.process_time(), time.perf_counter()
+    end = t0 + seconds
+    while time.perf_counter() < end:  # the event loop, sleeping between events
+        app.processEvents()
+        time.sleep(0.02)
+    return (time.process_time() - c0) / (time.perf_counter() - t0)
+
+
+def window_shown_seconds() -> float:
+    """Launch to the first window on screen, in a separate process."""
+    env = dict(os.environ, APPEDIT_VIZ_REPORT_SHOWN="1")
+    out = Path(tempfile.mkdtemp()) / "shot.png"
+    exe = Path(sys.executable).with_name("appedit-viz")
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "appedit_viz.cli"]
+    start = time.time()
+    proc = subprocess.run([*cmd, "gui", "--screenshot", str(out)], env=env,
+                          capture_output=True, text=True, timeout=600)
+    for line in proc.stderr.splitlines():
+        if line.startswith("APPEDIT_VIZ_REPORT_SHOWN"):
+            return float(line.split()[1]) - start
+    raise RuntimeError(f"no window reported: {proc.stderr[-500:]}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--size", type=int, default=490, help="texels a side (490: 240k)")
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args(argv)
+    gauge0 = speed_gauge()
+    shown = [window_shown_seconds() for _ in range(args.repeats)]
+    app, win = open_window(args.size)
+    n = win.doc.n_samples
+    probe = LatencyProbe()
+    path = drag_path(win)
+    win.view.set_radius(12.0)
+    rates, old_rates, previews, solve_stalls, rebuild_stalls = [], [], [], [], []
+    for k in range(args.repeats):
+        win.doc.add_constraint()
+        rates.append(fed_drag(app, win, path + [0, 4 * k]))
+        wait_until(app, win.idle)
+        with old_way_of_painting(win):
+            win.doc.add_constraint()
+            old_rates.append(fed_drag(app, win, path + [0, 4 * k + 2]))
+        wait_until(app, win.idle)
+        win.doc.add_constraint()
+        preview, stall = release_to_preview(app, win, path - [0, 4 * k + 6], probe)
+        previews.append(preview)
+        solve_stalls.append(stall)
+        rebuild_stalls.append(rebuild_stall(app, win, probe, alpha=0.05 * (k + 1)))
+    idle = [idle_cpu(app) for _ in range(args.repeats)]
+    timers = [p.render_timer for p in _plotters(win)]
+    for t in timers:
+        t.start(200)  # pyvistaqt's default auto_update=5.0
+    idle_auto = [idle_cpu(app) for _ in range(args.repeats)]
+    for t in timers:
+        t.stop()
+    gauge1 = speed_gauge()
+    med = statistics.median
+    rows = [
+        ("samples", f"{n}", ""),
+        ("longest stall during a solve", f"{med(solve_stalls) * 1000:.0f} ms", "< 100 ms"),
+        ("longest stall during a graph rebuild", f"{med(rebuild_stalls) * 1000:.0f} ms",
+         "< 100 ms"),
+        ("paint events handled per second (100 Hz feed)", f"{med(rates):.1f}",
+         f">= 20; old way {med(old_rates):.1f} ({med(rates) / med(old_rates):.1f} x)"),
+        ("stroke release to first preview frame", f"{med(previews) * 1000:.0f} ms", "< 300 ms"),
+        ("idle CPU (share of a core)", f"{med(idle) * 100:.2f} %",
+         f"< 2 %; with auto-render {med(idle_auto) * 100:.1f} %"),
+        ("window shown after launch", f"{med(shown):.2f} s", "< 1 s"),
+        ("machine gauge (numpy workload, start / end)",
+         f"{gauge0 * 1000:.1f} / {gauge1 * 1000:.1f} ms", ""),
+    ]
+    print(f"GUI benchmark, medians of {args.repeats} (patches demo {args.size} x {args.size})")
+    for name, value, target in rows:
+        print(f"  {name:48s} {value:>14s}   {target}")
+    win.controller.cancel_all()
+    win.controller.wait()
+    win.close()
+    return 0
+
+
+def _plotters(win):
+    from appedit_viz.qt.analysis.influence_view import InfluenceView
+
+    return [win.view.plotter, *[v.plotter for v in win.findChildren(InfluenceView)]]
+
+
+if __name__ == "__main__":
+    sys.exit(main())
