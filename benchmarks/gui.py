@@ -210,6 +210,7 @@ def release_to_preview(app, win, path: np.ndarray, probe: LatencyProbe) -> tuple
                        to_qt(win, path[-1]))
     wait_until(app, lambda: win.controller.solve_count > solves and win.idle())
     stall = probe.stop()
+    wait_until(app, lambda: "frame" in marks, timeout=30.0)  # a paced frame may be due
     view.plotter.render_window.RemoveObserver(tag)
     doc.events.influence.disconnect(on_influence)
     return marks.get("frame", float("nan")) - released, stall
@@ -280,12 +281,14 @@ def main(argv: list[str] | None = None) -> int:
         solve_stalls.append(stall)
         rebuild_stalls.append(rebuild_stall(app, win, probe, alpha=0.05 * (k + 1)))
     idle = [idle_cpu(app) for _ in range(args.repeats)]
-    timers = [p.render_timer for p in _plotters(win)]
-    for t in timers:
-        t.start(200)  # pyvistaqt's default auto_update=5.0
+    plotters = _plotters(win)
+    for p in plotters:  # pyvistaqt's default, auto_update=5.0: a render every 200 ms
+        p.render_timer.timeout.connect(p._auto_render)
+        p.render_timer.start(200)
     idle_auto = [idle_cpu(app) for _ in range(args.repeats)]
-    for t in timers:
-        t.stop()
+    for p in plotters:
+        p.render_timer.stop()
+        p.render_timer.timeout.disconnect(p._auto_render)
     gauge1 = speed_gauge()
     med = statistics.median
     rows = [

@@ -497,11 +497,12 @@ class MainWindow(QMainWindow):
 
 
 def run_gui(path: str | None = None, session: str | None = None, layout: str | None = None,
-            screenshot: str | None = None, splash=None) -> int:
+            screenshot: str | None = None, splash=None, loaded=None) -> int:
     """Open the window at once, then FILE, a session or the demo behind a progress bar.
 
     With ``screenshot``, grab the window when everything is done and exit. A
     file that cannot be read is raised as its InputError (one line, status 2).
+    ``loaded`` is a (document, view state) already read (a session checked first).
     """
     app = QApplication.instance() or QApplication(sys.argv[:1])
     window = MainWindow()
@@ -528,7 +529,11 @@ def run_gui(path: str | None = None, session: str | None = None, layout: str | N
             window.offer_recovery()
 
     window.opened.connect(opened)
-    window.open_in_background(session or path or "demo:patches", remember=False)
+    if loaded is not None:
+        window._loading = session
+        window._opened(session, False, loaded, None)
+    else:
+        window.open_in_background(session or path or "demo:patches", remember=False)
     code = _screenshot_and_exit(app, window, screenshot) if screenshot else app.exec()
     if outcome.get("error") is not None and window.doc is None:
         raise outcome["error"]

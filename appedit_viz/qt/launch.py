@@ -41,9 +41,14 @@ def _report_shown() -> None:
 def run_gui(path: str | None = None, session: str | None = None, layout: str | None = None,
             screenshot: str | None = None) -> int:
     """The splash now, the main window when its modules are in (see ``qt.app.run_gui``)."""
+    loaded = None
+    if session:  # checked before any window, so a bad session is one line and status 2
+        from appedit_viz.model.session import load_session
+
+        loaded = load_session(session)
     app = QApplication.instance() or QApplication(sys.argv[:1])
     splash = show_splash(app, f"opening {session or path or 'the demo'}")
     from appedit_viz.qt.app import run_gui as run_main_window
 
     return run_main_window(path=path, session=session, layout=layout, screenshot=screenshot,
-                           splash=splash)
+                           splash=splash, loaded=loaded)

@@ -72,6 +72,10 @@ class ModelView(QWidget):
         self._render_timer = QTimer(self)
         self._render_timer.setSingleShot(True)
         self._render_timer.timeout.connect(self.render_now)
+        self._influence_timer = QTimer(self)
+        self._influence_timer.setSingleShot(True)
+        self._influence_timer.setInterval(0)
+        self._influence_timer.timeout.connect(self.refresh)
         self._last_render = 0.0
         self._frame_cost = 0.0  # seconds from render to the frame on screen, last frame
         self.plotter.interactor.installEventFilter(self)
@@ -82,9 +86,10 @@ class ModelView(QWidget):
         self.doc = doc
         self._build_scene()
         self.home_camera(self.plotter)
-        for sig in (doc.events.edits, doc.events.influence, doc.events.display,
-                    doc.events.constraints):
+        for sig in (doc.events.edits, doc.events.display, doc.events.constraints):
             sig.connect(self._on_change)
+        # previews queue up while the view is busy: only the latest is shown, once
+        doc.events.influence.connect(lambda *_: self._influence_timer.start())
         doc.events.samples.connect(self._on_samples)
         doc.events.light.connect(self._on_light)
         self._update_eye()
