@@ -24,6 +24,7 @@ from PyQt6.QtWidgets import (
     QProgressBar,
     QPushButton,
     QScrollArea,
+    QSizePolicy,
 )
 
 from appedit_viz.core.atomic import atomic_path, write_text_atomic
@@ -40,7 +41,7 @@ from appedit_viz.qt.analysis.docks import (
 )
 from appedit_viz.qt.model_view import ModelView
 from appedit_viz.qt.panels import ConstraintPanel, EditPanel, MaterialsPanel
-from appedit_viz.qt.workers import PropagationController
+from appedit_viz.qt.workers import PropagationController, Worker
 
 SK = QKeySequence.StandardKey
 MAX_RECENT = 8
@@ -76,6 +77,7 @@ class MainWindow(QMainWindow):
     """The application window; other tools follow ``document_changed``."""
 
     document_changed = pyqtSignal(object)  # the new Document, after views were bound
+    opened = pyqtSignal(object)  # a background open finished: None, or its InputError
 
     def __init__(self, settings: QSettings | None = None, autosave: Autosave | None = None):
         super().__init__()
@@ -85,6 +87,8 @@ class MainWindow(QMainWindow):
         self.autosave = autosave or Autosave()
         self.doc: Document | None = None
         self.session_path: Path | None = None
+        self._loading: str | None = None  # the source a worker is reading, if any
+        self._open_worker: Worker | None = None
         self.view = ModelView(self)
         self.setCentralWidget(self.view)
         self.controller = PropagationController(self)
@@ -106,8 +110,9 @@ class MainWindow(QMainWindow):
         self._autosave_timer.setSingleShot(True)
         self._autosave_timer.setInterval(1000)
         self._autosave_timer.timeout.connect(self.write_autosave)
-        self.controller.status.connect(self.show_status)
-        self.controller.busy.connect(self._busy)
+        # while another file loads, the old document's jobs must not report over it
+        self.controller.status.connect(lambda t: self._loading is None and self.show_status(t))
+        self.controller.busy.connect(lambda s, f: self._loading is None and self._busy(s, f))
         self.view.message.connect(self.show_status)
         self.setAcceptDrops(True)
         self.resize(1400, 900)
@@ -122,8 +127,12 @@ class MainWindow(QMainWindow):
 
     def _build_status(self) -> None:
         self.status_label = QLabel()
+        self.status_label.setMinimumWidth(80)  # elided by show_status, never pushes the bar
+        self.status_label.setSizePolicy(QSizePolicy.Policy.Ignored,
+                                        QSizePolicy.Policy.Preferred)
         self.progress = QProgressBar()
-        self.progress.setMaximumWidth(220)
+        self.progress.setMinimumWidth(260)  # "solving: iteration 16 50 %" unclipped
+        self.progress.setMaximumWidth(360)
         self.progress.setRange(0, 100)
         self.cancel_button = QPushButton("Cancel")
         self.cancel_button.clicked.connect(self.cancel_jobs)
@@ -208,15 +217,66 @@ class MainWindow(QMainWindow):
             self._add_recent(str(Path(path).resolve()))
         return True
 
+    def open_in_background(self, source: str | Path, remember: bool = True) -> None:
+        """Read a material or a session (``.json``) in a worker; the window stays live.
+
+        The status bar says what is loading from the start (never the previous
+        file's state) and the progress bar runs; ``opened`` reports the outcome.
+        """
+        source = str(source)
+        self.controller.cancel_all()
+        self._loading = source
+        name = source if source.startswith("demo:") else Path(source).name
+        self._busy(f"opening {name}", 0.0)
+        self.progress.setRange(0, 0)  # reading a file reports no fraction: a busy bar
+        self.cancel_button.setVisible(False)
+        self.show_status(f"opening {source} ...")
+
+        def job(_progress, _preview):
+            try:
+                if source.endswith(".json"):
+                    return load_session(source), None
+                return (open_source(source), {}), None
+            except InputError as err:  # a reader's one-line error, shown, never raised here
+                return None, err
+
+        self._open_worker = w = Worker(job, self)
+        w.done.connect(lambda result: self._opened(source, remember, *result))
+        w.failed.connect(lambda m: self._opened(
+            source, remember, None, InputError(f"unexpected error while reading: {m}", source)))
+        w.start()
+
+    def _opened(self, source: str, remember: bool, loaded, error) -> None:
+        if source != self._loading:
+            return  # a newer open replaced this one
+        self._loading = None
+        self.progress.setRange(0, 100)
+        self._busy("", -1.0)
+        if error is not None:
+            self.show_status(f"cannot open {source}: {error}")
+            self.opened.emit(error)
+            if self.doc is not None:  # at start-up the caller reports it (one line, status 2)
+                QMessageBox.warning(self, "Cannot open", str(error))
+            return
+        doc, view = loaded
+        self.session_path = Path(source) if source.endswith(".json") else None
+        self.set_document(doc, view)
+        if remember and not source.startswith("demo:"):
+            self._add_recent(str(Path(source).resolve()))
+        self.opened.emit(None)
+
+    def loading(self) -> bool:
+        return self._loading is not None
+
     def open_dialog(self) -> None:
         path, _ = QFileDialog.getOpenFileName(self, "Open material", "", MATERIAL_FILTER)
         if path:
-            self.open_path(path)
+            self.open_in_background(path)
 
     def open_session_dialog(self) -> None:
         path, _ = QFileDialog.getOpenFileName(self, "Open session", "", "Sessions (*.json)")
         if path:
-            self.open_path(path)
+            self.open_in_background(path)
 
     def view_state(self) -> dict:
         return {"camera": self.view.camera_state(), "brush_radius": self.view.radius,
@@ -268,7 +328,7 @@ class MainWindow(QMainWindow):
         self.recent_menu.clear()
         for p in self.recent_files():
             act = self.recent_menu.addAction(p)
-            act.triggered.connect(lambda _=False, p=p: self.open_path(p))
+            act.triggered.connect(lambda _=False, p=p: self.open_in_background(p))
         self.recent_menu.setEnabled(bool(self.recent_files()))
 
     def dragEnterEvent(self, ev) -> None:  # noqa: N802 (Qt API)
@@ -278,7 +338,7 @@ class MainWindow(QMainWindow):
     def dropEvent(self, ev) -> None:  # noqa: N802 (Qt API)
         for url in ev.mimeData().urls():
             if url.isLocalFile():
-                self.open_path(url.toLocalFile())
+                self.open_in_background(url.toLocalFile())
                 ev.acceptProposedAction()
                 return
 
@@ -333,7 +393,21 @@ class MainWindow(QMainWindow):
 
     # -- status, autosave, layouts ------------------------------------------------------------
     def show_status(self, text: str) -> None:
-        self.status_label.setText(text)
+        """One line in the status bar; what does not fit is elided, in full in the tooltip."""
+        self._status_text = text
+        self._fit_status()
+
+    def _fit_status(self) -> None:
+        text = getattr(self, "_status_text", "")
+        fm = self.status_label.fontMetrics()
+        width = max(self.status_label.width() - 8, 40)
+        shown = fm.elidedText(text, Qt.TextElideMode.ElideRight, width)
+        self.status_label.setText(shown)
+        self.status_label.setToolTip(text if shown != text else "")
+
+    def resizeEvent(self, ev) -> None:  # noqa: N802 (Qt API)
+        super().resizeEvent(ev)
+        self._fit_status()
 
     def _busy(self, stage: str, fraction: float) -> None:
         idle = fraction < 0
@@ -344,7 +418,8 @@ class MainWindow(QMainWindow):
             self.progress.setFormat(f"{stage} %p%")
 
     def idle(self) -> bool:
-        return self.controller.ready and not self.controller.busy_now()
+        return (self._loading is None and self.controller.ready
+                and not self.controller.busy_now())
 
     def write_autosave(self) -> None:
         if self.doc is not None:
@@ -416,6 +491,8 @@ class MainWindow(QMainWindow):
     def closeEvent(self, ev) -> None:  # noqa: N802 (Qt API)
         self.controller.cancel_all()
         self.controller.wait()
+        if self._open_worker is not None:
+            self._open_worker.wait()
         self._autosave_timer.stop()
         self.autosave.discard()  # a clean exit leaves nothing to recover
         self.settings.setValue("windowState", self.saveState())
@@ -424,15 +501,15 @@ class MainWindow(QMainWindow):
 
 
 def run_gui(path: str | None = None, session: str | None = None, layout: str | None = None,
-            screenshot: str | None = None) -> int:
-    """Open the window (on FILE, a session or the demo); with ``screenshot``, grab and exit."""
-    if session:
-        doc, view = load_session(session)
-    else:
-        doc, view = open_source(path if path else "demo:patches"), {}
+            screenshot: str | None = None, splash=None, loaded=None) -> int:
+    """Open the window at once, then FILE, a session or the demo behind a progress bar.
+
+    With ``screenshot``, grab the window when everything is done and exit. A
+    file that cannot be read is raised as its InputError (one line, status 2).
+    ``loaded`` is a (document, view state) already read (a session checked first).
+    """
     app = QApplication.instance() or QApplication(sys.argv[:1])
     window = MainWindow()
-    window.set_document(doc, view)
     if layout:
         window.apply_layout(layout)
     elif screenshot:
@@ -442,12 +519,29 @@ def run_gui(path: str | None = None, session: str | None = None, layout: str | N
         saved = window.settings.value("windowState")
         if saved is not None:
             window.restoreState(saved)  # the exact arrangement the user left
-    window.session_path = Path(session) if session else None
     window.show()
-    if screenshot:
-        return _screenshot_and_exit(app, window, screenshot)
-    window.offer_recovery()
-    return app.exec()
+    if splash is not None:
+        splash.finish(window)
+    outcome: dict = {}
+
+    def opened(error) -> None:
+        outcome["error"] = error
+        if error is not None and window.doc is None:  # nothing to show: report and leave
+            window.close()
+            app.exit(2)
+        elif error is None and not screenshot:
+            window.offer_recovery()
+
+    window.opened.connect(opened)
+    if loaded is not None:
+        window._loading = session
+        window._opened(session, False, loaded, None)
+    else:
+        window.open_in_background(session or path or "demo:patches", remember=False)
+    code = _screenshot_and_exit(app, window, screenshot) if screenshot else app.exec()
+    if outcome.get("error") is not None and window.doc is None:
+        raise outcome["error"]
+    return code
 
 
 def _screenshot_and_exit(app: QApplication, window: MainWindow, out: str,

@@ -10,7 +10,7 @@ Views read from it; they never hold each other.
 from __future__ import annotations
 
 import numpy as np
-from PyQt6.QtCore import QObject, pyqtSignal
+from PyQt6.QtCore import QObject, QTimer, pyqtSignal
 
 from appedit_viz.analysis.graph_tools import GraphCache
 from appedit_viz.analysis.inspection import Inspection
@@ -19,6 +19,8 @@ from appedit_viz.analysis.selecting import normalise_mode
 from appedit_viz.analysis.timeline import Timeline
 from appedit_viz.core.graph import AppearanceGraph
 from appedit_viz.model.document import Document
+
+GRAPH_SWITCH_POLL_MS = 20  # how often a graph switch checks that cancelled jobs returned
 
 
 class AnalysisContext(QObject):
@@ -126,11 +128,13 @@ class AnalysisContext(QObject):
 
     # -- graph ------------------------------------------------------------------------
     def set_graph(self, alpha: float, neighbors: int, transfer: str) -> bool:
-        """Switch the graph (one undo step); True if it came from the cache (no rebuild).
+        """Switch the graph (one undo step); True if it comes from the cache.
 
-        The controller reacts to the document's settings event: it stops the
-        running jobs first, then re-solves on a cached graph or builds the
-        missing one with progress and re-solves when it is ready.
+        Running jobs are cancelled first so no solve reads a half-switched
+        propagator. The switch waits for them on the event loop (polling),
+        never by blocking the GUI thread, and is then a document command: the
+        controller re-solves on a cached graph or builds the missing one with
+        progress and re-solves when it is ready.
         """
         if self.doc is None or self.cache is None:
             return False
@@ -139,8 +143,20 @@ class AnalysisContext(QObject):
             self.controller.ensure_graph()
             return self.controller.ready
         self.cache.count(settings)
-        self.doc.set_settings(graph=settings)
-        return self.controller.ready
+        self.controller.cancel_all()
+        self._pending_graph = (self.doc, settings)
+        self._switch_graph_when_idle()
+        return self.doc.propagator.has_graph(settings)
+
+    def _switch_graph_when_idle(self) -> None:
+        doc, settings = self._pending_graph
+        if doc is None or doc is not self.doc:
+            return
+        if self.controller.busy_now():  # a cancelled job has not returned yet
+            QTimer.singleShot(GRAPH_SWITCH_POLL_MS, self._switch_graph_when_idle)
+            return
+        self._pending_graph = (None, None)
+        doc.set_settings(graph=settings)
 
     def set_solver(self, solver: str) -> None:
         if self.doc is not None:
