@@ -47,7 +47,7 @@ def test_spot_opens_upright_and_reset_returns_there(qtbot, window, shared_data):
     cam = view.plotter.camera  # turned and upside down, as after a tumble
     cam.Azimuth(70)
     cam.Roll(180)
-    view._camera_moved()
+    view.camera_moved()
     assert _screen_up_angle(view, y_up) > 60
     window.reset_camera_action.trigger()
     assert _screen_up_angle(view, y_up) < 30
