@@ -39,20 +39,34 @@ def test_packed_names_are_recognised(name, word):
 
 
 @pytest.mark.parametrize("word", ["arm", "ORM", "OcclusionRoughnessMetallic", "rma"])
-def test_packed_channels_fill_roughness_and_metalness(tmp_path, word):
+def test_packed_channels_are_the_metallic_roughness_parameters(tmp_path, word):
     codes = maps(tmp_path, "rock", word)
-    ds, _ = load_material(tmp_path)
+    ds, model = load_material(tmp_path)
+    assert model.name == "metallic_roughness"
+    order = PACKED_CHANNELS[word.lower()]
+    rough = codes["packed"][..., order.index("rough")].reshape(-1) / 255
+    metal = codes["packed"][..., order.index("metal")].reshape(-1) / 255
+    base = srgb_to_linear(codes["base"].reshape(-1, 3) / 255)
+    np.testing.assert_allclose(ds.params, np.column_stack([base, metal, rough]), atol=1e-12)
+    channel = "RGB"[order.index("rough")]
+    assert f"roughness <- rock_{word}.png ({channel})" in ds.metadata["provenance"]
+    assert f"rock_{word}.png ({'RGB'[order.index('occlusion')]}, occlusion): kept as it is" \
+        in ds.metadata["provenance"]
+
+
+@pytest.mark.parametrize("word", ["arm", "rma"])
+def test_packed_channels_fill_cook_torrance_on_request(tmp_path, word):
+    codes = maps(tmp_path, "rock", word)
+    ds, model = load_material(tmp_path, model="cook_torrance")
+    assert model.name == "cook_torrance"
     order = PACKED_CHANNELS[word.lower()]
     rough = codes["packed"][..., order.index("rough")].reshape(-1) / 255
     metal = codes["packed"][..., order.index("metal")].reshape(-1) / 255
     base = srgb_to_linear(codes["base"].reshape(-1, 3) / 255)
     np.testing.assert_allclose(ds.params[:, 6], np.clip(rough**2, 0.01, 1), atol=1e-12)
     np.testing.assert_allclose(ds.params[:, :3], base * (1 - metal[:, None]), atol=1e-12)
-    channel = "RGB"[order.index("rough")]
-    assert f"rough (roughness squared) <- rock_{word}.png ({channel})" in \
-        ds.metadata["provenance"]
-    assert f"rock_{word}.png ({'RGB'[order.index('occlusion')]}, occlusion): not used" in \
-        ds.metadata["provenance"]
+    assert f"rough (roughness squared) <- rock_{word}.png ({'RGB'[order.index('rough')]})" \
+        in ds.metadata["provenance"]
 
 
 def test_several_materials_open_side_by_side_with_their_sources(tmp_path):
@@ -64,15 +78,15 @@ def test_several_materials_open_side_by_side_with_their_sources(tmp_path):
     assert ds.grid_shape == (4, 10) and ds.metadata["materials"] == ["Chair", "Table"]
     material = ds.extras["material"].reshape(4, 10)
     assert (material[:, :5] == 0).all() and (material[:, 5:] == 1).all()
-    rough = ds.params[:, 6].reshape(4, 10)
-    np.testing.assert_allclose(rough[:, :5], np.clip((a["packed"][..., 1] / 255) ** 2, 0.01, 1))
-    np.testing.assert_allclose(rough[:, 5:], np.clip((b["packed"][..., 1] / 255) ** 2, 0.01, 1))
+    rough = ds.params[:, 4].reshape(4, 10)
+    np.testing.assert_allclose(rough[:, :5], a["packed"][..., 1] / 255)
+    np.testing.assert_allclose(rough[:, 5:], b["packed"][..., 1] / 255)
     assert ds.metadata["unused_files"] == ["Table_Height.png", "readme.txt"]
     r = subprocess.run([sys.executable, "-m", "appedit_viz.cli", "info", str(tmp_path)],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     assert "materials   2: Chair; Table" in r.stdout
-    assert "Table: rough (roughness squared) <- Table_ORM.png (G)" in r.stdout
+    assert "Table: roughness <- Table_ORM.png (G)" in r.stdout
     assert "warning: Table_Height.png was not used" in r.stdout
 
 
@@ -89,6 +103,7 @@ def test_poly_haven_arm_map_fills_roughness_and_metalness():
         pytest.skip(f"{TEA_TEXTURES} is not present")
     ds, _ = load_material(TEA_TEXTURES)
     arm = read_codes(TEA_TEXTURES / "tea_set_01_arm_1k.jpg").reshape(-1, 3) / 255
-    np.testing.assert_allclose(ds.params[:, 6], np.clip(arm[:, 1] ** 2, 0.01, 1), atol=1e-12)
+    np.testing.assert_allclose(ds.params[:, 4], arm[:, 1], atol=1e-12)
+    np.testing.assert_allclose(ds.params[:, 3], arm[:, 2], atol=1e-12)
     metal = arm[:, 2] > 0.5
-    assert metal.any() and (ds.params[metal, 0:3].max(axis=1) < 0.5).all()  # kd falls on metal
+    assert metal.any() and (~metal).any()

@@ -27,6 +27,7 @@ from appedit_viz.plugins import format_for
 
 SHARED = Path(__file__).resolve().parents[2] / ".." / "shared"
 METAL030 = SHARED / "data" / "ambientcg_metal030"
+COOK = "cook_torrance"  # a metalness folder reads as metallic_roughness unless asked
 
 
 def write8(path: Path, values) -> None:
@@ -56,7 +57,7 @@ def test_metalness_workflow_values(tmp_path):
     write8(tmp_path / "m_basecolor.png", base)
     write8(tmp_path / "m_metallic.png", [[255, 0]])
     write8(tmp_path / "m_roughness.png", [[128, 255]])
-    ds = TextureMapFormat().read(tmp_path)
+    ds = TextureMapFormat().read(tmp_path, model=COOK)
     lin = srgb_to_linear(base[0] / 255.0)
     # texel 0: metal -> kd 0, F0 = base colour
     f0 = lin[0] @ LUMA
@@ -123,7 +124,7 @@ def decoded(folder: Path):
 def test_round_trip_is_bit_exact_through_the_npz(tmp_path):
     metal_set(tmp_path / "src")
     fmt = TextureMapFormat()
-    ds = fmt.read(tmp_path / "src")
+    ds = fmt.read(tmp_path / "src", model=COOK)
     fmt.write(tmp_path / "out", ds)
     meta = json.loads((tmp_path / "out" / "appedit_maps.json").read_text())
     assert meta["shape"] == [5, 7] and meta["exact"] == EXACT
@@ -148,7 +149,7 @@ def test_round_trip_is_bit_exact_through_the_npz(tmp_path):
 def test_edited_round_trip_is_bit_exact_and_keeps_extras(tmp_path):
     metal_set(tmp_path / "src", rows=6, cols=6, seed=3)
     fmt = TextureMapFormat()
-    ds = fmt.read(tmp_path / "src")
+    ds = fmt.read(tmp_path / "src", model=COOK)
     model = CookTorranceModel()
     spec = {"kd": {"scale": 0.7}, "rough": {"scale": 1.3}}
     con = Constraint("c", [0, 1], parse_edit(model, spec))
@@ -169,7 +170,7 @@ def test_edited_round_trip_is_bit_exact_and_keeps_extras(tmp_path):
 def test_map_edited_in_another_tool_wins(tmp_path):
     metal_set(tmp_path / "src")
     fmt = TextureMapFormat()
-    ds = fmt.read(tmp_path / "src")
+    ds = fmt.read(tmp_path / "src", model=COOK)
     fmt.write(tmp_path / "out", ds)
     write8(tmp_path / "out" / "roughness.png", np.full((5, 7), 128))  # 8-bit, other pixels
     back = fmt.read(tmp_path / "out")
@@ -213,7 +214,7 @@ def _pickled(npz: Path) -> None:
 def test_damaged_npz_falls_back_to_the_maps(tmp_path, damage):
     metal_set(tmp_path / "src")
     fmt = TextureMapFormat()
-    ds = fmt.read(tmp_path / "src")
+    ds = fmt.read(tmp_path / "src", model=COOK)
     fmt.write(tmp_path / "out", ds)
     expected = decoded(tmp_path / "out")
     damage(tmp_path / "out" / EXACT)
@@ -225,7 +226,7 @@ def test_damaged_npz_falls_back_to_the_maps(tmp_path, damage):
 def test_max_size_uses_the_npz_only_when_nothing_shrinks(tmp_path):
     metal_set(tmp_path / "src", rows=4, cols=6)
     fmt = TextureMapFormat()
-    ds = fmt.read(tmp_path / "src")
+    ds = fmt.read(tmp_path / "src", model=COOK)
     fmt.write(tmp_path / "out", ds)
     assert np.array_equal(fmt.read(tmp_path / "out", max_size=6).params, ds.params)
     small = fmt.read(tmp_path / "out", max_size=3)
@@ -310,7 +311,7 @@ def test_writing_another_model_is_an_input_error(tmp_path):
 @pytest.mark.skipif(not METAL030.is_dir(), reason="shared ambientCG data not available")
 def test_ambientcg_metal030_through_the_real_reader(tmp_path):
     assert format_for(METAL030).name == "texture_maps"
-    ds, model = load_material(METAL030)
+    ds, model = load_material(METAL030, model=COOK)
     assert model.name == "cook_torrance" and ds.grid_shape == (1024, 1024)
     assert ds.n_samples == 1024 * 1024 and ds.extras["normals"].shape == (ds.n_samples, 3)
     # recompute one texel from the JPEGs with the documented formulas
@@ -326,7 +327,7 @@ def test_ambientcg_metal030_through_the_real_reader(tmp_path):
     np.testing.assert_allclose(ds.params[r * 1024 + c], expected, atol=1e-12)
     # a metal all over: (almost) no diffuse, Fresnel reflectance above the dielectric 0.04
     assert ds.params[:, :3].max() < 0.01 and ds.params[:, 7].min() > 0.04
-    small = TextureMapFormat().read(METAL030, max_size=100)
+    small = TextureMapFormat().read(METAL030, max_size=100, model=COOK)
     assert small.grid_shape == (93, 93)  # 1024 / ceil(1024 / 100) = 93 blocks of 11
     assert check_material(small).name == "cook_torrance"
     TextureMapFormat().write(tmp_path / "out", small)  # bit-exact through the npz

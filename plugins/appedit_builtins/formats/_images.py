@@ -24,6 +24,7 @@ from appedit_viz.core.errors import InputError
 IMAGE_EXTENSIONS = (".exr", ".png", ".tif", ".tiff", ".tga", ".bmp", ".jpg", ".jpeg")
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 JPEG_QUALITY = 95  # re-encoded JPEG maps: close to the input, never the input's own bits
+JPEG_SUBSAMPLING = 0  # Pillow's 4:4:4; its default 4:2:0 halves the chroma of edited maps
 
 
 def read_codes(source: Path | bytes, name: Path | str | None = None) -> np.ndarray:
@@ -135,7 +136,8 @@ def encode_codes(codes: np.ndarray, suffix: str) -> bytes:
     import imageio.v3 as iio
 
     if suffix in (".jpg", ".jpeg"):
-        return iio.imwrite("<bytes>", codes, extension=".jpg", quality=JPEG_QUALITY)
+        return iio.imwrite("<bytes>", codes, extension=".jpg", quality=JPEG_QUALITY,
+                           subsampling=JPEG_SUBSAMPLING)
     return iio.imwrite("<bytes>", codes, extension=suffix)
 
 

@@ -78,6 +78,8 @@ from appedit_viz.core.jsonfile import read_json
 
 MODEL = "cook_torrance"
 PARAM_NAMES = ("kd_r", "kd_g", "kd_b", "ks_r", "ks_g", "ks_b", "rough", "f0")
+MR_MODEL = "metallic_roughness"
+MR_PARAM_NAMES = ("base_r", "base_g", "base_b", "metalness", "roughness")
 SIDECAR = "appedit_maps.json"
 EXACT = "appedit_params.npz"  # float64 copy of what the maps hold, with their sha256
 ROLE_WORDS = {
@@ -128,7 +130,7 @@ class TextureMapFormat(DatasetFormat):
         path = Path(path)
         if not path.is_dir() or (path / SIDECAR).is_file():
             return grid_dataset(*read_map_set_extras(path, options.get("max_size")))
-        return read_folder(path, options.get("max_size"))
+        return read_folder(path, options.get("max_size"), options.get("model"))
 
     def write(self, path: Path, dataset: MaterialDataset, **options) -> None:
         path = Path(path)
@@ -137,15 +139,20 @@ class TextureMapFormat(DatasetFormat):
 
             write_sequence(path, dataset)
             return
+        if dataset.model == MR_MODEL:  # the maps of the folder it was read from, edited
+            from appedit_builtins.formats._map_writeback import write_back
+
+            write_back(path, dataset)
+            return
         write_map_set(path, dataset_grid(dataset, path), _grid_normals(dataset),
                       sample_extras(dataset, np.arange(dataset.n_samples)))
 
 
 def _check_options(options: dict, path: Path) -> None:
-    unknown = set(options) - {"max_size"}
+    unknown = set(options) - {"max_size", "model"}
     if unknown:
-        raise InputError(f"unknown option(s) {', '.join(sorted(unknown))} (known: max_size)",
-                         path)
+        raise InputError(f"unknown option(s) {', '.join(sorted(unknown))} "
+                         "(known: max_size, model)", path)
     check_max_size(options.get("max_size"), path)
 
 
@@ -268,9 +275,9 @@ def read_map_set_extras(folder: Path, max_size: int | None = None) -> Grids:
     return (*_read_decoded(folder, max_size), {})
 
 
-def _read_decoded(folder: Path, max_size: int | None, files: list[Path] | None = None,
-                  sources: list[str] | None = None) -> tuple[np.ndarray, np.ndarray | None]:
-    """Decode one material's maps; ``sources`` gets one line per parameter's file."""
+def _decode_images(folder: Path, max_size: int | None, files: list[Path] | None = None
+                   ) -> tuple[dict[str, tuple[Path, str]], dict[str, MapImage]]:
+    """One material's maps by role and their decoded values (packed channels unpacked)."""
     maps = find_maps(folder, files)
     if "base" not in maps and "diffuse" not in maps:
         raise InputError("no base colour or diffuse map (looked for *color*, *albedo*, "
@@ -280,37 +287,74 @@ def _read_decoded(folder: Path, max_size: int | None, files: list[Path] | None =
     if "packed" in maps:
         _unpack(maps["packed"], images, max_size)
     _check_sizes(images, folder)
+    return maps, images
+
+
+def _read_decoded(folder: Path, max_size: int | None, files: list[Path] | None = None,
+                  sources: list[str] | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+    """Decode one material's maps into cook_torrance; ``sources`` gets one line per file."""
+    maps, images = _decode_images(folder, max_size, files)
     if sources is not None:
         sources.extend(_sources(maps, images))
-        sources.extend(f"uses {p.name}" for p, _ in maps.values())  # popped by read_folder
-    params = _params(images)
-    normals = None
-    if "normal" in images:
-        normals = decode_normals(images["normal"].values, maps["normal"][1] == "dx")
-    return params, normals
+    return _params(images), _normals(maps, images)
 
 
-def read_folder(folder: Path, max_size: int | None) -> MaterialDataset:
+def _normals(maps: dict[str, tuple[Path, str]], images: dict[str, MapImage]
+             ) -> np.ndarray | None:
+    if "normal" not in images:
+        return None
+    return decode_normals(images["normal"].values, maps["normal"][1] == "dx")
+
+
+def folder_model(decoded: list[tuple[dict, dict]], requested: str | None, folder: Path) -> str:
+    """``metallic_roughness`` when a material has a metalness or packed map and none has a
+    specular map (so a base-colour edit on bare metal changes its reflection), else
+    ``cook_torrance``; the ``model`` option overrides."""
+    specular = any("specular" in maps for maps, _ in decoded)
+    if requested is None:
+        metal = any("metal" in maps or "packed" in maps for maps, _ in decoded)
+        return MR_MODEL if metal and not specular else MODEL
+    if requested not in (MODEL, MR_MODEL):
+        raise InputError(f"model must be {MODEL} or {MR_MODEL}, not {requested!r}", folder)
+    if requested == MR_MODEL and specular:
+        raise InputError(f"a specular map cannot be read as {MR_MODEL}", folder)
+    return requested
+
+
+def read_folder(folder: Path, max_size: int | None, model: str | None = None
+                ) -> MaterialDataset:
     """Decode the maps of one or several materials (side by side in one grid), saying
     which file filled which parameter and which files were not used."""
     sets = material_sets(folder)
-    grids, normals, sources, used = [], [], [], set()
+    decoded = []
     for name, files in sets.items():
-        lines: list[str] = []
         try:
-            params, normal = _read_decoded(folder, max_size, files, lines)
+            decoded.append(_decode_images(folder, max_size, files))
         except InputError as err:
             raise (err if not name else InputError(f"material {name}: {err}")) from None
-        used |= {line[5:] for line in lines if line.startswith("uses ")}
-        sources += [f"{name}: {line}" if name else line for line in lines
-                    if not line.startswith("uses ")]
-        grids.append(params)
-        normals.append(normal)
-    shapes = {g.shape[:2] for g in grids}
+    shapes = {next(iter(images.values())).values.shape[:2] for _, images in decoded}
     if len(shapes) > 1:
         raise InputError("the materials' maps differ in size (" + ", ".join(
-            f"{n}: {g.shape[1]}x{g.shape[0]}" for n, g in zip(sets, grids, strict=True))
-            + "); one grid needs one size", folder)
+            f"{n}: {next(iter(im.values())).values.shape[1]}x"
+            f"{next(iter(im.values())).values.shape[0]}"
+            for n, (_, im) in zip(sets, decoded, strict=True)) + "); one grid needs one size",
+            folder)
+    model = folder_model(decoded, model, folder)
+    grids, normals, sources, used, layout = [], [], [], set(), []
+    column = 0
+    for name, (maps, images) in zip(sets, decoded, strict=True):
+        if model == MR_MODEL:
+            params, lines = _mr_params(images), _mr_sources(maps, images)
+        else:
+            params, lines = _params(images), _sources(maps, images)
+        used |= {p.name for p, _ in maps.values()}
+        sources += [f"{name}: {line}" if name else line for line in lines]
+        grids.append(params)
+        normals.append(_normals(maps, images))
+        width = params.shape[1]
+        layout.append({"name": name, "columns": [column, column + width],
+                       "maps": {role: [p.name, conv] for role, (p, conv) in maps.items()}})
+        column += width
     material = np.concatenate([np.full(g.shape[:2], k) for k, g in enumerate(grids)], axis=1)
     normal_grid = None
     if any(n is not None for n in normals):
@@ -318,12 +362,50 @@ def read_folder(folder: Path, max_size: int | None) -> MaterialDataset:
         flat[..., 2] = 1.0
         normal_grid = np.concatenate([flat if n is None else n for n in normals], axis=1)
     extras = {"material": material.reshape(-1)} if len(grids) > 1 else {}
-    ds = grid_dataset(np.concatenate(grids, axis=1), normal_grid, extras)
+    ds = grid_dataset(np.concatenate(grids, axis=1), normal_grid, extras, model)
     unused = sorted(p.name for p in folder.iterdir() if p.is_file() and p.name not in used)
-    ds.metadata.update({"provenance": sources, "unused_files": unused})
+    ds.metadata.update({"provenance": sources, "unused_files": unused,
+                        "maps_source": {"folder": str(folder.resolve()), "model": model,
+                                        "max_size": max_size, "shape": list(shapes.pop()),
+                                        "materials": layout}})
     if len(grids) > 1:
         ds.metadata["materials"] = list(sets)
     return ds
+
+
+def _mr_params(images: dict[str, MapImage]) -> np.ndarray:
+    """base (sRGB-decoded), metalness and perceptual roughness, as the maps hold them."""
+    shape = next(iter(images.values())).values.shape[:2]
+    base = images.get("base", images.get("diffuse")).values
+    metal = images["metal"].values[:, :, 0] if "metal" in images else np.zeros(shape)
+    if "rough" in images:
+        rough = images["rough"].values[:, :, 0]
+    elif "gloss" in images:
+        rough = 1.0 - images["gloss"].values[:, :, 0]
+    else:
+        rough = np.full(shape, np.sqrt(DEFAULT_ROUGH))
+    return np.clip(np.concatenate([base, metal[..., None], rough[..., None]], axis=-1), 0, 1)
+
+
+MR_ROLE_PARAMS = {"base": "base_r/g/b (sRGB)", "diffuse": "base_r/g/b (sRGB)",
+                  "metal": "metalness", "rough": "roughness", "gloss": "roughness (1 - gloss)",
+                  "normal": "normals (tangent space)"}
+
+
+def _mr_sources(maps: dict[str, tuple[Path, str]], images: dict[str, MapImage]) -> list[str]:
+    lines = [f"{MR_ROLE_PARAMS[role]} <- {img.path.name}"
+             + (f" ({img.channel})" if img.channel else "") for role, img in images.items()]
+    if "packed" in maps:
+        path, word = maps["packed"]
+        for channel, role in enumerate(PACKED_CHANNELS[word]):
+            if images.get(role) is None or images[role].path != path:
+                kept = "kept as it is" if role == "occlusion" else "not used"
+                lines.append(f"{path.name} ({'RGB'[channel]}, {role}): {kept}")
+    if "metal" not in images:
+        lines.append("no metalness map: metalness 0")
+    if "rough" not in images and "gloss" not in images:
+        lines.append(f"no roughness map: roughness {np.sqrt(DEFAULT_ROUGH):.4g}")
+    return lines
 
 
 def _unpack(packed: tuple[Path, str], images: dict[str, MapImage],
@@ -411,15 +493,17 @@ def decode_normals(values: np.ndarray, directx: bool) -> np.ndarray:
 
 
 def grid_dataset(params: np.ndarray, normals: np.ndarray | None = None,
-                 extras: dict[str, np.ndarray] | None = None) -> MaterialDataset:
+                 extras: dict[str, np.ndarray] | None = None,
+                 model: str = MODEL) -> MaterialDataset:
     """One sample per texel, row-major from the top row."""
     rows, cols = params.shape[:2]
     uv, positions = texel_uv(rows, cols)
     extras = dict(extras or {})
     if normals is not None:
         extras["normals"] = normals.reshape(-1, 3)
-    return MaterialDataset(model=MODEL, param_names=PARAM_NAMES,
-                           params=params.reshape(-1, len(PARAM_NAMES)), positions=positions,
+    names = MR_PARAM_NAMES if model == MR_MODEL else PARAM_NAMES
+    return MaterialDataset(model=model, param_names=names,
+                           params=params.reshape(-1, len(names)), positions=positions,
                            grid_shape=(rows, cols), uv=uv, extras=extras)
 
 
