@@ -263,3 +263,22 @@ def test_real_sets_round_trip(tmp_path, folder, changed, kept, metal_kept):
     assert np.median(base_err) <= 1.0 + 1e-9 and np.percentile(base_err, 99) <= 6
     assert np.median(rough_err) <= 1.0 + 1e-9 and np.percentile(rough_err, 99) <= 6
     assert np.array_equal(back.params[:, 3], ds.params[:, 3]) == metal_kept
+
+
+def test_a_gloss_map_gets_one_minus_the_edited_roughness(tmp_path):
+    src, out = tmp_path / "src", tmp_path / "out"
+    src.mkdir()
+    write_map(src / "p_albedo.png", smooth_codes((6, 9), 3, 2))
+    write_map(src / "p_metallic.png", smooth_codes((6, 9), 1, 3)[..., 0])
+    write_map(src / "p_glossiness.png", smooth_codes((6, 9), 1, 4)[..., 0])
+    fmt = TextureMapFormat()
+    ds = fmt.read(src)
+    assert "roughness (1 - gloss) <- p_glossiness.png" in ds.metadata["provenance"]
+    params = ds.params.copy()
+    params[:9, 4] = 0.8
+    fmt.write(out, ds.with_params(params))
+    gloss = read_codes(out / "p_glossiness.png")
+    assert gloss.ndim == 2 and (gloss[0] == round(0.2 * 255)).all()
+    assert np.array_equal(gloss[1:], read_codes(src / "p_glossiness.png")[1:])
+    for name in ("p_albedo.png", "p_metallic.png"):
+        assert (out / name).read_bytes() == (src / name).read_bytes()

@@ -133,9 +133,9 @@ class MapCodes:
                                                grey[:, :, 1:]], axis=2)
         return self.codes[name]
 
-    def new(self, name: str, shape: tuple[int, int]) -> np.ndarray:
+    def new(self, name: str, shape: tuple[int, int]) -> None:
+        """A 16-bit grey map no file held yet (``get`` then returns its codes)."""
         self.codes[name] = np.zeros(shape + (1,), dtype=np.uint16)
-        return self.codes[name]
 
     def changed(self) -> dict[str, np.ndarray]:
         """Name -> codes (2-D where the file was grey) of maps whose codes differ."""
@@ -154,19 +154,18 @@ def _material_edits(maps: MapCodes, material: dict, new: np.ndarray, old: np.nda
     _store(maps.get, colour, new[..., BASE], old[..., BASE], linear_to_srgb, None, True)
     for role, column in (("rough", ROUGH), ("metal", METAL)):
         n, o = new[..., column:column + 1], old[..., column:column + 1]
-        if role in files:
+        if role in files:  # the reader's order: own map, packed channel, gloss
             _store(maps.get, files[role][0], n, o, _same, None)
-        elif role == "rough" and "gloss" in files:
-            _store(maps.get, files["gloss"][0], n, o, lambda v: 1.0 - v, None)
         elif "packed" in files:
             name, word = files["packed"]
             _store(maps.get, name, n, o, _same, PACKED_CHANNELS[word].index(role))
+        elif role == "rough" and "gloss" in files:
+            _store(maps.get, files["gloss"][0], n, o, lambda v: 1.0 - v, None)
         elif (n != o).any():  # no map holds it: a new one for every texel of the material
             stem = material_key(Path(colour))
             name = f"{stem + '_' if stem else ''}{NEW_MAP_WORD[role]}.png"
             maps.new(name, n.shape[:2])
-            _store(lambda _n, _c=False, _name=name: maps.codes[_name], name, n,
-                   np.full_like(o, np.nan), _same, None)
+            _store(maps.get, name, n, np.full_like(o, np.nan), _same, None)
 
 
 def _same(v: np.ndarray) -> np.ndarray:

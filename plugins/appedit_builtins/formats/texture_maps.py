@@ -3,6 +3,7 @@
 | option   | type | default | meaning                                                  |
 |----------|------|---------|----------------------------------------------------------|
 | max_size | int  | none    | box-filter the maps so that neither side exceeds this    |
+| model    | str  | chosen  | ``cook_torrance`` or ``metallic_roughness`` (see below)  |
 
 Maps are found by name, case-insensitively, from the last word of the file
 name backwards (``Metal030_1K_Color.jpg``: "color"):
@@ -21,8 +22,12 @@ name backwards (``Metal030_1K_Color.jpg``: "color"):
 
 PNG, JPEG, TIFF, TGA, BMP, EXR (``_images``: 16-bit PNGs at full precision;
 float maps are taken as linear).
-The output model is ``cook_torrance`` (kd_r kd_g kd_b ks_r ks_g ks_b rough
-f0). Metalness workflow: F0 = mix(0.04, base, metal), kd = base (1 - metal).
+A folder with a metalness or packed map and no specular map is
+``metallic_roughness`` (base_r base_g base_b metalness roughness: the maps'
+values, base sRGB-decoded), written back into its own files by
+``_map_writeback``. Any other folder is ``cook_torrance`` (kd_r kd_g kd_b
+ks_r ks_g ks_b rough f0). Its metalness workflow: F0 = mix(0.04, base, metal),
+kd = base (1 - metal).
 Specular workflow: kd = diffuse, F0 = specular (0.04 without a map). Both:
 f0 = max(luminance(F0), 0.01), ks = clip(F0 / f0, 0, 1), rough =
 clip(roughness^2, 0.01, 1) (0.2 without a map). Samples are texels,
