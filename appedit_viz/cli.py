@@ -25,8 +25,16 @@ from appedit_viz.core.graph import GraphSettings
 from appedit_viz.core.interchange import write_arrays_npz
 from appedit_viz.core.knn import BACKENDS
 from appedit_viz.core.propagation import PropagationSettings, Propagator
+from appedit_viz.core.reduction import DEFAULT_TOLERANCE, ReductionSettings
 from appedit_viz.core.solvers import DEFAULT_SOLVER, DEFAULT_TOL, SOLVERS, solver_name
 from appedit_viz.materials import check_material, load_material, save_material
+from appedit_viz.method_commands import (
+    add_compare_parser,
+    add_method_flags,
+    method_from_args,
+    print_method_summary,
+    run_with_method,
+)
 from appedit_viz.plugins import REGISTRY, demo_generator, format_for
 
 EXIT_INPUT = 2
@@ -58,14 +66,20 @@ def cmd_propagate(args) -> int:
     for extra in (args.influence, args.report):
         if extra:
             check_writable(extra)
+    method = method_from_args(args)  # a bad method or setting fails before loading
     dataset, model = load_material(args.input)
     edit_file = load_edit_file(args.edits, model, dataset.n_samples)
     file_settings = edit_file.settings
     settings = _settings(args, file_settings, Path(args.edits))
     prop = Propagator(dataset, model, settings)
+    printer = ProgressPrinter(args.quiet)
     try:
-        edited, influence, report = prop.run(edit_file.constraints, ProgressPrinter(args.quiet),
-                                             in_place=True)  # the input is not needed after
+        if method is None:
+            edited, influence, report = prop.run(edit_file.constraints, printer,
+                                                 in_place=True)  # the input is not needed after
+        else:
+            edited, influence, report = run_with_method(prop, method, edit_file.constraints,
+                                                        printer)
     except InputError as err:
         raise err.with_path(args.input) from None
     save_material(args.out, edited)
@@ -74,12 +88,15 @@ def cmd_propagate(args) -> int:
                          names=np.array(influence.names))
     if args.report:
         write_text_atomic(args.report, json.dumps(report, indent=2) + "\n")
-    _print_summary(report, args.out)
+    if method is None or influence.native is not None:
+        _print_summary(report, args.out)
+    else:
+        print_method_summary(report, args.out)
     return 0
 
 
 SETTING_TYPES = {"neighbors": int, "alpha": float, "transfer": str, "sigma": float,
-                 "solver": str, "tol": float, "features": str}
+                 "solver": str, "tol": float, "features": str, "tolerance": float}
 
 
 def _settings(args, file_settings: dict, source: Path) -> PropagationSettings:
@@ -131,11 +148,27 @@ def _settings(args, file_settings: dict, source: Path) -> PropagationSettings:
     if transform not in TRANSFORMS:
         raise blame(ValueError(f"unknown feature transform '{transform}' "
                                f"(choose {' or '.join(TRANSFORMS)})"), "features")
-    return PropagationSettings(graph=graph, solver=solver, tol=tol, feature_transform=transform)
+    try:
+        reduction = ReductionSettings(tolerance=pick("tolerance", DEFAULT_TOLERANCE),
+                                      enabled=not getattr(args, "per_sample", False))
+    except ValueError as err:
+        raise blame(err, "tolerance") from None
+    return PropagationSettings(graph=graph, solver=solver, tol=tol, feature_transform=transform,
+                               reduction=reduction)
+
+
+def _reduction_line(red: dict) -> str:
+    """Samples, distinct appearances, nodes, ratio and tolerance, on one line."""
+    if not red.get("enabled"):
+        return f"reduction off: {red['samples']} samples are the graph's nodes"
+    return (f"{red['samples']} samples, {red['distinct_appearances']} distinct appearances, "
+            f"{red['nodes']} nodes (ratio {red['reduction_ratio']:.4g}, "
+            f"tolerance {red['tolerance']:g})")
 
 
 def _print_summary(report: dict, out) -> None:
     t = report["timings"]
+    print(_reduction_line(report["reduction"]))
     print(f"{report['samples']} samples, nnz(A) = {report['nnz_A']}, "
           f"{report['components']} component(s), "
           f"{report['components_without_constraints']} without constraints "
@@ -154,12 +187,14 @@ def cmd_graph(args) -> int:
     settings = _settings(args, {}, Path(args.input))
     prop = Propagator(dataset, model, settings)
     graph = prop.graph(ProgressPrinter(args.quiet))
-    stats = {"samples": dataset.n_samples, "nnz_A": graph.nnz_system, **graph.stats,
+    stats = {**graph.stats, "samples": dataset.n_samples, "nnz_A": graph.nnz_system,
+             "reduction": prop.reduction_report(),
              "timings": {k: round(v, 4) for k, v in prop.timings.items()}}
     if args.json:
         print(json.dumps(stats, indent=2))
         return 0
     print(f"samples            {stats['samples']}")
+    print(f"reduction          {_reduction_line(stats['reduction'])}")
     print(f"nnz(A)             {stats['nnz_A']}")
     print(f"degree min/mean/max {stats['degree_min']} / {stats['degree_mean']:.2f} / "
           f"{stats['degree_max']}")
@@ -168,7 +203,8 @@ def cmd_graph(args) -> int:
           f"largest {stats['largest_component']})")
     print(f"k-th neighbour distance median {stats['kth_distance_median']:.4f}, "
           f"99.9% {stats['kth_distance_p999']:.4f}")
-    print(f"distinct rows      {stats['distinct']} (most copies of one: {stats['most_copies']})")
+    print(f"distinct {'nodes' if prop.reduced else 'rows '}     {stats['distinct']} "
+          f"(most copies of one: {stats['most_copies']})")
     hint = graph.hint()
     if hint:
         print(f"note: {hint}")
@@ -195,6 +231,9 @@ def cmd_info(args) -> int:
               f"[{p.low:g}, {p.high:g}]")
     if dataset.extras:
         print(f"extras      {', '.join(sorted(dataset.extras))}")
+    settings = _settings(args, {}, Path(args.input))
+    prop = Propagator(dataset, model, settings)
+    print(f"appearances {_reduction_line(prop.reduction_report())}")
     _print_metadata(dataset.metadata)
     return 0
 
@@ -284,6 +323,17 @@ def _graph_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--features", choices=TRANSFORMS,
                    help="feature transform: linear, rho sqrt(cos), the paper's distance "
                         "(default), or sqrt, sqrt(rho cos) (docs/algorithm.md)")
+    _reduction_flags(p)
+
+
+def _reduction_flags(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--tolerance", type=float,
+                   help=f"appearances closer than this (feature units, diameter 1) share a "
+                        f"graph node; 0 merges identical ones only (default "
+                        f"{DEFAULT_TOLERANCE:g})")
+    p.add_argument("--per-sample", action="store_true",
+                   help="no appearance reduction: one graph node per sample (the plain "
+                        "pipeline; slow and copy-sensitive on texture sets)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -307,7 +357,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default); pyamg: by pyamg's, rebuilt per solve; jacobi: "
                         "Jacobi-preconditioned CG (the paper's); direct: sparse LU")
     p.add_argument("--tol", type=float, help=f"relative residual (default {DEFAULT_TOL:g})")
+    add_method_flags(p)
     p.set_defaults(func=cmd_propagate)
+    add_compare_parser(sub)
 
     p = sub.add_parser("graph", help="appearance-graph statistics (the paper's Table 1)")
     p.add_argument("input")
@@ -317,6 +369,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("info", help="describe a material file")
     p.add_argument("input")
+    _reduction_flags(p)
+    p.add_argument("--alpha", type=float, help="locality used for the node count (default 0)")
     p.set_defaults(func=cmd_info)
 
     p = sub.add_parser("demo", help="write a built-in demo material")
