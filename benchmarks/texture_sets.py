@@ -69,7 +69,16 @@ def grid_shape(folder: Path) -> tuple[int, int]:
         return img.height, img.width
 
 
-def write_edits(shape: tuple[int, int], path: Path) -> None:
+def colour_group(folder: Path) -> str:
+    """The colour group of the model the folder reads as (``kd``, or ``base_color`` for a
+    metallic-roughness set), from a small read."""
+    from appedit_viz.materials import load_material
+
+    _, model = load_material(folder, max_size=32)
+    return "kd" if "kd" in model.groups else "base_color"
+
+
+def write_edits(shape: tuple[int, int], path: Path, colour: str = "kd") -> None:
     """Two rectangular strokes of ~1 % of the texels each."""
     h, w = shape
 
@@ -80,7 +89,7 @@ def write_edits(shape: tuple[int, int], path: Path) -> None:
 
     edits = {"constraints": [
         {"name": "paint", "samples": rect(0.40, 0.50, 0.10, 0.20),
-         "edit": {"kd": {"scale": [0.5, 0.5, 0.5]}}},
+         "edit": {colour: {"scale": [0.5, 0.5, 0.5]}}},
         {"name": "keep", "samples": rect(0.60, 0.70, 0.70, 0.80), "edit": {}},
     ]}
     path.write_text(json.dumps(edits))
@@ -121,7 +130,7 @@ def bench(names: list[str], repeats: int, plain_repeats: int, plain_max: int,
         for name in names:
             folder = resolve_set(name, made)
             shape = grid_shape(folder)
-            write_edits(shape, work / "edits.json")
+            write_edits(shape, work / "edits.json", colour_group(folder))
             texels = shape[0] * shape[1]
             reduced = measure(folder, repeats, work, [])
             plain = None

@@ -31,7 +31,9 @@ def texture_set(request, shared_data):
     folder = shared_data / request.param
     if not folder.is_dir():
         pytest.skip(f"{folder} is not present")
-    ds, model = load_material(folder)
+    # cook_torrance, the model the material masks below were drawn in: a metalness set
+    # reads as metallic_roughness by default, where 2-means splits Metal030 elsewhere
+    ds, model = load_material(folder, model="cook_torrance")
     prop = Propagator(ds, model)
     return request.param, folder, ds, prop
 
