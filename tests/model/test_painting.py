@@ -128,6 +128,14 @@ def direct_influence(doc):
     return prop.influence([c.to_core(doc.model) for c in doc.constraints]).values
 
 
+def paint_two_constraints(doc, first, second) -> None:
+    """Constraint "a" painted on the patches ``first``, then "b" on ``second``."""
+    doc.add_constraint("a")
+    paint(doc, first)
+    doc.add_constraint("b")
+    paint(doc, second)
+
+
 def test_strokes_within_the_debounce_window_make_exactly_one_solve(scheduler, runner, clock,
                                                                     doc):
     jobs = opened(scheduler, runner, doc)
@@ -161,10 +169,7 @@ def test_strokes_further_apart_than_the_window_solve_each(scheduler, runner, clo
 
 def test_a_result_older_than_the_newest_revision_is_dropped(scheduler, runner, clock, doc):
     opened(scheduler, runner, doc)
-    doc.add_constraint("a")
-    paint(doc, np.arange(0, 30))
-    doc.add_constraint("b")
-    paint(doc, np.arange(600, 630))
+    paint_two_constraints(doc, np.arange(0, 30), np.arange(600, 630))
     clock.advance(DEBOUNCE_SECONDS)
     old = runner.jobs[-1]
     old.run()  # its thread finished the solve ...
@@ -184,10 +189,7 @@ def test_a_stroke_while_the_graph_builds_waits_and_solves_once_after(scheduler, 
                                                                      doc):
     scheduler.set_document(doc)
     graph = runner.jobs[0]
-    doc.add_constraint("a")
-    paint(doc, np.arange(0, 20))
-    doc.add_constraint("b")
-    paint(doc, np.arange(700, 720))
+    paint_two_constraints(doc, np.arange(0, 20), np.arange(700, 720))
     clock.advance(1.0)
     assert runner.jobs == [graph]  # waiting: no solve, and no second graph build
     graph.finish()
@@ -201,10 +203,7 @@ def test_a_stroke_while_the_graph_builds_waits_and_solves_once_after(scheduler, 
 def test_cancel_reaches_the_running_solve_and_its_end_changes_nothing(scheduler, runner, clock,
                                                                      doc):
     opened(scheduler, runner, doc)
-    doc.add_constraint("a")
-    paint(doc, np.arange(0, 20))
-    doc.add_constraint("b")
-    paint(doc, np.arange(700, 720))
+    paint_two_constraints(doc, np.arange(0, 20), np.arange(700, 720))
     clock.advance(DEBOUNCE_SECONDS)
     first = runner.jobs[-1]
     paint(doc, np.arange(720, 730))
@@ -222,10 +221,7 @@ def test_cancel_reaches_the_running_solve_and_its_end_changes_nothing(scheduler,
 
 def test_cancel_all_keeps_the_previous_result(scheduler, runner, clock, doc):
     opened(scheduler, runner, doc)
-    doc.add_constraint("a")
-    paint(doc, np.arange(0, 20))
-    doc.add_constraint("b")
-    paint(doc, np.arange(700, 720))
+    paint_two_constraints(doc, np.arange(0, 20), np.arange(700, 720))
     clock.advance(DEBOUNCE_SECONDS)
     runner.jobs[-1].finish()
     before = doc.influence_matrix().copy()
@@ -252,10 +248,7 @@ def test_a_stroke_pending_in_the_window_is_forgotten_by_cancel_all(scheduler, ru
 def test_graph_switch_stops_jobs_builds_and_undo_takes_the_cached_graph(scheduler, runner,
                                                                         clock, doc):
     jobs = opened(scheduler, runner, doc)
-    doc.add_constraint("a")
-    paint(doc, np.arange(0, 20))
-    doc.add_constraint("b")
-    paint(doc, np.arange(700, 720))
+    paint_two_constraints(doc, np.arange(0, 20), np.arange(700, 720))
     clock.advance(DEBOUNCE_SECONDS)
     solve = runner.jobs[-1]
     first = doc.graph_settings
