@@ -27,6 +27,18 @@ def files(tmp_path_factory):
     return folder, data, edits, labels
 
 
+def assert_rejected(files, capsys, command, out_name, flags, message) -> None:
+    """``command`` with ``flags`` exits 2 with one error line holding ``message``, writing
+    no output."""
+    folder, data, edits, _ = files
+    out = folder / out_name
+    assert main(["-q", command, str(data), "--edits", str(edits), "--out", str(out),
+                 *flags]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and message in err
+    assert not out.exists()
+
+
 def test_compare_reports_time_memory_scores_and_images(files):
     folder, data, edits, labels = files
     out = folder / "r.json"
@@ -73,13 +85,7 @@ def test_propagate_with_a_method_applies_its_influence(files):
     (["--method", "kmeans", "--method-option", "max_iter=2.5"], "must be an integer"),
 ])
 def test_bad_method_input_is_one_line_and_exit_2(files, capsys, flags, message):
-    folder, data, edits, _ = files
-    out = folder / "bad.npz"
-    assert main(["-q", "propagate", str(data), "--edits", str(edits), "--out", str(out),
-                 *flags]) == 2
-    err = capsys.readouterr().err.strip()
-    assert "\n" not in err and message in err
-    assert not out.exists()
+    assert_rejected(files, capsys, "propagate", "bad.npz", flags, message)
 
 
 @pytest.mark.parametrize("extra, message", [
@@ -91,13 +97,7 @@ def test_bad_method_input_is_one_line_and_exit_2(files, capsys, flags, message):
     (["--methods", "appwand", "--labels", "missing.npy"], "cannot read labels"),
 ])
 def test_bad_compare_input_is_one_line_and_exit_2(files, capsys, extra, message):
-    folder, data, edits, _ = files
-    out = folder / "bad.json"
-    assert main(["-q", "compare", str(data), "--edits", str(edits), "--out", str(out),
-                 *extra]) == 2
-    err = capsys.readouterr().err.strip()
-    assert "\n" not in err and message in err
-    assert not out.exists()
+    assert_rejected(files, capsys, "compare", "bad.json", extra, message)
 
 
 def test_compare_rejects_labels_of_the_wrong_length(files, capsys):
