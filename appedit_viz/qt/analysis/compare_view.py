@@ -19,13 +19,14 @@ from __future__ import annotations
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
-from PyQt6.QtCore import QTimer, pyqtSignal
+from PyQt6.QtCore import pyqtSignal
 from PyQt6.QtWidgets import QComboBox, QHBoxLayout, QLabel, QVBoxLayout, QWidget
 from pyvistaqt import QtInteractor
 
 from appedit_viz.analysis.influence import dominant_colours
 from appedit_viz.core.methods.scoring import score
 from appedit_viz.plugins import REGISTRY, propagation_method
+from appedit_viz.qt.analysis.camera_watch import CameraWatch
 from appedit_viz.qt.analysis.context import AnalysisContext
 from appedit_viz.render.actors import MaterialActor
 from appedit_viz.render.geometry import SurfaceGeometry, geometry_for
@@ -111,11 +112,7 @@ class MethodCompareView(QWidget):
         self._applying = False
         self._dirty = True
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="compare")
-        self._observed = None
-        self._render_timer = QTimer(self)
-        self._render_timer.setSingleShot(True)
-        self._render_timer.setInterval(0)
-        self._render_timer.timeout.connect(self._render_panes)
+        self._camera_watch = CameraWatch(self._render_panes, self)
         self.results_ready.connect(self._show_results)
         self.model_method.currentTextChanged.connect(lambda v: self._set(model=v))
         ctx.document_changed.connect(self.rebuild)
@@ -177,21 +174,11 @@ class MethodCompareView(QWidget):
         camera = self.camera_source() if self.camera_source else None
         for pane in self.panes:
             pane.set_surface(geometry, camera)
-        self._observe(camera)
+        self._camera_watch.watch(camera)
         doc.events.influence.connect(self._on_influence)
         doc.events.constraints.connect(self._on_constraints)
         self._dirty = True
         self.recompute()
-
-    def _observe(self, camera) -> None:
-        """Redraw every pane (next event-loop turn) when the shared camera moves."""
-        if self._observed is not None:
-            cam, tag = self._observed
-            cam.RemoveObserver(tag)
-        self._observed = None
-        if camera is not None:
-            tag = camera.AddObserver("ModifiedEvent", lambda *_: self._render_timer.start())
-            self._observed = (camera, tag)
 
     def _render_panes(self) -> None:
         for pane in self.panes:
@@ -329,7 +316,7 @@ class MethodCompareView(QWidget):
         super().closeEvent(event)
 
     def close_views(self) -> None:
-        self._observe(None)
+        self._camera_watch.watch(None)
         self._pool.shutdown(wait=True, cancel_futures=True)
         for pane in self.panes:
             pane.plotter.close()

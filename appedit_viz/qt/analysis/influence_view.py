@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import vtk
-from PyQt6.QtCore import QEvent, QObject, Qt, QTimer
+from PyQt6.QtCore import QEvent, QObject, Qt
 from PyQt6.QtWidgets import (
     QCheckBox,
     QComboBox,
@@ -24,6 +24,7 @@ from pyvistaqt import QtInteractor
 
 from appedit_viz.analysis.influence import COLORMAPS, dominant_colours, map_scalars
 from appedit_viz.analysis.selecting import nearest_point
+from appedit_viz.qt.analysis.camera_watch import CameraWatch
 from appedit_viz.qt.analysis.context import AnalysisContext
 from appedit_viz.qt.analysis.overlay import SampleOverlay, highlight_all
 from appedit_viz.qt.analysis.widgets import ColourBar
@@ -51,14 +52,10 @@ class InfluenceView(QWidget):
         self.values = np.zeros(0)  # the scalars shown (displayed samples), for tests/tooltips
         self.colours = np.zeros((0, 3), dtype=np.uint8)
         self._own_camera = vtk.vtkCamera()
-        self._observed = None
         self._press = None
         self._build_controls()
         self.plotter.interactor.installEventFilter(self)
-        self._render_timer = QTimer(self)
-        self._render_timer.setSingleShot(True)
-        self._render_timer.setInterval(0)
-        self._render_timer.timeout.connect(self.plotter.render)
+        self._camera_watch = CameraWatch(self.plotter.render, self)
         ctx.document_changed.connect(self.rebuild)
         ctx.frame_changed.connect(lambda _f: self.rebuild())
         ctx.inspection_changed.connect(self.highlight)
@@ -149,23 +146,13 @@ class InfluenceView(QWidget):
         if self.params.camera_link and source is not None:
             if ren.GetActiveCamera() is not source:
                 ren.SetActiveCamera(source)
-                self._observe(source)
+                self._camera_watch.watch(source)
         elif ren.GetActiveCamera() is not self._own_camera:
             self._own_camera.DeepCopy(ren.GetActiveCamera())
             ren.SetActiveCamera(self._own_camera)
-            self._observe(None)
+            self._camera_watch.watch(None)
         ren.ResetCameraClippingRange()
         self.plotter.render()
-
-    def _observe(self, camera) -> None:
-        """Redraw (next event-loop turn) whenever the shared camera moves."""
-        if self._observed is not None:
-            cam, tag = self._observed
-            cam.RemoveObserver(tag)
-        self._observed = None
-        if camera is not None:
-            tag = camera.AddObserver("ModifiedEvent", lambda *_: self._render_timer.start())
-            self._observed = (camera, tag)
 
     # -- drawing --------------------------------------------------------------------
     def current_row(self) -> int:
@@ -236,6 +223,6 @@ class InfluenceView(QWidget):
         return False
 
     def close(self) -> bool:
-        self._observe(None)
+        self._camera_watch.watch(None)
         self.plotter.close()
         return super().close()
