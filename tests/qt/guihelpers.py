@@ -40,6 +40,15 @@ def stroke(qtbot, win, points, button=Qt.MouseButton.LeftButton,
         qtbot.mouseRelease(w, button, modifier, pts[-1])
 
 
+def paint(doc, samples, edits=None):
+    """A constraint holding ``samples`` as one undoable stroke (the document's API)."""
+    c = doc.add_constraint(edits=edits)
+    doc.begin_stroke()
+    doc.stroke_paint(np.asarray(samples))
+    doc.end_stroke()
+    return c
+
+
 def grab(win) -> np.ndarray:
     """The whole window as an (h, w, 3) uint8 array, VTK content included (no brush)."""
     win.view.brush.hide()

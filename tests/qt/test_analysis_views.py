@@ -11,6 +11,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from guihelpers import paint
 from PyQt6.QtCore import QPoint, QPointF, QSettings, Qt
 from PyQt6.QtGui import QImage
 from PyQt6.QtTest import QTest
@@ -135,15 +136,6 @@ def ctx_of(win):
 def wait_solved(qtbot, win, before: int):
     qtbot.waitUntil(lambda: win.controller.solve_count > before and win.idle(),
                     timeout=SOLVE_TIMEOUT)
-
-
-def paint(doc, samples, edits=None):
-    """A constraint holding ``samples`` as one undoable stroke (the document's API)."""
-    c = doc.add_constraint(edits=edits)
-    doc.begin_stroke()
-    doc.stroke_paint(np.asarray(samples))
-    doc.end_stroke()
-    return c
 
 
 def drag(qtbot, widget, points, modifier=Qt.KeyboardModifier.NoModifier):

@@ -4,18 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from guihelpers import paint
 
 pytestmark = pytest.mark.gui
 
 SOLVE_TIMEOUT = 60000
-
-
-def _paint(doc, samples, edits=None):
-    c = doc.add_constraint(edits=edits)
-    doc.begin_stroke()
-    doc.stroke_paint(np.asarray(samples))
-    doc.end_stroke()
-    return c
 
 
 def _compare_ready(view, names):
@@ -34,8 +27,8 @@ def test_compare_layout_shows_each_method_scored_and_switches_the_model_edit(qtb
     assert [p.method.currentText() for p in view.panes] == ["appwand", "kmeans", "image-space"]
     labels = doc.dataset.extras["labels"]
     solved = win.controller.solve_count
-    red = _paint(doc, np.flatnonzero(labels == 1)[::40], {"kd": {"scale": 0.5}})
-    blue = _paint(doc, np.flatnonzero(labels == 0)[::300])
+    red = paint(doc, np.flatnonzero(labels == 1)[::40], {"kd": {"scale": 0.5}})
+    blue = paint(doc, np.flatnonzero(labels == 0)[::300])
     qtbot.waitUntil(lambda: win.controller.solve_count > solved and win.idle(),
                     timeout=SOLVE_TIMEOUT)
     qtbot.waitUntil(lambda: _compare_ready(view, ["appwand", "kmeans", "image-space"]),
