@@ -7,15 +7,8 @@ from pathlib import Path
 import numpy as np
 
 from appedit_viz.core import knn
+from benchmarks import timing
 from benchmarks.starts import START_SETTINGS, STROKES_PER_SETTING
-from benchmarks.timing import (
-    INTERACTIVE_TOL,
-    PREVIEW_ERROR,
-    RECALL_ROWS,
-    STROKES_PER_REPEAT,
-    TIGHT_TOL,
-    VISUAL_ERROR,
-)
 
 
 def _s(v: float | None) -> str:
@@ -62,7 +55,7 @@ def render(results: list[dict], host: dict, command: str, notes: str = "") -> st
         "changes from day to day, the baseline's included; the Data table's last "
         "column, one scipy mat-vec of the baseline's Laplacian in file order, gauges it.", "",
         "Errors are the largest absolute difference of any influence value from the "
-        f"solution converged to a relative residual of {TIGHT_TOL:g} on the same graph; "
+        f"solution converged to a relative residual of {timing.TIGHT_TOL:g} on the same graph; "
         "the baseline's on its own (exact-kNN) graph.", "",
     ]
     for section in (_data_table, _targets_table, _stage_table, _loop_table, _start_table,
@@ -121,7 +114,7 @@ def _stage_table(results) -> list[str]:
            "Baseline: full raw feature matrix, exact kd-tree (1 thread), Jacobi-CG one "
            "right-hand side at a time to residual 1e-6, float64. Ours: subset PCA, the kNN "
            "backend `auto` picks (see Data), multigrid-CG on all "
-           f"constraints at once to residual {INTERACTIVE_TOL:g}. Peak = resident memory of "
+           f"constraints at once to residual {timing.INTERACTIVE_TOL:g}. Peak = resident memory of "
            "the bench process during the stage (it also holds the other stages' data); for "
            "propagate, the peak RSS of that process alone.", "",
            "| dataset | stage | ours | peak MB | baseline | peak MB | ours / baseline | notes |",
@@ -173,10 +166,11 @@ def _start_table(results) -> list[str]:
 
 def _loop_table(results) -> list[str]:
     out = ["## The interactive loop", "",
-           f"Preview: time from the call to the first CG iterate within {PREVIEW_ERROR} of the "
-           f"converged influence; visual: within {VISUAL_ERROR}. Times include assembling the "
-           "system and the per-stroke multigrid (Galerkin products of the paint diagonal). "
-           f"Medians over {STROKES_PER_REPEAT} strokes per repeat.", "",
+           "Preview: time from the call to the first CG iterate within "
+           f"{timing.PREVIEW_ERROR} of the converged influence; visual: within "
+           f"{timing.VISUAL_ERROR}. Times include assembling the system and the per-stroke "
+           "multigrid (Galerkin products of the paint diagonal). "
+           f"Medians over {timing.STROKES_PER_REPEAT} strokes per repeat.", "",
            "| dataset | step | time | target | notes |", "|---|---|---|---|---|"]
     for r in results:
         m, n = r["median"], r["name"]
@@ -204,9 +198,10 @@ def _loop_table(results) -> list[str]:
 
 def _knn_table(results) -> list[str]:
     out = ["## kNN backends (k = 10)", "",
-           f"Recall against exact neighbours of the same points ({RECALL_ROWS} random rows). "
-           "Health of the graph each builds: largest in-degree (hubs), 99.9th percentile of "
-           "the 10th-neighbour distance (failed queries), connected components.", "",
+           "Recall against exact neighbours of the same points "
+           f"({timing.RECALL_ROWS} random rows). Health of the graph each builds: largest "
+           "in-degree (hubs), 99.9th percentile of the 10th-neighbour distance (failed "
+           "queries), connected components.", "",
            "| dataset | backend | time | recall | max in-degree | 10th-NN distance p99.9 | "
            "components |", "|---|---|---|---|---|---|---|"]
     names = {"knn.exact": "exact kd-tree, leaf-order queries (2 threads)",
@@ -232,7 +227,7 @@ def _solver_table(results) -> list[str]:
     names = {"solver.jacobi": "Jacobi-CG, block, residual 1e-6",
              "solver.pyamg": "pyamg SA-CG per column, residual 1e-6 (set-up every solve)",
              "solver.mg5": f"cached multigrid-CG, block, hybrid cycle, residual "
-                           f"{INTERACTIVE_TOL:g}",
+                           f"{timing.INTERACTIVE_TOL:g}",
              "solver.mg8": "cached multigrid-CG, residual 1e-8"}
     for r in results:
         m = r["median"]
