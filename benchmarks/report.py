@@ -29,6 +29,11 @@ def _ratio(ours: float, base: float) -> str:
 NOTES = "## Measurements behind design choices"  # hand-written; kept when rewritten
 
 
+def _row(*cells) -> str:
+    """One Markdown table row of ``cells``."""
+    return "| " + " | ".join(map(str, cells)) + " |"
+
+
 def kept_notes(path: str | Path) -> str:
     """The hand-written ``NOTES`` section of an earlier report at ``path``, if any."""
     try:
@@ -71,10 +76,10 @@ def _data_table(results) -> list[str]:
            "|---|---|---|---|---|---|---|---|---|"]
     for r in results:
         i = r["info"]
-        out.append(f"| {r['name']} | {i['source']} | {i['samples']} | {i['nnz_A']} | "
-                   f"{i['graph'].get('knn_backend', '?')} | {i['levels']} | "
-                   f"{', '.join(map(str, i['painted']))} | {r['repeats']} | "
-                   f"{_ms(r['median'].get('base.matvec'))} |")
+        out.append(_row(r["name"], i["source"], i["samples"], i["nnz_A"],
+                        i["graph"].get("knn_backend", "?"), i["levels"],
+                        ", ".join(map(str, i["painted"])), r["repeats"],
+                        _ms(r["median"].get("base.matvec"))))
     return out
 
 
@@ -157,10 +162,10 @@ def _start_table(results) -> list[str]:
         for i, setting in enumerate(START_SETTINGS):
             if f"start.{i}.e1" not in m:
                 continue
-            out.append(f"| {r['name']} | {setting.label} | {m[f'start.{i}.e1']:.3f} | "
-                       f"{m[f'start.{i}.e2']:.3f} | {_s(m[f'start.{i}.t1'])} | "
-                       f"{_s(m[f'start.{i}.t2'])} | {_s(m[f'start.{i}.preview'])} | "
-                       f"{_s(m[f'start.{i}.visual'])} |")
+            key = f"start.{i}"
+            out.append(_row(r["name"], setting.label, f"{m[key + '.e1']:.3f}",
+                            f"{m[key + '.e2']:.3f}",
+                            *(_s(m[f"{key}.{t}"]) for t in ("t1", "t2", "preview", "visual"))))
     return out
 
 
