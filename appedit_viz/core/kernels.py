@@ -106,10 +106,7 @@ def product_and_dot(matrix: sp.csr_matrix, x: np.ndarray) -> tuple[np.ndarray, n
     ``p^T A p`` in one pass, instead of a separate einsum over both blocks."""
     x = np.ascontiguousarray(x, dtype=matrix.dtype)
     out = np.empty_like(x)
-    kernel = compiled().spmm_dot
-    ptr, idx, val = matrix.indptr, matrix.indices, matrix.data
-    return out, _halves_with_dots(matrix, out, lambda lo, hi, dots: kernel(
-        ptr[lo:hi + 1], idx, val, x, out[lo:hi], x[lo:hi], dots))
+    return out, _fused_with_dots(matrix, compiled().spmm_dot, x, out, (out, x))
 
 
 def jacobi_plus_product(matrix: sp.csr_matrix, y: np.ndarray, scale: np.ndarray,
@@ -120,10 +117,7 @@ def jacobi_plus_product(matrix: sp.csr_matrix, y: np.ndarray, scale: np.ndarray,
     r = np.ascontiguousarray(r)
     y = np.ascontiguousarray(y, dtype=matrix.dtype)
     out = np.empty_like(r)
-    kernel = compiled().spmm_jacobi_dot
-    ptr, idx, val = matrix.indptr, matrix.indices, matrix.data
-    return out, _halves_with_dots(matrix, out, lambda lo, hi, dots: kernel(
-        ptr[lo:hi + 1], idx, val, y, out[lo:hi], scale[lo:hi], r[lo:hi], dots))
+    return out, _fused_with_dots(matrix, compiled().spmm_jacobi_dot, y, out, (out, scale, r))
 
 
 def residual(matrix: sp.csr_matrix, x: np.ndarray, b: np.ndarray
@@ -132,10 +126,16 @@ def residual(matrix: sp.csr_matrix, x: np.ndarray, b: np.ndarray
     x = np.ascontiguousarray(x, dtype=matrix.dtype)
     b = np.ascontiguousarray(b, dtype=matrix.dtype)
     out = np.empty_like(b)
-    kernel = compiled().spmm_residual
+    return out, _fused_with_dots(matrix, compiled().spmm_residual, x, out, (b, out))
+
+
+def _fused_with_dots(matrix: sp.csr_matrix, kernel: Callable, x: np.ndarray, out: np.ndarray,
+                     row_blocks: tuple[np.ndarray, ...]) -> np.ndarray:
+    """Per-column dots of the fused ``kernel(M's rows, x, *row_blocks' rows, dots)``,
+    run over the row halves of ``matrix`` (``row_blocks`` in the kernel's order)."""
     ptr, idx, val = matrix.indptr, matrix.indices, matrix.data
-    return out, _halves_with_dots(matrix, out, lambda lo, hi, dots: kernel(
-        ptr[lo:hi + 1], idx, val, x, b[lo:hi], out[lo:hi], dots))
+    return _halves_with_dots(matrix, out, lambda lo, hi, dots: kernel(
+        ptr[lo:hi + 1], idx, val, x, *[block[lo:hi] for block in row_blocks], dots))
 
 
 def _halves_with_dots(matrix: sp.csr_matrix, out: np.ndarray,
