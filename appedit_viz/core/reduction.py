@@ -36,7 +36,7 @@ import scipy.sparse as sp
 from appedit_viz.core.duplicates import _row_hashes
 from appedit_viz.core.errors import InputError
 from appedit_viz.core.graph import AppearanceGraph
-from appedit_viz.core.system import check_disjoint
+from appedit_viz.core.system import KeptSystem, check_disjoint
 
 DEFAULT_TOLERANCE = 1e-3
 MAX_TOLERANCE = 0.05  # well below the graph's k-th neighbour distances (0.007-0.06)
@@ -298,7 +298,7 @@ def check_memory(n_samples: int, n_params: int, n_constraints: int = 1,
 
 # -- the reduced system -----------------------------------------------------------
 @dataclass
-class ReducedSystem:
+class ReducedSystem(KeptSystem):
     """(L + diag(W)) U_c = B_c on the nodes of the painted components.
 
     ``paint[a]`` = painted members of node a (W), ``node_rhs[a, c]`` = members
@@ -321,28 +321,13 @@ class ReducedSystem:
     def painted(self) -> np.ndarray:
         return self.paint > 0
 
-    @property
-    def n_constraints(self) -> int:
-        return len(self.constraint_samples)
-
     @cached_property
     def rhs(self) -> np.ndarray:
         return np.ascontiguousarray(self.node_rhs[self.kept])
 
     @cached_property
     def matrix(self) -> sp.csr_matrix:
-        kept, lap = self.kept, self.laplacian
-        lap_kept = lap[kept][:, kept] if len(kept) < self.n_samples else lap
-        return (lap_kept + sp.diags(self.paint[kept])).tocsr()
-
-    def scatter(self, solution: np.ndarray, dtype=np.float64) -> np.ndarray:
-        """(M_kept, C) solution -> (C, M) node values, 0 outside."""
-        out = np.zeros((solution.shape[1], self.n_samples), dtype=dtype)
-        out[:, self.kept] = solution.T
-        return out
-
-    def gather(self, influence: np.ndarray) -> np.ndarray:
-        return np.ascontiguousarray(np.asarray(influence, dtype=np.float64)[:, self.kept].T)
+        return self.kept_matrix(self.paint)
 
 
 def build_reduced_system(graph: AppearanceGraph, reduction: Reduction,

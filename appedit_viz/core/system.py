@@ -17,8 +17,40 @@ import scipy.sparse as sp
 from appedit_viz.core.graph import AppearanceGraph
 
 
+class KeptSystem:
+    """What a system restricted to its ``kept`` rows shares: the restricted matrix
+    and the moves between kept rows and all ``n_samples``. Needs the attributes
+    ``laplacian``, ``kept``, ``n_samples`` and ``constraint_samples``."""
+
+    laplacian: sp.csr_matrix
+    kept: np.ndarray
+    n_samples: int
+    constraint_samples: tuple[np.ndarray, ...]
+
+    @property
+    def n_constraints(self) -> int:
+        return len(self.constraint_samples)
+
+    def kept_matrix(self, diagonal: np.ndarray) -> sp.csr_matrix:
+        """L restricted to the kept rows and columns, plus ``diag(diagonal[kept])``."""
+        kept, lap = self.kept, self.laplacian
+        # Components are closed under Z, so restricting rows and columns loses no edge.
+        lap_kept = lap[kept][:, kept] if len(kept) < self.n_samples else lap
+        return (lap_kept + sp.diags(diagonal[kept])).tocsr()
+
+    def scatter(self, solution: np.ndarray, dtype=np.float64) -> np.ndarray:
+        """(M, C) solution -> (C, N) values over all samples, 0 outside."""
+        out = np.zeros((solution.shape[1], self.n_samples), dtype=dtype)
+        out[:, self.kept] = solution.T
+        return out
+
+    def gather(self, influence: np.ndarray) -> np.ndarray:
+        """(C, N) influence -> (M, C) start vector for a warm-started solve."""
+        return np.ascontiguousarray(np.asarray(influence, dtype=np.float64)[:, self.kept].T)
+
+
 @dataclass
-class InfluenceSystem:
+class InfluenceSystem(KeptSystem):
     """A u_c = w_c for every constraint c, restricted to the painted components.
 
     ``matrix`` and ``rhs`` are assembled on first use only: the cached
@@ -47,24 +79,7 @@ class InfluenceSystem:
     @cached_property
     def matrix(self) -> sp.csr_matrix:
         """A on the kept samples, (M, M), SPD."""
-        kept, lap = self.kept, self.laplacian
-        # Components are closed under Z, so restricting rows and columns loses no edge.
-        lap_kept = lap[kept][:, kept] if len(kept) < self.n_samples else lap
-        return (lap_kept + sp.diags(self.painted[kept].astype(np.float64))).tocsr()
-
-    @property
-    def n_constraints(self) -> int:
-        return len(self.constraint_samples)
-
-    def scatter(self, solution: np.ndarray, dtype=np.float64) -> np.ndarray:
-        """(M, C) solution -> (C, N) influence over all samples, 0 outside."""
-        out = np.zeros((solution.shape[1], self.n_samples), dtype=dtype)
-        out[:, self.kept] = solution.T
-        return out
-
-    def gather(self, influence: np.ndarray) -> np.ndarray:
-        """(C, N) influence -> (M, C) start vector for a warm-started solve."""
-        return np.ascontiguousarray(np.asarray(influence, dtype=np.float64)[:, self.kept].T)
+        return self.kept_matrix(self.painted.astype(np.float64))
 
 
 def check_disjoint(constraint_samples: Sequence[np.ndarray], n_samples: int) -> np.ndarray:
