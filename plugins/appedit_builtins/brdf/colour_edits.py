@@ -26,7 +26,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from appedit_viz.core.brdf import BRDFModel
+from appedit_viz.core.brdf import BRDFModel, ParamSpec
 from appedit_viz.core.edits import Operation
 
 BISECTION_STEPS = 24  # chroma found to 6e-8 of its value
@@ -71,6 +71,14 @@ def _lab_to_rgb_t(lab_t: np.ndarray) -> np.ndarray:
     m = matrices()
     lms = m["lab_to_lms"] @ lab_t
     return m["lms_to_rgb"] @ (lms * lms * lms)  # x * x * x: far faster than x ** 3
+
+
+def rgb_parameters(name: str, group: str, low: float, high: float, default: float,
+                   label: str) -> tuple[ParamSpec, ...]:
+    """``name_r``, ``name_g``, ``name_b``: one RGB albedo group, as the colour
+    operations find it (described as ``label red`` etc.)."""
+    return tuple(ParamSpec(f"{name}_{c}", group, low, high, default, "albedo", f"{label} {colour}")
+                 for c, colour in zip("rgb", ("red", "green", "blue"), strict=True))
 
 
 def rgb_triples(model: BRDFModel, columns: tuple[int, ...]) -> list[tuple[int, int, int]]:

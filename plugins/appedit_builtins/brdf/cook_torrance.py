@@ -28,16 +28,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from appedit_builtins.brdf.colour_edits import albedo_operations, glossiness_by_power
+from appedit_builtins.brdf.colour_edits import (
+    albedo_operations,
+    glossiness_by_power,
+    rgb_parameters,
+)
 from appedit_viz.core.brdf import BRDFModel, ParamSpec, local_cosines
 
 PARAMETERS = (
-    ParamSpec("kd_r", "kd", 0.0, 1.0, 0.5, "albedo", "diffuse red"),
-    ParamSpec("kd_g", "kd", 0.0, 1.0, 0.5, "albedo", "diffuse green"),
-    ParamSpec("kd_b", "kd", 0.0, 1.0, 0.5, "albedo", "diffuse blue"),
-    ParamSpec("ks_r", "ks", 0.0, 1.0, 0.1, "albedo", "specular red"),
-    ParamSpec("ks_g", "ks", 0.0, 1.0, 0.1, "albedo", "specular green"),
-    ParamSpec("ks_b", "ks", 0.0, 1.0, 0.1, "albedo", "specular blue"),
+    *rgb_parameters("kd", "kd", 0.0, 1.0, 0.5, "diffuse"),
+    *rgb_parameters("ks", "ks", 0.0, 1.0, 0.1, "specular"),
     ParamSpec("rough", "rough", 0.01, 1.0, 0.2, "slope", "Beckmann RMS slope m"),
     ParamSpec("f0", "f0", 0.01, 1.0, 0.04, "", "Fresnel reflectance at normal incidence"),
 )

@@ -23,7 +23,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from appedit_builtins.brdf.colour_edits import albedo_operations, glossiness_by_power
+from appedit_builtins.brdf.colour_edits import (
+    albedo_operations,
+    glossiness_by_power,
+    rgb_parameters,
+)
 from appedit_viz.core.brdf import BRDFModel, ParamSpec
 from appedit_viz.core.errors import InputError
 
@@ -32,19 +36,13 @@ def lobe_parameters(k: int) -> tuple[ParamSpec, ...]:
     s = "" if k == 1 else str(k)
     ks = "ks" if k == 1 else f"ks{k}"
     return (
-        ParamSpec(f"{ks}_r", ks, 0.0, 10.0, 0.2, "albedo", f"lobe {k} red"),
-        ParamSpec(f"{ks}_g", ks, 0.0, 10.0, 0.2, "albedo", f"lobe {k} green"),
-        ParamSpec(f"{ks}_b", ks, 0.0, 10.0, 0.2, "albedo", f"lobe {k} blue"),
+        *rgb_parameters(ks, ks, 0.0, 10.0, 0.2, f"lobe {k}"),
         ParamSpec(f"cxy{s}", "cxy", -1.0, 1.0, -0.577, "", f"lobe {k} direction x, y"),
         ParamSpec(f"cz{s}", "cz", -1.0, 1.0, 0.577, "", f"lobe {k} direction z"),
         ParamSpec(f"n{s}", "n", 0.5, 1.0e6, 100.0, "", f"lobe {k} exponent"),
     )
 
-DIFFUSE = (
-    ParamSpec("kd_r", "kd", 0.0, 1.0, 0.3, "albedo", "diffuse red"),
-    ParamSpec("kd_g", "kd", 0.0, 1.0, 0.3, "albedo", "diffuse green"),
-    ParamSpec("kd_b", "kd", 0.0, 1.0, 0.3, "albedo", "diffuse blue"),
-)
+DIFFUSE = rgb_parameters("kd", "kd", 0.0, 1.0, 0.3, "diffuse")
 
 class LafortuneModel(BRDFModel):
     name = "lafortune"

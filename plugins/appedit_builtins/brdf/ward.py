@@ -14,16 +14,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from appedit_builtins.brdf.colour_edits import albedo_operations, glossiness_by_power
+from appedit_builtins.brdf.colour_edits import (
+    albedo_operations,
+    glossiness_by_power,
+    rgb_parameters,
+)
 from appedit_viz.core.brdf import BRDFModel, ParamSpec, local_cosines
 
 PARAMETERS = (
-    ParamSpec("kd_r", "kd", 0.0, 1.0, 0.5, "albedo", "diffuse red"),
-    ParamSpec("kd_g", "kd", 0.0, 1.0, 0.5, "albedo", "diffuse green"),
-    ParamSpec("kd_b", "kd", 0.0, 1.0, 0.5, "albedo", "diffuse blue"),
-    ParamSpec("ks_r", "ks", 0.0, 1.0, 0.05, "albedo", "specular red"),
-    ParamSpec("ks_g", "ks", 0.0, 1.0, 0.05, "albedo", "specular green"),
-    ParamSpec("ks_b", "ks", 0.0, 1.0, 0.05, "albedo", "specular blue"),
+    *rgb_parameters("kd", "kd", 0.0, 1.0, 0.5, "diffuse"),
+    *rgb_parameters("ks", "ks", 0.0, 1.0, 0.05, "specular"),
     ParamSpec("alpha", "alpha", 0.005, 1.0, 0.15, "slope", "RMS slope: lobe width"),
 )
 
