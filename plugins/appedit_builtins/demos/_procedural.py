@@ -22,6 +22,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from appedit_builtins.brdf.curves import THETA_D, THETA_H, CurveModel
+from appedit_builtins.brdf.lafortune import LafortuneModel
 from appedit_viz.core.brdf import BRDFModel
 from appedit_viz.core.dataset import MaterialDataset
 from appedit_viz.core.errors import InputError
@@ -61,6 +62,23 @@ def merl_fits(model: BRDFModel, names: tuple[str, ...]) -> np.ndarray:
 # -- model layouts ------------------------------------------------------------------
 # Demos take names, ranges and curve angles from the model classes, so a
 # change to a model's schema cannot leave a demo writing a stale layout.
+MERL_MODEL = LafortuneModel()  # one lobe: the MERL fits' layout
+MERL_NOISY_COLUMNS = [0, 1, 2, 3, 4, 5, 8]  # kd, ks, n: the lobe direction stays a unit vector
+
+
+def merl_mesh_dataset(weights: np.ndarray, materials: tuple[str, ...], rng: np.random.Generator,
+                      noise: float, positions: np.ndarray, faces: np.ndarray,
+                      uv: np.ndarray) -> MaterialDataset:
+    """A mesh whose samples blend the MERL fits ``materials`` by ``weights``, with
+    measurement noise; the weights' ground truth in ``extras``."""
+    params = weights @ merl_fits(MERL_MODEL, materials)
+    measurement_noise(params, rng, noise, MERL_MODEL, MERL_NOISY_COLUMNS)
+    return MaterialDataset(
+        model=MERL_MODEL.name, param_names=MERL_MODEL.param_names, params=params,
+        positions=positions, faces=faces, uv=uv, extras=ground_truth(weights),
+    )
+
+
 CURVES = CurveModel()
 
 

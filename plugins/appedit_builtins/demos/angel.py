@@ -37,28 +37,22 @@ from __future__ import annotations
 
 import numpy as np
 
-from appedit_builtins.brdf.lafortune import LafortuneModel
 from appedit_builtins.demos._procedural import (
     MAX_SCALE,
     coverage,
     demo_data,
     fbm,
-    ground_truth,
     layer,
-    measurement_noise,
-    merl_fits,
+    merl_mesh_dataset,
     side,
     small_blobs,
 )
 from appedit_viz.core.dataset import MaterialDataset
 from appedit_viz.core.errors import InputError
 
-MODEL = LafortuneModel()  # one lobe: the MERL fits' layout
-
 REGION_MATERIALS = ("white-acrylic", "specular-maroon-phenolic", "gold-paint", "pink-plastic",
                     "silver-metallic-paint")
 PAPER_SAMPLES = 178_242
-NOISY_COLUMNS = [0, 1, 2, 3, 4, 5, 8]  # kd, ks, n: the lobe direction stays a unit vector
 
 
 def paper_size() -> int:
@@ -79,12 +73,7 @@ def make_angel(size: int | None = None, seed: int = 0, noise: float = 0.04) -> M
     vertices, uv, faces = refine_to(mesh.vertices, mesh.uv, mesh.faces, target)
     rng = np.random.default_rng(seed)
     weights = _regions(vertices, rng, _edge_length(vertices, faces))
-    params = weights @ merl_fits(MODEL, REGION_MATERIALS)
-    measurement_noise(params, rng, noise, MODEL, NOISY_COLUMNS)
-    return MaterialDataset(
-        model=MODEL.name, param_names=MODEL.param_names, params=params, positions=vertices,
-        faces=faces, uv=uv, extras=ground_truth(weights),
-    )
+    return merl_mesh_dataset(weights, REGION_MATERIALS, rng, noise, vertices, faces, uv)
 
 
 def _regions(x: np.ndarray, rng: np.random.Generator, edge: float) -> np.ndarray:

@@ -34,24 +34,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from appedit_builtins.brdf.lafortune import LafortuneModel
 from appedit_builtins.demos._procedural import (
     coverage,
     fbm,
-    ground_truth,
     layer,
-    measurement_noise,
-    merl_fits,
+    merl_mesh_dataset,
     side,
 )
 from appedit_viz.core.dataset import MaterialDataset
 
-MODEL = LafortuneModel()  # one lobe: the MERL fits' layout
-
 REGION_MATERIALS = ("blue-metallic-paint", "white-paint", "gold-metallic-paint",
                     "orange-paint", "black-obsidian", "yellow-phenolic")
 PAPER_RINGS, PAPER_SEGMENTS = 403, 537
-NOISY_COLUMNS = [0, 1, 2, 3, 4, 5, 8]  # kd, ks, n: the lobe direction stays a unit vector
 
 
 def _unit(*v) -> np.ndarray:
@@ -79,12 +73,7 @@ def make_bird(size: int | None = None, seed: int = 0, noise: float = 0.04) -> Ma
     rng = np.random.default_rng(seed)
     edge = np.pi * 0.7 / rings  # about one edge length, in radians on the unit sphere
     weights = _regions(dirs, positions, rng, edge)
-    params = weights @ merl_fits(MODEL, REGION_MATERIALS)
-    measurement_noise(params, rng, noise, MODEL, NOISY_COLUMNS)
-    return MaterialDataset(
-        model=MODEL.name, param_names=MODEL.param_names, params=params, positions=positions,
-        faces=faces, uv=uv, extras=ground_truth(weights),
-    )
+    return merl_mesh_dataset(weights, REGION_MATERIALS, rng, noise, positions, faces, uv)
 
 
 def sphere_grid(rings: int, segments: int):
