@@ -299,3 +299,24 @@ def sequence_dataset(model: BRDFModel, params: np.ndarray, rows: int, cols: int,
         frame=np.repeat(np.arange(frames), rows * cols), frame_times=times,
         grid_shape=(rows, cols), uv=uv, extras=extras,
     )
+
+
+def two_state_blend(steps: np.ndarray, half_frame: np.ndarray, turn_frames: float,
+                    materials: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Texels turning from ``materials[0]`` to ``materials[1]`` over ``turn_frames``
+    frames, half-way at ``half_frame``, so frames hold blended samples along the
+    front: (fraction of the second material, frame-major; the two weights; params)."""
+    fraction = np.clip((steps[:, None] - half_frame[None, :]) / turn_frames + 0.5,
+                       0.0, 1.0).ravel()
+    weights = np.column_stack([1.0 - fraction, fraction])
+    return fraction, weights, weights @ materials
+
+
+def noisy_sequence(model: BRDFModel, params: np.ndarray, weights: np.ndarray,
+                   rng: np.random.Generator, noise: float, grid_side: int, times: np.ndarray,
+                   extras: dict[str, np.ndarray]) -> MaterialDataset:
+    """``sequence_dataset`` of square frames, with measurement noise on ``params``
+    and the weights' ground truth ahead of ``extras``."""
+    measurement_noise(params, rng, noise, model)
+    return sequence_dataset(model, params, grid_side, grid_side, times,
+                            ground_truth(weights) | extras)

@@ -33,10 +33,9 @@ from appedit_builtins.brdf.cook_torrance import CookTorranceModel
 from appedit_builtins.demos._procedural import (
     fbm,
     grid_uv,
-    ground_truth,
-    measurement_noise,
-    sequence_dataset,
+    noisy_sequence,
     side,
+    two_state_blend,
 )
 from appedit_viz.core.dataset import MaterialDataset
 
@@ -65,20 +64,16 @@ def make_steel(size: int | None = None, seed: int = 0, frames: int = PAPER_FRAME
     rust_time = _rust_time(u, v, rng, seeds, frames)
     times = np.arange(frames, dtype=np.float64)
     # Rust takes about three frames to form: blended samples along the front.
-    rust = np.clip((times[:, None] - rust_time[None, :]) / 3.0 + 0.5, 0.0, 1.0).ravel()
-    weights = np.column_stack([1.0 - rust, rust])
-    params = weights @ MATERIALS
+    rust, weights, params = two_state_blend(times, rust_time, 3.0, MATERIALS)
     brushed = 0.7 + 0.6 * fbm(np.column_stack([u * 2.0, v * 40.0]), rng, 1.0, 2)
     params[:, 6] *= np.where(rust < 0.5, np.tile(brushed, frames), 1.0)
     mottled = 0.85 + 0.3 * fbm(np.column_stack([u, v]), rng, 10.0, 3)  # rust colour varies
     params[:, :3] *= np.where(rust >= 0.5, np.tile(mottled, frames), 1.0)[:, None]
-    measurement_noise(params, rng, noise, MODEL)
-    extras = ground_truth(weights)
-    extras.update(
+    extras = dict(
         rust=rust.astype(np.float32), texel=np.tile(np.arange(n * n), frames),
         rust_time=np.tile(rust_time, frames).astype(np.float32),
     )
-    return sequence_dataset(MODEL, params, n, n, times, extras)
+    return noisy_sequence(MODEL, params, weights, rng, noise, n, times, extras)
 
 
 def _rust_time(u: np.ndarray, v: np.ndarray, rng: np.random.Generator, seeds: int,

@@ -33,11 +33,10 @@ from appedit_builtins.brdf.cook_torrance import CookTorranceModel
 from appedit_builtins.demos._procedural import (
     fbm,
     grid_uv,
-    ground_truth,
     growth_rings,
-    measurement_noise,
-    sequence_dataset,
+    noisy_sequence,
     side,
+    two_state_blend,
 )
 from appedit_viz.core.dataset import MaterialDataset
 
@@ -67,16 +66,12 @@ def make_wood(size: int | None = None, seed: int = 0, frames: int = PAPER_FRAMES
     grain = growth_rings(u, v, rng, 9.0, warp=0.06, late=0.4)
     dry_frame = _dry_frame(u, v, rng, frames)
     steps = np.arange(frames, dtype=np.float64)
-    dry = np.clip((steps[:, None] - dry_frame[None, :]) / 2.0 + 0.5, 0.0, 1.0).ravel()
-    weights = np.column_stack([1.0 - dry, dry])
-    params = weights @ MATERIALS
+    dry, weights, params = two_state_blend(steps, dry_frame, 2.0, MATERIALS)
     params[:, :3] *= (1.0 - 0.4 * np.tile(grain, frames))[:, None]
-    measurement_noise(params, rng, noise, MODEL)
-    extras = ground_truth(weights)
-    extras.update(dry=dry.astype(np.float32), grain=np.tile(grain, frames).astype(np.float32),
+    extras = dict(dry=dry.astype(np.float32), grain=np.tile(grain, frames).astype(np.float32),
                   texel=np.tile(np.arange(n * n), frames))
     times = steps * MINUTES_PER_FRAME
-    return sequence_dataset(MODEL, params, n, n, times, extras)
+    return noisy_sequence(MODEL, params, weights, rng, noise, n, times, extras)
 
 
 def _dry_frame(u: np.ndarray, v: np.ndarray, rng: np.random.Generator,
