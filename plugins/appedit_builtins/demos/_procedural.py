@@ -301,6 +301,17 @@ def sequence_dataset(model: BRDFModel, params: np.ndarray, rows: int, cols: int,
     )
 
 
+def sequence_grid(size: int | None, frames: int | None, seed: int, paper_side: int,
+                  paper_frames: int
+                  ) -> tuple[int, int, np.random.Generator, np.ndarray, np.ndarray]:
+    """A square sequence's checked grid side and frame count, its generator, and
+    the grid's (u, v)."""
+    n = side(size, paper_side)
+    frames = side(frames, paper_frames, minimum=2, what="frames")
+    u, v = grid_uv(n, n)
+    return n, frames, np.random.default_rng(seed), u, v
+
+
 def two_state_blend(steps: np.ndarray, half_frame: np.ndarray, turn_frames: float,
                     materials: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Texels turning from ``materials[0]`` to ``materials[1]`` over ``turn_frames``

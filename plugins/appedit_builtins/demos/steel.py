@@ -32,9 +32,8 @@ import numpy as np
 from appedit_builtins.brdf.cook_torrance import CookTorranceModel
 from appedit_builtins.demos._procedural import (
     fbm,
-    grid_uv,
     noisy_sequence,
-    side,
+    sequence_grid,
     two_state_blend,
 )
 from appedit_viz.core.dataset import MaterialDataset
@@ -57,10 +56,7 @@ def paper_size() -> int:
 def make_steel(size: int | None = None, seed: int = 0, frames: int = PAPER_FRAMES,
                noise: float = 0.04, seeds: int = 9) -> MaterialDataset:
     """The rusting sequence; ground truth in ``extras``."""
-    n = side(size, PAPER_SIDE)
-    frames = side(frames, PAPER_FRAMES, minimum=2, what="frames")
-    rng = np.random.default_rng(seed)
-    u, v = grid_uv(n, n)
+    n, frames, rng, u, v = sequence_grid(size, frames, seed, PAPER_SIDE, PAPER_FRAMES)
     rust_time = _rust_time(u, v, rng, seeds, frames)
     times = np.arange(frames, dtype=np.float64)
     # Rust takes about three frames to form: blended samples along the front.

@@ -32,10 +32,9 @@ import numpy as np
 from appedit_builtins.brdf.cook_torrance import CookTorranceModel
 from appedit_builtins.demos._procedural import (
     fbm,
-    grid_uv,
     growth_rings,
     noisy_sequence,
-    side,
+    sequence_grid,
     two_state_blend,
 )
 from appedit_viz.core.dataset import MaterialDataset
@@ -59,10 +58,7 @@ def paper_size() -> int:
 def make_wood(size: int | None = None, seed: int = 0, frames: int = PAPER_FRAMES,
               noise: float = 0.04) -> MaterialDataset:
     """The drying sequence; ground truth in ``extras``."""
-    n = side(size, PAPER_SIDE)
-    frames = side(frames, PAPER_FRAMES, minimum=2, what="frames")
-    rng = np.random.default_rng(seed)
-    u, v = grid_uv(n, n)
+    n, frames, rng, u, v = sequence_grid(size, frames, seed, PAPER_SIDE, PAPER_FRAMES)
     grain = growth_rings(u, v, rng, 9.0, warp=0.06, late=0.4)
     dry_frame = _dry_frame(u, v, rng, frames)
     steps = np.arange(frames, dtype=np.float64)
