@@ -11,6 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from appedit_viz.core.dataset import MaterialDataset
+from appedit_viz.core.errors import InputError
 
 
 class DatasetFormat:
@@ -32,3 +33,11 @@ class DatasetFormat:
     def write(self, path: Path, dataset: MaterialDataset, **options) -> None:
         raise NotImplementedError(f"format '{self.name}' cannot write")
 
+
+
+def check_options(options: dict, known: tuple[str, ...], path: Path) -> None:
+    """InputError naming ``path`` and every option of ``options`` not in ``known``."""
+    unknown = set(options) - set(known)
+    if unknown:
+        listed = f"known: {', '.join(known)}" if known else "none known"
+        raise InputError(f"unknown option(s) {', '.join(sorted(unknown))} ({listed})", path)

@@ -62,7 +62,7 @@ from appedit_builtins.formats.obj_mesh import ObjMesh, covering_triangles
 from appedit_viz.core.atomic import atomic_path
 from appedit_viz.core.dataset import MaterialDataset
 from appedit_viz.core.errors import InputError
-from appedit_viz.core.formats import DatasetFormat
+from appedit_viz.core.formats import DatasetFormat, check_options
 
 MODEL = "metallic_roughness"
 PARAM_NAMES = ("base_r", "base_g", "base_b", "metalness", "roughness")
@@ -88,8 +88,7 @@ class GltfFormat(DatasetFormat):
 
     def read(self, path: Path, **options) -> MaterialDataset:
         path = Path(path)
-        if options:
-            raise InputError(f"unknown option(s) {', '.join(sorted(options))} (none known)", path)
+        check_options(options, (), path)
         asset = load_asset(path)
         dataset = asset_dataset(asset)
         for message in dataset.metadata.get("warnings", ()):
@@ -97,8 +96,7 @@ class GltfFormat(DatasetFormat):
         return dataset
 
     def write(self, path: Path, dataset: MaterialDataset, **options) -> None:
-        if options:
-            raise InputError(f"unknown option(s) {', '.join(sorted(options))} (none known)", path)
+        check_options(options, (), path)
         write_asset(Path(path), dataset)
 
 

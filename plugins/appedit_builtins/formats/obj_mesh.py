@@ -38,7 +38,7 @@ from appedit_builtins.formats.texture_maps import (
 )
 from appedit_viz.core.dataset import MaterialDataset
 from appedit_viz.core.errors import InputError
-from appedit_viz.core.formats import DatasetFormat
+from appedit_viz.core.formats import DatasetFormat, check_options
 
 
 @dataclass(eq=False)
@@ -182,10 +182,7 @@ class ObjMeshFormat(DatasetFormat):
 
     def read(self, path: Path, **options) -> MaterialDataset:
         path = Path(path)
-        unknown = set(options) - set(OPTIONS)
-        if unknown:
-            raise InputError(f"unknown option(s) {', '.join(sorted(unknown))} "
-                             f"(known: {', '.join(OPTIONS)})", path)
+        check_options(options, OPTIONS, path)
         check_max_size(options.get("max_size"), path)
         samples = options.get("samples") or "vertices"
         if samples not in ("vertices", "texels"):

@@ -78,7 +78,7 @@ from appedit_builtins.formats._images import (
 from appedit_viz.core.atomic import atomic_path, write_text_atomic
 from appedit_viz.core.dataset import MaterialDataset
 from appedit_viz.core.errors import InputError
-from appedit_viz.core.formats import DatasetFormat
+from appedit_viz.core.formats import DatasetFormat, check_options
 from appedit_viz.core.jsonfile import read_json
 
 MODEL = "cook_torrance"
@@ -154,10 +154,7 @@ class TextureMapFormat(DatasetFormat):
 
 
 def _check_options(options: dict, path: Path) -> None:
-    unknown = set(options) - {"max_size", "model"}
-    if unknown:
-        raise InputError(f"unknown option(s) {', '.join(sorted(unknown))} "
-                         "(known: max_size, model)", path)
+    check_options(options, ("max_size", "model"), path)
     check_max_size(options.get("max_size"), path)
 
 

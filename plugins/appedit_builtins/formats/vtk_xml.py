@@ -39,7 +39,7 @@ import numpy as np
 from appedit_viz.core.atomic import atomic_path, write_text_atomic
 from appedit_viz.core.dataset import MaterialDataset
 from appedit_viz.core.errors import InputError
-from appedit_viz.core.formats import DatasetFormat
+from appedit_viz.core.formats import DatasetFormat, check_options
 
 KINDS = {".vtp": "PolyData", ".vtu": "UnstructuredGrid"}
 RESERVED_POINT = ("uv", "frame")
@@ -57,8 +57,7 @@ class VtkFormat(DatasetFormat):
 
     def read(self, path: Path, **options) -> MaterialDataset:
         path = Path(path)
-        if options:
-            raise InputError(f"unknown option(s) {', '.join(sorted(options))} (none known)", path)
+        check_options(options, (), path)
         _check_file(path)
         try:
             if path.suffix.lower() == ".pvd":
