@@ -22,6 +22,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from appedit_builtins.brdf.curves import THETA_D, THETA_H, CurveModel
+from appedit_builtins.brdf.lafortune import LafortuneModel
 from appedit_viz.core.brdf import BRDFModel
 from appedit_viz.core.dataset import MaterialDataset
 from appedit_viz.core.errors import InputError
@@ -61,6 +62,23 @@ def merl_fits(model: BRDFModel, names: tuple[str, ...]) -> np.ndarray:
 # -- model layouts ------------------------------------------------------------------
 # Demos take names, ranges and curve angles from the model classes, so a
 # change to a model's schema cannot leave a demo writing a stale layout.
+MERL_MODEL = LafortuneModel()  # one lobe: the MERL fits' layout
+MERL_NOISY_COLUMNS = [0, 1, 2, 3, 4, 5, 8]  # kd, ks, n: the lobe direction stays a unit vector
+
+
+def merl_mesh_dataset(weights: np.ndarray, materials: tuple[str, ...], rng: np.random.Generator,
+                      noise: float, positions: np.ndarray, faces: np.ndarray,
+                      uv: np.ndarray) -> MaterialDataset:
+    """A mesh whose samples blend the MERL fits ``materials`` by ``weights``, with
+    measurement noise; the weights' ground truth in ``extras``."""
+    params = weights @ merl_fits(MERL_MODEL, materials)
+    measurement_noise(params, rng, noise, MERL_MODEL, MERL_NOISY_COLUMNS)
+    return MaterialDataset(
+        model=MERL_MODEL.name, param_names=MERL_MODEL.param_names, params=params,
+        positions=positions, faces=faces, uv=uv, extras=ground_truth(weights),
+    )
+
+
 CURVES = CurveModel()
 
 
@@ -281,3 +299,35 @@ def sequence_dataset(model: BRDFModel, params: np.ndarray, rows: int, cols: int,
         frame=np.repeat(np.arange(frames), rows * cols), frame_times=times,
         grid_shape=(rows, cols), uv=uv, extras=extras,
     )
+
+
+def sequence_grid(size: int | None, frames: int | None, seed: int, paper_side: int,
+                  paper_frames: int
+                  ) -> tuple[int, int, np.random.Generator, np.ndarray, np.ndarray]:
+    """A square sequence's checked grid side and frame count, its generator, and
+    the grid's (u, v)."""
+    n = side(size, paper_side)
+    frames = side(frames, paper_frames, minimum=2, what="frames")
+    u, v = grid_uv(n, n)
+    return n, frames, np.random.default_rng(seed), u, v
+
+
+def two_state_blend(steps: np.ndarray, half_frame: np.ndarray, turn_frames: float,
+                    materials: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Texels turning from ``materials[0]`` to ``materials[1]`` over ``turn_frames``
+    frames, half-way at ``half_frame``, so frames hold blended samples along the
+    front: (fraction of the second material, frame-major; the two weights; params)."""
+    fraction = np.clip((steps[:, None] - half_frame[None, :]) / turn_frames + 0.5,
+                       0.0, 1.0).ravel()
+    weights = np.column_stack([1.0 - fraction, fraction])
+    return fraction, weights, weights @ materials
+
+
+def noisy_sequence(model: BRDFModel, params: np.ndarray, weights: np.ndarray,
+                   rng: np.random.Generator, noise: float, grid_side: int, times: np.ndarray,
+                   extras: dict[str, np.ndarray]) -> MaterialDataset:
+    """``sequence_dataset`` of square frames, with measurement noise on ``params``
+    and the weights' ground truth ahead of ``extras``."""
+    measurement_noise(params, rng, noise, model)
+    return sequence_dataset(model, params, grid_side, grid_side, times,
+                            ground_truth(weights) | extras)
