@@ -116,7 +116,7 @@ class PropagationMethod:
     options: ClassVar[tuple[Option, ...]] = ()
     sums_to_one: ClassVar[bool] = False
     # Library thread pools (OpenMP, BLAS) limited to one thread while the method runs:
-    # on a shared machine, spinning pool threads turn a 30 ms k-means into seconds.
+    # pool threads spinning for work take the cores a small, busy machine needs.
     # AppWand manages its own threads (core/threads.py) and sets this False.
     single_threaded: ClassVar[bool] = True
 
