@@ -694,3 +694,21 @@ def test_selection_keeps_the_constraint_tint_visible_and_clears(qtbot, analysis)
     assert not doc.selection.mask.any()
     ring = canvas._buffer[y - 2, x].astype(int)
     assert (ring.min(axis=1) == 255).mean() < 0.05
+
+
+def test_a_switch_back_cancels_a_graph_switch_still_waiting_for_jobs(qtbot, analysis, monkeypatch):
+    from appedit_viz.qt.analysis.context import GRAPH_SWITCH_POLL_MS
+
+    win, _ = analysis
+    ctx, doc = ctx_of(win), win.doc
+    original = doc.graph_settings
+    busy = [True]
+    monkeypatch.setattr(win.controller, "busy_now", lambda: busy[0])
+    ctx.set_graph(0.3, original.neighbors, original.transfer)  # waits: a job "runs"
+    assert doc.graph_settings == original
+    ctx.set_graph(original.alpha, original.neighbors, original.transfer)
+    busy[0] = False
+    qtbot.wait(10 * GRAPH_SWITCH_POLL_MS)
+    assert doc.graph_settings == original
+    ctx.set_graph(0.3, original.neighbors, original.transfer)  # idle: switches at once
+    assert doc.graph_settings.alpha == 0.3

@@ -39,6 +39,8 @@ class AnalysisContext(QObject):
         self.params = AnalysisParams()
         self.inspection = Inspection()
         self.inspection.changed.connect(self.inspection_changed.emit)
+        # a graph switch waiting for cancelled jobs to return: (document, settings)
+        self._pending_graph: tuple = (None, None)
         controller.graph_ready.connect(self._graph_ready)
 
     # -- document -----------------------------------------------------------------
@@ -140,6 +142,7 @@ class AnalysisContext(QObject):
             return False
         settings = self.cache.settings_for(alpha, neighbors, transfer)
         if settings == self.doc.graph_settings:
+            self._pending_graph = (None, None)  # a switch back cancels one still waiting
             self.controller.ensure_graph()
             return self.controller.ready
         self.cache.count(settings)
