@@ -72,28 +72,86 @@ def distinct_rows(params: np.ndarray) -> DistinctRows:
     """Exact de-duplication of the rows of ``params``, in order of first occurrence.
 
     Rows are grouped by a 64-bit hash, then every row is compared with its
-    group's first row: on a collision (never seen) the exact ``np.unique`` runs.
+    group's first row; the rows of a group that differ from its first (a hash
+    collision) are grouped again among themselves, exactly.
     """
     params = np.ascontiguousarray(params)
-    first, inverse = _group(row_hashes(params))
-    chunks = (slice(s, s + HASH_CHUNK) for s in range(0, len(params), HASH_CHUNK))
-    if not all(np.array_equal(params[c], params[first[inverse[c]]]) for c in chunks):
-        _, first, inverse = np.unique(params, axis=0, return_index=True, return_inverse=True)
-    return _first_occurrence_order(first, inverse.ravel())
+    if params.ndim == 1:
+        params = params[:, None]
+    first, group = _group(row_hashes(params), exact=False)
+    bad = _differing(params, first, group)
+    if bad.size:
+        first, group = _regroup(params, first, group, bad)
+    return _first_occurrence_order(first, group)
 
 
-def _group(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(first index of each distinct key, group of every key), by one unstable sort."""
-    order = np.argsort(keys)
-    ordered = keys[order]
-    new = np.empty(len(keys), dtype=bool)
+def _differing(params: np.ndarray, first: np.ndarray, group: np.ndarray) -> np.ndarray:
+    """Samples whose row differs from their group's first row, ascending."""
+    out = []
+    for s in range(0, len(params), HASH_CHUNK):
+        c = slice(s, s + HASH_CHUNK)
+        differs = (params[c] != params[first[group[c]]]).any(axis=1)
+        out.append(s + np.flatnonzero(differs))
+    return np.concatenate(out) if out else np.zeros(0, dtype=np.int64)
+
+
+def _regroup(params, first, group, bad):
+    """New groups for ``bad`` samples: equal rows have equal hashes, so a row equal to
+    a bad sample is in its group and differs from that group's first row too."""
+    _, sub_first, sub_group = np.unique(params[bad], axis=0, return_index=True,
+                                        return_inverse=True)
+    group = group.copy()
+    group[bad] = len(first) + sub_group.ravel()
+    first = np.concatenate([first, bad[sub_first]])
+    used = np.zeros(len(first), dtype=bool)
+    used[group] = True  # a group left with no member (all of it differed) goes
+    renumber = np.cumsum(used) - 1
+    return first[used], renumber[group]
+
+
+def _group(keys: np.ndarray, exact: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """(first index of each distinct key, group of every key).
+
+    One sort of uint64 words holding the key's high bits above the sample
+    index (a plain sort is several times faster than an argsort): exact when
+    the keys fit above the index; otherwise hashes (``exact=False``) keep
+    their high bits, the caller resolves collisions, and exact keys take
+    one argsort.
+    """
+    n = len(keys)
+    bits = max(1, int(n - 1).bit_length())
+    if n == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    packed = None
+    if not exact:
+        packed = np.asarray(keys, dtype=np.uint64) >> np.uint64(bits)
+    elif keys.dtype.kind in "iu" and keys.min() >= 0 and int(keys.max()) < 2 ** (64 - bits):
+        packed = keys.astype(np.uint64)
+    if packed is None or bits > 40:
+        return _group_argsort(keys)
+    packed <<= np.uint64(bits)
+    packed |= np.arange(n, dtype=np.uint64)
+    packed.sort()
+    order = (packed & np.uint64((1 << bits) - 1)).astype(np.int64)
+    packed >>= np.uint64(bits)
+    return _groups_of_sorted(packed, order)
+
+
+def _group_argsort(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    order = np.argsort(keys, kind="stable")
+    return _groups_of_sorted(keys[order], order)
+
+
+def _groups_of_sorted(ordered: np.ndarray, order: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Groups of keys ``ordered`` (sorted, ties in ascending index ``order``)."""
+    n = len(order)
+    new = np.empty(n, dtype=bool)
     new[:1] = True
     np.not_equal(ordered[1:], ordered[:-1], out=new[1:])
-    del ordered
-    group = np.empty(len(keys), dtype=np.int64)
-    group[order] = np.cumsum(new) - 1
-    first = np.minimum.reduceat(order, np.flatnonzero(new))
-    return first, group
+    starts = np.flatnonzero(new)
+    group = np.empty(n, dtype=np.int64)
+    group[order] = np.cumsum(new, dtype=np.int64) - 1
+    return order[starts], group
 
 
 HASH_CHUNK = 1 << 20  # rows verified at a time

@@ -45,6 +45,42 @@ def test_distinct_rows_keep_first_occurrence_order():
     assert rows.counts.tolist() == [2, 2, 1]
 
 
+def _reference_rows(params):
+    """distinct_rows by np.unique: (first, row_of) in first-occurrence order."""
+    _, first, inverse = np.unique(params, axis=0, return_index=True, return_inverse=True)
+    order = np.argsort(first)
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    return first[order], rank[inverse.ravel()]
+
+
+@pytest.mark.parametrize("n_rows", [1, 7, 5000])
+def test_distinct_rows_match_np_unique_on_quantised_rows(n_rows):
+    rng = np.random.default_rng(n_rows)
+    params = np.round(rng.random((n_rows * 3, 5)) * 3) / 3  # few values: many copies
+    rows = distinct_rows(params)
+    first, row_of = _reference_rows(params)
+    assert rows.first.tolist() == first.tolist()
+    assert np.array_equal(rows.row_of, row_of)
+    assert np.array_equal(params[rows.first[rows.row_of]], params)
+
+
+def test_distinct_rows_resolve_hash_collisions_exactly(monkeypatch):
+    """Every row hashing alike (the worst collision) still gives the exact groups."""
+    import appedit_viz.core.reduction as reduction
+
+    rng = np.random.default_rng(4)
+    params = rng.integers(0, 4, (3000, 3)).astype(np.float64)
+    monkeypatch.setattr(reduction, "row_hashes",
+                        lambda rows: np.full(len(rows), 12345, dtype=np.uint64))
+    rows = distinct_rows(params)
+    first, row_of = _reference_rows(params)
+    assert rows.n_rows == 64
+    assert rows.first.tolist() == first.tolist()
+    assert np.array_equal(rows.row_of, row_of)
+    assert rows.counts.sum() == len(params)
+
+
 def test_without_copies_the_reduced_pipeline_is_the_per_sample_one():
     ds = make_patches(size=40, seed=3)
     model = WardModel()

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import hashlib
 import io
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -141,16 +142,28 @@ def encode_codes(codes: np.ndarray, suffix: str) -> bytes:
     return iio.imwrite("<bytes>", codes, extension=suffix)
 
 
-def _encode_png16(codes: np.ndarray) -> bytes:
+PNG16_COMPRESSION = 1  # zlib level: every level is lossless, the fastest keeps writing cheap
+ROWS_PER_BLOCK = 256  # rows converted to big-endian bytes at a time
+
+
+def _encode_png16(codes: np.ndarray, compression: int = PNG16_COMPRESSION) -> bytes:
+    """uint16 codes as a PNG; pypng gets rows already packed big-endian (its own
+    packing goes value by value in Python)."""
     import png
 
     height, width = codes.shape[:2]
     planes = 1 if codes.ndim == 2 else codes.shape[2]
     writer = png.Writer(width, height, greyscale=planes in (1, 2), alpha=planes in (2, 4),
-                        bitdepth=16, compression=6)
+                        bitdepth=16, compression=compression)
     buf = io.BytesIO()
-    writer.write(buf, codes.reshape(height, width * planes))
+    writer.write_packed(buf, _packed_rows(codes.reshape(height, width * planes)))
     return buf.getvalue()
+
+
+def _packed_rows(codes: np.ndarray) -> Iterator[np.ndarray]:
+    """The rows of (H, W * C) uint16 codes as big-endian bytes (uint8 arrays)."""
+    for start in range(0, len(codes), ROWS_PER_BLOCK):
+        yield from codes[start:start + ROWS_PER_BLOCK].astype(">u2").view(np.uint8)
 
 
 def write_bytes_atomic(path: Path, blob: bytes) -> str:
