@@ -117,11 +117,16 @@ class BRDFModel:
         params = np.asarray(params)
         if params.ndim != 2 or params.shape[1] != self.n_params:
             return f"params has shape {params.shape}, expected (N, {self.n_params})"
+        tol = 1e-9 * np.maximum(1.0, np.abs(self.highs))
+        if len(params):  # column extremes first: valid data needs no (N, P) masks
+            lo, hi = params.min(axis=0), params.max(axis=0)
+            if (np.isfinite(lo).all() and np.isfinite(hi).all() and np.all(lo >= self.lows - tol)
+                    and np.all(hi <= self.highs + tol)):
+                return None
         bad = ~np.isfinite(params)
         if bad.any():
             i, j = np.argwhere(bad)[0]
             return f"non-finite value in parameter '{self.param_names[j]}' of sample {i}"
-        tol = 1e-9 * np.maximum(1.0, np.abs(self.highs))
         low_bad = params < self.lows - tol
         high_bad = params > self.highs + tol
         if low_bad.any() or high_bad.any():

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import hashlib
 import io
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -62,9 +62,27 @@ def read_image(source: Path | bytes, name: Path | str | None = None
     return normalise(read_codes(source, name), label)
 
 
-def normalise(data: np.ndarray, path: Path | str | None = None,
-              keep_alpha: bool = False) -> tuple[np.ndarray, bool]:
-    """Codes -> float64 (H, W, C); alpha dropped unless ``keep_alpha``."""
+def read_stored(source: Path | bytes, name: Path | str | None = None
+                ) -> tuple[np.ndarray, bool]:
+    """(H, W, C <= 3) as stored (alpha dropped) and whether it is integer-coded: what
+    ``read_image`` decodes, before any conversion (``code_values`` maps the codes)."""
+    label = name if name is not None else source if isinstance(source, Path) else None
+    data = _channels(read_codes(source, name), label, False)
+    if data.dtype.kind not in "ub" and not np.isfinite(data).all():
+        raise InputError("the image has non-finite values", label)
+    return data, data.dtype.kind in "ub"
+
+
+def code_values(dtype: np.dtype, srgb: bool = False) -> np.ndarray:
+    """float64 value of every code of an integer ``dtype`` (``normalise``'s division,
+    then the sRGB decoding if ``srgb``), for decoding by table look-up."""
+    dtype = np.dtype(dtype)
+    top = 1 if dtype == bool else np.iinfo(dtype).max
+    values = np.arange(top + 1, dtype=np.float64) / top
+    return srgb_to_linear(values) if srgb else values
+
+
+def _channels(data: np.ndarray, path, keep_alpha: bool) -> np.ndarray:
     data = np.asarray(data)
     if data.ndim == 2:
         data = data[:, :, None]
@@ -72,6 +90,13 @@ def normalise(data: np.ndarray, path: Path | str | None = None,
         raise InputError(f"unexpected image shape {data.shape}", path)
     if not keep_alpha:
         data = data[:, :, :3] if data.shape[2] >= 3 else data[:, :, :1]
+    return data
+
+
+def normalise(data: np.ndarray, path: Path | str | None = None,
+              keep_alpha: bool = False) -> tuple[np.ndarray, bool]:
+    """Codes -> float64 (H, W, C); alpha dropped unless ``keep_alpha``."""
+    data = _channels(data, path, keep_alpha)
     coded = data.dtype.kind in "ub"
     if coded:
         out = data.astype(np.float64) / (1 if data.dtype == bool else np.iinfo(data.dtype).max)
@@ -133,7 +158,7 @@ def encode_codes(codes: np.ndarray, suffix: str) -> bytes:
     suffix = suffix.lower()
     codes = np.asarray(codes)
     if suffix == ".png" and codes.dtype == np.uint16:
-        return _encode_png16(codes)
+        return encode_png16(codes)
     import imageio.v3 as iio
 
     if suffix in (".jpg", ".jpeg"):
@@ -146,7 +171,7 @@ PNG16_COMPRESSION = 1  # zlib level: every level is lossless, the fastest keeps 
 ROWS_PER_BLOCK = 256  # rows converted to big-endian bytes at a time
 
 
-def _encode_png16(codes: np.ndarray, compression: int = PNG16_COMPRESSION) -> bytes:
+def encode_png16(codes: np.ndarray, compression: int = PNG16_COMPRESSION) -> bytes:
     """uint16 codes as a PNG; pypng gets rows already packed big-endian (its own
     packing goes value by value in Python)."""
     import png
@@ -175,8 +200,21 @@ def write_bytes_atomic(path: Path, blob: bytes) -> str:
 
 def write_png16(path: Path, values: np.ndarray) -> str:
     """Values in [0, 1] (H, W) or (H, W, 3) as a 16-bit PNG, atomically; its sha256."""
-    codes = np.round(np.clip(values, 0.0, 1.0) * 65535).astype(np.uint16)
-    return write_bytes_atomic(Path(path), _encode_png16(codes))
+    return write_bytes_atomic(Path(path), encode_png16(png16_codes(values)))
+
+
+def png16_codes(source: np.ndarray,
+                values: Callable[[np.ndarray], np.ndarray] | None = None) -> np.ndarray:
+    """uint16 codes of ``values(source)`` (in [0, 1]; default ``source`` itself),
+    computed ``ROWS_PER_BLOCK`` rows at a time: no full-size float temporaries."""
+    values = values or (lambda v: v)
+    first = np.asarray(values(source[:1]))
+    codes = np.empty(source.shape[:1] + first.shape[1:], dtype=np.uint16)
+    for start in range(0, len(source), ROWS_PER_BLOCK):
+        block = np.clip(values(source[start:start + ROWS_PER_BLOCK]), 0.0, 1.0)
+        block *= 65535
+        codes[start:start + ROWS_PER_BLOCK] = np.round(block, out=block)
+    return codes
 
 
 # -- colour and resampling ----------------------------------------------------------------

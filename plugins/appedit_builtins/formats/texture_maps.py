@@ -62,6 +62,7 @@ from __future__ import annotations
 import hashlib
 import json
 import re
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -70,10 +71,12 @@ import numpy as np
 from appedit_builtins.formats._images import (
     IMAGE_EXTENSIONS,
     box_downsample,
+    code_values,
+    encode_png16,
     linear_to_srgb,
-    read_image,
-    srgb_to_linear,
-    write_png16,
+    png16_codes,
+    read_stored,
+    write_bytes_atomic,
 )
 from appedit_viz.core.atomic import atomic_path, write_text_atomic
 from appedit_viz.core.dataset import MaterialDataset
@@ -230,30 +233,81 @@ def find_maps(folder: Path, files: list[Path] | None = None) -> dict[str, tuple[
 
 @dataclass
 class MapImage:
-    values: np.ndarray  # (H, W, C) linear
+    """A map as stored (uint8/uint16 codes, or floats) and how its values decode.
+
+    Decoding goes a block of rows at a time (``rows``), so reading a set never
+    holds a float copy of a whole map: codes map to values through a lookup
+    table of every code (the same arithmetic on the same inputs as decoding
+    the whole image).
+    """
+
+    data: np.ndarray  # (H, W, C) as stored, or decoded values when ``lut`` is None
     path: Path
     channel: str = ""  # the channel of a packed map it came from
+    lut: np.ndarray | None = None  # code -> linear value
+    expand: str = ""  # "rgb": grey to three channels; "mean": channels to one
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.data.shape[:2]
+
+    def rows(self, start: int, stop: int) -> np.ndarray:
+        """(stop - start, W, C) float64 linear values."""
+        block = self.data[start:stop]
+        block = block.view(np.uint8) if block.dtype == bool else block  # codes, not a mask
+        values = self.lut[block] if self.lut is not None else block.astype(np.float64)
+        if self.expand == "rgb" and values.shape[2] == 1:
+            return np.repeat(values, 3, axis=2)
+        if self.expand == "mean":
+            return values.mean(axis=2, keepdims=True)
+        return values
+
+    @property
+    def values(self) -> np.ndarray:
+        return self.rows(0, self.shape[0])
 
 
 def _load_role(path: Path, role: str, max_size: int | None) -> MapImage:
-    data, coded = read_image(path)
-    if role in COLOUR_ROLES:
-        data = np.repeat(data, 3, axis=2) if data.shape[2] == 1 else data
-        if coded:
-            data = srgb_to_linear(data)
-    elif role in SCALAR_ROLES:
-        data = data.mean(axis=2, keepdims=True)
-    return MapImage(box_downsample(data, max_size), path)
+    data, coded = read_stored(path)
+    srgb = coded and role in COLOUR_ROLES
+    expand = "rgb" if role in COLOUR_ROLES else "mean" if role in SCALAR_ROLES else ""
+    return _map_image(data, path, code_values(data.dtype, srgb) if coded else None, expand,
+                      max_size)
+
+
+def _map_image(data: np.ndarray, path: Path, lut: np.ndarray | None, expand: str,
+               max_size: int | None, channel: str = "") -> MapImage:
+    """The map as stored; decoded and box-filtered when ``max_size`` shrinks it."""
+    image = MapImage(data, path, channel, lut, expand)
+    if max_size is None or max(image.shape) <= max_size:
+        return image
+    return MapImage(box_downsample(image.values, max_size), path, channel)
 
 
 def _check_sizes(images: dict[str, MapImage], folder: Path) -> tuple[int, int]:
     first = next(iter(images.values()))
-    shape = first.values.shape[:2]
+    shape = first.shape
     for img in images.values():
-        if img.values.shape[:2] != shape:
-            raise InputError(f"map is {img.values.shape[1]}x{img.values.shape[0]} but "
+        if img.shape != shape:
+            raise InputError(f"map is {img.shape[1]}x{img.shape[0]} but "
                              f"{first.path.name} is {shape[1]}x{shape[0]}", img.path)
     return shape
+
+
+BLOCK_TEXELS = 1 << 20  # texels converted at a time: bounded temporaries at any size
+
+
+def blockwise(images: dict[str, MapImage], convert, channels: int) -> np.ndarray:
+    """(H, W, channels) float64 of ``convert(values, shape)``, where ``values`` maps each
+    role to the decoded values of one block of rows and ``shape`` is the block's."""
+    height, width = next(iter(images.values())).shape
+    out = np.empty((height, width, channels))
+    step = max(1, BLOCK_TEXELS // width)
+    for start in range(0, height, step):
+        stop = min(start + step, height)
+        values = {role: img.rows(start, stop) for role, img in images.items()}
+        out[start:stop] = convert(values, (stop - start, width))
+    return out
 
 
 Grids = tuple[np.ndarray, "np.ndarray | None", dict[str, np.ndarray]]
@@ -305,7 +359,9 @@ def _normals(maps: dict[str, tuple[Path, str]], images: dict[str, MapImage]
              ) -> np.ndarray | None:
     if "normal" not in images:
         return None
-    return decode_normals(images["normal"].values, maps["normal"][1] == "dx")
+    directx = maps["normal"][1] == "dx"
+    return blockwise({"normal": images["normal"]},
+                     lambda v, _: decode_normals(v["normal"], directx), 3)
 
 
 def folder_model(decoded: list[tuple[dict, dict]], requested: str | None, folder: Path) -> str:
@@ -334,11 +390,10 @@ def read_folder(folder: Path, max_size: int | None, model: str | None = None
             decoded.append(_decode_images(folder, max_size, files))
         except InputError as err:
             raise (err if not name else InputError(f"material {name}: {err}")) from None
-    shapes = {next(iter(images.values())).values.shape[:2] for _, images in decoded}
+    shapes = {next(iter(images.values())).shape for _, images in decoded}
     if len(shapes) > 1:
         raise InputError("the materials' maps differ in size (" + ", ".join(
-            f"{n}: {next(iter(im.values())).values.shape[1]}x"
-            f"{next(iter(im.values())).values.shape[0]}"
+            f"{n}: {next(iter(im.values())).shape[1]}x{next(iter(im.values())).shape[0]}"
             for n, (_, im) in zip(sets, decoded, strict=True)) + "); one grid needs one size",
             folder)
     model = folder_model(decoded, model, folder)
@@ -357,14 +412,16 @@ def read_folder(folder: Path, max_size: int | None, model: str | None = None
         layout.append({"name": name, "columns": [column, column + width],
                        "maps": {role: [p.name, conv] for role, (p, conv) in maps.items()}})
         column += width
-    material = np.concatenate([np.full(g.shape[:2], k) for k, g in enumerate(grids)], axis=1)
     normal_grid = None
     if any(n is not None for n in normals):
         flat = np.zeros(grids[0].shape[:2] + (3,))
         flat[..., 2] = 1.0
-        normal_grid = np.concatenate([flat if n is None else n for n in normals], axis=1)
-    extras = {"material": material.reshape(-1)} if len(grids) > 1 else {}
-    ds = grid_dataset(np.concatenate(grids, axis=1), normal_grid, extras, model)
+        normal_grid = _side_by_side([flat if n is None else n for n in normals])
+    extras = {}
+    if len(grids) > 1:
+        material = np.concatenate([np.full(g.shape[:2], k) for k, g in enumerate(grids)], axis=1)
+        extras["material"] = material.reshape(-1)
+    ds = grid_dataset(_side_by_side(grids), normal_grid, extras, model)
     unused = sorted(p.name for p in folder.iterdir() if p.is_file() and p.name not in used)
     ds.metadata.update({"provenance": sources, "unused_files": unused,
                         "maps_source": {"folder": str(folder.resolve()), "model": model,
@@ -375,15 +432,23 @@ def read_folder(folder: Path, max_size: int | None, model: str | None = None
     return ds
 
 
+def _side_by_side(grids: list[np.ndarray]) -> np.ndarray:
+    """The materials' grids in one, left to right (one grid: itself, not a copy)."""
+    return grids[0] if len(grids) == 1 else np.concatenate(grids, axis=1)
+
+
 def _mr_params(images: dict[str, MapImage]) -> np.ndarray:
     """base (sRGB-decoded), metalness and perceptual roughness, as the maps hold them."""
-    shape = next(iter(images.values())).values.shape[:2]
-    base = images.get("base", images.get("diffuse")).values
-    metal = images["metal"].values[:, :, 0] if "metal" in images else np.zeros(shape)
+    return blockwise(images, _mr_block, len(MR_PARAM_NAMES))
+
+
+def _mr_block(images: dict[str, np.ndarray], shape: tuple[int, int]) -> np.ndarray:
+    base = images.get("base", images.get("diffuse"))
+    metal = images["metal"][:, :, 0] if "metal" in images else np.zeros(shape)
     if "rough" in images:
-        rough = images["rough"].values[:, :, 0]
+        rough = images["rough"][:, :, 0]
     elif "gloss" in images:
-        rough = 1.0 - images["gloss"].values[:, :, 0]
+        rough = 1.0 - images["gloss"][:, :, 0]
     else:
         rough = np.full(shape, np.sqrt(DEFAULT_ROUGH))
     return np.clip(np.concatenate([base, metal[..., None], rough[..., None]], axis=-1), 0, 1)
@@ -414,14 +479,15 @@ def _unpack(packed: tuple[Path, str], images: dict[str, MapImage],
             max_size: int | None) -> None:
     """Roughness and metalness from a packed map's channels (separate maps win)."""
     path, word = packed
-    data, _ = read_image(path)
+    data, coded = read_stored(path)
     if data.shape[2] < 3:
         raise InputError(f"a packed '{word}' map needs 3 channels, it has {data.shape[2]}",
                          path)
+    lut = code_values(data.dtype, False) if coded else None
     for channel, role in enumerate(PACKED_CHANNELS[word]):
         if role in ("rough", "metal") and role not in images:
-            images[role] = MapImage(box_downsample(data[:, :, channel:channel + 1], max_size),
-                                    path, "RGB"[channel])
+            images[role] = _map_image(data[:, :, channel:channel + 1], path, lut, "",
+                                      max_size, "RGB"[channel])
 
 
 ROLE_PARAMS = {"base": "kd, ks, f0 (base colour, sRGB)", "diffuse": "kd (sRGB)",
@@ -456,20 +522,26 @@ def _metalness_workflow(images: dict[str, MapImage]) -> bool:
 
 
 def _params(images: dict[str, MapImage]) -> np.ndarray:
-    shape = next(iter(images.values())).values.shape[:2]
-    if not _metalness_workflow(images):
-        kd = images.get("diffuse", images.get("base")).values
-        spec = images["specular"].values if "specular" in images else None
+    metal_flow = _metalness_workflow(images)
+    return blockwise(images, lambda values, shape: _params_block(values, shape, metal_flow),
+                     len(PARAM_NAMES))
+
+
+def _params_block(images: dict[str, np.ndarray], shape: tuple[int, int],
+                  metal_flow: bool) -> np.ndarray:
+    if not metal_flow:
+        kd = images.get("diffuse", images.get("base"))
+        spec = images.get("specular")
         f0c = np.full(shape + (3,), DEFAULT_F0) if spec is None else spec
     else:
-        base = images.get("base", images.get("diffuse")).values
-        metal = images["metal"].values if "metal" in images else np.zeros(shape + (1,))
+        base = images.get("base", images.get("diffuse"))
+        metal = images["metal"] if "metal" in images else np.zeros(shape + (1,))
         f0c = DEFAULT_F0 + (base - DEFAULT_F0) * metal
         kd = base * (1.0 - metal)
     if "rough" in images:
-        rough = images["rough"].values[:, :, 0] ** 2
+        rough = images["rough"][:, :, 0] ** 2
     elif "gloss" in images:
-        rough = (1.0 - images["gloss"].values[:, :, 0]) ** 2
+        rough = (1.0 - images["gloss"][:, :, 0]) ** 2
     else:
         rough = np.full(shape, DEFAULT_ROUGH)
     return assemble(kd, f0c, rough)
@@ -510,11 +582,16 @@ def grid_dataset(params: np.ndarray, normals: np.ndarray | None = None,
 
 
 def texel_uv(rows: int, cols: int) -> tuple[np.ndarray, np.ndarray]:
-    """Texel-centre uv (v up, row 0 at the top) and (u, v, 0) scaled to the aspect."""
-    r, c = np.meshgrid(np.arange(rows), np.arange(cols), indexing="ij")
-    uv = np.column_stack([(c.ravel() + 0.5) / cols, 1.0 - (r.ravel() + 0.5) / rows])
+    """Texel-centre uv (v up, row 0 at the top) and (u, v, 0) scaled to the aspect,
+    filled by broadcasting one row and one column (no per-texel index arrays)."""
+    u = (np.arange(cols) + 0.5) / cols
+    v = 1.0 - (np.arange(rows) + 0.5) / rows
     scale = np.array([cols, rows]) / max(rows, cols)
-    return uv, np.column_stack([uv * scale, np.zeros(len(uv))])
+    uv = np.empty((rows, cols, 2))
+    uv[..., 0], uv[..., 1] = u, v[:, None]
+    positions = np.zeros((rows, cols, 3))
+    positions[..., 0], positions[..., 1] = u * scale[0], (v * scale[1])[:, None]
+    return uv.reshape(-1, 2), positions.reshape(-1, 3)
 
 
 # -- the written layout (16-bit PNG + sidecar) -----------------------------------------
@@ -571,26 +648,40 @@ def write_map_set(folder: Path, params: np.ndarray, normals: np.ndarray | None =
     """The 16-bit PNG maps, the exact npz, then the sidecar (written last: the commit point).
 
     A stale npz goes first, so a crash half-way never pairs it with new maps.
+    Each map is quantised a block of rows at a time, so no full-size float
+    image is ever formed.
     """
-    kd, ks, rough, f0 = params[..., 0:3], params[..., 3:6], params[..., 6], params[..., 7]
     folder.mkdir(parents=True, exist_ok=True)
     (folder / EXACT).unlink(missing_ok=True)
-    images = {"kd": linear_to_srgb(kd), "specular": linear_to_srgb(ks * f0[..., None]),
-              "rough": np.sqrt(rough), "ks": ks, "f0": f0}
+    sources = {key: (params, convert) for key, convert in MAP_VALUES.items()}
     if normals is not None:
-        images["normal"] = (normals + 1.0) / 2.0
-    maps = {k: WRITTEN[k] for k in images}
-    digests = {WRITTEN[k]: write_png16(folder / WRITTEN[k], v) for k, v in images.items()}
+        sources["normal"] = (normals, _normal_values)
+    digests = {WRITTEN[k]: write_bytes_atomic(folder / WRITTEN[k],
+                                              encode_png16(png16_codes(grid, convert)))
+               for k, (grid, convert) in sources.items()}
     arrays = {"params": np.asarray(params, dtype=np.float64), **(extras or {})}
     if normals is not None:
         arrays["normals"] = np.asarray(normals)
     write_exact(folder / EXACT, digests, arrays)
     meta = {"written_by": "appedit-viz texture_maps", "version": 1, "model": MODEL,
-            "param_names": list(PARAM_NAMES), "shape": list(params.shape[:2]), "maps": maps,
-            "exact": EXACT,
+            "param_names": list(PARAM_NAMES), "shape": list(params.shape[:2]),
+            "maps": {k: WRITTEN[k] for k in sources}, "exact": EXACT,
             "encoding": "16-bit PNG; diffuse and specular sRGB; roughness = sqrt(rough); "
                         "ks, f0 linear; normal = (n + 1) / 2, OpenGL convention"}
     write_text_atomic(folder / SIDECAR, json.dumps(meta, indent=2) + "\n")
+
+
+MAP_VALUES = {  # written map -> its values in [0, 1] from a block of (rows, cols, 8) params
+    "kd": lambda p: linear_to_srgb(p[..., 0:3]),
+    "specular": lambda p: linear_to_srgb(p[..., 3:6] * p[..., 7:8]),
+    "rough": lambda p: np.sqrt(p[..., 6]),
+    "ks": lambda p: p[..., 3:6],
+    "f0": lambda p: p[..., 7],
+}
+
+
+def _normal_values(n: np.ndarray) -> np.ndarray:
+    return (n + 1.0) / 2.0
 
 
 # -- the exact sidecar: float64 arrays + the sha256 of the maps they came with ------
@@ -609,13 +700,20 @@ def sample_extras(ds: MaterialDataset, idx: np.ndarray) -> dict[str, np.ndarray]
             and np.asarray(v).dtype.kind in "biufcU"}
 
 
+NPZ_COMPRESSION = 1  # deflate level: the params of a texture set hold many copies, so the
+# fastest level already shrinks them most of the way
+
+
 def write_exact(path: Path, digests: dict[str, str], arrays: dict[str, np.ndarray]) -> None:
     """``arrays`` plus ``map_names``/``map_sha256`` as one npz, atomically."""
     names = sorted(digests)
     payload = {**arrays, "map_names": np.array(names, dtype=str),
                "map_sha256": np.array([digests[n] for n in names], dtype=str)}
-    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
-        np.savez_compressed(fh, **payload)  # deflate: 92 MB -> 3.4 MB on Metal030 1K
+    with atomic_path(path) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED,
+                                                   compresslevel=NPZ_COMPRESSION) as zf:
+        for name, value in payload.items():  # what np.savez_compressed writes, faster
+            with zf.open(name + ".npy", "w", force_zip64=True) as fh:
+                np.lib.format.write_array(fh, np.asanyarray(value), allow_pickle=False)
 
 
 def file_sha256(path: Path) -> str | None:
