@@ -77,7 +77,7 @@ def code_values(dtype: np.dtype, srgb: bool = False) -> np.ndarray:
     """float64 value of every code of an integer ``dtype`` (``normalise``'s division,
     then the sRGB decoding if ``srgb``), for decoding by table look-up."""
     dtype = np.dtype(dtype)
-    top = 1 if dtype == bool else np.iinfo(dtype).max
+    top = 1 if dtype.kind == "b" else np.iinfo(dtype).max
     values = np.arange(top + 1, dtype=np.float64) / top
     return srgb_to_linear(values) if srgb else values
 
