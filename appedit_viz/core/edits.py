@@ -168,6 +168,9 @@ def _broadcast(raw, n: int, what: str) -> np.ndarray:
     return value
 
 
+EDIT_BLOCK_ROWS = 1 << 18  # samples edited at a time by the core operations
+
+
 class EditPlan:
     """The g matrices of every operation, so re-applying edits is two matmuls."""
 
@@ -218,10 +221,10 @@ class EditPlan:
         if not cols.size:
             return out
         index = column_index(tuple(cols.tolist()))
-        old = params[:, index].copy() if original is None else original
         if set(self.g) <= set(BASE_OPERATIONS):
-            self._scale_and_offset(old, u, cols, out, index)
+            self._scale_and_offset(params, original, u, cols, out, index)
             return out
+        old = params[:, index].copy() if original is None else original
         out[:, index] = old
         for name, op in self.ops.items():
             if name not in self.g:
@@ -231,36 +234,48 @@ class EditPlan:
             op.apply(self.model, out, op_cols, e)
         return self._clamp_changed(out, index, old, cols)
 
-    def _scale_and_offset(self, old: np.ndarray, u: np.ndarray, cols: np.ndarray,
-                          out: np.ndarray, index) -> None:
-        """The core operations on the (N, T) block of touched columns, into ``out``.
+    def _scale_and_offset(self, params: np.ndarray, original: np.ndarray | None,
+                          u: np.ndarray, cols: np.ndarray, out: np.ndarray, index) -> None:
+        """The core operations on the touched columns, into ``out``, a block of rows
+        at a time.
 
         The same arithmetic in the same order as ``Scale``/``Offset.apply``: numpy
-        forms the factors ``exp(u^T g)`` and offsets ``u^T g``, then one compiled
-        pass computes ``v * f + o``, clamps what changed and writes ``out``'s
-        columns, so a change allocates no (N, T) temporaries (their page faults
-        would dominate the cost).
+        forms the factors ``exp(u^T g)`` and offsets ``u^T g`` of a block, then one
+        compiled pass computes ``v * f + o``, clamps what changed and writes
+        ``out``'s columns. Blocks bound the temporaries (their page faults would
+        dominate the cost) and each block's old values are read before its rows
+        of ``out`` (which may be ``params``) are written.
         """
         position = np.full(self.model.n_params, -1)
         position[cols] = np.arange(len(cols))
-        terms = []
+        plan = []
         for name in BASE_OPERATIONS:
             of = np.full(len(cols), -1, dtype=np.int64)
-            values = np.empty((len(old), 0))
+            g = None
             if name in self.g:
                 op_cols = np.flatnonzero(self.used[name])
-                e = u.T @ self.g[name][:, op_cols]
-                values = np.ascontiguousarray(np.exp(e) if name == "scale" else e)
+                g = self.g[name][:, op_cols]
                 of[position[op_cols]] = np.arange(len(op_cols))
-            terms += [values, of]
+            plan.append((name, g, of))
         lows = np.ascontiguousarray(self.model.lows[cols], dtype=np.float64)
         highs = np.ascontiguousarray(self.model.highs[cols], dtype=np.float64)
         direct = out.flags.c_contiguous
-        target = out if direct else np.empty(old.shape)
         at = cols.astype(np.int64) if direct else np.arange(len(cols), dtype=np.int64)
-        scale_offset_clamp(np.ascontiguousarray(old), *terms, lows, highs, at, target)
-        if not direct:
-            out[:, index] = target
+        for lo in range(0, len(params), EDIT_BLOCK_ROWS):
+            hi = min(lo + EDIT_BLOCK_ROWS, len(params))
+            old = np.ascontiguousarray(params[lo:hi, index] if original is None
+                                       else original[lo:hi])
+            terms = []
+            for name, g, of in plan:
+                values = np.empty((hi - lo, 0))
+                if g is not None:
+                    e = u[:, lo:hi].T @ g
+                    values = np.ascontiguousarray(np.exp(e) if name == "scale" else e)
+                terms += [values, of]
+            target = out[lo:hi] if direct else np.empty(old.shape)
+            scale_offset_clamp(old, *terms, lows, highs, at, target)
+            if not direct:
+                out[lo:hi, index] = target
 
     def _clamp_changed(self, out, index, old, cols) -> np.ndarray:
         """Clamp only what changed, so unedited samples stay bit-exact."""
