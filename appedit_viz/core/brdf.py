@@ -40,6 +40,24 @@ class ParamSpec:
             )
 
 
+def column_extremes(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(min, max) of each column of (N, P) ``values`` (NaN where a column holds one).
+
+    Reducing a narrow array over its rows runs one short inner loop per row, so
+    whole groups of rows are reduced as one wide row first.
+    """
+    values = np.ascontiguousarray(values)
+    n, p = values.shape
+    k = max(1, 512 // max(p, 1))
+    m = n - n % k
+    parts = [values[m:]] if m < n else []
+    if m:
+        wide = values[:m].reshape(m // k, k * p)
+        parts += [wide.min(axis=0).reshape(k, p), wide.max(axis=0).reshape(k, p)]
+    stacked = np.vstack(parts)
+    return stacked.min(axis=0), stacked.max(axis=0)
+
+
 class BRDFModel:
     """Base class of BRDF plugins.
 
@@ -119,7 +137,7 @@ class BRDFModel:
             return f"params has shape {params.shape}, expected (N, {self.n_params})"
         tol = 1e-9 * np.maximum(1.0, np.abs(self.highs))
         if len(params):  # column extremes first: valid data needs no (N, P) masks
-            lo, hi = params.min(axis=0), params.max(axis=0)
+            lo, hi = column_extremes(params)
             if (np.isfinite(lo).all() and np.isfinite(hi).all() and np.all(lo >= self.lows - tol)
                     and np.all(hi <= self.highs + tol)):
                 return None

@@ -294,19 +294,19 @@ def _check_sizes(images: dict[str, MapImage], folder: Path) -> tuple[int, int]:
     return shape
 
 
-BLOCK_TEXELS = 1 << 20  # texels converted at a time: bounded temporaries at any size
+BLOCK_TEXELS = 1 << 16  # texels converted at a time: temporaries stay small, in cache
 
 
 def blockwise(images: dict[str, MapImage], convert, channels: int) -> np.ndarray:
-    """(H, W, channels) float64 of ``convert(values, shape)``, where ``values`` maps each
-    role to the decoded values of one block of rows and ``shape`` is the block's."""
+    """(H, W, channels) float64 filled by ``convert(values, out)`` a block of rows at a
+    time: ``values`` maps each role to the decoded values of the block, ``out`` is the
+    block of the result (convert writes it)."""
     height, width = next(iter(images.values())).shape
     out = np.empty((height, width, channels))
     step = max(1, BLOCK_TEXELS // width)
     for start in range(0, height, step):
         stop = min(start + step, height)
-        values = {role: img.rows(start, stop) for role, img in images.items()}
-        out[start:stop] = convert(values, (stop - start, width))
+        convert({role: img.rows(start, stop) for role, img in images.items()}, out[start:stop])
     return out
 
 
@@ -360,8 +360,10 @@ def _normals(maps: dict[str, tuple[Path, str]], images: dict[str, MapImage]
     if "normal" not in images:
         return None
     directx = maps["normal"][1] == "dx"
-    return blockwise({"normal": images["normal"]},
-                     lambda v, _: decode_normals(v["normal"], directx), 3)
+    def convert(values: dict[str, np.ndarray], out: np.ndarray) -> None:
+        out[...] = decode_normals(values["normal"], directx)
+
+    return blockwise({"normal": images["normal"]}, convert, 3)
 
 
 def folder_model(decoded: list[tuple[dict, dict]], requested: str | None, folder: Path) -> str:
@@ -442,7 +444,8 @@ def _mr_params(images: dict[str, MapImage]) -> np.ndarray:
     return blockwise(images, _mr_block, len(MR_PARAM_NAMES))
 
 
-def _mr_block(images: dict[str, np.ndarray], shape: tuple[int, int]) -> np.ndarray:
+def _mr_block(images: dict[str, np.ndarray], out: np.ndarray) -> None:
+    shape = out.shape[:2]
     base = images.get("base", images.get("diffuse"))
     metal = images["metal"][:, :, 0] if "metal" in images else np.zeros(shape)
     if "rough" in images:
@@ -451,7 +454,9 @@ def _mr_block(images: dict[str, np.ndarray], shape: tuple[int, int]) -> np.ndarr
         rough = 1.0 - images["gloss"][:, :, 0]
     else:
         rough = np.full(shape, np.sqrt(DEFAULT_ROUGH))
-    return np.clip(np.concatenate([base, metal[..., None], rough[..., None]], axis=-1), 0, 1)
+    np.clip(base, 0, 1, out=out[..., 0:3])
+    np.clip(metal, 0, 1, out=out[..., 3])
+    np.clip(rough, 0, 1, out=out[..., 4])
 
 
 MR_ROLE_PARAMS = {"base": "base_r/g/b (sRGB)", "diffuse": "base_r/g/b (sRGB)",
@@ -523,12 +528,12 @@ def _metalness_workflow(images: dict[str, MapImage]) -> bool:
 
 def _params(images: dict[str, MapImage]) -> np.ndarray:
     metal_flow = _metalness_workflow(images)
-    return blockwise(images, lambda values, shape: _params_block(values, shape, metal_flow),
+    return blockwise(images, lambda values, out: _params_block(values, out, metal_flow),
                      len(PARAM_NAMES))
 
 
-def _params_block(images: dict[str, np.ndarray], shape: tuple[int, int],
-                  metal_flow: bool) -> np.ndarray:
+def _params_block(images: dict[str, np.ndarray], out: np.ndarray, metal_flow: bool) -> None:
+    shape = out.shape[:2]
     if not metal_flow:
         kd = images.get("diffuse", images.get("base"))
         spec = images.get("specular")
@@ -544,15 +549,22 @@ def _params_block(images: dict[str, np.ndarray], shape: tuple[int, int],
         rough = (1.0 - images["gloss"][:, :, 0]) ** 2
     else:
         rough = np.full(shape, DEFAULT_ROUGH)
-    return assemble(kd, f0c, rough)
+    assemble(kd, f0c, rough, out)
 
 
-def assemble(kd: np.ndarray, f0c: np.ndarray, rough: np.ndarray) -> np.ndarray:
-    """Cook-Torrance parameters from diffuse colour, F0 colour and Beckmann slope."""
+def assemble(kd: np.ndarray, f0c: np.ndarray, rough: np.ndarray,
+             out: np.ndarray | None = None) -> np.ndarray:
+    """Cook-Torrance parameters from diffuse colour, F0 colour and Beckmann slope
+    (into ``out`` if given)."""
     f0 = np.maximum(np.clip(f0c, 0, 1) @ LUMA, 0.01)
     ks = np.clip(f0c / f0[..., None], 0.0, 1.0)
-    return np.concatenate([np.clip(kd, 0, 1), ks, np.clip(rough, 0.01, 1)[..., None],
-                           np.clip(f0, 0.01, 1)[..., None]], axis=-1)
+    if out is None:
+        out = np.empty(kd.shape[:-1] + (len(PARAM_NAMES),))
+    np.clip(kd, 0, 1, out=out[..., 0:3])  # column by column: concatenating
+    out[..., 3:6] = ks  # 3 + 3 + 1 + 1 values per texel copies slowly
+    np.clip(rough, 0.01, 1, out=out[..., 6])
+    np.clip(f0, 0.01, 1, out=out[..., 7])
+    return out
 
 
 def decode_normals(values: np.ndarray, directx: bool) -> np.ndarray:
