@@ -86,11 +86,24 @@ def distinct_rows(params: np.ndarray) -> DistinctRows:
 
 
 def _differing(params: np.ndarray, first: np.ndarray, group: np.ndarray) -> np.ndarray:
-    """Samples whose row differs from their group's first row, ascending."""
+    """Samples whose row differs from their group's first row, ascending.
+
+    The comparison of a block of rows goes into a bool buffer padded to whole
+    8-byte words, so "any column differs" is one test per word, not a reduction
+    over each short row.
+    """
+    n, p = params.shape
+    words = -(-p // 8)
+    buf = np.zeros((HASH_CHUNK, 8 * words), dtype=bool)
     out = []
-    for s in range(0, len(params), HASH_CHUNK):
+    for s in range(0, n, HASH_CHUNK):
         c = slice(s, s + HASH_CHUNK)
-        differs = (params[c] != params[first[group[c]]]).any(axis=1)
+        m = len(params[c])
+        np.not_equal(params[c], params[first[group[c]]], out=buf[:m, :p])
+        flags = buf[:m].view(np.uint64)
+        differs = flags[:, 0] != 0
+        for k in range(1, words):
+            differs |= flags[:, k] != 0
         out.append(s + np.flatnonzero(differs))
     return np.concatenate(out) if out else np.zeros(0, dtype=np.int64)
 
@@ -154,24 +167,32 @@ def _groups_of_sorted(ordered: np.ndarray, order: np.ndarray) -> tuple[np.ndarra
     return order[starts], group
 
 
-HASH_CHUNK = 1 << 20  # rows verified at a time
+HASH_CHUNK = 1 << 14  # rows verified at a time (a block that stays in cache)
 HASH_MULTIPLIER = np.uint64(0x9E3779B97F4A7C15)  # odd: multiplication is a bijection mod 2^64
 
 
 def row_hashes(rows: np.ndarray) -> np.ndarray:
     """A 64-bit hash of each row's bytes, one column of 8-byte words at a time
-    (xor, multiply, xor-shift: elementwise passes, no (N, words) temporary)."""
+    (xor, multiply, xor-shift: elementwise passes, no (N, words) temporary), over
+    blocks of rows small enough that the passes read from cache."""
     rows = np.ascontiguousarray(rows)
     if rows.dtype.itemsize != 8 or rows.ndim != 2:
         return _row_hashes(rows)
     words = rows.view(np.uint64)
     h = np.full(len(rows), 0x243F6A8885A308D3, dtype=np.uint64)
+    step = max(1, HASH_BLOCK_BYTES // max(rows.strides[0], 1))
+    shift = np.uint64(29)
     with np.errstate(over="ignore"):
-        for j in range(words.shape[1]):
-            h ^= words[:, j]
-            h *= HASH_MULTIPLIER
-            h ^= h >> np.uint64(29)
+        for start in range(0, len(rows), step):
+            block, out = words[start:start + step], h[start:start + step]
+            for j in range(words.shape[1]):
+                out ^= block[:, j]
+                out *= HASH_MULTIPLIER
+                out ^= out >> shift
     return h
+
+
+HASH_BLOCK_BYTES = 1 << 19
 
 
 def _first_occurrence_order(first: np.ndarray, inverse: np.ndarray) -> DistinctRows:
