@@ -63,6 +63,8 @@ import hashlib
 import json
 import re
 import zipfile
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -668,13 +670,16 @@ def write_map_set(folder: Path, params: np.ndarray, normals: np.ndarray | None =
     sources = {key: (params, convert) for key, convert in MAP_VALUES.items()}
     if normals is not None:
         sources["normal"] = (normals, _normal_values)
-    digests = {WRITTEN[k]: write_bytes_atomic(folder / WRITTEN[k],
-                                              encode_png16(png16_codes(grid, convert)))
-               for k, (grid, convert) in sources.items()}
     arrays = {"params": np.asarray(params, dtype=np.float64), **(extras or {})}
     if normals is not None:
         arrays["normals"] = np.asarray(normals)
-    write_exact(folder / EXACT, digests, arrays)
+    with ThreadPoolExecutor(1, thread_name_prefix="write-maps") as pool:
+        # zlib, sha256 and numpy release the GIL: the maps encode beside the npz
+        maps = pool.submit(lambda: {
+            WRITTEN[k]: write_bytes_atomic(folder / WRITTEN[k],
+                                           encode_png16(png16_codes(grid, convert)))
+            for k, (grid, convert) in sources.items()})
+        write_exact(folder / EXACT, maps.result, arrays)
     meta = {"written_by": "appedit-viz texture_maps", "version": 1, "model": MODEL,
             "param_names": list(PARAM_NAMES), "shape": list(params.shape[:2]),
             "maps": {k: WRITTEN[k] for k in sources}, "exact": EXACT,
@@ -716,16 +721,27 @@ NPZ_COMPRESSION = 1  # deflate level: the params of a texture set hold many copi
 # fastest level already shrinks them most of the way
 
 
-def write_exact(path: Path, digests: dict[str, str], arrays: dict[str, np.ndarray]) -> None:
-    """``arrays`` plus ``map_names``/``map_sha256`` as one npz, atomically."""
-    names = sorted(digests)
-    payload = {**arrays, "map_names": np.array(names, dtype=str),
-               "map_sha256": np.array([digests[n] for n in names], dtype=str)}
+def write_exact(path: Path, digests: dict[str, str] | Callable[[], dict[str, str]],
+                arrays: dict[str, np.ndarray]) -> None:
+    """``arrays`` plus ``map_names``/``map_sha256`` as one npz, atomically.
+
+    ``digests`` may be a function, called once the arrays are written (the maps
+    can then be encoded while the arrays are compressed).
+    """
     with atomic_path(path) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED,
                                                    compresslevel=NPZ_COMPRESSION) as zf:
-        for name, value in payload.items():  # what np.savez_compressed writes, faster
-            with zf.open(name + ".npy", "w", force_zip64=True) as fh:
-                np.lib.format.write_array(fh, np.asanyarray(value), allow_pickle=False)
+        for name, value in arrays.items():
+            _write_npy(zf, name, value)
+        digests = digests() if callable(digests) else digests
+        names = sorted(digests)
+        _write_npy(zf, "map_names", np.array(names, dtype=str))
+        _write_npy(zf, "map_sha256", np.array([digests[n] for n in names], dtype=str))
+
+
+def _write_npy(zf: zipfile.ZipFile, name: str, value) -> None:
+    """One array as np.savez_compressed stores it (at our deflate level)."""
+    with zf.open(name + ".npy", "w", force_zip64=True) as fh:
+        np.lib.format.write_array(fh, np.asanyarray(value), allow_pickle=False)
 
 
 def file_sha256(path: Path) -> str | None:
