@@ -140,3 +140,19 @@ def test_compiled_scale_and_offset_match_numpy_bit_for_bit(order):
     np.testing.assert_array_equal(out, expected)
     np.testing.assert_array_equal(out[::7], params[::7])
     assert (out == MODEL.highs).any() and (out == MODEL.lows).any()  # both bounds clamped
+
+
+def test_edits_by_blocks_of_rows_equal_one_block_bit_for_bit(monkeypatch):
+    """Blocks of 7 rows (not dividing N), in place and into a copy, against one block."""
+    import appedit_viz.core.edits as edits
+
+    rng = np.random.default_rng(11)
+    params = MODEL.clamp(rng.uniform(MODEL.lows, np.minimum(MODEL.highs, 1.0), (100, 7)))
+    u = rng.random((2, 100))
+    p = plan({"kd": {"scale": [0.5, 1.0, 1.5], "offset": 0.05}}, {"alpha": {"scale": 3.0}})
+    whole = p.apply(params, u)
+    monkeypatch.setattr(edits, "EDIT_BLOCK_ROWS", 7)
+    assert np.array_equal(p.apply(params, u), whole)
+    in_place = params.copy()
+    assert np.array_equal(p.apply(in_place, u, out=in_place), whole)
+    assert not np.array_equal(whole, params)
