@@ -18,8 +18,10 @@ import pytest
 import appedit_builtins.formats.texture_maps as texture_maps
 from appedit_builtins.formats._images import (
     encode_codes,
+    linear_to_srgb,
     normalise,
     read_codes,
+    srgb_codes16,
     srgb_to_linear,
 )
 from appedit_builtins.formats.texture_maps import EXACT, TextureMapFormat
@@ -165,3 +167,17 @@ def test_unedited_metallic_roughness_set_writes_back_its_input_files_byte_for_by
     out = _map_bytes(tmp_path / "edited")
     assert out["m_roughness.png"] == _map_bytes(src)["m_roughness.png"]
     assert read_codes(tmp_path / "edited" / "m_basecolor.png").dtype == np.uint16
+
+
+def test_srgb_codes_by_float32_equal_the_float64_formula_on_every_value():
+    """A million random linear values, the segment's knee, both ends and the exact
+    rounding boundaries of 2,000 codes: the float32 path with its float64 fix-up
+    gives each the float64 formula's code."""
+    rng = np.random.default_rng(7)
+    boundaries = srgb_to_linear((rng.integers(0, 65535, 2000) + 0.5) / 65535)
+    v = np.concatenate([rng.random(1_000_000), rng.random(100_000) * 0.004,
+                        [0.0, 1.0, 0.0031308, 0.00313, 0.0031316, -0.1, 1.2], boundaries,
+                        np.nextafter(boundaries, 0), np.nextafter(boundaries, 1)])
+    expected = np.round(np.clip(linear_to_srgb(v), 0.0, 1.0) * 65535)
+    assert np.array_equal(srgb_codes16(v), expected)
+    assert np.array_equal(srgb_codes16(v.reshape(-1, 1)), expected.reshape(-1, 1))

@@ -204,16 +204,47 @@ def write_png16(path: Path, values: np.ndarray) -> str:
 
 
 def png16_codes(source: np.ndarray,
-                values: Callable[[np.ndarray], np.ndarray] | None = None) -> np.ndarray:
-    """uint16 codes of ``values(source)`` (in [0, 1]; default ``source`` itself),
+                values: Callable[[np.ndarray], np.ndarray] | None = None,
+                srgb: bool = False) -> np.ndarray:
+    """uint16 codes of ``values(source)`` (in [0, 1]; default ``source`` itself; with
+    ``srgb`` the values are linear and coded as ``linear_to_srgb`` codes them),
     computed ``ROWS_PER_BLOCK`` rows at a time: no full-size float temporaries."""
     values = values or (lambda v: v)
     first = np.asarray(values(source[:1]))
     codes = np.empty(source.shape[:1] + first.shape[1:], dtype=np.uint16)
     for start in range(0, len(source), ROWS_PER_BLOCK):
-        block = np.clip(values(source[start:start + ROWS_PER_BLOCK]), 0.0, 1.0)
+        block = values(source[start:start + ROWS_PER_BLOCK])
+        if srgb:
+            codes[start:start + ROWS_PER_BLOCK] = srgb_codes16(block)
+            continue
+        block = np.clip(block, 0.0, 1.0)
         block *= 65535
         codes[start:start + ROWS_PER_BLOCK] = np.round(block, out=block)
+    return codes
+
+
+SRGB32_MARGIN = 0.05  # code units; float32 sRGB codes err by < 0.015 (tests check)
+
+
+def srgb_codes16(linear: np.ndarray) -> np.ndarray:
+    """``round(linear_to_srgb(v) * 65535)`` (float64 of integers), exactly.
+
+    The power goes in float32; where that result lies within ``SRGB32_MARGIN``
+    of a rounding boundary (one texel in ten) the float64 formula decides, so
+    every code is the float64 one at a fraction of its cost.
+    """
+    v = np.clip(linear, 0.0, 1.0)
+    v32 = v.astype(np.float32)
+    s = np.power(v32, np.float32(1 / 2.4))
+    s *= np.float32(1.055)
+    s -= np.float32(0.055)
+    np.copyto(s, v32 * np.float32(12.92), where=v32 <= np.float32(0.0031308))
+    np.clip(s, 0, 1, out=s)
+    s *= np.float32(65535)
+    codes = np.round(s).astype(np.float64)
+    near = np.abs(s - np.floor(s) - np.float32(0.5)) < SRGB32_MARGIN
+    exact = np.clip(linear_to_srgb(v[near]), 0.0, 1.0) * 65535
+    codes[near] = np.round(exact)
     return codes
 
 

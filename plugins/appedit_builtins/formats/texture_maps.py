@@ -75,7 +75,6 @@ from appedit_builtins.formats._images import (
     box_downsample,
     code_values,
     encode_png16,
-    linear_to_srgb,
     png16_codes,
     read_stored,
     write_bytes_atomic,
@@ -667,9 +666,9 @@ def write_map_set(folder: Path, params: np.ndarray, normals: np.ndarray | None =
     """
     folder.mkdir(parents=True, exist_ok=True)
     (folder / EXACT).unlink(missing_ok=True)
-    sources = {key: (params, convert) for key, convert in MAP_VALUES.items()}
+    sources = {key: (params, convert, key in SRGB_MAPS) for key, convert in MAP_VALUES.items()}
     if normals is not None:
-        sources["normal"] = (normals, _normal_values)
+        sources["normal"] = (normals, _normal_values, False)
     arrays = {"params": np.asarray(params, dtype=np.float64), **(extras or {})}
     if normals is not None:
         arrays["normals"] = np.asarray(normals)
@@ -677,8 +676,8 @@ def write_map_set(folder: Path, params: np.ndarray, normals: np.ndarray | None =
         # zlib, sha256 and numpy release the GIL: the maps encode beside the npz
         maps = pool.submit(lambda: {
             WRITTEN[k]: write_bytes_atomic(folder / WRITTEN[k],
-                                           encode_png16(png16_codes(grid, convert)))
-            for k, (grid, convert) in sources.items()})
+                                           encode_png16(png16_codes(grid, convert, srgb)))
+            for k, (grid, convert, srgb) in sources.items()})
         write_exact(folder / EXACT, maps.result, arrays)
     meta = {"written_by": "appedit-viz texture_maps", "version": 1, "model": MODEL,
             "param_names": list(PARAM_NAMES), "shape": list(params.shape[:2]),
@@ -689,12 +688,15 @@ def write_map_set(folder: Path, params: np.ndarray, normals: np.ndarray | None =
 
 
 MAP_VALUES = {  # written map -> its values in [0, 1] from a block of (rows, cols, 8) params
-    "kd": lambda p: linear_to_srgb(p[..., 0:3]),
-    "specular": lambda p: linear_to_srgb(p[..., 3:6] * p[..., 7:8]),
+    "kd": lambda p: p[..., 0:3],  # linear; coded as sRGB (SRGB_MAPS)
+    "specular": lambda p: p[..., 3:6] * p[..., 7:8],
     "rough": lambda p: np.sqrt(p[..., 6]),
     "ks": lambda p: p[..., 3:6],
     "f0": lambda p: p[..., 7],
 }
+
+
+SRGB_MAPS = ("kd", "specular")
 
 
 def _normal_values(n: np.ndarray) -> np.ndarray:
