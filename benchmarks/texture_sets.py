@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -98,6 +99,7 @@ def write_edits(shape: tuple[int, int], path: Path, colour: str = "kd") -> None:
 def run_once(folder: Path, edits: Path, work: Path, extra: list[str]) -> dict:
     """One ``propagate`` in a child: wall seconds, peak RSS (bytes) and its report."""
     out, report = work / "out", work / "report.json"
+    shutil.rmtree(out, ignore_errors=True)  # a metalness set's write-back needs a new folder
     cmd = [sys.executable, "-m", "appedit_viz.cli", "-q", "propagate", str(folder),
            "--edits", str(edits), "--out", str(out), "--report", str(report), *extra]
     t0 = time.perf_counter()

@@ -48,6 +48,13 @@ float64 parameters, the normals and other per-texel extras, exactly, with
 the sha256 of every map written), then ``appedit_maps.json`` (the commit
 point), which tells the reader to take ks and f0 from their own maps.
 
+Cost at real sizes (4K: 16.7 M texels): a map is kept as its stored codes
+and decoded a block of rows at a time through a table of every code, into
+the parameter array itself, so reading peaks near the dataset's own size;
+writing quantises a block of rows at a time, deflates the PNGs and the npz
+at zlib level 1 (lossless at any level) and encodes the maps in a helper
+thread while the npz compresses.
+
 Reading a folder with ``appedit_maps.json`` takes the exact arrays, so round
 trips are bit-exact, when the npz loads, every map it lists still has its
 sha256, the shapes agree with the sidecar and ``max_size`` does not shrink
