@@ -3,6 +3,10 @@
 Every command turns bad input into one line on stderr naming the file and the
 problem, and exit status 2; outputs are written atomically, so a failure or
 Ctrl+C leaves no half-written file.
+
+Building the parser imports no numpy and no plugin: the core, the formats and
+the plugins are imported inside the commands that use them, so ``gui`` reaches
+its splash, and ``--help`` its text, without them.
 """
 
 from __future__ import annotations
@@ -13,29 +17,23 @@ import sys
 import time
 import warnings
 from pathlib import Path
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from appedit_viz import __version__
-from appedit_viz.core.atomic import check_writable, write_text_atomic
-from appedit_viz.core.editfile import load_edit_file
-from appedit_viz.core.errors import Cancelled, InputError
-from appedit_viz.core.features import DEFAULT_TRANSFORM, TRANSFORMS
-from appedit_viz.core.graph import GraphSettings
-from appedit_viz.core.interchange import write_arrays_npz
-from appedit_viz.core.knn import BACKENDS
-from appedit_viz.core.propagation import PropagationSettings, Propagator
-from appedit_viz.core.reduction import DEFAULT_TOLERANCE, ReductionSettings
-from appedit_viz.core.solvers import DEFAULT_SOLVER, DEFAULT_TOL, SOLVERS, solver_name
-from appedit_viz.materials import check_material, load_material, save_material
-from appedit_viz.method_commands import (
-    add_compare_parser,
-    add_method_flags,
-    method_from_args,
-    print_method_summary,
-    run_with_method,
+from appedit_viz.core.choices import (
+    DEFAULT_SOLVER,
+    DEFAULT_TOL,
+    DEFAULT_TOLERANCE,
+    DEFAULT_TRANSFORM,
+    KNN_BACKENDS,
+    SOLVERS,
+    TRANSFORMS,
 )
-from appedit_viz.plugins import REGISTRY, demo_generator, format_for
+from appedit_viz.core.errors import Cancelled, InputError
+from appedit_viz.method_commands import add_compare_parser, add_method_flags
+
+if TYPE_CHECKING:
+    from appedit_viz.core.propagation import PropagationSettings
 
 EXIT_INPUT = 2
 
@@ -61,6 +59,20 @@ class ProgressPrinter:
 
 # -- commands -------------------------------------------------------------------
 def cmd_propagate(args) -> int:
+    import numpy as np
+
+    from appedit_viz.core.atomic import check_writable, write_text_atomic
+    from appedit_viz.core.editfile import load_edit_file
+    from appedit_viz.core.interchange import write_arrays_npz
+    from appedit_viz.core.propagation import Propagator
+    from appedit_viz.materials import load_material, save_material
+    from appedit_viz.method_commands import (
+        method_from_args,
+        print_method_summary,
+        run_with_method,
+    )
+    from appedit_viz.plugins import format_for
+
     writer = format_for(args.out, writing=True)  # fail now, not after the solve
     check_writable(args.out, folder_ok="" in writer.extensions)
     for extra in (args.influence, args.report):
@@ -105,6 +117,11 @@ def _settings(args, file_settings: dict, source: Path) -> PropagationSettings:
     Values are type-checked strictly (``true`` is not a neighbour count) and a
     bad value is blamed on where it came from: the flag or the edit file.
     """
+    from appedit_viz.core.graph import GraphSettings
+    from appedit_viz.core.propagation import PropagationSettings
+    from appedit_viz.core.reduction import ReductionSettings
+    from appedit_viz.core.solvers import solver_name
+
     origin: dict[str, tuple[object, str, Path | None]] = {}
     for name in SETTING_TYPES:
         if getattr(args, name, None) is not None:
@@ -183,6 +200,9 @@ def _print_summary(report: dict, out) -> None:
 
 
 def cmd_graph(args) -> int:
+    from appedit_viz.core.propagation import Propagator
+    from appedit_viz.materials import load_material
+
     dataset, model = load_material(args.input)
     settings = _settings(args, {}, Path(args.input))
     prop = Propagator(dataset, model, settings)
@@ -213,6 +233,9 @@ def cmd_graph(args) -> int:
 
 
 def cmd_info(args) -> int:
+    from appedit_viz.core.propagation import Propagator
+    from appedit_viz.materials import load_material
+
     with warnings.catch_warnings(record=True):  # the format's warnings are in its metadata
         warnings.simplefilter("always")
         dataset, model = load_material(args.input)
@@ -252,6 +275,10 @@ def _print_metadata(meta: dict) -> None:
 
 
 def cmd_demo(args) -> int:
+    from appedit_viz.core.atomic import check_writable
+    from appedit_viz.materials import check_material, save_material
+    from appedit_viz.plugins import demo_generator, format_for
+
     writer = format_for(args.out, writing=True)
     check_writable(args.out, folder_ok="" in writer.extensions)
     make = demo_generator(args.name)
@@ -269,6 +296,8 @@ def cmd_demo(args) -> int:
 
 
 def cmd_plugins(args) -> int:
+    from appedit_viz.plugins import REGISTRY
+
     rows = REGISTRY.info()
     print(f"{'kind':7s} {'name':14s} {'package':22s} {'version':9s} entry point")
     for r in rows:
@@ -319,7 +348,7 @@ def _graph_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--alpha", type=float, help="locality in space and time, 0..1 (default 0)")
     p.add_argument("--transfer", choices=["gaussian", "constant"], help="edge transfer function")
     p.add_argument("--sigma", type=float, help="width of the gaussian transfer (default 1)")
-    p.add_argument("--knn", choices=BACKENDS, help="neighbour search backend (default auto)")
+    p.add_argument("--knn", choices=KNN_BACKENDS, help="neighbour search backend (default auto)")
     p.add_argument("--features", choices=TRANSFORMS,
                    help="feature transform: linear, rho sqrt(cos), the paper's distance "
                         "(default), or sqrt, sqrt(rho cos) (docs/algorithm.md)")

@@ -10,16 +10,15 @@ from __future__ import annotations
 import json
 import re
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
-
-from appedit_viz.core.atomic import check_writable, write_text_atomic
-from appedit_viz.core.editfile import load_edit_file
 from appedit_viz.core.errors import InputError
-from appedit_viz.core.methods.base import PropagationMethod
-from appedit_viz.core.methods.compare import run_methods
-from appedit_viz.core.propagation import Propagator
-from appedit_viz.plugins import REGISTRY, propagation_method
+
+if TYPE_CHECKING:  # imported where used: the parser's flags need none of them
+    import numpy as np
+
+    from appedit_viz.core.methods.base import PropagationMethod
+    from appedit_viz.core.propagation import Propagator
 
 
 def add_method_flags(p) -> None:
@@ -31,6 +30,8 @@ def add_method_flags(p) -> None:
 
 def method_from_args(args) -> PropagationMethod | None:
     """The method of ``--method``/``--method-option``, or None for the default path."""
+    from appedit_viz.plugins import propagation_method
+
     if args.method is None and not args.method_option:
         return None
     return propagation_method(args.method or "appwand", args.method_option)
@@ -76,6 +77,8 @@ def add_compare_parser(sub) -> None:
 
 
 def parse_methods(names: str, options: list[str]) -> list[PropagationMethod]:
+    from appedit_viz.plugins import propagation_method
+
     wanted = [n.strip() for n in names.split(",") if n.strip()]
     if not wanted:
         raise InputError("--methods names no method")
@@ -93,6 +96,10 @@ def parse_methods(names: str, options: list[str]) -> list[PropagationMethod]:
 
 def cmd_compare(args) -> int:
     from appedit_viz.analysis.method_images import influence_image, write_png
+    from appedit_viz.core.atomic import check_writable, write_text_atomic
+    from appedit_viz.core.editfile import load_edit_file
+    from appedit_viz.core.methods.compare import run_methods
+    from appedit_viz.core.propagation import Propagator
     from appedit_viz.materials import load_material
 
     methods = parse_methods(args.methods, args.method_option)  # before any loading
@@ -136,6 +143,8 @@ def cmd_compare(args) -> int:
 
 
 def load_labels(path, dataset) -> np.ndarray | None:
+    import numpy as np
+
     if path is None:
         labels = dataset.extras.get("labels")
         return None if labels is None else np.asarray(labels).ravel()
@@ -156,4 +165,6 @@ def _slug(name: str) -> str:
 
 
 def method_names() -> list[str]:
+    from appedit_viz.plugins import REGISTRY
+
     return REGISTRY.names("method")

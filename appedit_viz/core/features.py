@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from appedit_viz.core.brdf import BRDFModel
+from appedit_viz.core.choices import DEFAULT_TRANSFORM, TRANSFORMS
 from appedit_viz.core.progress import Progress, as_progress
 from appedit_viz.core.threads import one_blas_thread
 
@@ -64,8 +65,6 @@ def sample_direction_pairs(n: int = DEFAULT_DIRECTIONS, seed: int = DEFAULT_SEED
     return hemisphere(n), hemisphere(n)
 
 
-TRANSFORMS = ("linear", "sqrt")
-DEFAULT_TRANSFORM = "linear"  # the paper's distance (Sec. 4)
 
 
 def raw_features(

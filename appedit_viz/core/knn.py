@@ -26,10 +26,11 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
+from appedit_viz.core.choices import KNN_BACKENDS
 from appedit_viz.core.errors import InputError
 from appedit_viz.core.progress import Progress, as_progress
 
-BACKENDS = ("auto", "exact", "approx", "pynndescent")
+BACKENDS = KNN_BACKENDS
 AUTO_EXACT_LIMIT = 60_000
 AUTO_TREE_MAX_DIMENSION = 9.0  # intrinsic dimension above which auto uses pynndescent
 APPROX_EPS = 0.25

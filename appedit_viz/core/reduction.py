@@ -33,12 +33,12 @@ from functools import cached_property
 import numpy as np
 import scipy.sparse as sp
 
+from appedit_viz.core.choices import DEFAULT_TOLERANCE
 from appedit_viz.core.duplicates import _row_hashes
 from appedit_viz.core.errors import InputError
 from appedit_viz.core.graph import AppearanceGraph
 from appedit_viz.core.system import KeptSystem, check_disjoint
 
-DEFAULT_TOLERANCE = 1e-3
 MAX_TOLERANCE = 0.05  # well below the graph's k-th neighbour distances (0.007-0.06)
 
 

@@ -10,20 +10,45 @@ from __future__ import annotations
 import sys
 import time
 
-from PyQt6.QtCore import Qt
-from PyQt6.QtGui import QColor, QPixmap
-from PyQt6.QtWidgets import QApplication, QSplashScreen
+from PyQt6.QtCore import QElapsedTimer, Qt
+from PyQt6.QtWidgets import QApplication, QLabel, QWidget
 
 SHOWN_ENV = "APPEDIT_VIZ_REPORT_SHOWN"  # benchmarks: print when the first window is shown
+EXPOSE_WAIT_MS = 2000  # at most this long for the window system to map the splash
 
 
-def show_splash(app: QApplication, what: str) -> QSplashScreen:
-    pixmap = QPixmap(520, 120)
-    pixmap.fill(QColor(48, 52, 58))
-    splash = QSplashScreen(pixmap)
-    splash.showMessage(f"appedit-viz\n\nstarting: {what} ...",
-                       Qt.AlignmentFlag.AlignCenter, QColor(230, 230, 230))
+class Splash(QLabel):
+    """A frameless window saying what is starting; closed once the main window is up.
+
+    A plain widget, not ``QSplashScreen``: that one waits up to a second for its
+    window to be exposed, and without a window manager (Xvfb) it waits it all.
+    """
+
+    def __init__(self, what: str):
+        super().__init__(f"appedit-viz\n\nstarting: {what} ...")
+        self.setWindowFlags(Qt.WindowType.SplashScreen | Qt.WindowType.FramelessWindowHint
+                            | Qt.WindowType.WindowStaysOnTopHint)
+        self.setAlignment(Qt.AlignmentFlag.AlignCenter)
+        self.setStyleSheet("background: rgb(48, 52, 58); color: rgb(230, 230, 230);")
+        self.setMinimumSize(520, 120)
+
+    def finish(self, window: QWidget) -> None:
+        self.close()
+        window.raise_()
+
+
+def show_splash(app: QApplication, what: str) -> Splash:
+    """The splash, on screen (painted) when this returns."""
+    splash = Splash(what)
+    splash.adjustSize()
+    area = app.primaryScreen().availableGeometry()
+    splash.move(area.center() - splash.rect().center())
     splash.show()
+    clock = QElapsedTimer()
+    clock.start()
+    while not splash.windowHandle().isExposed() and clock.elapsed() < EXPOSE_WAIT_MS:
+        app.processEvents()
+    splash.repaint()
     app.processEvents()
     _report_shown()
     return splash
@@ -32,10 +57,11 @@ def show_splash(app: QApplication, what: str) -> QSplashScreen:
 def _report_shown() -> None:
     import os
 
-    if os.environ.get(SHOWN_ENV):
+    if os.environ.get(SHOWN_ENV):  # wall clock, this process's CPU seconds, what was loaded
         heavy = "vtkmodules" in sys.modules or "appedit_viz.qt.app" in sys.modules
-        print(f"{SHOWN_ENV} {time.time():.6f} vtk_loaded={int(heavy)}", file=sys.stderr,
-              flush=True)
+        print(f"{SHOWN_ENV} {time.time():.6f} cpu={time.process_time():.3f} "
+              f"numpy_loaded={int('numpy' in sys.modules)} vtk_loaded={int(heavy)}",
+              file=sys.stderr, flush=True)
 
 
 def run_gui(path: str | None = None, session: str | None = None, layout: str | None = None,

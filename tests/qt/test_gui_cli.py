@@ -94,4 +94,4 @@ def test_a_window_is_shown_before_the_3d_modules_load(tmp_path, material):
                           capture_output=True, text=True, timeout=240)
     assert proc.returncode == 0, proc.stderr
     shown = [ln for ln in proc.stderr.splitlines() if ln.startswith("APPEDIT_VIZ_REPORT_SHOWN")]
-    assert len(shown) == 1 and shown[0].endswith("vtk_loaded=0")
+    assert len(shown) == 1 and shown[0].endswith("numpy_loaded=0 vtk_loaded=0")

@@ -12,6 +12,7 @@ The solver names a user chooses (``SOLVERS``) are ``multigrid`` (the default,
 
 from __future__ import annotations
 
+from appedit_viz.core.choices import DEFAULT_SOLVER, SOLVERS
 from appedit_viz.core.solvers.interactive import LabelledSolution
 from appedit_viz.core.solvers.multigrid import LaplacianMultigrid
 from appedit_viz.core.solvers.pcg import (
@@ -23,8 +24,6 @@ from appedit_viz.core.solvers.pcg import (
     solve,
 )
 
-SOLVERS = ("multigrid", "pyamg", "jacobi", "direct")
-DEFAULT_SOLVER = "multigrid"
 # Names earlier versions wrote: "amg" was the cached multigrid in sessions and the
 # CLI, "cg" the CLI's Jacobi-preconditioned CG.
 LEGACY_SOLVERS = {"amg": "multigrid", "cg": "jacobi"}

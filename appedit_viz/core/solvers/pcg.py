@@ -21,6 +21,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from appedit_viz.core.choices import DEFAULT_TOL
 from appedit_viz.core.kernels import (
     CompiledOperator,
     cg_update,
@@ -30,7 +31,6 @@ from appedit_viz.core.kernels import (
 )
 from appedit_viz.core.progress import Progress, as_progress
 
-DEFAULT_TOL = 1e-8
 MATRIX_METHODS = ("pyamg", "jacobi", "direct")  # what ``solve`` takes
 
 PreviewCallback = Callable[[int, np.ndarray, np.ndarray], None]
