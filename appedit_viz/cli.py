@@ -39,7 +39,11 @@ EXIT_INPUT = 2
 
 
 class ProgressPrinter:
-    """Progress lines on stderr, at most a few per second per stage."""
+    """Progress lines on stderr, at most a few per second per stage.
+
+    A new step of a stage (its message starts with another word) prints at once;
+    the same step with new numbers ("iteration 12, residual ...") at most every 0.5 s.
+    """
 
     def __init__(self, quiet: bool = False):
         self.quiet = quiet
@@ -50,11 +54,15 @@ class ProgressPrinter:
         if self.quiet:
             return
         now = time.monotonic()
-        new_message = message != self._message.get(stage)
+        new_message = _first_word(message) != _first_word(self._message.get(stage, ""))
         if new_message or fraction >= 1.0 or now - self._last.get(stage, 0.0) > 0.5:
             print(f"[{stage}] {100 * fraction:5.1f}% {message}", file=sys.stderr, flush=True)
             self._last[stage] = now
             self._message[stage] = message
+
+
+def _first_word(message: str) -> str:
+    return message.split(maxsplit=1)[0] if message.strip() else ""
 
 
 # -- commands -------------------------------------------------------------------

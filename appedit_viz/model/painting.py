@@ -98,6 +98,14 @@ def run_solve(propagator: Propagator, request: SolveRequest, progress: Progress,
                         float(propagator.timings.get("solve", 0.0)))
 
 
+def stage_text(stage: str, message: str) -> str:
+    """What the progress bar says: the stage and what it does now ("graph: kd-tree
+    neighbour search"), the message alone if it names the stage ("graph ready")."""
+    if not message or message.split()[0] == stage.split()[0]:
+        return message or stage
+    return f"{stage}: {message}"
+
+
 class SchedulerEvents:
     def __init__(self) -> None:
         self.status = Signal("status")  # one line for the status bar
@@ -158,7 +166,7 @@ class PaintScheduler:
         self.events.busy.emit("features and graph", 0.0)
         self.events.status.emit(f"computing features and graph of {doc.n_samples} samples ...")
         handle = self._start(job, JobHandlers(
-            progress=if_current(lambda s, f, m: self.events.busy.emit(m or s, f)),
+            progress=if_current(lambda s, f, m: self.events.busy.emit(stage_text(s, m), f)),
             preview=lambda _p: None,
             done=if_current(self._graph_done),
             failed=if_current(lambda m: self._stopped(f"graph failed: {m}")),
@@ -257,7 +265,7 @@ class PaintScheduler:
         self.events.busy.emit("solving", 0.0)
         self.events.status.emit(f"solving {len(request.cids)} influence function(s) ...")
         handle = self._start(job, JobHandlers(
-            progress=lambda *_a: None,
+            progress=lambda s, f, m: self._solve_progress(handle, s, f, m),
             preview=lambda p: self._preview(doc, request, p),
             done=lambda outcome: self._solve_done(doc, request, outcome),
             failed=lambda m: self._stopped(f"solve failed: {m}"),
@@ -283,10 +291,16 @@ class PaintScheduler:
         self._open.append(job)
         return job
 
+    def _solve_progress(self, job: Job, stage: str, fraction: float, message: str) -> None:
+        """The running solve's iteration and residual (``pcg.ConvergenceReport``)."""
+        if job is self.solve_job:
+            self.events.busy.emit(stage_text("solving" if stage == "solve" else stage, message),
+                                  fraction)
+
     def _preview(self, doc: Document, request: SolveRequest, payload) -> None:
-        it, values = payload
-        if doc is self.doc and doc.set_influence(request.cids, values, request.revision, False):
-            self.events.busy.emit(f"solving: iteration {it}", 0.5)
+        _it, values = payload
+        if doc is self.doc:
+            doc.set_influence(request.cids, values, request.revision, False)
 
     def _solve_done(self, doc: Document, request: SolveRequest, outcome: SolveOutcome) -> None:
         if doc is not self.doc or not doc.set_influence(request.cids, outcome.values,

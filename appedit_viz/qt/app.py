@@ -46,6 +46,8 @@ from appedit_viz.qt.workers import PropagationController, Worker
 SK = QKeySequence.StandardKey
 MAX_RECENT = 8
 MATERIAL_FILTER = "Materials (*.npz *.vtk *.vtp *.obj *.png *.jpg *.json);;All files (*)"
+# the longest progress text the bar is sized for; longer ones are elided (in full in its tooltip)
+PROGRESS_SAMPLE_TEXT = "solving: iteration 9999, residual 8.8e-88 (tolerance 1e-08) 100%"
 
 # (menu, attribute, text, shortcut, method, checkable)
 ACTIONS = (
@@ -63,7 +65,8 @@ ACTIONS = (
     ("&Edit", "propagate_action", "&Propagate Now", "F5", "propagate", False),
     ("&Edit", "cancel_action", "&Cancel Computation", None, "cancel_jobs", False),
     ("&Paint", "erase_action", "&Erase Mode", "E", "toggle_erase", True),
-    ("&Paint", "cancel_stroke_action", "&Cancel Stroke", "Esc", "cancel_stroke", False),
+    ("&Paint", "cancel_stroke_action", "&Cancel Stroke, Loading or Computation", "Esc",
+     "escape", False),
     ("&Paint", "navigate_action", "&Navigate (mouse moves the camera)", "N", "toggle_navigate",
      True),
     ("&Paint", "smaller_action", "Brush &Smaller", "[", "brush_smaller", False),
@@ -89,6 +92,8 @@ class MainWindow(QMainWindow):
         self.session_path: Path | None = None
         self._loading: str | None = None  # the source a worker is reading, if any
         self._open_worker: Worker | None = None
+        self._cancelled_opens: list[Worker] = []  # readers cancelled, perhaps still running
+        self._resume_after_open = False  # an open stopped this document's jobs
         self.view = ModelView(self)
         self.setCentralWidget(self.view)
         self.controller = PropagationController(self)
@@ -131,8 +136,9 @@ class MainWindow(QMainWindow):
         self.status_label.setSizePolicy(QSizePolicy.Policy.Ignored,
                                         QSizePolicy.Policy.Preferred)
         self.progress = QProgressBar()
-        self.progress.setMinimumWidth(260)  # "solving: iteration 16 50 %" unclipped
-        self.progress.setMaximumWidth(360)
+        # one width for every text: the buttons beside it never move
+        self.progress.setFixedWidth(self.progress.fontMetrics().horizontalAdvance(
+            PROGRESS_SAMPLE_TEXT) + 24)
         self.progress.setRange(0, 100)
         self.cancel_button = QPushButton("Cancel")
         self.cancel_button.clicked.connect(self.cancel_jobs)
@@ -224,31 +230,76 @@ class MainWindow(QMainWindow):
         file's state) and the progress bar runs; ``opened`` reports the outcome.
         """
         source = str(source)
+        self._drop_open_worker()
+        if self._loading is None:
+            self._resume_after_open = not self.controller.ready or self.controller.busy_now()
         self.controller.cancel_all()
         self._loading = source
-        name = source if source.startswith("demo:") else Path(source).name
-        self._busy(f"opening {name}", 0.0)
+        self._busy(f"opening {_display_name(source)}", 0.0)
         self.progress.setRange(0, 0)  # reading a file reports no fraction: a busy bar
-        self.cancel_button.setVisible(False)
-        self.show_status(f"opening {source} ...")
+        self.show_status(f"opening {source} ... (Esc or Cancel stops it)")
 
-        def job(_progress, _preview):
+        def job(progress, _preview):
             try:
                 if source.endswith(".json"):
-                    return load_session(source), None
-                return (open_source(source), {}), None
+                    loaded = load_session(source)
+                else:
+                    loaded = (open_source(source), {})
             except InputError as err:  # a reader's one-line error, shown, never raised here
                 return None, err
+            progress.check()  # cancelled while the reader ran: the result is dropped
+            return loaded, None
 
         self._open_worker = w = Worker(job, self)
-        w.done.connect(lambda result: self._opened(source, remember, *result))
-        w.failed.connect(lambda m: self._opened(
+        w.done.connect(lambda result: w is self._open_worker
+                       and self._opened(source, remember, *result))
+        w.failed.connect(lambda m: w is self._open_worker and self._opened(
             source, remember, None, InputError(f"unexpected error while reading: {m}", source)))
         w.start()
 
+    def cancel_open(self) -> bool:
+        """Stop a background open (Esc, Cancel): the current document stays as it was.
+
+        A reader cannot be interrupted: its worker is told to stop and whatever it
+        reads is dropped. The jobs of the current document the open stopped run again.
+        """
+        if self._loading is None:
+            return False
+        source, self._loading = self._loading, None
+        self._drop_open_worker()
+        self.progress.setRange(0, 100)
+        self._busy("", -1.0)
+        if self.doc is None:
+            self.show_status(f"opening {_display_name(source)} cancelled: no material is open "
+                             f"(File > Open)")
+            return True
+        if self._resume_after_open:  # first: the notice below stays until a job reports
+            self._resume_jobs()
+        self.show_status(f"opening {_display_name(source)} cancelled; "
+                         f"{_display_name(self.doc.source or 'untitled')} is still open")
+        return True
+
+    def _drop_open_worker(self) -> None:
+        w, self._open_worker = self._open_worker, None
+        if w is not None and w.isRunning():
+            w.cancel()
+            self._cancelled_opens.append(w)
+        self._cancelled_opens = [c for c in self._cancelled_opens if c.isRunning()]
+
+    def _resume_jobs(self) -> None:
+        """Once the stopped jobs have ended, build the graph or solve again."""
+        if self._loading is not None or self.doc is None:
+            return
+        if self.controller.busy_now():  # cancelled jobs end at their next check
+            QTimer.singleShot(50, self._resume_jobs)
+        elif not self.controller.ready:
+            self.controller.build_graph()
+        elif self.doc.solve_request() is not None:
+            self.controller.solve_now()
+
     def _opened(self, source: str, remember: bool, loaded, error) -> None:
         if source != self._loading:
-            return  # a newer open replaced this one
+            return  # a newer open replaced this one, or it was cancelled
         self._loading = None
         self.progress.setRange(0, 100)
         self._busy("", -1.0)
@@ -366,10 +417,18 @@ class MainWindow(QMainWindow):
         self.controller.solve_now()
 
     def cancel_jobs(self) -> None:
-        self.controller.cancel_all()
+        """The Cancel button: the open in progress, else the graph or the solve."""
+        if not self.cancel_open():
+            self.controller.cancel_all()
 
     def cancel_stroke(self) -> None:
         self.view.cancel_stroke()
+
+    def escape(self) -> None:
+        """Esc: the stroke in progress, else the open, else the running computation."""
+        if not self.view.cancel_stroke() and not self.cancel_open() \
+                and self.controller.busy_now():
+            self.controller.cancel_all()
 
     def toggle_erase(self, on: bool) -> None:
         self.view.set_erase_mode(on)
@@ -415,7 +474,11 @@ class MainWindow(QMainWindow):
         self.cancel_button.setVisible(not idle)
         if not idle:
             self.progress.setValue(int(100 * fraction))
-            self.progress.setFormat(f"{stage} %p%")
+            fm = self.progress.fontMetrics()
+            room = self.progress.width() - fm.horizontalAdvance(" 100%") - 16
+            shown = fm.elidedText(stage, Qt.TextElideMode.ElideMiddle, room)
+            self.progress.setFormat(f"{shown} %p%")
+            self.progress.setToolTip(stage if shown != stage else "")
 
     def idle(self) -> bool:
         return (self._loading is None and self.controller.ready
@@ -491,13 +554,18 @@ class MainWindow(QMainWindow):
     def closeEvent(self, ev) -> None:  # noqa: N802 (Qt API)
         self.controller.cancel_all()
         self.controller.wait()
-        if self._open_worker is not None:
-            self._open_worker.wait()
+        for reader in [self._open_worker, *self._cancelled_opens]:
+            if reader is not None:
+                reader.wait()
         self._autosave_timer.stop()
         self.autosave.discard()  # a clean exit leaves nothing to recover
         self.settings.setValue("windowState", self.saveState())
         self.view.plotter.close()
         super().closeEvent(ev)
+
+
+def _display_name(source: str) -> str:
+    return source if source.startswith("demo:") else Path(source).name
 
 
 def run_gui(path: str | None = None, session: str | None = None, layout: str | None = None,

@@ -302,16 +302,16 @@ class LaplacianMultigrid:
         self.coarse_start = coarse_start
         self.start_steps, self.cold_start_steps = COARSE_START_STEPS, COLD_START_STEPS
         self.start_sweeps, self.start_omega = START_SWEEPS, START_OMEGA
-        prog.report("solver", 0.0, "compiling the solver kernels (once per machine)")
+        prog.report("multigrid set-up", 0.0, "compiling the solver kernels (once per machine)")
         compiled()
-        prog.report("solver", 0.05, "ordering the graph for locality")
+        prog.report("multigrid set-up", 0.05, "ordering the graph for locality")
         self.perm = (reverse_cuthill_mckee(lap, symmetric_mode=True).astype(np.int64)
                      if reorder else np.arange(n))
         lap = lap[self.perm][:, self.perm].tocsr()
         lap.sort_indices()
         self.laplacian = lap
         self._diag_pos = _diagonal_positions(lap)
-        prog.report("solver", 0.2, "aggregating the graph (multigrid set-up)")
+        prog.report("multigrid set-up", 0.2, "aggregating the graph")
         self.prolongators, self.coarse_laplacians = smoothed_aggregation(lap, max_coarse)
         self._restrictors = [p.T.tocsr() for p in self.prolongators]
         self._lap_diag = lap.diagonal()
@@ -321,7 +321,8 @@ class LaplacianMultigrid:
         self._fine_paint: np.ndarray | None = None  # and the paint they hold
         self._solving = threading.Lock()  # one solve at a time: they share _fine_data
         self.setup_seconds = time.perf_counter() - t0
-        prog.report("solver", 1.0, f"multigrid ready ({len(self.prolongators) + 1} levels)")
+        prog.report("multigrid set-up", 1.0,
+                    f"multigrid ready ({len(self.prolongators) + 1} levels)")
 
     @property
     def n(self) -> int:

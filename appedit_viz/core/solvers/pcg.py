@@ -13,6 +13,7 @@ solution can be passed as the start.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -32,6 +33,7 @@ from appedit_viz.core.kernels import (
 from appedit_viz.core.progress import Progress, as_progress
 
 MATRIX_METHODS = ("pyamg", "jacobi", "direct")  # what ``solve`` takes
+PROGRESS_SECONDS = 0.1  # at most ten iteration reports a second: each is a signal to the GUI
 
 PreviewCallback = Callable[[int, np.ndarray, np.ndarray], None]
 
@@ -129,6 +131,40 @@ def residual(matrix, x: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return r, np.einsum("ij,ij->j", r, r)
 
 
+def convergence_fraction(residual: float, tol: float) -> float:
+    """How far a solve is, as ``log(residual) / log(tol)``: the share of the orders of
+    magnitude from 1 (the relative residual of a zero start) down to the tolerance."""
+    if residual <= tol:
+        return 1.0
+    if not residual < 1.0:  # also NaN
+        return 0.0
+    return math.log(residual) / math.log(tol)
+
+
+class ConvergenceReport:
+    """Reports a CG solve's iteration and worst relative residual against ``tol``
+    (stage "solve"), at most every ``PROGRESS_SECONDS`` except the last one.
+
+    The fraction never decreases (a CG residual is not monotone in the 2-norm)."""
+
+    def __init__(self, prog: Progress, tol: float):
+        self._prog = prog
+        self._tol = tol
+        self._interval = PROGRESS_SECONDS
+        self._next = 0.0
+        self.fraction = 0.0
+
+    def __call__(self, iteration: int, residual: float, final: bool = False) -> None:
+        now = time.perf_counter()
+        if not final and now < self._next:
+            return
+        self._next = now + self._interval
+        self.fraction = max(self.fraction, convergence_fraction(residual, self._tol))
+        self._prog.report("solve", self.fraction,
+                          f"iteration {iteration}, residual {residual:.1e} "
+                          f"(tolerance {self._tol:.0e})")
+
+
 def block_pcg(matrix, rhs, precondition, tol, maxiter, x0, preview, prog, residual0=None,
               overwrite_x0: bool = False):
     """Preconditioned CG, one independent recurrence per column, in lockstep.
@@ -160,7 +196,9 @@ def block_pcg(matrix, rhs, precondition, tol, maxiter, x0, preview, prog, residu
     iterations = np.zeros(c, dtype=np.int64)
     current /= bnorm
     active = current > tol
+    report = ConvergenceReport(prog, tol)
     if not active.any():
+        report(0, float(current.max(initial=0.0)), final=True)
         return x, iterations
     z, rz = _precondition_and_dot(precondition, r)
     p = z.copy()
@@ -177,6 +215,7 @@ def block_pcg(matrix, rhs, precondition, tol, maxiter, x0, preview, prog, residu
         if preview is not None:
             preview(it, x, current.copy())
         active[a[rel <= tol]] = False
+        report(it, float(current.max()), final=not active.any() or it == maxiter)
         if not active.any():
             break
         a = np.flatnonzero(active)
