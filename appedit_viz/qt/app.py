@@ -41,6 +41,7 @@ from appedit_viz.qt.analysis.docks import (
 )
 from appedit_viz.qt.model_view import ModelView
 from appedit_viz.qt.panels import ConstraintPanel, EditPanel, MaterialsPanel
+from appedit_viz.qt.progress_text import show_progress
 from appedit_viz.qt.workers import PropagationController, Worker
 
 SK = QKeySequence.StandardKey
@@ -473,12 +474,7 @@ class MainWindow(QMainWindow):
         self.progress.setVisible(not idle)
         self.cancel_button.setVisible(not idle)
         if not idle:
-            self.progress.setValue(int(100 * fraction))
-            fm = self.progress.fontMetrics()
-            room = self.progress.width() - fm.horizontalAdvance(" 100%") - 16
-            shown = fm.elidedText(stage, Qt.TextElideMode.ElideMiddle, room)
-            self.progress.setFormat(f"{shown} %p%")
-            self.progress.setToolTip(stage if shown != stage else "")
+            show_progress(self.progress, stage, fraction)
 
     def idle(self) -> bool:
         return (self._loading is None and self.controller.ready

@@ -39,6 +39,7 @@ from appedit_viz.core.graph import TRANSFERS
 from appedit_viz.core.solvers import SOLVERS
 from appedit_viz.qt.analysis.context import AnalysisContext
 from appedit_viz.qt.analysis.widgets import Histogram
+from appedit_viz.qt.progress_text import show_progress
 
 ALPHA_STEPS = 100  # slider resolution: alpha = value / ALPHA_STEPS
 MAX_LISTED = 200  # components listed at most (largest first)
@@ -140,8 +141,7 @@ class GraphPanel(QWidget):
 
     def _busy(self, stage: str, fraction: float) -> None:
         if fraction >= 0:
-            self.progress.setValue(int(100 * fraction))
-            self.progress.setFormat(f"{stage} %p%")
+            show_progress(self.progress, stage, fraction)
         else:
             self.progress.setValue(100)
             self.progress.setFormat("ready")
