@@ -292,7 +292,7 @@ class PaintScheduler:
         return job
 
     def _solve_progress(self, job: Job, stage: str, fraction: float, message: str) -> None:
-        """The running solve's iteration and residual (``pcg.ConvergenceReport``)."""
+        """The running solve's iteration and residual (``ConvergenceReport``)."""
         if job is self.solve_job:
             self.events.busy.emit(stage_text("solving" if stage == "solve" else stage, message),
                                   fraction)

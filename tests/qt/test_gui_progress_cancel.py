@@ -97,9 +97,9 @@ def test_escape_stops_an_open_and_resumes_the_solve_it_interrupted(qtbot, window
 
 
 def test_a_solve_shows_iterations_and_residuals_up_to_100_percent(qtbot, window, monkeypatch):
-    from appedit_viz.core.solvers import pcg
+    from appedit_viz.core.solvers import convergence
 
-    monkeypatch.setattr(pcg, "PROGRESS_SECONDS", 0.0)  # every iteration reaches the bar
+    monkeypatch.setattr(convergence, "PROGRESS_SECONDS", 0.0)  # every iteration reaches the bar
     shown = []  # what the bar says after each report: its text, value, width it needs
 
     def record(stage, fraction):

@@ -13,7 +13,6 @@ solution can be passed as the start.
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -31,9 +30,9 @@ from appedit_viz.core.kernels import (
     new_direction,
 )
 from appedit_viz.core.progress import Progress, as_progress
+from appedit_viz.core.solvers.convergence import ConvergenceReport
 
 MATRIX_METHODS = ("pyamg", "jacobi", "direct")  # what ``solve`` takes
-PROGRESS_SECONDS = 0.1  # at most ten iteration reports a second: each is a signal to the GUI
 
 PreviewCallback = Callable[[int, np.ndarray, np.ndarray], None]
 
@@ -131,40 +130,6 @@ def residual(matrix, x: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return r, np.einsum("ij,ij->j", r, r)
 
 
-def convergence_fraction(residual: float, tol: float) -> float:
-    """How far a solve is, as ``log(residual) / log(tol)``: the share of the orders of
-    magnitude from 1 (the relative residual of a zero start) down to the tolerance."""
-    if residual <= tol:
-        return 1.0
-    if not residual < 1.0:  # also NaN
-        return 0.0
-    return math.log(residual) / math.log(tol)
-
-
-class ConvergenceReport:
-    """Reports a CG solve's iteration and worst relative residual against ``tol``
-    (stage "solve"), at most every ``PROGRESS_SECONDS`` except the last one.
-
-    The fraction never decreases (a CG residual is not monotone in the 2-norm)."""
-
-    def __init__(self, prog: Progress, tol: float):
-        self._prog = prog
-        self._tol = tol
-        self._interval = PROGRESS_SECONDS
-        self._next = 0.0
-        self.fraction = 0.0
-
-    def __call__(self, iteration: int, residual: float, final: bool = False) -> None:
-        now = time.perf_counter()
-        if not final and now < self._next:
-            return
-        self._next = now + self._interval
-        self.fraction = max(self.fraction, convergence_fraction(residual, self._tol))
-        self._prog.report("solve", self.fraction,
-                          f"iteration {iteration}, residual {residual:.1e} "
-                          f"(tolerance {self._tol:.0e})")
-
-
 def block_pcg(matrix, rhs, precondition, tol, maxiter, x0, preview, prog, residual0=None,
               overwrite_x0: bool = False):
     """Preconditioned CG, one independent recurrence per column, in lockstep.
@@ -214,8 +179,8 @@ def block_pcg(matrix, rhs, precondition, tol, maxiter, x0, preview, prog, residu
         current[a] = rel
         if preview is not None:
             preview(it, x, current.copy())
+        report(it, float(current.max()), final=current.max() <= tol or it == maxiter)
         active[a[rel <= tol]] = False
-        report(it, float(current.max()), final=not active.any() or it == maxiter)
         if not active.any():
             break
         a = np.flatnonzero(active)

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from appedit_viz.core.progress import Progress
-from appedit_viz.core.solvers import pcg, solve
-from appedit_viz.core.solvers.pcg import convergence_fraction
+from appedit_viz.core.solvers import convergence, solve
+from appedit_viz.core.solvers.convergence import convergence_fraction
 from appedit_viz.core.system import build_system
 
 REPORT = re.compile(r"iteration (\d+), residual (\S+) \(tolerance (\S+)\)")
@@ -24,7 +24,7 @@ def test_the_fraction_counts_orders_of_magnitude_down_to_the_tolerance():
 @pytest.mark.parametrize("method", ["jacobi", "pyamg"])
 def test_reports_follow_the_iterations_and_end_converged(graph, constraints_on, method,
                                                          monkeypatch):
-    monkeypatch.setattr(pcg, "PROGRESS_SECONDS", 0.0)  # every iteration, not ten a second
+    monkeypatch.setattr(convergence, "PROGRESS_SECONDS", 0.0)  # every iteration, not ten a second
     system = build_system(graph, constraints_on(graph))
     reports = []
     tol = 1e-8
@@ -47,7 +47,7 @@ def test_reports_follow_the_iterations_and_end_converged(graph, constraints_on, 
 
 def test_reports_are_throttled(graph, constraints_on, monkeypatch):
     """At most one report per PROGRESS_SECONDS, besides the last: a GUI gets a bounded rate."""
-    monkeypatch.setattr(pcg, "PROGRESS_SECONDS", 60.0)
+    monkeypatch.setattr(convergence, "PROGRESS_SECONDS", 60.0)
     system = build_system(graph, constraints_on(graph))
     reports = []
     result = solve(system.matrix, system.rhs, "jacobi", tol=1e-10,
@@ -63,7 +63,7 @@ def test_a_propagation_reports_its_stages_then_the_multigrid_iterations(monkeypa
     from appedit_viz.core.edits import Constraint
     from appedit_viz.core.propagation import PropagationSettings, Propagator
 
-    monkeypatch.setattr(pcg, "PROGRESS_SECONDS", 0.0)
+    monkeypatch.setattr(convergence, "PROGRESS_SECONDS", 0.0)
     ds = make_patches(size=48, seed=2, count=6)
     prop = Propagator(ds, WardModel(), PropagationSettings(solver="multigrid", tol=1e-9))
     reports = []
