@@ -13,5 +13,6 @@ def show_progress(bar: QProgressBar, text: str, fraction: float) -> None:
     fm = bar.fontMetrics()
     room = bar.width() - fm.horizontalAdvance(" 100%") - 16
     shown = fm.elidedText(text, Qt.TextElideMode.ElideRight, max(room, 0))
-    bar.setFormat(f"{shown} %p%")
-    bar.setToolTip(text if shown != text else "")
+    if bar.format() != f"{shown} %p%":  # a new format repaints the bar
+        bar.setFormat(f"{shown} %p%")
+        bar.setToolTip(text if shown != text else "")

@@ -99,27 +99,40 @@ def test_escape_stops_an_open_and_resumes_the_solve_it_interrupted(qtbot, window
 def test_a_solve_shows_iterations_and_residuals_up_to_100_percent(qtbot, window, monkeypatch):
     from appedit_viz.core.solvers import convergence
 
-    monkeypatch.setattr(convergence, "PROGRESS_SECONDS", 0.0)  # every iteration reaches the bar
-    shown = []  # what the bar says after each report: its text, value, width it needs
-
-    def record(stage, fraction):
-        if fraction >= 0:
-            bar = window.progress
-            shown.append((bar.text(), bar.value(),
-                          bar.fontMetrics().horizontalAdvance(bar.text()) + 8 <= bar.width()))
-
-    window.controller.busy.connect(record)  # after the window's own slot: sees the bar set
+    monkeypatch.setattr(convergence, "PROGRESS_SECONDS", 0.0)  # every iteration is reported
+    reports = []  # what the controller tells the progress bar during the solve
+    window.controller.busy.connect(lambda stage, fraction: reports.append((stage, fraction)))
     paint_two(window)
     qtbot.waitUntil(lambda: window.controller.solve_count >= 1 and window.idle(), timeout=30000)
-    solving = [(t, v, fits) for t, v, fits in shown if t.startswith("solving")]
-    iterations = [(ITERATION.match(t), v) for t, v, _ in solving if ITERATION.match(t)]
+    solving = [(s, f) for s, f in reports if s.startswith("solving")]
+    iterations = [(ITERATION.fullmatch(s), f) for s, f in solving if ITERATION.fullmatch(s)]
     assert len(iterations) >= 2, solving
     numbers = [int(m.group(1)) for m, _ in iterations]
-    values = [v for _, v, _ in solving]
+    fractions = [f for _, f in solving]
     assert numbers == sorted(numbers) and numbers[0] >= 1
-    assert all(b >= a for a, b in zip(values, values[1:], strict=False)), values
-    assert values[-1] == 100 and len(set(values)) >= 3  # not a fixed 50 %
+    assert all(b >= a for a, b in zip(fractions, fractions[1:], strict=False)), fractions
+    assert fractions[-1] == 1.0 and len(set(fractions)) >= 3  # not a fixed 50 %
     last = iterations[-1][0]
     assert float(last.group(2)) <= float(last.group(3)) == window.doc.propagator.settings.tol
-    assert all(fits for *_, fits in solving)  # the text is not clipped
-    assert not window.progress.isVisible()  # idle: the bar is gone
+    assert reports[-1][1] < 0 and not window.progress.isVisible()  # idle: the bar is gone
+
+
+def test_the_progress_text_fits_its_bar(qtbot, window):
+    """A solve's longest report fits the status bar's bar whole; the graph panel's narrower
+    bar elides it on one line, in full in the tooltip."""
+    from appedit_viz.qt.analysis.graph_panel import GraphPanel
+
+    text = "solving: iteration 1234, residual 3.2e-05 (tolerance 1e-08)"
+    window._busy(text, 0.62)
+    bar = window.progress
+    qtbot.waitUntil(lambda: bar.isVisible() and bar.text() == f"{text} 62%", timeout=5000)
+    assert bar.fontMetrics().horizontalAdvance(bar.text()) + 8 <= bar.width()
+    panel = window.findChildren(GraphPanel)[0]
+    panel._busy(text, 0.62)
+    shown = panel.progress.text()
+    assert shown.startswith("solving: iteration") and shown.endswith(" 62%")
+    assert panel.progress.fontMetrics().horizontalAdvance(shown) + 8 <= panel.progress.width()
+    assert panel.progress.toolTip() in ("", text) and (shown == f"{text} 62%"
+                                                       or panel.progress.toolTip() == text)
+    window._busy("", -1.0)
+    qtbot.waitUntil(lambda: not bar.isVisible(), timeout=5000)
