@@ -21,6 +21,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from appedit_viz.core.choices import DEFAULT_TOL
 from appedit_viz.core.kernels import (
     CompiledOperator,
     cg_update,
@@ -29,8 +30,8 @@ from appedit_viz.core.kernels import (
     new_direction,
 )
 from appedit_viz.core.progress import Progress, as_progress
+from appedit_viz.core.solvers.convergence import ConvergenceReport
 
-DEFAULT_TOL = 1e-8
 MATRIX_METHODS = ("pyamg", "jacobi", "direct")  # what ``solve`` takes
 
 PreviewCallback = Callable[[int, np.ndarray, np.ndarray], None]
@@ -160,7 +161,9 @@ def block_pcg(matrix, rhs, precondition, tol, maxiter, x0, preview, prog, residu
     iterations = np.zeros(c, dtype=np.int64)
     current /= bnorm
     active = current > tol
+    report = ConvergenceReport(prog, tol)
     if not active.any():
+        report(0, float(current.max(initial=0.0)), final=True)
         return x, iterations
     z, rz = _precondition_and_dot(precondition, r)
     p = z.copy()
@@ -176,6 +179,7 @@ def block_pcg(matrix, rhs, precondition, tol, maxiter, x0, preview, prog, residu
         current[a] = rel
         if preview is not None:
             preview(it, x, current.copy())
+        report(it, float(current.max()), final=current.max() <= tol or it == maxiter)
         active[a[rel <= tol]] = False
         if not active.any():
             break
