@@ -42,6 +42,7 @@ from appedit_viz.qt.analysis.docks import (
 from appedit_viz.qt.model_view import ModelView
 from appedit_viz.qt.panels import ConstraintPanel, EditPanel, MaterialsPanel
 from appedit_viz.qt.workers import PropagationController, Worker
+from appedit_viz.render.texel_shading import prepare_texels
 
 SK = QKeySequence.StandardKey
 MAX_RECENT = 8
@@ -234,9 +235,10 @@ class MainWindow(QMainWindow):
 
         def job(_progress, _preview):
             try:
-                if source.endswith(".json"):
-                    return load_session(source), None
-                return (open_source(source), {}), None
+                loaded = load_session(source) if source.endswith(".json") \
+                    else (open_source(source), {})
+                prepare_texels(loaded[0])  # a texture's appearances, before it is bound
+                return loaded, None
             except InputError as err:  # a reader's one-line error, shown, never raised here
                 return None, err
 

@@ -27,8 +27,14 @@ from appedit_viz.model.document import Document, ParamsChange, union_indices
 from appedit_viz.render.actors import BrushCursor, LightGizmo, MaterialActor
 from appedit_viz.render.camera import home_camera
 from appedit_viz.render.geometry import SurfaceGeometry, geometry_for, up_axis
-from appedit_viz.render.picking import ScreenIndex, front_facing, project
+from appedit_viz.render.picking import GridPicker, ScreenIndex, front_facing, project
 from appedit_viz.render.shading import Shader, overlay
+from appedit_viz.render.texel_shading import (
+    TexelShader,
+    refine_units,
+    texel_units,
+    uses_texel_units,
+)
 
 MIN_RADIUS, MAX_RADIUS = 2.0, 300.0
 MIN_FRAME_SECONDS = 0.05  # at most 20 frames a second: input is handled in between
@@ -53,7 +59,11 @@ class ModelView(QWidget):
         self.doc: Document | None = None
         self.geometry: SurfaceGeometry | None = None
         self.actor: MaterialActor | None = None
-        self.shader: Shader | None = None
+        self._shader: Shader | None = None  # per displayed sample, built when needed
+        self.texel_shader: TexelShader | None = None  # textures: per appearance unit
+        self._units_shader: TexelShader | None = None  # the one in use (see _unit_shader)
+        self._refined: tuple | None = None  # (reduction, its TexelShader) for alpha > 0
+        self._picker: GridPicker | None = None
         self.brush = BrushCursor(self.plotter.renderer)
         self.gizmo = LightGizmo(self.plotter.renderer)
         self.radius = 12.0
@@ -86,7 +96,6 @@ class ModelView(QWidget):
         self.doc = doc
         self._build_scene()
         self.home_camera(self.plotter)
-        doc.events.params.connect(self._collect)
         for sig in (doc.events.edits, doc.events.display, doc.events.constraints):
             sig.connect(self._on_change)
         # previews queue up while the view is busy: only the latest is shown, once
@@ -113,13 +122,65 @@ class ModelView(QWidget):
         self._changed_rows: np.ndarray | None = None
         self._changed_columns: np.ndarray | None = None
         self._proj_key = None
-        self._index = None
+        self._index = self._picker = None
+        self._display = None
         self._shown_labels = self._base_rgb = None
         self.actor = MaterialActor(self.plotter, self.geometry)
-        self.shader = Shader(doc.model, self.geometry.points, self.geometry.normals,
-                             doc.light_intensity)
-        self.shader.set_light(doc.light)
+        self._shader = self.texel_shader = self._units_shader = None
+        self._refined: tuple | None = None  # (reduction, its TexelShader) for alpha > 0
+        if self.geometry.kind == "grid" and doc.propagator.reduced:
+            units = texel_units(doc.dataset, doc.propagator.distinct().row_of,
+                                self.geometry.samples)
+            self.texel_shader = TexelShader(doc.model, doc.dataset.params, units,
+                                            doc.light_intensity)
+            self.texel_shader.set_light(doc.light)
+            self._units_shader = self.texel_shader
+        else:
+            self.shader  # noqa: B018 (built now: meshes and points always shade per sample)
         self._update_eye()
+
+    @property
+    def shader(self) -> Shader:
+        """The per-sample shader (built on first use: a texture set uses it only when its
+        influences are not one value per appearance, alpha > 0)."""
+        if self._shader is None:
+            g = self.geometry
+            self._shader = Shader(self.doc.model, g.points, g.normals, self.doc.light_intensity)
+            self._shader.set_light(self.doc.light)
+            self._changed_rows = self._changed_columns = None
+            # where parameters change: listened to only here, since the document works
+            # its footprints out (per sample) only while someone listens
+            self.doc.events.params.connect(self._collect)
+            self._update_eye()
+        return self._shader
+
+    def _unit_shader(self) -> TexelShader | None:
+        """The per-unit shader whose units the shown influences are constant on, or None.
+
+        With alpha > 0 nodes split distinct rows, so units are split by the nodes of
+        the current graph once it exists; until then the influences shown are the
+        previous graph's, and so are the units.
+        """
+        doc = self.doc
+        if self.texel_shader is None or not uses_texel_units(doc, self.geometry.kind):
+            return None
+        if doc.propagator.has_graph(doc.graph_settings):
+            red = doc.propagator.reduction()  # cached with its graph
+            if red.alpha == 0.0:
+                self._units_shader = self.texel_shader
+            elif self._refined is None or self._refined[0] is not red:
+                units = refine_units(self.texel_shader.units, red.node_of[self.geometry.samples])
+                shader = TexelShader(doc.model, doc.dataset.params, units, doc.light_intensity)
+                self._refined = (red, shader)
+                self._units_shader = shader
+                shader.set_light(doc.light)
+                self._update_eye()
+            else:
+                self._units_shader = self._refined[1]
+        return self._units_shader
+
+    def _texel_shaders(self) -> list[TexelShader]:
+        return [s for s in (self.texel_shader, self._refined and self._refined[1]) if s]
 
     def _collect(self, change: ParamsChange) -> None:
         if self._changed_rows is not None:
@@ -175,7 +236,10 @@ class ModelView(QWidget):
         self._frame_cost = time.perf_counter() - t0
 
     def _on_light(self) -> None:
-        self.shader.set_light(self.doc.light)
+        if self._shader is not None:
+            self._shader.set_light(self.doc.light)
+        for shader in self._texel_shaders():
+            shader.set_light(self.doc.light)
         self._place_gizmo()
         self.refresh()
 
@@ -200,7 +264,11 @@ class ModelView(QWidget):
             self._build_scene()
         t0 = time.perf_counter()
         doc, g = self.doc, self.geometry
-        if doc.model.interactive:
+        unit_shader = self._unit_shader()
+        if unit_shader is not None:
+            rgb = unit_shader.colours(doc)
+            self._changed_rows = self._changed_columns = None  # the sample shader is stale
+        elif doc.model.interactive:
             params = doc.displayed_params()
             candidates, columns = self._changed_rows, self._changed_columns
             if candidates is not None:
@@ -233,17 +301,21 @@ class ModelView(QWidget):
 
     def _update_eye(self) -> None:
         cam = self.plotter.renderer.GetActiveCamera()
-        if self.shader is None:
+        c = np.array(cam.GetFocalPoint())
+        d = np.array(cam.GetPosition()) - c
+        for shader in self._texel_shaders() if np.linalg.norm(d) > 0 else ():
+            shader.set_view_direction(d)
+        if self._shader is None:
             return
         if cam.GetParallelProjection():
             # an eye far along the view direction: the orthographic view direction
-            c = np.array(cam.GetFocalPoint())
-            d = np.array(cam.GetPosition()) - c
-            self.shader.set_eye(c + d / np.linalg.norm(d) * 1e3 * max(1.0, self._scene_size()))
+            self._shader.set_eye(c + d / np.linalg.norm(d) * 1e3 * max(1.0, self._scene_size()))
         else:
-            self.shader.set_eye(np.array(cam.GetPosition()))
+            self._shader.set_eye(np.array(cam.GetPosition()))
 
     def _scene_size(self) -> float:
+        if self.geometry.kind == "grid":
+            return float(np.hypot(*self.geometry.extent))
         pts = self.geometry.points
         return float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0)))
 
@@ -305,6 +377,26 @@ class ModelView(QWidget):
         """(n, 2) VTK display pixels (origin bottom-left) of every displayed sample."""
         return self._projection()[:, :2]
 
+    def _camera_matrix(self) -> tuple[np.ndarray, tuple[int, int], tuple]:
+        ren = self.plotter.renderer
+        cam = ren.GetActiveCamera()
+        size = tuple(ren.GetSize())
+        m = cam.GetCompositeProjectionTransformMatrix(ren.GetTiledAspectRatio(), -1, 1)
+        mat = np.array([[m.GetElement(i, j) for j in range(4)] for i in range(4)])
+        return mat, size, (cam.GetMTime(), size)
+
+    def _grid_picker(self) -> GridPicker:
+        """The texture's brush picker for the current camera (no per-texel work)."""
+        mat, size, key = self._camera_matrix()
+        if self._picker is None or self._picker_key != key:
+            cam = self.plotter.renderer.GetActiveCamera()
+            facing = (-cam.GetDirectionOfProjection()[2] > 0 if cam.GetParallelProjection()
+                      else cam.GetPosition()[2] > 0)
+            g = self.geometry
+            self._picker = GridPicker(g.grid_shape, g.extent, mat, size, bool(facing))
+            self._picker_key = key
+        return self._picker
+
     def _projection(self) -> np.ndarray:
         """Display coordinates of every displayed sample, cached per camera state."""
         ren = self.plotter.renderer
@@ -347,6 +439,9 @@ class ModelView(QWidget):
 
     def samples_along(self, x0: float, y0: float, x1: float, y1: float) -> np.ndarray:
         """Dataset indices of the visible samples the brush sweeps from (x0, y0) to (x1, y1)."""
+        if self.geometry.kind == "grid":
+            idx = self._grid_picker().pick_segment((x0, y0), (x1, y1), self.radius)
+            return self.geometry.samples[idx]
         self._projection()
         idx = self._index.pick_segment((x0, y0), (x1, y1), self.radius, self._zbuffer,
                                        pitch=self._pitch)

@@ -9,26 +9,44 @@ placed on a mesh), else +z.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from appedit_viz.core.dataset import MaterialDataset
 
 
-@dataclass
 class SurfaceGeometry:
-    kind: str  # "grid", "mesh" or "points"
-    samples: np.ndarray  # dataset indices of the displayed samples
-    points: np.ndarray  # (n, 3) world position of each displayed sample
-    normals: np.ndarray  # (n, 3)
-    grid_shape: tuple[int, int] | None = None
-    faces: np.ndarray | None = None  # into the displayed samples
-    extent: tuple[float, float] = (1.0, 1.0)  # plane width, height (grid)
+    """What a view draws: ``kind`` "grid", "mesh" or "points"; ``samples`` are the
+    dataset indices of the displayed samples, ``points`` / ``normals`` (n, 3) their
+    world positions and normals. A grid's are computed on first use only: a texture
+    is drawn as one textured quad and picked analytically, so a view of millions of
+    texels never needs them (its brush and shading work from the grid shape)."""
+
+    def __init__(self, kind: str, samples: np.ndarray, points: np.ndarray | None = None,
+                 normals: np.ndarray | None = None, grid_shape: tuple[int, int] | None = None,
+                 faces: np.ndarray | None = None, extent: tuple[float, float] = (1.0, 1.0)):
+        self.kind = kind
+        self.samples = samples
+        self._points = points
+        self._normals = normals
+        self.grid_shape = grid_shape
+        self.faces = faces  # into the displayed samples
+        self.extent = extent  # plane width, height (grid)
 
     @property
     def n(self) -> int:
         return len(self.samples)
+
+    @property
+    def points(self) -> np.ndarray:
+        if self._points is None:
+            self._points = grid_points(self.grid_shape, self.extent)
+        return self._points
+
+    @property
+    def normals(self) -> np.ndarray:
+        if self._normals is None:
+            self._normals = np.tile([0.0, 0.0, 1.0], (self.n, 1))
+        return self._normals
 
 
 def geometry_for(dataset: MaterialDataset, frame: int = 0) -> SurfaceGeometry:
@@ -47,12 +65,16 @@ def geometry_for(dataset: MaterialDataset, frame: int = 0) -> SurfaceGeometry:
 def _grid(shape: tuple[int, int], samples: np.ndarray) -> SurfaceGeometry:
     rows, cols = shape
     side = max(rows, cols)
-    w, h = cols / side, rows / side
-    local = np.arange(rows * cols)
-    r, c = np.divmod(local, cols)
-    pts = np.column_stack([(c + 0.5) / cols * w, h - (r + 0.5) / rows * h, np.zeros(len(local))])
-    normals = np.tile([0.0, 0.0, 1.0], (len(local), 1))
-    return SurfaceGeometry("grid", samples, pts, normals, grid_shape=shape, extent=(w, h))
+    return SurfaceGeometry("grid", samples, grid_shape=shape, extent=(cols / side, rows / side))
+
+
+def grid_points(shape: tuple[int, int], extent: tuple[float, float]) -> np.ndarray:
+    """(rows * cols, 3) texel centres on the plane z = 0, row 0 at the top."""
+    rows, cols = shape
+    w, h = extent
+    r, c = np.divmod(np.arange(rows * cols), cols)
+    return np.column_stack([(c + 0.5) / cols * w, h - (r + 0.5) / rows * h,
+                            np.zeros(rows * cols)])
 
 
 def _mesh(positions: np.ndarray, faces: np.ndarray, samples: np.ndarray) -> SurfaceGeometry:

@@ -139,3 +139,86 @@ class ScreenIndex:
             y = np.clip(self.display[idx, 1].astype(np.int64), 0, h - 1)
             idx = idx[self.display[idx, 2] <= zbuffer[y, x] + depth_tolerance]
         return np.sort(idx)
+
+
+class GridPicker:
+    """Brush queries on a texture plane (z = 0) from the camera matrix alone.
+
+    The plane's texel centres map to display pixels by a homography, so the
+    texels a brush can reach are found by mapping the brush's bounding box
+    back onto the plane; only those candidates are projected and tested. No
+    per-texel index is built, so a camera move costs nothing for millions of
+    texels. The tests are those of ``ScreenIndex.pick_segment``: within
+    ``radius`` of the swept segment, on screen, in front of the camera.
+    """
+
+    def __init__(self, shape: tuple[int, int], extent: tuple[float, float],
+                 matrix: np.ndarray, size: tuple[int, int], facing: bool):
+        self.rows, self.cols = shape
+        self.width, self.height = extent
+        self.matrix = np.asarray(matrix, dtype=np.float64)
+        self.size = size
+        self.facing = facing
+        w, h = size
+        to_display = np.array([[w / 2, 0, w / 2], [0, h / 2, h / 2], [0, 0, 1.0]])
+        plane = self.matrix[np.ix_([0, 1, 3], [0, 1, 3])]  # (x, y, 1) -> NDC homogeneous
+        self._to_plane = np.linalg.inv(to_display @ plane)
+        self.pitch = float(np.linalg.norm(np.diff(self.display_of(np.array([0, 1]))[:, :2],
+                                                  axis=0))) if self.cols > 1 else 0.0
+
+    def points_of(self, texels: np.ndarray) -> np.ndarray:
+        r, c = np.divmod(np.asarray(texels, dtype=np.int64), self.cols)
+        return np.column_stack([(c + 0.5) / self.cols * self.width,
+                                self.height - (r + 0.5) / self.rows * self.height,
+                                np.zeros(len(r))])
+
+    def display_of(self, texels: np.ndarray) -> np.ndarray:
+        """(k, 3) display x, y and depth of the given texels (as ``project``)."""
+        return project(self.points_of(texels), self.matrix, self.size)
+
+    def texel_box(self, lo: tuple[float, float], hi: tuple[float, float]
+                  ) -> tuple[int, int, int, int] | None:
+        """(r0, r1, c0, c1) inclusive texel range covering the display rectangle, or None."""
+        corners = np.array([[lo[0], lo[1], 1], [hi[0], lo[1], 1], [hi[0], hi[1], 1],
+                            [lo[0], hi[1], 1]], dtype=np.float64) @ self._to_plane.T
+        hw = corners[:, 2]
+        if not (np.all(hw > 0) or np.all(hw < 0)):
+            r0, r1, c0, c1 = 0, self.rows - 1, 0, self.cols - 1  # past the horizon: all
+        else:
+            x = corners[:, 0] / corners[:, 2] / self.width * self.cols
+            y = (self.height - corners[:, 1] / corners[:, 2]) / self.height * self.rows
+            c0, c1 = int(np.floor(x.min())) - 1, int(np.floor(x.max())) + 1
+            r0, r1 = int(np.floor(y.min())) - 1, int(np.floor(y.max())) + 1
+        r0, c0 = max(r0, 0), max(c0, 0)
+        r1, c1 = min(r1, self.rows - 1), min(c1, self.cols - 1)
+        return None if r0 > r1 or c0 > c1 else (r0, r1, c0, c1)
+
+    def pick_segment(self, a: tuple[float, float], b: tuple[float, float],
+                     radius: float) -> np.ndarray:
+        """Texels (row-major indices) within ``radius`` display pixels of the segment a-b;
+        when texels are farther apart than the brush, the one nearest ``b``."""
+        empty = np.empty(0, dtype=np.int64)
+        if not self.facing:
+            return empty
+        reach = radius + self.pitch
+        box = self.texel_box((min(a[0], b[0]) - reach, min(a[1], b[1]) - reach),
+                             (max(a[0], b[0]) + reach, max(a[1], b[1]) + reach))
+        if box is None:
+            return empty
+        r0, r1, c0, c1 = box
+        cand = (np.arange(r0, r1 + 1)[:, None] * self.cols
+                + np.arange(c0, c1 + 1)[None, :]).ravel()
+        disp = self.display_of(cand)
+        w, h = self.size
+        ok = ((disp[:, 2] >= 0) & (disp[:, 2] <= 1) & (disp[:, 0] >= 0) & (disp[:, 0] < w)
+              & (disp[:, 1] >= 0) & (disp[:, 1] < h))
+        cand, disp = cand[ok], disp[ok]
+        if not cand.size:
+            return empty
+        idx = cand[segment_distance2(disp, a, b) <= radius * radius]
+        if not idx.size and self.pitch > 0:
+            end = segment_distance2(disp, b, b)
+            near = int(np.argmin(end))
+            if end[near] <= reach * reach:
+                idx = cand[near:near + 1]
+        return np.sort(idx)

@@ -170,8 +170,16 @@ def assert_view_colours_are_a_fresh_shading(window):
     from appedit_viz.render.shading import Shader, overlay
 
     view, doc = window.view, window.doc
-    kept, samples = view.shader, view.geometry.samples
-    fresh = Shader(doc.model, kept.positions, kept.frames[2], kept.intensity, kept.exposure)
+    samples = view.geometry.samples
+    per_unit = view._unit_shader()
+    if per_unit is not None:  # a texture: shaded per appearance, seen by a distant viewer
+        kept = per_unit.shader
+        normals = per_unit.units.normals[per_unit.units.unit_of]
+        fresh = Shader(doc.model, np.zeros_like(normals), normals, kept.intensity,
+                       kept.exposure)
+    else:
+        kept = view.shader
+        fresh = Shader(doc.model, kept.positions, kept.frames[2], kept.intensity, kept.exposure)
     fresh.set_light(kept.light)
     fresh.set_eye(kept.eye)
     expected = fresh.colours(doc.displayed_params()[samples])

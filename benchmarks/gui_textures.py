@@ -1,0 +1,325 @@
+"""Texture sets in the real window: open -> paintable, stroke -> first preview, stalls, idle.
+
+Run under a display (Xvfb)::
+
+    xvfb-run -a -s "-screen 0 1600x1000x24" .venv/bin/python benchmarks/gui_textures.py \\
+        --sets ambientcg_metal030 materialx_wood_2k 4k --repeats 3
+
+Set names are folders of ``../shared/data``, paths to texture-map folders, or
+``4k`` (the MaterialX wood 2K set resampled bicubic to 4096 x 4096, made by
+``benchmarks.texture_sets.make_4k``). Each repeat opens the set in the real
+``MainWindow`` the way the user does (``open_in_background``: File > Open, a
+drop, the command line) and measures:
+
+- open -> shown: from the call to the first rendered frame whose view holds
+  the document's texture;
+- open -> paintable: from the call until a stroke would be accepted *and* a
+  solve can run: the document is bound to the view, its texture was rendered,
+  the graph and the solver set-up are ready and no job runs (``win.idle()``);
+  it is then checked that the view's pixels show the texture (not a uniform
+  image) and, after the stroke, that pixels under the stroke changed;
+- stroke -> first preview: a 60-step drag fed at 100 Hz into a constraint
+  that halves the colour, then the release; from the release to the first
+  frame rendered after a solve's (preview or final) influences arrived, and
+  the longest GUI-thread stall while that solve ran;
+- the longest stall while the graph is rebuilt (a new alpha) and re-solved;
+- idle CPU over 2 s once everything is done.
+
+Medians over the repeats (the first open, which also pays one-off imports and
+kernel compilation, is reported separately), with the machine-speed gauge of
+``benchmarks.gui`` at start and end and the process CPU seconds of the open.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+if __package__ in (None, ""):  # run as a script: the repository root holds ``benchmarks``
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks.gui import (  # noqa: E402
+    LatencyProbe,
+    fed_drag,
+    idle_cpu,
+    rebuild_stall,
+    speed_gauge,
+    spin,
+    to_qt,
+    wait_until,
+)
+from benchmarks.texture_sets import SHARED, make_4k  # noqa: E402
+
+# issue 15: texels (millions, rounded) -> (open -> paintable s, stroke -> preview s)
+TARGETS = {1: (8.0, 0.15), 4: (15.0, 0.2), 17: (45.0, 0.3)}
+STALL_TARGET, IDLE_TARGET = 0.1, 0.02  # issue 18, on a 1K set
+STEPS = 60
+
+
+def resolve_set(name: str, made: Path) -> Path:
+    """A texture-map folder for ``name``: ``4k``, a folder of ``../shared/data``, or a path."""
+    if name == "4k":
+        return make_4k(SHARED / "materialx_wood_2k", made / "wood_4k")
+    path = Path(name)
+    return path if path.is_dir() else SHARED / name
+
+
+@dataclass
+class OpenTimes:
+    shown: float = float("nan")  # open call -> first frame with the texture
+    paintable: float = float("nan")  # open call -> idle with the graph ready
+    cpu: float = 0.0  # process CPU seconds over the open
+    stall: float = 0.0  # longest GUI-thread stall while opening
+    marks: dict = field(default_factory=dict)
+
+
+def make_window(folder: Path):
+    from PyQt6.QtCore import QSettings
+    from PyQt6.QtWidgets import QApplication
+
+    from appedit_viz.model.autosave import Autosave
+    from appedit_viz.qt.analysis import layouts
+    from appedit_viz.qt.app import MainWindow
+
+    app = QApplication.instance() or QApplication(sys.argv[:1])
+    settings = QSettings(str(folder / "settings.ini"), QSettings.Format.IniFormat)
+    win = MainWindow(settings=settings, autosave=Autosave(folder / "autosave"))
+    layouts.reset_layout(win)
+    win.resize(1400, 900)
+    win.show()
+    spin(app, 0.3)
+    return app, win
+
+
+def open_set(app, win, folder: Path, probe: LatencyProbe) -> OpenTimes:
+    """Open ``folder`` the user's way and time it until paintable."""
+    times = OpenTimes()
+    bound: dict = {}
+
+    def on_document(doc) -> None:
+        bound["doc"] = doc
+        times.marks["document bound"] = time.perf_counter() - t0
+
+    def on_frame(*_args) -> None:
+        if "doc" in bound and "shown" not in bound and win.view.doc is bound["doc"]:
+            bound["shown"] = time.perf_counter()
+
+    win.document_changed.connect(on_document)
+    tag = win.view.plotter.render_window.AddObserver("EndEvent", on_frame)
+    c0 = time.process_time()
+    probe.start()
+    t0 = time.perf_counter()
+    win.open_in_background(folder, remember=False)
+    wait_until(app, lambda: "doc" in bound and "shown" in bound and win.idle())
+    times.paintable = time.perf_counter() - t0
+    times.shown = bound["shown"] - t0
+    times.stall = probe.stop()
+    times.cpu = time.process_time() - c0
+    timings = win.doc.propagator.timings
+    times.marks.update({k: v for k, v in timings.items()})
+    win.view.plotter.render_window.RemoveObserver(tag)
+    win.document_changed.disconnect(on_document)
+    return times
+
+
+def view_image(win) -> np.ndarray:
+    """The model view's pixels as rendered (h, w, 3) uint8, rows top to bottom, no brush."""
+    import vtk
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+
+    view = win.view
+    view.brush.hide()
+    view.render_now()
+    grab = vtk.vtkWindowToImageFilter()
+    grab.SetInput(view.plotter.render_window)
+    grab.ReadFrontBufferOff()
+    grab.SetInputBufferTypeToRGB()
+    grab.Update()
+    out = grab.GetOutput()
+    w, h, _ = out.GetDimensions()
+    img = vtk_to_numpy(out.GetPointData().GetScalars()).reshape(h, w, -1)[:, :, :3]
+    return img[::-1].copy()
+
+
+def corners(win) -> np.ndarray:
+    """Display pixels (x, y) of the texture's four corner texels."""
+    rows, cols = win.view.geometry.grid_shape
+    texels = np.array([0, cols - 1, (rows - 1) * cols, rows * cols - 1])
+    return win.view._grid_picker().display_of(texels)[:, :2]
+
+
+def texture_region(win) -> tuple[slice, slice]:
+    """The rows and columns of the view image covered by the texture plane."""
+    disp = corners(win)
+    h = win.view.plotter.render_window.GetSize()[1]
+    x0, x1 = int(np.ceil(disp[:, 0].min())), int(np.floor(disp[:, 0].max()))
+    y0, y1 = int(np.ceil(disp[:, 1].min())), int(np.floor(disp[:, 1].max()))
+    return slice(max(h - 1 - y1, 0), h - y0), slice(max(x0, 0), x1 + 1)
+
+
+def shows_texture(win) -> float:
+    """Standard deviation of the view's pixels over the plane (0: a uniform picture)."""
+    rows, cols = texture_region(win)
+    return float(view_image(win)[rows, cols].astype(float).std())
+
+
+def stroke_path(win, k: int) -> np.ndarray:
+    """A horizontal zigzag over the upper-left quarter of the texture (display pixels);
+    each repeat ``k`` a little lower so strokes of different repeats do not overlap."""
+    disp = corners(win)
+    lo, hi = disp.min(axis=0), disp.max(axis=0)
+    t = np.linspace(0.0, 1.0, STEPS)
+    u = 0.1 + 0.3 * np.abs(((2 * t + 1) % 2) - 1)
+    v = 0.85 - 0.12 * k - 0.06 * t
+    return np.column_stack([lo[0] + u * (hi[0] - lo[0]), lo[1] + v * (hi[1] - lo[1])])
+
+
+def colour_edit(doc) -> dict:
+    """Halve the colour group (kd, or base_color for a metallic-roughness set)."""
+    group = "kd" if "kd" in doc.model.groups else "base_color"
+    return {group: {"scale": [0.5, 0.5, 0.5]}}
+
+
+def stroke_to_preview(app, win, path: np.ndarray, probe: LatencyProbe
+                      ) -> tuple[float, float, float]:
+    """(release -> first frame with a solve's influences, stall during the solve,
+    mean pixel change under the stroke between before and after)."""
+    from PyQt6.QtCore import Qt
+    from PyQt6.QtTest import QTest
+
+    doc, view = win.doc, win.view
+    before = view_image(win)
+    doc.add_constraint(edits=colour_edit(doc))
+    w = view.plotter.interactor
+    marks: dict = {}
+
+    def on_influence(*_args) -> None:
+        marks.setdefault("influence", time.perf_counter())
+
+    doc.events.influence.connect(on_influence)
+    tag = view.plotter.render_window.AddObserver(
+        "EndEvent", lambda *_: "influence" in marks and marks.setdefault(
+            "frame", time.perf_counter()))
+    fed_drag(app, win, path, release=False)
+    solves = win.controller.solve_count
+    probe.start()
+    released = time.perf_counter()
+    QTest.mouseRelease(w, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier,
+                       to_qt(win, path[-1]))
+    wait_until(app, lambda: win.controller.solve_count > solves and win.idle())
+    stall = probe.stop()
+    wait_until(app, lambda: "frame" in marks, timeout=30.0)
+    view.plotter.render_window.RemoveObserver(tag)
+    doc.events.influence.disconnect(on_influence)
+    after = view_image(win)
+    h = before.shape[0]
+    x, y = path[len(path) // 2]
+    r = 3
+    row, col = int(h - 1 - y), int(x)
+    block = np.s_[row - r: row + r + 1, col - r: col + r + 1]
+    change = float(np.abs(after[block].astype(float) - before[block].astype(float)).mean())
+    return marks["frame"] - released, stall, change
+
+
+def bench_set(name: str, repeats: int, made: Path, shots: Path | None) -> dict:
+    folder = resolve_set(name, made)
+    tmp = Path(tempfile.mkdtemp(prefix="appedit-gui-textures-"))
+    app, win = make_window(tmp)
+    probe = LatencyProbe()
+    opens, previews, solve_stalls, rebuild_stalls, changes, spreads = [], [], [], [], [], []
+    for k in range(repeats):
+        opens.append(open_set(app, win, folder, probe))
+        spreads.append(shows_texture(win))
+        if shots is not None and k == 0:
+            win.screenshot(shots / f"{folder.name}-open.png")
+        win.view.set_radius(10.0)
+        preview, stall, change = stroke_to_preview(app, win, stroke_path(win, 0), probe)
+        previews.append(preview)
+        solve_stalls.append(stall)
+        changes.append(change)
+        if shots is not None and k == 0:
+            win.screenshot(shots / f"{folder.name}-stroke.png")
+        rebuild_stalls.append(rebuild_stall(app, win, probe, alpha=0.05))
+    idle = [idle_cpu(app) for _ in range(repeats)]
+    result = {
+        "name": name, "folder": str(folder), "texels": win.doc.n_samples,
+        "nodes": getattr(win.doc.graph(), "nodes", win.doc.graph()).n_samples,
+        "units": (win.view.texel_shader.units.n_units if win.view.texel_shader is not None
+                  else win.doc.n_samples),
+        "opens": opens, "previews": previews, "solve_stalls": solve_stalls,
+        "rebuild_stalls": rebuild_stalls, "idle": idle, "pixel_spread": spreads,
+        "stroke_change": changes,
+    }
+    win.controller.cancel_all()
+    win.controller.wait()
+    win.close()
+    spin(app, 0.2)
+    return result
+
+
+def table(results: list[dict], repeats: int, gauges: tuple[float, float]) -> str:
+    med = statistics.median
+    lines = [
+        f"Medians of {repeats} open(s) per set in one window (first open in brackets); "
+        f"machine gauge {gauges[0] * 1000:.1f} / {gauges[1] * 1000:.1f} ms (start / end).",
+        "",
+        "| set | texels | units | nodes | open -> shown s | open -> paintable s | open cpu s "
+        "| target s | stroke -> first preview s | target s | stall solve ms "
+        "| stall rebuild ms | stall open ms | idle CPU % | texture std | stroke change |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in results:
+        opens = r["opens"]
+        key = max(1, round(r["texels"] / 1e6))
+        target = TARGETS.get(key, (float("nan"), float("nan")))
+        lines.append(
+            f"| {r['name']} | {r['texels']:,} | {r['units']:,} | {r['nodes']:,} "
+            f"| {med(o.shown for o in opens):.2f} ({opens[0].shown:.2f}) "
+            f"| {med(o.paintable for o in opens):.2f} ({opens[0].paintable:.2f}) "
+            f"| {med(o.cpu for o in opens):.1f} | <= {target[0]:g} "
+            f"| {med(r['previews']):.3f} | < {target[1]:g} "
+            f"| {med(r['solve_stalls']) * 1000:.0f} | {med(r['rebuild_stalls']) * 1000:.0f} "
+            f"| {med(o.stall for o in opens) * 1000:.0f} "
+            f"| {med(r['idle']) * 100:.2f} | {med(r['pixel_spread']):.1f} "
+            f"| {med(r['stroke_change']):.1f} |")
+    lines += ["", "Stage seconds of the last open (propagator timings):"]
+    for r in results:
+        marks = ", ".join(f"{k} {v:.2f}" for k, v in r["opens"][-1].marks.items())
+        lines.append(f"- {r['name']}: {marks}")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sets", nargs="+", default=["ambientcg_metal030"])
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--made", default=str(Path(tempfile.gettempdir()) / "texture-bench-sets"),
+                        help="where generated sets (4k) are kept between runs")
+    parser.add_argument("--screenshots", help="write window grabs after open and stroke here")
+    parser.add_argument("--out", help="also write the table here")
+    args = parser.parse_args(argv)
+    shots = Path(args.screenshots) if args.screenshots else None
+    if shots is not None:
+        shots.mkdir(parents=True, exist_ok=True)
+    gauge0 = speed_gauge()
+    results = []
+    for name in args.sets:
+        results.append(bench_set(name, args.repeats, Path(args.made), shots))
+        print(f"{name}: paintable {[round(o.paintable, 2) for o in results[-1]['opens']]} s, "
+              f"preview {[round(p, 3) for p in results[-1]['previews']]} s", file=sys.stderr)
+    text = table(results, args.repeats, (gauge0, speed_gauge()))
+    print(text)
+    if args.out:
+        Path(args.out).write_text(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
