@@ -418,7 +418,8 @@ def test_influence_view_shows_the_values_the_core_computed(qtbot, analysis, patc
     iv.mode.setCurrentText("selected")
     preview = np.full((2, doc.n_samples), 0.25)
     assert doc.set_influence([red.cid, blue.cid], preview, doc.mask_revision, final=False)
-    np.testing.assert_array_equal(iv.values, 0.25)
+    qtbot.waitUntil(lambda: bool(np.all(iv.values == 0.25)), timeout=10000)  # the next turn
+    np.testing.assert_array_equal(iv.actor.texel_rgb(), map_scalars(iv.values, 0, 0.5, "magma"))
 
 
 def test_influence_camera_follows_the_model_view_when_linked(qtbot, analysis):

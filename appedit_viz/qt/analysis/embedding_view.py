@@ -47,6 +47,7 @@ from appedit_viz.analysis.selecting import (
     points_in_polygon,
 )
 from appedit_viz.qt.analysis.context import AnalysisContext
+from appedit_viz.qt.analysis.visibility import deferred_while_hidden
 from appedit_viz.qt.workers import Worker
 from appedit_viz.render.shading import radiance, srgb8
 
@@ -546,7 +547,7 @@ class EmbeddingView(QWidget):
 
     def rebuild(self) -> None:
         doc = self.ctx.doc
-        if doc is None:
+        if doc is None or deferred_while_hidden(self, self.rebuild, "rebuild"):
             return
         for sig in (doc.events.influence, doc.events.constraints, doc.events.samples):
             sig.connect(self._on_doc)
@@ -594,6 +595,8 @@ class EmbeddingView(QWidget):
             self.recolour()
 
     def recolour(self) -> None:
+        if deferred_while_hidden(self, self.recolour, "recolour"):
+            return
         if self.canvas.coords.shape[0] != (self.ctx.doc.n_samples if self.ctx.doc else -1):
             self.rebuild()
             return

@@ -38,6 +38,7 @@ from appedit_viz.analysis.graph_tools import (
 from appedit_viz.core.graph import TRANSFERS
 from appedit_viz.core.solvers import SOLVERS
 from appedit_viz.qt.analysis.context import AnalysisContext
+from appedit_viz.qt.analysis.visibility import deferred_while_hidden
 from appedit_viz.qt.analysis.widgets import Histogram
 
 ALPHA_STEPS = 100  # slider resolution: alpha = value / ALPHA_STEPS
@@ -147,6 +148,8 @@ class GraphPanel(QWidget):
             self.progress.setFormat("ready")
 
     def refresh(self) -> None:
+        if deferred_while_hidden(self, self.refresh, "refresh"):
+            return
         g = self.ctx.graph()
         doc = self.ctx.doc
         if g is None or doc is None:
@@ -227,6 +230,8 @@ class InspectionPanel(QWidget):
                     self.table.setItem(r, c, QTableWidgetItem(text))
 
     def refresh_components(self) -> None:
+        if deferred_while_hidden(self, self.refresh_components, "components"):
+            return
         g, doc = self.ctx.graph(), self.ctx.doc
         self.components.clear()
         if g is None or doc is None:

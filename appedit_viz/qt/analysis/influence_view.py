@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import vtk
-from PyQt6.QtCore import QEvent, QObject, Qt
+from PyQt6.QtCore import QEvent, QObject, Qt, QTimer
 from PyQt6.QtWidgets import (
     QCheckBox,
     QComboBox,
@@ -27,6 +27,7 @@ from appedit_viz.analysis.selecting import nearest_point
 from appedit_viz.qt.analysis.camera_watch import CameraWatch
 from appedit_viz.qt.analysis.context import AnalysisContext
 from appedit_viz.qt.analysis.overlay import SampleOverlay, highlight_all
+from appedit_viz.qt.analysis.visibility import deferred_while_hidden
 from appedit_viz.qt.analysis.widgets import ColourBar
 from appedit_viz.render.actors import MaterialActor
 from appedit_viz.render.camera import home_camera
@@ -49,8 +50,14 @@ class InfluenceView(QWidget):
         self.geometry: SurfaceGeometry | None = None
         self.actor: MaterialActor | None = None
         self.overlay = SampleOverlay(self.plotter, lambda: self.geometry, "influence")
-        self.values = np.zeros(0)  # the scalars shown (displayed samples), for tests/tooltips
+        self._values: np.ndarray | tuple = np.zeros(0)  # shown scalars, or (per node, nodes)
         self.colours = np.zeros((0, 3), dtype=np.uint8)
+        self._nodes: tuple | None = None  # (reduction, member per node, shown nodes, present)
+        # previews arrive faster than a large texture redraws: one redraw per loop turn
+        self._refresh_timer = QTimer(self)
+        self._refresh_timer.setSingleShot(True)
+        self._refresh_timer.setInterval(0)
+        self._refresh_timer.timeout.connect(self.refresh)
         self._own_camera = vtk.vtkCamera()
         self._press = None
         self._build_controls()
@@ -133,7 +140,32 @@ class InfluenceView(QWidget):
         self.refresh()
 
     def _on_doc(self, *_args) -> None:
-        self.refresh()
+        self._refresh_timer.start()
+
+    @property
+    def values(self) -> np.ndarray:
+        """The scalars shown, per displayed sample (for tests and tooltips)."""
+        if isinstance(self._values, tuple):
+            per_node, nodes = self._values
+            self._values = per_node[nodes]
+        return self._values
+
+    def _node_index(self) -> tuple | None:
+        """(one member per node, node of each displayed sample, nodes shown) of the current
+        graph's reduction, whose influences are one value per node; None without one."""
+        doc = self.ctx.doc
+        p = doc.propagator
+        if not p.reduced or not p.has_graph(doc.graph_settings):
+            return None
+        red = p.reduction()  # cached with its graph
+        if self._nodes is None or self._nodes[0] is not red:
+            member = np.empty(red.n_nodes, dtype=np.int64)
+            member[red.node_of] = np.arange(red.n_samples)
+            shown = red.node_of[self.geometry.samples]
+            present = np.zeros(red.n_nodes, dtype=bool)
+            present[shown] = True
+            self._nodes = (red, member, shown, np.flatnonzero(present))
+        return self._nodes[1:]
 
     def _reset_camera(self) -> None:
         if self.ctx.doc is not None:
@@ -162,24 +194,37 @@ class InfluenceView(QWidget):
         doc, g = self.ctx.doc, self.geometry
         if doc is None or g is None:
             return
+        self._refresh_timer.stop()
+        if deferred_while_hidden(self, self.refresh, "refresh"):
+            return
         p = self.params
-        inf = doc.influence_matrix()
         if p.mode == "all":
+            inf = doc.influence_matrix()
             colours = np.array([c.colour for c in doc.constraints]).reshape(-1, 3)
             shown = inf[:, g.samples] if inf is not None else np.zeros((0, g.n))
-            self.values = shown.max(axis=0) if len(shown) else np.zeros(g.n)
+            self._values = shown.max(axis=0) if len(shown) else np.zeros(g.n)
             self.colours = dominant_colours(shown, colours)
             what = "largest influence per sample"
+            lo_hi = self._values
         else:
             row = self.current_row()
             c = doc.active_constraint
             u = doc.influence_of(c.cid) if c is not None else None
-            self.values = np.zeros(g.n) if u is None else np.asarray(u)[g.samples]
-            self.colours = map_scalars(self.values, p.vmin, p.vmax, p.colormap)
+            nodes = None if u is None else self._node_index()
+            if nodes is not None:  # one colour per node, gathered to the samples
+                member, shown_nodes, present = nodes
+                per_node = np.asarray(u)[member]
+                self._values = (per_node, shown_nodes)
+                self.colours = map_scalars(per_node, p.vmin, p.vmax, p.colormap)[shown_nodes]
+                lo_hi = per_node[present]
+            else:
+                self._values = np.zeros(g.n) if u is None else np.asarray(u)[g.samples]
+                self.colours = map_scalars(self._values, p.vmin, p.vmax, p.colormap)
+                lo_hi = self._values
             what = f"influence of '{c.name}'" if c is not None and row >= 0 else "no constraint"
         self.actor.set_colours(self.colours)
-        self.label.setText(f"{what}: min {self.values.min():.3f}, max {self.values.max():.3f}"
-                           if self.values.size else what)
+        self.label.setText(f"{what}: min {lo_hi.min():.3f}, max {lo_hi.max():.3f}"
+                           if lo_hi.size else what)
         self.highlight()
 
     def highlight(self) -> None:
