@@ -188,9 +188,9 @@ def colour_edit(doc) -> dict:
 
 
 def stroke_to_preview(app, win, path: np.ndarray, probe: LatencyProbe
-                      ) -> tuple[float, float, float]:
-    """(release -> first frame with a solve's influences, stall during the solve,
-    mean pixel change under the stroke between before and after)."""
+                      ) -> tuple[float, float, float, float]:
+    """(release -> first frame with a solve's influences, release -> the first influences
+    (the solve's share), stall during the solve, mean pixel change under the stroke)."""
     from PyQt6.QtCore import Qt
     from PyQt6.QtTest import QTest
 
@@ -225,7 +225,7 @@ def stroke_to_preview(app, win, path: np.ndarray, probe: LatencyProbe
     row, col = int(h - 1 - y), int(x)
     block = np.s_[row - r: row + r + 1, col - r: col + r + 1]
     change = float(np.abs(after[block].astype(float) - before[block].astype(float)).mean())
-    return marks["frame"] - released, stall, change
+    return marks["frame"] - released, marks["influence"] - released, stall, change
 
 
 def bench_set(name: str, repeats: int, made: Path, shots: Path | None) -> dict:
@@ -234,14 +234,17 @@ def bench_set(name: str, repeats: int, made: Path, shots: Path | None) -> dict:
     app, win = make_window(tmp)
     probe = LatencyProbe()
     opens, previews, solve_stalls, rebuild_stalls, changes, spreads = [], [], [], [], [], []
+    first_influences = []
     for k in range(repeats):
         opens.append(open_set(app, win, folder, probe))
         spreads.append(shows_texture(win))
         if shots is not None and k == 0:
             win.screenshot(shots / f"{folder.name}-open.png")
         win.view.set_radius(10.0)
-        preview, stall, change = stroke_to_preview(app, win, stroke_path(win, 0), probe)
+        preview, influence, stall, change = stroke_to_preview(app, win, stroke_path(win, 0),
+                                                              probe)
         previews.append(preview)
+        first_influences.append(influence)
         solve_stalls.append(stall)
         changes.append(change)
         if shots is not None and k == 0:
@@ -253,7 +256,8 @@ def bench_set(name: str, repeats: int, made: Path, shots: Path | None) -> dict:
         "nodes": getattr(win.doc.graph(), "nodes", win.doc.graph()).n_samples,
         "units": (win.view.texel_shader.units.n_units if win.view.texel_shader is not None
                   else win.doc.n_samples),
-        "opens": opens, "previews": previews, "solve_stalls": solve_stalls,
+        "opens": opens, "previews": previews, "influences": first_influences,
+        "solve_stalls": solve_stalls,
         "rebuild_stalls": rebuild_stalls, "idle": idle, "pixel_spread": spreads,
         "stroke_change": changes,
     }
@@ -271,7 +275,7 @@ def table(results: list[dict], repeats: int, gauges: tuple[float, float]) -> str
         f"machine gauge {gauges[0] * 1000:.1f} / {gauges[1] * 1000:.1f} ms (start / end).",
         "",
         "| set | texels | units | nodes | open -> shown s | open -> paintable s | open cpu s "
-        "| target s | stroke -> first preview s | target s | stall solve ms "
+        "| target s | stroke -> first preview s (of it solve) | target s | stall solve ms "
         "| stall rebuild ms | stall open ms | idle CPU % | texture std | stroke change |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
@@ -284,7 +288,7 @@ def table(results: list[dict], repeats: int, gauges: tuple[float, float]) -> str
             f"| {med(o.shown for o in opens):.2f} ({opens[0].shown:.2f}) "
             f"| {med(o.paintable for o in opens):.2f} ({opens[0].paintable:.2f}) "
             f"| {med(o.cpu for o in opens):.1f} | <= {target[0]:g} "
-            f"| {med(r['previews']):.3f} | < {target[1]:g} "
+            f"| {med(r['previews']):.3f} ({med(r['influences']):.3f}) | < {target[1]:g} "
             f"| {med(r['solve_stalls']) * 1000:.0f} | {med(r['rebuild_stalls']) * 1000:.0f} "
             f"| {med(o.stall for o in opens) * 1000:.0f} "
             f"| {med(r['idle']) * 100:.2f} | {med(r['pixel_spread']):.1f} "

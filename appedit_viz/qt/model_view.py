@@ -284,7 +284,12 @@ class ModelView(QWidget):
             labels = doc.labels()
             self._shown_labels = labels if self._identity else labels[g.samples]
             colours = np.array([c.colour for c in doc.constraints]).reshape(-1, 3)
-            rgb = overlay(rgb, self._shown_labels, colours)
+            if unit_shader is not None:  # a fresh gather, tinted in place where painted
+                rgb = unit_shader.texel_rgb()
+                painted = np.flatnonzero(self._shown_labels >= 0)
+                rgb[painted] = overlay(rgb[painted], self._shown_labels[painted], colours)
+            else:
+                rgb = overlay(rgb, self._shown_labels, colours)
         self.actor.set_colours(rgb)
         self.last_shade_seconds = time.perf_counter() - t0
         self.request_render()

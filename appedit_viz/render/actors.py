@@ -65,8 +65,8 @@ class MaterialActor:
         """Per displayed sample sRGB uint8 (n, 3); updates the VTK data in place."""
         if self.geometry.kind == "grid":
             rows, cols = self.geometry.grid_shape
-            # image row 0 is at the top; VTK texture row 0 at the bottom
-            self._texels[:] = rgb.reshape(rows, cols, 3)[::-1].reshape(-1, 3)
+            # image row 0 is at the top; VTK texture row 0 at the bottom (one pass, no copy)
+            self._texels.reshape(rows, cols, 3)[:] = rgb.reshape(rows, cols, 3)[::-1]
             self._image.GetPointData().GetScalars().Modified()
             self._image.Modified()
         else:

@@ -160,5 +160,19 @@ class TexelShader:
         return plan.apply(self.base, u)
 
     def colours(self, doc) -> np.ndarray:
-        """(n, 3) sRGB uint8 of the displayed texels."""
-        return self.shader.colours(self.unit_params(doc))[self.units.unit_of]
+        """(n, 3) sRGB uint8 of the displayed texels (a view of 4-byte texels)."""
+        self.unit_rgb = self.shader.colours(self.unit_params(doc))
+        return self.texel_rgb()
+
+    def texel_rgb(self) -> np.ndarray:
+        """A new (n, 3) array of the last colours: cheaper than copying the last result."""
+        return gather_rgb(self.unit_rgb, self.units.unit_of)
+
+
+def gather_rgb(rgb: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """``rgb[index]`` for (k, 3) uint8 colours, as one 4-byte gather per texel (a
+    3-byte row gather is several times slower); returns an (n, 3) view."""
+    packed = np.zeros((len(rgb), 4), dtype=np.uint8)
+    packed[:, :3] = rgb
+    out = np.take(packed.view(np.uint32).ravel(), index)
+    return out.view(np.uint8).reshape(-1, 4)[:, :3]

@@ -33,6 +33,7 @@ from appedit_viz.render.actors import MaterialActor
 from appedit_viz.render.camera import home_camera
 from appedit_viz.render.geometry import SurfaceGeometry, geometry_for, up_axis
 from appedit_viz.render.picking import project
+from appedit_viz.render.texel_shading import gather_rgb
 
 MIN_VIEW_SIZE = (220, 160)  # pixels
 CLICK_PIXELS = 4  # a press and release closer than this is a click, not a drag
@@ -215,7 +216,8 @@ class InfluenceView(QWidget):
                 member, shown_nodes, present = nodes
                 per_node = np.asarray(u)[member]
                 self._values = (per_node, shown_nodes)
-                self.colours = map_scalars(per_node, p.vmin, p.vmax, p.colormap)[shown_nodes]
+                self.colours = gather_rgb(map_scalars(per_node, p.vmin, p.vmax, p.colormap),
+                                          shown_nodes)
                 lo_hi = per_node[present]
             else:
                 self._values = np.zeros(g.n) if u is None else np.asarray(u)[g.samples]

@@ -1,0 +1,139 @@
+"""Texture sets shaded per appearance unit and picked from the camera homography."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from appedit_builtins.brdf.cook_torrance import CookTorranceModel
+from appedit_viz.core.dataset import MaterialDataset
+from appedit_viz.core.edits import EditPlan
+from appedit_viz.core.reduction import distinct_rows
+from appedit_viz.model.document import ConstraintState
+from appedit_viz.render.geometry import grid_points
+from appedit_viz.render.picking import GridPicker, ScreenIndex, project
+from appedit_viz.render.shading import Shader
+from appedit_viz.render.texel_shading import TexelShader, gather_rgb, refine_units, texel_units
+
+
+def perspective(eye, centre, up=(0.0, 1.0, 0.0), fov=30.0, aspect=4 / 3, near=0.1, far=10.0):
+    """A world -> clip matrix as VTK's composite projection (right-handed, -z forward)."""
+    eye, centre, up = (np.asarray(v, dtype=np.float64) for v in (eye, centre, up))
+    f = centre - eye
+    f /= np.linalg.norm(f)
+    s = np.cross(f, up)
+    s /= np.linalg.norm(s)
+    u = np.cross(s, f)
+    view = np.eye(4)
+    view[0, :3], view[1, :3], view[2, :3] = s, u, -f
+    view[:3, 3] = -view[:3, :3] @ eye
+    t = 1 / np.tan(np.radians(fov) / 2)
+    proj = np.zeros((4, 4))
+    proj[0, 0], proj[1, 1] = t / aspect, t
+    proj[2, 2], proj[2, 3] = (far + near) / (near - far), 2 * far * near / (near - far)
+    proj[3, 2] = -1.0
+    return proj @ view
+
+
+def test_grid_picker_agrees_with_projecting_every_texel():
+    rng = np.random.default_rng(2)
+    shape, extent, size = (90, 120), (1.0, 0.75), (400, 300)
+    points = grid_points(shape, extent)
+    for eye in ([0.5, 0.4, 2.2], [0.9, -0.3, 1.4], [0.1, 0.9, 0.8]):
+        mat = perspective(eye, [0.5, 0.375, 0.0])
+        picker = GridPicker(shape, extent, mat, size, facing=True)
+        display = project(points, mat, size)
+        valid = (display[:, 2] >= 0) & (display[:, 2] <= 1)
+        index = ScreenIndex(display, valid, size, cell=10.0)
+        for _ in range(40):
+            a, b = tuple(rng.uniform(0, 400, 2) * [1, 0.75]), tuple(rng.uniform(0, 400, 2)
+                                                                    * [1, 0.75])
+            r = float(rng.uniform(1.5, 30))
+            assert np.array_equal(picker.pick_segment(a, b, r), index.pick_segment(a, b, r))
+
+
+def test_a_plane_seen_from_behind_is_never_painted():
+    mat = perspective([0.5, 0.5, -2.0], [0.5, 0.5, 0.0])
+    picker = GridPicker((10, 10), (1.0, 1.0), mat, (200, 200), facing=False)
+    assert picker.pick_segment((100, 100), (100, 100), 50.0).size == 0
+
+
+def texture(rng, rows=64, cols=80, materials=3) -> MaterialDataset:
+    """A Cook-Torrance texture of a few materials with a few 8-bit-like codes each, and a
+    normal map of a few tilts (a texture set's redundancy)."""
+    n = rows * cols
+    codes = rng.integers(0, 4, (n, 2))
+    material = np.arange(n) * materials // n
+    kd = (0.15 + 0.25 * material + 0.01 * codes[:, 0])[:, None] * np.array([1.0, 0.8, 0.5])
+    params = np.column_stack([kd, np.full((n, 3), 0.04), 0.3 + 0.05 * codes[:, 1],
+                              np.full(n, 0.05)])
+    tilt = rng.integers(0, 3, n) * 0.2
+    normals = np.column_stack([tilt, 0.1 * rng.integers(0, 2, n), np.ones(n)])
+    return MaterialDataset(
+        model="cook_torrance", param_names=CookTorranceModel().param_names, params=params,
+        positions=grid_points((rows, cols), (1.0, rows / cols)), grid_shape=(rows, cols),
+        extras={"normals": normals / np.linalg.norm(normals, axis=1, keepdims=True)})
+
+
+def test_units_are_the_distinct_pairs_of_row_and_normal():
+    ds = texture(np.random.default_rng(0))
+    rows = distinct_rows(ds.params)
+    samples = np.arange(ds.n_samples)
+    units = texel_units(ds, rows.row_of, samples)
+    pairs = np.unique(np.column_stack([rows.row_of, distinct_rows(ds.extras["normals"]).row_of]),
+                      axis=0)
+    assert units.n_units == len(pairs) < ds.n_samples / 10
+    # members of a unit share their parameters and their normal, exactly
+    assert np.array_equal(ds.params[units.sample[units.unit_of]], ds.params)
+    assert np.allclose(units.normals[units.unit_of], ds.extras["normals"], atol=1e-12)
+    # split by nodes: no unit spans two nodes, and units never merge
+    node_of = (samples // 7) % 5
+    refined = refine_units(units, node_of)
+    assert refined.n_units >= units.n_units
+    for u in range(refined.n_units):
+        members = np.flatnonzero(refined.unit_of == u)
+        assert len(np.unique(node_of[members])) == 1
+        assert len(np.unique(units.unit_of[members])) == 1
+
+
+class _Doc:
+    """What ``TexelShader.unit_params`` reads of a document."""
+
+    def __init__(self, constraints, influences):
+        self.constraints, self._inf, self.show_original = constraints, influences, False
+
+    def influence_of(self, cid):
+        return self._inf.get(cid)
+
+
+def test_per_unit_colours_equal_shading_every_texel():
+    model = CookTorranceModel()
+    rng = np.random.default_rng(1)
+    ds = texture(rng)
+    n = ds.n_samples
+    units = texel_units(ds, distinct_rows(ds.params).row_of, np.arange(n))
+    light, view = np.array([0.3, 0.4, 0.866]), np.array([0.1, -0.2, 1.0])
+    shader = TexelShader(model, ds.params, units, 3.0)
+    shader.set_light(light)
+    shader.set_view_direction(view)
+    # an edit whose influence is one value per unit (as the reduced solve gives it)
+    u = rng.random(units.n_units)[units.unit_of]
+    c = ConstraintState(0, "e", (1, 0, 0), np.zeros(n, bool), {"kd": {"scale": [0.5, 0.5, 0.5]}})
+    doc = _Doc([c], {0: u})
+    got = shader.colours(doc)
+    assert shader.last_evaluated <= units.n_units < n / 10
+    edited = EditPlan(model, [c.to_core(model)]).apply(ds.params, u[None, :])
+    every = Shader(model, np.zeros((n, 3)), ds.extras["normals"], 3.0)
+    every.set_light(light)
+    every.set_eye(view / np.linalg.norm(view))
+    np.testing.assert_array_equal(got, every.colours(edited))
+    # only the units whose parameters changed are shaded again
+    doc._inf = {0: np.where(units.unit_of == units.unit_of[0], 0.0, u)}
+    shader.colours(doc)
+    assert shader.shader.last_shaded == 1
+
+
+def test_gather_rgb_is_fancy_indexing():
+    rng = np.random.default_rng(3)
+    rgb = rng.integers(0, 256, (50, 3), dtype=np.uint8)
+    index = rng.integers(0, 50, 1000)
+    np.testing.assert_array_equal(gather_rgb(rgb, index), rgb[index])

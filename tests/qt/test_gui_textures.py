@@ -1,0 +1,126 @@
+"""A texture set opened the user's way: the view shows the texture, a stroke paints it.
+
+A generated 512 x 512 set (albedo, roughness and normal maps as 8-bit PNG: two
+materials, left and right) is opened with ``open_in_background``; the window
+shades it per appearance unit and the pixels on screen must be that shading.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from guihelpers import grab, pixel, stroke, view_part
+from PIL import Image
+
+from appedit_viz.render.shading import Shader
+
+SIZE = 512
+
+
+@pytest.fixture
+def texture_set(tmp_path):
+    """Left half warm, right half cool; a normal-map bump in the left half."""
+    folder = tmp_path / "set"
+    folder.mkdir()
+    rng = np.random.default_rng(5)
+    left = np.arange(SIZE)[None, :] < SIZE // 2
+    albedo = np.where(left[..., None], [200, 120, 60], [60, 110, 190]).astype(np.int64)
+    albedo = albedo + rng.integers(-3, 4, (SIZE, SIZE, 3))  # JPEG-like codes, still 8-bit
+    Image.fromarray(np.clip(albedo, 0, 255).astype(np.uint8)).save(folder / "albedo.png")
+    rough = np.where(left, 90, 160).astype(np.uint8) * np.ones((SIZE, 1), np.uint8)
+    Image.fromarray(rough).save(folder / "roughness.png")
+    normal = np.zeros((SIZE, SIZE, 3), np.uint8)
+    normal[...] = (128, 128, 255)
+    normal[200:260, 60:120] = (50, 128, 210)  # tilted away from the light
+    Image.fromarray(normal).save(folder / "normal.png")
+    return folder
+
+
+@pytest.fixture
+def opened(qtbot, tmp_path, texture_set):
+    from PyQt6.QtCore import QSettings
+
+    from appedit_viz.model.autosave import Autosave
+    from appedit_viz.qt.analysis import layouts
+    from appedit_viz.qt.app import MainWindow
+
+    settings = QSettings(str(tmp_path / "settings.ini"), QSettings.Format.IniFormat)
+    win = MainWindow(settings=settings, autosave=Autosave(tmp_path / "autosave"))
+    qtbot.addWidget(win)
+    layouts.reset_layout(win)
+    win.resize(1200, 800)
+    win.show()
+    qtbot.waitExposed(win)
+    win.open_in_background(texture_set, remember=False)
+    qtbot.waitUntil(lambda: win.doc is not None and win.idle(), timeout=120000)
+    yield win
+    win.controller.cancel_all()
+    win.controller.wait()
+    win.close()
+
+
+def display_of(win, texels) -> np.ndarray:
+    return win.view._grid_picker().display_of(np.asarray(texels))[:, :2]
+
+
+def texel(r: int, c: int) -> int:
+    return r * SIZE + c
+
+
+def test_opening_shows_the_texture_shaded_once_per_appearance(opened):
+    win = opened
+    view, doc = win.view, win.doc
+    assert doc.n_samples == SIZE * SIZE and view.geometry.kind == "grid"
+    units = view.texel_shader.units
+    assert units.n_units <= 2 * 7 * 7 * 7 * 2  # materials x codes x normals, not texels
+    # what the view holds is every texel shaded from scratch (distant viewer, normal map)
+    kept = view.texel_shader.shader
+    normals = doc.dataset.extras["normals"]
+    fresh = Shader(doc.model, np.zeros((doc.n_samples, 3)), normals, kept.intensity)
+    fresh.set_light(kept.light)
+    fresh.set_eye(kept.eye)
+    expected = fresh.colours(doc.dataset.params)
+    np.testing.assert_array_equal(view.actor.texel_rgb(), expected)
+    # and the screen shows it: texel colours at their display positions
+    image = grab(win)
+    probes = [texel(100, 100), texel(400, 400), texel(230, 90), texel(300, 300)]
+    for t, xy in zip(probes, display_of(win, probes), strict=True):
+        assert np.abs(pixel(win, image, xy, r=1) - expected[t]).max() <= 6, t
+    warm, cool = expected[texel(100, 100)].astype(int), expected[texel(100, 400)].astype(int)
+    assert warm[0] - warm[2] > 40 and cool[2] - cool[0] > 40
+    bump, flat = expected[texel(230, 90)].astype(int), expected[texel(300, 90)].astype(int)
+    assert (flat - bump).min() > 20  # the normal map is applied
+
+
+def test_a_stroke_changes_pixels_in_the_painted_region_only(qtbot, opened):
+    win = opened
+    view, doc = win.view, win.doc
+    view.set_radius(8.0)
+    before = view_part(win, grab(win)).astype(int)
+    ends = display_of(win, [texel(120, 60), texel(120, 180)])
+    solves = win.controller.solve_count
+    stroke(qtbot, win, [ends[0] + (ends[1] - ends[0]) * t for t in np.linspace(0, 1, 12)])
+    painted = doc.constraints[0].samples
+    assert painted.size > 0 and np.all(painted % SIZE < SIZE // 2)  # all in the left half
+    qtbot.waitUntil(lambda: win.controller.solve_count > solves and win.idle(), timeout=60000)
+    after = view_part(win, grab(win)).astype(int)
+    changed = np.abs(after - before).max(axis=2) > 8
+    # the tint: changed pixels lie on the painted texels (within a pixel of the swath)
+    xy = display_of(win, painted)
+    h = before.shape[0]
+    rows, cols = np.nonzero(changed)
+    assert rows.size > 0
+    x0, x1 = xy[:, 0].min() - 2, xy[:, 0].max() + 2
+    y0, y1 = h - 1 - xy[:, 1].max() - 2, h - 1 - xy[:, 1].min() + 2
+    inside = (cols >= x0) & (cols <= x1) & (rows >= y0) & (rows <= y1)
+    assert inside.mean() > 0.99
+    # an edit then reaches the whole left material through the solve, never the right
+    inf = doc.influence_of(doc.constraints[0].cid)
+    assert inf[texel(400, 100)] > 0.5 and inf[texel(400, 400)] < 0.05
+    image0 = grab(win)
+    doc.set_edit(doc.constraints[0].cid, "kd", "scale", [0.5, 0.5, 0.5])
+    qtbot.waitUntil(win.idle, timeout=60000)
+    image1 = grab(win)
+    far_left, right = display_of(win, [texel(450, 100), texel(450, 400)])
+    assert (pixel(win, image0, far_left) - pixel(win, image1, far_left)).min() > 10
+    assert np.abs(pixel(win, image0, right) - pixel(win, image1, right)).max() <= 1
