@@ -228,7 +228,11 @@ def stroke_to_preview(app, win, path: np.ndarray, probe: LatencyProbe
     return marks["frame"] - released, marks["influence"] - released, stall, change
 
 
-def bench_set(name: str, repeats: int, made: Path, shots: Path | None) -> dict:
+def bench_set(name: str, repeats: int, made: Path, shots: Path | None,
+              per_appearance: bool = True) -> dict:
+    from appedit_viz.qt.model_view import ModelView
+
+    ModelView.per_appearance = per_appearance
     folder = resolve_set(name, made)
     tmp = Path(tempfile.mkdtemp(prefix="appedit-gui-textures-"))
     app, win = make_window(tmp)
@@ -238,8 +242,9 @@ def bench_set(name: str, repeats: int, made: Path, shots: Path | None) -> dict:
     for k in range(repeats):
         opens.append(open_set(app, win, folder, probe))
         spreads.append(shows_texture(win))
+        tag = "" if per_appearance else "-baseline"
         if shots is not None and k == 0:
-            win.screenshot(shots / f"{folder.name}-open.png")
+            win.screenshot(shots / f"{folder.name}{tag}-open.png")
         win.view.set_radius(10.0)
         preview, influence, stall, change = stroke_to_preview(app, win, stroke_path(win, 0),
                                                               probe)
@@ -248,7 +253,7 @@ def bench_set(name: str, repeats: int, made: Path, shots: Path | None) -> dict:
         solve_stalls.append(stall)
         changes.append(change)
         if shots is not None and k == 0:
-            win.screenshot(shots / f"{folder.name}-stroke.png")
+            win.screenshot(shots / f"{folder.name}{tag}-stroke.png")
         rebuild_stalls.append(rebuild_stall(app, win, probe, alpha=0.05))
     idle = [idle_cpu(app) for _ in range(repeats)]
     result = {
@@ -265,10 +270,12 @@ def bench_set(name: str, repeats: int, made: Path, shots: Path | None) -> dict:
     win.controller.wait()
     win.close()
     spin(app, 0.2)
+    ModelView.per_appearance = True
     return result
 
 
-def table(results: list[dict], repeats: int, gauges: tuple[float, float]) -> str:
+def table(results: list[dict], repeats: int, gauges: tuple[float, float],
+          baselines: list[dict] = ()) -> str:
     med = statistics.median
     lines = [
         f"Medians of {repeats} open(s) per set in one window (first open in brackets); "
@@ -293,6 +300,19 @@ def table(results: list[dict], repeats: int, gauges: tuple[float, float]) -> str
             f"| {med(o.stall for o in opens) * 1000:.0f} "
             f"| {med(r['idle']) * 100:.2f} | {med(r['pixel_spread']):.1f} "
             f"| {med(r['stroke_change']):.1f} |")
+    if baselines:
+        lines += ["", "In-process baseline: the same window with every texel shaded and picked "
+                  "on its own (``ModelView.per_appearance = False``), one open:", "",
+                  "| set | open -> paintable s | ratio | stroke -> first preview s | ratio "
+                  "| stall solve ms |", "|---|---|---|---|---|---|"]
+        by_name = {r["name"]: r for r in results}
+        for b in baselines:
+            r = by_name[b["name"]]
+            paint_b, paint_r = b["opens"][0].paintable, med(o.paintable for o in r["opens"])
+            prev_b, prev_r = b["previews"][0], med(r["previews"])
+            lines.append(f"| {b['name']} | {paint_b:.2f} | {paint_r / paint_b:.2f} x "
+                         f"| {prev_b:.3f} | {prev_r / prev_b:.2f} x "
+                         f"| {b['solve_stalls'][0] * 1000:.0f} |")
     lines += ["", "Stage seconds of the last open (propagator timings):"]
     for r in results:
         marks = ", ".join(f"{k} {v:.2f}" for k, v in r["opens"][-1].marks.items())
@@ -306,6 +326,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--made", default=str(Path(tempfile.gettempdir()) / "texture-bench-sets"),
                         help="where generated sets (4k) are kept between runs")
+    parser.add_argument("--baseline-sets", nargs="*", default=[],
+                        help="also run these sets once with every texel shaded and picked on "
+                             "its own (ModelView.per_appearance = False), for the ratio")
     parser.add_argument("--screenshots", help="write window grabs after open and stroke here")
     parser.add_argument("--out", help="also write the table here")
     args = parser.parse_args(argv)
@@ -313,12 +336,14 @@ def main(argv: list[str] | None = None) -> int:
     if shots is not None:
         shots.mkdir(parents=True, exist_ok=True)
     gauge0 = speed_gauge()
-    results = []
+    results, baselines = [], []
     for name in args.sets:
         results.append(bench_set(name, args.repeats, Path(args.made), shots))
         print(f"{name}: paintable {[round(o.paintable, 2) for o in results[-1]['opens']]} s, "
               f"preview {[round(p, 3) for p in results[-1]['previews']]} s", file=sys.stderr)
-    text = table(results, args.repeats, (gauge0, speed_gauge()))
+        if name in args.baseline_sets:
+            baselines.append(bench_set(name, 1, Path(args.made), shots, per_appearance=False))
+    text = table(results, args.repeats, (gauge0, speed_gauge()), baselines)
     print(text)
     if args.out:
         Path(args.out).write_text(text)

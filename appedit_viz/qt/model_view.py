@@ -46,6 +46,9 @@ class ModelView(QWidget):
 
     rendered = pyqtSignal(float)  # seconds the last re-colour took
     message = pyqtSignal(str)
+    # textures shaded per appearance unit and picked from the camera; False shades and
+    # picks every texel on its own (the in-process baseline of benchmarks/gui_textures.py)
+    per_appearance = True
 
     def __init__(self, parent: QWidget | None = None):
         super().__init__(parent)
@@ -128,7 +131,7 @@ class ModelView(QWidget):
         self.actor = MaterialActor(self.plotter, self.geometry)
         self._shader = self.texel_shader = self._units_shader = None
         self._refined: tuple | None = None  # (reduction, its TexelShader) for alpha > 0
-        if self.geometry.kind == "grid" and doc.propagator.reduced:
+        if self.per_appearance and self.geometry.kind == "grid" and doc.propagator.reduced:
             units = texel_units(doc.dataset, doc.propagator.distinct().row_of,
                                 self.geometry.samples)
             self.texel_shader = TexelShader(doc.model, doc.dataset.params, units,
@@ -444,7 +447,7 @@ class ModelView(QWidget):
 
     def samples_along(self, x0: float, y0: float, x1: float, y1: float) -> np.ndarray:
         """Dataset indices of the visible samples the brush sweeps from (x0, y0) to (x1, y1)."""
-        if self.geometry.kind == "grid":
+        if self.per_appearance and self.geometry.kind == "grid":
             idx = self._grid_picker().pick_segment((x0, y0), (x1, y1), self.radius)
             return self.geometry.samples[idx]
         self._projection()
