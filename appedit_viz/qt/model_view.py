@@ -79,6 +79,7 @@ class ModelView(QWidget):
         self._zbuffer: np.ndarray | None = None
         self.last_shade_seconds = 0.0
         self._stroke_last: tuple[float, float] | None = None
+        self._painting: np.ndarray | None = None  # samples the current stroke step swept
         self._index: ScreenIndex | None = None
         self._shown_labels: np.ndarray | None = None  # per displayed sample, as tinted
         self._base_rgb: np.ndarray | None = None  # shaded colours before the tint
@@ -205,14 +206,25 @@ class ModelView(QWidget):
         if (doc is None or self._shown_labels is None or self._base_rgb is None
                 or doc.show_original or doc.frame != self._frame):
             return False
-        labels = doc.labels()
-        labels = labels if self._identity else labels[g.samples]
-        rows = np.flatnonzero(labels != self._shown_labels)
+        hint, self._painting = self._painting, None
+        if hint is not None:  # a stroke step: only the samples it swept can have changed
+            shown = self._display_index[hint]
+            shown = shown[shown >= 0]
+            at = g.samples[shown]
+            swept = np.full(len(shown), -1, dtype=np.int64)
+            for i, c in enumerate(doc.constraints):
+                swept[c.mask[at]] = i
+            keep = swept != self._shown_labels[shown]
+            rows, new = shown[keep], swept[keep]
+        else:
+            labels = doc.labels()
+            labels = labels if self._identity else labels[g.samples]
+            rows = np.flatnonzero(labels != self._shown_labels)
+            new = labels[rows]
         if rows.size:
             colours = np.array([c.colour for c in doc.constraints]).reshape(-1, 3)
-            self.actor.set_colours_rows(
-                rows, overlay(self._base_rgb[rows], labels[rows], colours))
-            self._shown_labels[rows] = labels[rows]
+            self.actor.set_colours_rows(rows, overlay(self._base_rgb[rows], new, colours))
+            self._shown_labels[rows] = new
             self.request_render()
         return True
 
@@ -531,7 +543,9 @@ class ModelView(QWidget):
         self._stroke_last = self._last_pos = xy
         self.brush.show(*xy, self.radius, self._brush_colour())
         if self.doc.stroke_active:
-            self.doc.stroke_paint(self.samples_along(*start, *xy))  # emits -> _retint
+            self._painting = self.samples_along(*start, *xy)
+            self.doc.stroke_paint(self._painting)  # emits -> _retint, which reads _painting
+            self._painting = None
         self.request_render()
 
     def cancel_stroke(self) -> bool:
