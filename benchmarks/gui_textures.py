@@ -22,7 +22,8 @@ drop, the command line) and measures:
   that halves the colour, then the release; from the release to the first
   frame rendered after a solve's (preview or final) influences arrived, and
   the longest GUI-thread stall while that solve ran;
-- the longest stall while the graph is rebuilt (a new alpha) and re-solved;
+- the longest stall while the graph is rebuilt (a new alpha) and re-solved (sets up
+  to 1.1 M texels: issue 18's targets are at 1K);
 - idle CPU over 2 s once everything is done.
 
 Medians over the repeats (the first open, which also pays one-off imports and
@@ -61,6 +62,7 @@ from benchmarks.texture_sets import SHARED, make_4k  # noqa: E402
 TARGETS = {1: (8.0, 0.15), 4: (15.0, 0.2), 17: (45.0, 0.3)}
 STALL_TARGET, IDLE_TARGET = 0.1, 0.02  # issue 18, on a 1K set
 STEPS = 60
+REBUILD_MAX_TEXELS = 1_100_000  # the rebuild stall is measured up to 1K sets
 
 
 def resolve_set(name: str, made: Path) -> Path:
@@ -254,7 +256,8 @@ def bench_set(name: str, repeats: int, made: Path, shots: Path | None,
         changes.append(change)
         if shots is not None and k == 0:
             win.screenshot(shots / f"{folder.name}{tag}-stroke.png")
-        rebuild_stalls.append(rebuild_stall(app, win, probe, alpha=0.05))
+        if win.doc.n_samples <= REBUILD_MAX_TEXELS:  # issue 18's stall targets are at 1K
+            rebuild_stalls.append(rebuild_stall(app, win, probe, alpha=0.05))
     idle = [idle_cpu(app) for _ in range(repeats)]
     result = {
         "name": name, "folder": str(folder), "texels": win.doc.n_samples,
@@ -290,13 +293,14 @@ def table(results: list[dict], repeats: int, gauges: tuple[float, float],
         opens = r["opens"]
         key = max(1, round(r["texels"] / 1e6))
         target = TARGETS.get(key, (float("nan"), float("nan")))
+        rebuild = f"{med(r['rebuild_stalls']) * 1000:.0f}" if r["rebuild_stalls"] else "-"
         lines.append(
             f"| {r['name']} | {r['texels']:,} | {r['units']:,} | {r['nodes']:,} "
             f"| {med(o.shown for o in opens):.2f} ({opens[0].shown:.2f}) "
             f"| {med(o.paintable for o in opens):.2f} ({opens[0].paintable:.2f}) "
             f"| {med(o.cpu for o in opens):.1f} | <= {target[0]:g} "
             f"| {med(r['previews']):.3f} ({med(r['influences']):.3f}) | < {target[1]:g} "
-            f"| {med(r['solve_stalls']) * 1000:.0f} | {med(r['rebuild_stalls']) * 1000:.0f} "
+            f"| {med(r['solve_stalls']) * 1000:.0f} | {rebuild} "
             f"| {med(o.stall for o in opens) * 1000:.0f} "
             f"| {med(r['idle']) * 100:.2f} | {med(r['pixel_spread']):.1f} "
             f"| {med(r['stroke_change']):.1f} |")
