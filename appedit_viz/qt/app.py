@@ -43,6 +43,7 @@ from appedit_viz.qt.model_view import ModelView
 from appedit_viz.qt.panels import ConstraintPanel, EditPanel, MaterialsPanel
 from appedit_viz.qt.progress_text import show_progress
 from appedit_viz.qt.workers import PropagationController, Worker
+from appedit_viz.render.texel_shading import prepare_texels
 
 SK = QKeySequence.StandardKey
 MAX_RECENT = 8
@@ -246,9 +247,11 @@ class MainWindow(QMainWindow):
                     loaded = load_session(source)
                 else:
                     loaded = (open_source(source), {})
+                progress.check()  # cancelled while the reader ran: the result is dropped
+                prepare_texels(loaded[0])  # a texture's appearances, before it is bound
             except InputError as err:  # a reader's one-line error, shown, never raised here
                 return None, err
-            progress.check()  # cancelled while the reader ran: the result is dropped
+            progress.check()
             return loaded, None
 
         self._open_worker = w = Worker(job, self)
