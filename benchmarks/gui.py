@@ -65,6 +65,7 @@ class LatencyProbe:
         self.timer.setInterval(PROBE_MS)
         self.timer.timeout.connect(self._tick)
         self.lateness: list[float] = []
+        self.worst: tuple[float, float] = (0.0, 0.0)  # (start, end) of the longest stall
         self._last = None
 
     def start(self) -> None:
@@ -74,8 +75,19 @@ class LatencyProbe:
 
     def _tick(self) -> None:
         now = time.perf_counter()
-        self.lateness.append(max(now - self._last - PROBE_MS / 1000, 0.0))
+        late = max(now - self._last - PROBE_MS / 1000, 0.0)
+        if late > max(self.lateness, default=0.0):
+            self.worst = (self._last, now)
+        self.lateness.append(late)
         self._last = now
+
+    def culprits(self, top: int = 6) -> str:
+        """The traced GUI-thread slices (``--trace``) that ran during the longest stall."""
+        from appedit_viz.model.tracing import TRACE
+
+        slices = sorted(TRACE.during(*self.worst), key=lambda s: -s.seconds)[:top]
+        return "; ".join(f"{s.name} {s.seconds * 1000:.0f} ms (cpu {s.cpu * 1000:.0f})"
+                         for s in slices) or "none traced"
 
     def stop(self) -> float:
         self.timer.stop()
@@ -258,7 +270,13 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--size", type=int, default=490, help="texels a side (490: 240k)")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--trace", action="store_true",
+                        help="name the traced GUI-thread slices behind each longest stall")
     args = parser.parse_args(argv)
+    if args.trace:
+        from appedit_viz.model.tracing import TRACE
+
+        TRACE.enable(0.0, record_from=0.005)
     gauge0 = speed_gauge()
     shown = [window_shown_seconds() for _ in range(args.repeats)]
     app, win = open_window(args.size)
@@ -279,7 +297,11 @@ def main(argv: list[str] | None = None) -> int:
         preview, stall = release_to_preview(app, win, path - [0, 4 * k + 6], probe)
         previews.append(preview)
         solve_stalls.append(stall)
+        if args.trace:
+            print(f"solve stall {stall * 1000:.0f} ms: {probe.culprits()}")
         rebuild_stalls.append(rebuild_stall(app, win, probe, alpha=0.05 * (k + 1)))
+        if args.trace:
+            print(f"rebuild stall {rebuild_stalls[-1] * 1000:.0f} ms: {probe.culprits()}")
     idle = [idle_cpu(app) for _ in range(args.repeats)]
     plotters = _plotters(win)
     for p in plotters:  # pyvistaqt's default, auto_update=5.0: a render every 200 ms

@@ -287,6 +287,7 @@ class EditBuffer:
         self._dirty = np.zeros(self.params.shape[1], dtype=bool)  # may differ from params
         self._ever = np.zeros(self.params.shape[1], dtype=bool)  # have differed, some call
         self._block: tuple[tuple[int, ...], np.ndarray] | None = None
+        self._last_plan: EditPlan | None = None  # the plan the kept result was made with
 
     def apply(self, plan: EditPlan, influence: np.ndarray,
               rows: np.ndarray | None = None) -> np.ndarray:
@@ -311,7 +312,24 @@ class EditBuffer:
                 out[rows] = plan.apply(self.params[rows], np.asarray(influence)[:, rows])
         self._dirty = touched
         self._ever |= touched
+        self._last_plan = plan
         out.flags.writeable = False
+        return out
+
+    def update_rows(self, plan: EditPlan, influence: np.ndarray,
+                    rows: np.ndarray) -> np.ndarray:
+        """The last result with only ``rows`` re-applied under new ``influence`` (C, N):
+        the same as ``apply(plan, influence)`` when outside ``rows`` the influence
+        equals the last call's and ``plan`` is the last call's plan (else a full
+        ``apply``). A preview of a solve changes some rows, so it pays for those."""
+        if self._out is None or self._last_plan is not plan:
+            return self.apply(plan, influence)
+        rows = np.asarray(rows, dtype=np.int64)
+        out = self._out
+        if rows.size and plan.touched.any():
+            out.flags.writeable = True
+            out[rows] = plan.apply(self.params[rows], np.asarray(influence)[:, rows])
+            out.flags.writeable = False
         return out
 
     @property

@@ -131,6 +131,7 @@ class Document:
         self._rows: np.ndarray | None = None
         self._matrix: np.ndarray | None = None
         self.mask_revision = 0
+        self.influence_token = 0  # moves on with every change of the stored influences
         self._stroke: list[tuple[int, np.ndarray, bool]] | None = None
         self._stroke_erase = False
         self.events = _DocumentEvents()
@@ -372,6 +373,7 @@ class Document:
             state.mask[c.samples] = True
             states.append(state)
         self.write_settings(session.graph, self.solver)
+        self.influence_token += 1
         with self._announcing_params():
             self.constraints = states
             self._influence, self._final = {}, {}
@@ -394,10 +396,22 @@ class Document:
                             [c.to_core(self.model) for c in painted])
 
     def set_influence(self, cids: list[int], values: np.ndarray, revision: int | None = None,
-                      final: bool = True) -> bool:
-        """Store influences (C, N) for ``cids``; stale results (older revision) are dropped."""
+                      final: bool = True, rows: np.ndarray | None = None,
+                      base: int | None = None) -> bool:
+        """Store influences (C, N) for ``cids``; stale results (older revision) are dropped.
+
+        ``rows`` with ``base``: the values equal the influences stored when
+        ``influence_token`` was ``base`` except in ``rows`` (a preview that
+        changed part of the surface). If nothing else changed since, only those
+        rows are re-edited and announced; otherwise it is a full update.
+        """
         if revision is not None and revision != self.mask_revision:
             return False
+        if (rows is not None and base is not None and base == self.influence_token
+                and not final and all(cid in self._influence for cid in cids)):
+            self._set_influence_rows(cids, values, np.asarray(rows, dtype=np.int64))
+            return True
+        self.influence_token += 1
         with self._announcing_params():
             if final:
                 self._influence = {}
@@ -409,16 +423,34 @@ class Document:
         self.events.influence.emit(final)
         return True
 
+    def _set_influence_rows(self, cids: list[int], values: np.ndarray, rows: np.ndarray) -> None:
+        """``set_influence`` where only ``rows`` changed: those re-edited and announced."""
+        self.influence_token += 1
+        for cid, row in zip(cids, values, strict=True):
+            self._influence[cid] = np.asarray(row, dtype=np.float64)
+        self._matrix = self._rows = None
+        if self._edited is not None and self._buffer is not None and self._edited is not \
+                self.dataset.params:
+            self._edited = self._buffer.update_rows(self._edit_plan(), self.influence_matrix(),
+                                                    rows)
+        else:
+            self._edited = None
+        if self.events.params and not self.show_original:
+            self.events.params.emit(ParamsChange(rows, np.flatnonzero(self._edit_plan().touched)))
+        self.events.influence.emit(False)
+
     def revert_preview(self) -> None:
         """Drop partial (preview) influences: back to the last finished solve."""
         if self._influence.keys() != self._final.keys() or any(
                 self._influence[k] is not self._final[k] for k in self._final):
+            self.influence_token += 1
             with self._announcing_params():
                 self._influence = dict(self._final)
                 self._edited = self._rows = self._matrix = None
             self.events.influence.emit(True)
 
     def clear_influence(self) -> None:
+        self.influence_token += 1
         with self._announcing_params():
             self._influence = {}
             self._final = {}

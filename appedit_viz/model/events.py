@@ -6,6 +6,8 @@ import contextlib
 from collections.abc import Callable, Iterator
 from typing import Any
 
+from appedit_viz.model.tracing import TRACE, callable_name
+
 
 class Signal:
     """A list of callbacks called in connection order on ``emit``.
@@ -36,8 +38,12 @@ class Signal:
         if self._block_depth:
             self._pending = (args, kwargs)
             return
+        if not TRACE.enabled:
+            for cb in list(self._callbacks):
+                cb(*args, **kwargs)
+            return
         for cb in list(self._callbacks):
-            cb(*args, **kwargs)
+            TRACE.call(lambda cb=cb: f"{self.name} -> {callable_name(cb)}", cb, *args, **kwargs)
 
     @contextlib.contextmanager
     def blocked(self, replay: bool = True) -> Iterator[None]:

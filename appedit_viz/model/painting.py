@@ -6,7 +6,9 @@ solves once when the graph is ready; a new solve cancels the running one;
 and a result whose revision is older than the document's is dropped (the
 document refuses it, see ``Document.set_influence``). A change of the graph
 or solver settings stops every job first and then switches to a cached graph
-(and re-solves) or builds the new one.
+(and re-solves) or builds the new one. A running solve sends its next
+preview only once the last one was handled, so previews never queue up
+behind a busy GUI thread.
 
 The timer and the job runner are injected, so this runs the same under the
 GUI (``qt/workers.py`` passes QTimer and QThread adapters) and in tests (a
@@ -16,6 +18,7 @@ Slicer modules.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -29,6 +32,7 @@ from appedit_viz.model.events import Signal
 
 DEBOUNCE_SECONDS = 0.03  # strokes closer than this make one solve
 PREVIEW_SECONDS = 0.1  # at most one preview of a running solve per interval
+PREVIEW_TOLERANCE = 1 / 512  # a preview re-sends a sample whose influence moved more
 
 JobFunction = Callable[[Progress, Callable[[Any], None]], Any]  # (progress, emit_preview)
 
@@ -96,6 +100,26 @@ def run_solve(propagator: Propagator, request: SolveRequest, progress: Progress,
     iterations = np.asarray(result.result.iterations)
     return SolveOutcome(result.values, int(iterations.max()) if iterations.size else 0,
                         float(propagator.timings.get("solve", 0.0)))
+
+
+class PreviewDiff:
+    """What a solve's previews have shown so far, kept in the worker: each preview
+    sends only the samples whose influence moved by more than PREVIEW_TOLERANCE
+    since (the others keep what was shown), so the GUI thread re-edits and
+    re-shades those alone. The finished solve is always sent whole."""
+
+    def __init__(self, start: list[np.ndarray | None], n_samples: int) -> None:
+        self.shown = np.zeros((len(start), n_samples))
+        for c, row in enumerate(start):
+            if row is not None:
+                self.shown[c] = row
+
+    def update(self, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(influences to show, the samples where they differ from the last ones)."""
+        moved = np.abs(values - self.shown) > PREVIEW_TOLERANCE
+        rows = np.flatnonzero(moved.any(axis=0))
+        self.shown[:, rows] = values[:, rows]
+        return self.shown.copy(), rows
 
 
 class SchedulerEvents:
@@ -250,15 +274,33 @@ class PaintScheduler:
             doc.clear_influence()
             return
 
+        free = threading.Event()  # no preview is on its way: the next one may be sent
+        free.set()
+        start = [doc.influence_of(cid) for cid in request.cids]  # never written in place
+        base = [doc.influence_token]  # what the next preview's rows are relative to
+
         def job(progress, emit_preview):
-            return run_solve(doc.propagator, request, progress,
-                             preview=lambda it, v: emit_preview((it, v)))
+            shown = PreviewDiff(start, doc.n_samples)
+
+            def preview(it: int, values: np.ndarray) -> None:
+                if free.is_set():  # one in flight at most: a busy GUI thread gets no backlog
+                    free.clear()
+                    emit_preview((it, *shown.update(values)))
+            return run_solve(doc.propagator, request, progress, preview=preview)
+
+        def show(payload) -> None:
+            try:
+                it, values, rows = payload
+                applied = self._preview(doc, request, it, values, rows, base[0])
+                base[0] = doc.influence_token if applied else None
+            finally:
+                free.set()
 
         self.events.busy.emit("solving", 0.0)
         self.events.status.emit(f"solving {len(request.cids)} influence function(s) ...")
         handle = self._start(job, JobHandlers(
             progress=lambda *_a: None,
-            preview=lambda p: self._preview(doc, request, p),
+            preview=show,
             done=lambda outcome: self._solve_done(doc, request, outcome),
             failed=lambda m: self._stopped(f"solve failed: {m}"),
             cancelled=lambda: self._solve_cancelled(handle),
@@ -283,10 +325,13 @@ class PaintScheduler:
         self._open.append(job)
         return job
 
-    def _preview(self, doc: Document, request: SolveRequest, payload) -> None:
-        it, values = payload
-        if doc is self.doc and doc.set_influence(request.cids, values, request.revision, False):
+    def _preview(self, doc: Document, request: SolveRequest, it: int, values: np.ndarray,
+                 rows: np.ndarray, base: int | None) -> bool:
+        if doc is self.doc and doc.set_influence(request.cids, values, request.revision, False,
+                                                 rows=rows, base=base):
             self.events.busy.emit(f"solving: iteration {it}", 0.5)
+            return True
+        return False
 
     def _solve_done(self, doc: Document, request: SolveRequest, outcome: SolveOutcome) -> None:
         if doc is not self.doc or not doc.set_influence(request.cids, outcome.values,

@@ -45,6 +45,7 @@ from appedit_viz.qt.workers import PropagationController, Worker
 
 SK = QKeySequence.StandardKey
 MAX_RECENT = 8
+BUSY_REFRESH_MS = 250  # at most four progress repaints a second while a job runs
 MATERIAL_FILTER = "Materials (*.npz *.vtk *.vtp *.obj *.png *.jpg *.json);;All files (*)"
 
 # (menu, attribute, text, shortcut, method, checkable)
@@ -136,10 +137,19 @@ class MainWindow(QMainWindow):
         self.progress.setRange(0, 100)
         self.cancel_button = QPushButton("Cancel")
         self.cancel_button.clicked.connect(self.cancel_jobs)
+        for w in (self.progress, self.cancel_button):  # showing them never re-lays out
+            policy = w.sizePolicy()  # the window (docks resized, views redrawn)
+            policy.setRetainSizeWhenHidden(True)
+            w.setSizePolicy(policy)
         bar = self.statusBar()
         bar.addWidget(self.status_label, 1)
         bar.addPermanentWidget(self.progress)
         bar.addPermanentWidget(self.cancel_button)
+        self._busy_timer = QTimer(self)
+        self._busy_timer.setSingleShot(True)
+        self._busy_timer.setInterval(BUSY_REFRESH_MS)
+        self._busy_timer.timeout.connect(self._show_busy)
+        self._busy_pending = ("", -1.0)
         self._busy("", -1.0)
 
     def _build_actions(self) -> None:
@@ -410,12 +420,27 @@ class MainWindow(QMainWindow):
         self._fit_status()
 
     def _busy(self, stage: str, fraction: float) -> None:
+        """Show a job's stage and progress; a run of updates is shown at most every
+        BUSY_REFRESH_MS (each repaint of a widget composites the whole window, 3-D
+        views included, on the GUI thread), the start and the end at once."""
+        self._busy_pending = (stage, fraction)
+        if fraction < 0 or not self.progress.isVisible():
+            self._busy_timer.stop()
+            self._show_busy()
+        elif not self._busy_timer.isActive():
+            self._busy_timer.start()
+
+    def _show_busy(self) -> None:
+        stage, fraction = self._busy_pending
         idle = fraction < 0
-        self.progress.setVisible(not idle)
-        self.cancel_button.setVisible(not idle)
+        if self.progress.isVisible() == idle:
+            self.progress.setVisible(not idle)
+            self.cancel_button.setVisible(not idle)
         if not idle:
+            text = f"{stage} %p%"
+            if text != self.progress.format():
+                self.progress.setFormat(text)
             self.progress.setValue(int(100 * fraction))
-            self.progress.setFormat(f"{stage} %p%")
 
     def idle(self) -> bool:
         return (self._loading is None and self.controller.ready

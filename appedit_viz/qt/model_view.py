@@ -24,7 +24,8 @@ from pyvistaqt import QtInteractor
 from vtkmodules.util.numpy_support import vtk_to_numpy
 
 from appedit_viz.model.document import Document, ParamsChange, union_indices
-from appedit_viz.render.actors import BrushCursor, LightGizmo, MaterialActor
+from appedit_viz.model.tracing import traced
+from appedit_viz.render.actors import MULTI_SAMPLES, BrushCursor, LightGizmo, MaterialActor
 from appedit_viz.render.camera import home_camera
 from appedit_viz.render.geometry import SurfaceGeometry, geometry_for, up_axis
 from appedit_viz.render.picking import ScreenIndex, front_facing, project
@@ -33,6 +34,10 @@ from appedit_viz.render.shading import Shader, overlay
 MIN_RADIUS, MAX_RADIUS = 2.0, 300.0
 MIN_FRAME_SECONDS = 0.05  # at most 20 frames a second: input is handled in between
 MIN_ELEVATION = np.radians(5.0)  # the light stays this far above the horizon
+# A change of more rows than this (a solve's preview or result, an edit) is compared
+# and re-shaded in slices of about SHADE_SLICE_SECONDS, one per event-loop turn.
+SHADE_CHUNK_ROWS = 16384
+SHADE_SLICE_SECONDS = 0.012
 
 
 class ModelView(QWidget):
@@ -45,7 +50,7 @@ class ModelView(QWidget):
         super().__init__(parent)
         self.setObjectName("modelView")
         # no auto_update: pyvistaqt's default re-renders every 200 ms, at idle too
-        self.plotter = QtInteractor(self, auto_update=False)
+        self.plotter = QtInteractor(self, auto_update=False, multi_samples=MULTI_SAMPLES)
         self.plotter.set_background("#30343a")
         layout = QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
@@ -71,11 +76,16 @@ class ModelView(QWidget):
         self._base_rgb: np.ndarray | None = None  # shaded colours before the tint
         self._render_timer = QTimer(self)
         self._render_timer.setSingleShot(True)
-        self._render_timer.timeout.connect(self.render_now)
+        self._render_timer.timeout.connect(traced("ModelView.render_now", self.render_now))
         self._influence_timer = QTimer(self)
         self._influence_timer.setSingleShot(True)
         self._influence_timer.setInterval(0)
-        self._influence_timer.timeout.connect(self.refresh)
+        self._influence_timer.timeout.connect(traced("ModelView.refresh", self.refresh))
+        self._shade_timer = QTimer(self)
+        self._shade_timer.setSingleShot(True)
+        self._shade_timer.setInterval(0)
+        self._shade_timer.timeout.connect(traced("ModelView.shade_slice", self._shade_slice))
+        self._slice_rows = SHADE_CHUNK_ROWS
         self._last_render = 0.0
         self._frame_cost = 0.0  # seconds from render to the frame on screen, last frame
         self.plotter.interactor.installEventFilter(self)
@@ -115,6 +125,9 @@ class ModelView(QWidget):
         self._proj_key = None
         self._index = None
         self._shown_labels = self._base_rgb = None
+        self._queued = np.zeros(self.geometry.n, dtype=bool)  # displayed rows to re-shade
+        self._queued_columns: np.ndarray | None = np.empty(0, dtype=np.int64)
+        self._shade_cursor = 0
         self.actor = MaterialActor(self.plotter, self.geometry)
         self.shader = Shader(doc.model, self.geometry.points, self.geometry.normals,
                              doc.light_intensity)
@@ -169,8 +182,7 @@ class ModelView(QWidget):
     def render_now(self) -> None:
         self._render_timer.stop()
         t0 = time.perf_counter()
-        self.plotter.render()
-        self.plotter.interactor.repaint()  # on screen now, so the frame's whole cost is known
+        self.plotter.render()  # drawn and swapped: on screen, so the frame's cost is known
         self._last_render = t0
         self._frame_cost = time.perf_counter() - t0
 
@@ -201,14 +213,21 @@ class ModelView(QWidget):
         t0 = time.perf_counter()
         doc, g = self.doc, self.geometry
         if doc.model.interactive:
-            params = doc.displayed_params()
             candidates, columns = self._changed_rows, self._changed_columns
             if candidates is not None:
                 candidates = self._display_index[candidates]
                 candidates = candidates[candidates >= 0]
             self._changed_rows = self._changed_columns = np.empty(0, dtype=np.int64)
-            rgb = self.shader.colours(params if self._identity else params[g.samples],
-                                      candidates, columns)
+            if (candidates is not None and len(candidates) > SHADE_CHUNK_ROWS
+                    and self.shader.shaded_for(g.n)):
+                self._queue_shading(candidates, columns)  # spread over event-loop turns
+                rgb = self.shader.rgb
+            else:
+                if candidates is None:
+                    self._queued[:] = False  # every row is compared below
+                params = doc.displayed_params()
+                rgb = self.shader.colours(params if self._identity else params[g.samples],
+                                          candidates, columns)
         else:  # the model cannot shade: flat grey, strokes still drawn and editable
             rgb = np.full((g.n, 3), 150, dtype=np.uint8)
         self._base_rgb, self._shown_labels = rgb, None
@@ -221,6 +240,58 @@ class ModelView(QWidget):
         self.last_shade_seconds = time.perf_counter() - t0
         self.request_render()
         self.rendered.emit(self.last_shade_seconds)
+
+    # -- shading spread over event-loop turns ------------------------------------------
+    def _queue_shading(self, rows: np.ndarray, columns: np.ndarray | None) -> None:
+        """Displayed ``rows`` may have new parameters (only in ``columns``, None: any):
+        compare and re-shade them a slice at a time, so input is handled in between."""
+        self._queued[rows] = True
+        if columns is None or self._queued_columns is None:
+            self._queued_columns = None
+        else:
+            self._queued_columns = np.union1d(self._queued_columns, columns)
+        if not self._shade_timer.isActive():
+            self._shade_timer.start()
+
+    def shading_pending(self) -> bool:
+        """True while queued rows have still to be compared and re-shaded."""
+        return self._shade_timer.isActive()
+
+    def _shade_slice(self) -> None:
+        """One slice of the queued rows (about SHADE_SLICE_SECONDS of work), from a
+        cursor that goes round the surface, so every queued row is reached."""
+        doc, g, shader = self.doc, self.geometry, self.shader
+        if doc is None or not shader.shaded_for(g.n):
+            self._queued[:] = False
+            return
+        t0 = time.perf_counter()
+        queued = np.flatnonzero(self._queued)
+        start = int(np.searchsorted(queued, self._shade_cursor))
+        rows = np.concatenate([queued[start:], queued[:start]])[:self._slice_rows]
+        if rows.size == 0:
+            return
+        self._queued[rows] = False
+        self._shade_cursor = int(rows[-1]) + 1
+        params = doc.displayed_params()
+        changed = shader.update_rows(rows, params[rows if self._identity else g.samples[rows]],
+                                     self._queued_columns)
+        if changed.size:
+            base = shader.rgb
+            if self._shown_labels is not None:
+                colours = np.array([c.colour for c in doc.constraints]).reshape(-1, 3)
+                shown = overlay(base[changed], self._shown_labels[changed], colours)
+            else:
+                shown = base[changed]
+            self.actor.set_colours_rows(changed, shown)
+            self.request_render()
+        seconds = time.perf_counter() - t0
+        per_row = seconds / rows.size  # the next slice fits the budget at this pace
+        self._slice_rows = int(np.clip(SHADE_SLICE_SECONDS / max(per_row, 1e-9),
+                                       SHADE_CHUNK_ROWS // 4, SHADE_CHUNK_ROWS * 16))
+        if self._queued.any():
+            self._shade_timer.start()
+        else:
+            self._queued_columns = np.empty(0, dtype=np.int64)
 
     # -- camera ------------------------------------------------------------------------
     def camera_moved(self, *_args) -> None:

@@ -19,6 +19,7 @@ from appedit_viz.core.errors import Cancelled
 from appedit_viz.core.progress import Progress
 from appedit_viz.model.document import Document
 from appedit_viz.model.painting import JobFunction, JobHandlers, PaintScheduler
+from appedit_viz.model.tracing import traced
 
 
 class Worker(QThread):
@@ -80,11 +81,8 @@ class _QtRunner:
 
     def start(self, fn: JobFunction, handlers: JobHandlers) -> Worker:
         w = Worker(fn, self._parent)
-        w.progress.connect(handlers.progress)
-        w.preview.connect(handlers.preview)
-        w.done.connect(handlers.done)
-        w.failed.connect(handlers.failed)
-        w.cancelled.connect(handlers.cancelled)
+        for name in ("progress", "preview", "done", "failed", "cancelled"):
+            getattr(w, name).connect(traced(f"job {name}", getattr(handlers, name)))
         w.start()
         return w
 

@@ -13,6 +13,11 @@ from vtkmodules.util.numpy_support import numpy_to_vtk
 
 from appedit_viz.render.geometry import SurfaceGeometry
 
+# No multisampling in the 3-D views: software OpenGL fills every sample, so 4x MSAA
+# makes each frame several times dearer, and it would only smooth the surface's
+# outline and the brush ring (texels are drawn unfiltered, colours are our shading).
+MULTI_SAMPLES = 0
+
 
 class MaterialActor:
     """The material's surface in a pyvista plotter, with per-sample colours."""

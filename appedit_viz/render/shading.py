@@ -137,9 +137,12 @@ class Shader:
 
     def _shade(self, params: np.ndarray, rows: np.ndarray | None) -> np.ndarray:
         """Linear colours of ``rows`` (all if None), once per distinct appearance."""
+        return self._shade_rows(params if rows is None else params[rows], rows)
+
+    def _shade_rows(self, p: np.ndarray, rows: np.ndarray | None) -> np.ndarray:
+        """Linear colours of ``rows`` (all if None) whose parameters are ``p``."""
         labels = self._direction_labels()
         wi, wo = (self._wi, self._wo) if rows is None else (self._wi[rows], self._wo[rows])
-        p = params if rows is None else params[rows]
         if labels is None:
             self.last_evaluated = len(p)
             return radiance(self.model, p, wi, wo, self.intensity)
@@ -179,6 +182,40 @@ class Shader:
             self.last_evaluated = 0
         self.last_shaded = int(rows.size)
         return self._rgb
+
+    @property
+    def rgb(self) -> np.ndarray | None:
+        """The colours of the last call (rewritten in place by the next), or None."""
+        return self._rgb
+
+    def shaded_for(self, n_rows: int) -> bool:
+        """True if colours of ``n_rows`` rows are kept under the current light and eye,
+        so that ``update_rows`` may refresh some of them."""
+        return (self._rgb is not None and self._params is not None
+                and len(self._params) == n_rows)
+
+    def update_rows(self, rows: np.ndarray, params_rows: np.ndarray,
+                    columns: np.ndarray | None = None) -> np.ndarray:
+        """Re-shade those of ``rows`` whose parameters (``params_rows``, one row each)
+        differ from the kept ones, in ``rgb``; returns them. ``columns`` as in
+        ``colours``. Needs ``shaded_for``: a bounded piece of a ``colours`` call, so
+        a large change can be spread over several."""
+        rows = np.asarray(rows, dtype=np.int64)
+        kept = self._params[rows]
+        if columns is None:
+            differs = (params_rows != kept).any(axis=1)
+        else:
+            differs = np.zeros(len(rows), dtype=bool)
+            for run in column_runs(columns):
+                differs |= (params_rows[:, run] != kept[:, run]).any(axis=1)
+        changed = rows[differs]
+        self.last_evaluated = 0
+        if changed.size:
+            p = np.ascontiguousarray(params_rows[differs], dtype=np.float64)
+            self._params[changed] = p
+            self._rgb[changed] = srgb8(self._shade_rows(p, changed), self.exposure)
+        self.last_shaded = int(changed.size)
+        return changed
 
     def _changed_rows(self, params: np.ndarray, candidates: np.ndarray | None,
                       columns: np.ndarray | None) -> np.ndarray:

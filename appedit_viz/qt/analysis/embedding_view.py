@@ -548,8 +548,9 @@ class EmbeddingView(QWidget):
         doc = self.ctx.doc
         if doc is None:
             return
-        for sig in (doc.events.influence, doc.events.constraints, doc.events.samples):
+        for sig in (doc.events.constraints, doc.events.samples):
             sig.connect(self._on_doc)
+        doc.events.influence.connect(self._on_influence)
         doc.events.edits.connect(self._on_edits)
         doc.selection.changed.connect(self.highlight)
         coords = self.coordinates()
@@ -586,6 +587,12 @@ class EmbeddingView(QWidget):
 
     def _on_doc(self, *_args) -> None:
         self.recolour()
+
+    def _on_influence(self, *_args) -> None:
+        """Only the influence and rendered colourings depend on influences: every
+        preview of a solve would otherwise redraw the whole scatter for nothing."""
+        if self.params.colour_by in ("influence", "rendered"):
+            self.recolour()
 
     def _on_edits(self, *_args) -> None:
         """Only the rendered colours depend on edit values: a slider drag would

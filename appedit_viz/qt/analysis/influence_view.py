@@ -28,7 +28,7 @@ from appedit_viz.qt.analysis.camera_watch import CameraWatch
 from appedit_viz.qt.analysis.context import AnalysisContext
 from appedit_viz.qt.analysis.overlay import SampleOverlay, highlight_all
 from appedit_viz.qt.analysis.widgets import ColourBar
-from appedit_viz.render.actors import MaterialActor
+from appedit_viz.render.actors import MULTI_SAMPLES, MaterialActor
 from appedit_viz.render.camera import home_camera
 from appedit_viz.render.geometry import SurfaceGeometry, geometry_for, up_axis
 from appedit_viz.render.picking import project
@@ -43,7 +43,8 @@ class InfluenceView(QWidget):
         self.setObjectName("influenceView")
         self.ctx = ctx
         self.camera_source = camera_source  # () -> the model view's vtkCamera, or None
-        self.plotter = QtInteractor(self, auto_update=False)  # render on change only
+        # render on change only, no multisampling (see render.actors.MULTI_SAMPLES)
+        self.plotter = QtInteractor(self, auto_update=False, multi_samples=MULTI_SAMPLES)
         self.plotter.interactor.setMinimumSize(*MIN_VIEW_SIZE)  # never a thumbnail
         self.plotter.set_background("#30343a")
         self.geometry: SurfaceGeometry | None = None
