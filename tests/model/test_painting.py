@@ -300,3 +300,49 @@ def test_a_new_document_ignores_the_old_one(scheduler, runner, clock, doc, patch
     paint(doc, [1, 2, 3])
     clock.advance(1.0)
     assert len(runner.jobs) == jobs and scheduler.doc is other
+
+
+def test_previews_are_sent_one_at_a_time_and_only_where_they_moved(scheduler, runner, clock,
+                                                                   doc, monkeypatch):
+    """A solve sends its next preview only once the last one was handled, and each
+    preview carries the samples whose influence moved since the last one shown."""
+    from appedit_viz.model import painting
+
+    opened(scheduler, runner, doc)
+    paint_two_constraints(doc, np.arange(0, 20), np.arange(700, 720))
+    clock.advance(DEBOUNCE_SECONDS)
+    runner.jobs[-1].finish()  # a finished solve: what the previews start from
+    start = doc.influence_matrix().copy()
+    n = doc.n_samples
+    steps = [start.copy() for _ in range(3)]
+    steps[0][:, 100:200] = 0.5
+    steps[1][:, 100:200] = 0.5  # the same again: nothing moved since the first
+    steps[2][:, 100:200] = 0.5
+    steps[2][:, 300:310] = 0.25
+    sent = []
+
+    def fake_solve(propagator, request, progress, preview=None, preview_interval=0.0):
+        job = runner.jobs[-1]
+        for k, values in enumerate(steps):
+            preview(k, values)
+            preview(k, values)  # a second one before the GUI thread handled the first
+            sent.append(len(job.previews))
+            job.handlers.preview(job.previews[-1])  # the GUI thread shows it
+        return painting.SolveOutcome(steps[-1], 3, 0.01)
+
+    monkeypatch.setattr(painting, "run_solve", fake_solve)
+    paint(doc, np.arange(20, 25))
+    clock.advance(DEBOUNCE_SECONDS)
+    job = runner.jobs[-1]
+    job.run()
+    assert sent == [1, 2, 3]  # the doubles were never sent
+    rows = [payload[2] for payload in job.previews]
+    moved = (np.abs(steps[0] - start) > painting.PREVIEW_TOLERANCE).any(axis=0)
+    np.testing.assert_array_equal(rows[0], np.flatnonzero(moved))
+    assert 0 < rows[0].size <= 100
+    assert rows[1].size == 0
+    np.testing.assert_array_equal(rows[2], np.arange(300, 310))
+    # shown as sent: the last step, except where a step moved less than the tolerance
+    assert np.abs(doc.influence_matrix() - steps[2]).max() <= painting.PREVIEW_TOLERANCE
+    np.testing.assert_array_equal(doc.influence_matrix(), job.previews[-1][1])
+    assert doc.influence_matrix().shape == (2, n)

@@ -1,0 +1,130 @@
+"""The GUI thread stays free while a solve runs: previews in slices, shown right at the end.
+
+A 40k-sample texture (more rows than one shading slice): a solve's previews
+and result are re-shaded a slice per event-loop turn, and what the window ends
+showing is exactly one full shading of the document. A 10 ms probe timer
+measures how late the event loop answers while the solve runs.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+
+import numpy as np
+import pytest
+from guihelpers import display_of, paint, stroke
+from PyQt6.QtCore import QSettings, QTimer
+
+from appedit_viz.core.interchange import write_npz
+from appedit_viz.model.autosave import Autosave
+from appedit_viz.model.session import open_source
+from appedit_viz.qt import model_view
+from appedit_viz.render.shading import Shader, overlay
+
+pytestmark = pytest.mark.gui
+SIZE = 200  # 40,000 samples: a change of every row takes several slices
+
+
+@pytest.fixture
+def big_window(qtbot, tmp_path):
+    from appedit_builtins.demos.patches import make_patches
+    from appedit_viz.qt.app import MainWindow
+
+    path = tmp_path / "patches.npz"
+    write_npz(path, make_patches(size=SIZE, seed=3, count=8))
+    settings = QSettings(str(tmp_path / "settings.ini"), QSettings.Format.IniFormat)
+    win = MainWindow(settings=settings, autosave=Autosave(tmp_path / "autosave"))
+    qtbot.addWidget(win)
+    win.resize(1200, 800)
+    win.set_document(open_source(str(path)))
+    win.show()
+    qtbot.waitExposed(win)
+    qtbot.waitUntil(win.idle, timeout=120000)
+    yield win
+    win.controller.cancel_all()
+    win.controller.wait()
+    win.close()
+
+
+def _settled(win) -> bool:
+    return win.idle() and not win.view.shading_pending()
+
+
+def test_a_solve_is_reshaded_in_slices_and_ends_as_one_full_shading(qtbot, big_window):
+    win, view = big_window, big_window.view
+    slices = []
+    shade = view._shade_slice
+
+    def counted():
+        before = int(view._queued.sum())
+        shade()
+        slices.append(before - int(view._queued.sum()))
+
+    view._shade_timer.timeout.disconnect()
+    view._shade_timer.timeout.connect(counted)
+    labels = win.doc.dataset.extras["labels"]
+    solved = win.controller.solve_count
+    paint(win.doc, np.flatnonzero(labels == 1)[::50], {"kd": {"scale": 0.3}})
+    paint(win.doc, np.flatnonzero(labels == 0)[::500], {"ks": {"scale": 3.0}})
+    qtbot.waitUntil(lambda: win.controller.solve_count > solved and _settled(win),
+                    timeout=120000)
+    n = win.doc.n_samples
+    # the solve changed most of the surface, a slice at a time, each bounded
+    assert len(slices) >= 2 and sum(slices) >= n // 2
+    assert max(slices) <= 16 * model_view.SHADE_CHUNK_ROWS
+    # and what is shown is exactly a fresh full shading with the tint on top
+    fresh = Shader(win.doc.model, view.geometry.points, view.geometry.normals,
+                   win.doc.light_intensity)
+    fresh.set_light(win.doc.light)
+    fresh.set_eye(view.shader.eye)
+    rgb = fresh.colours(win.doc.displayed_params()).copy()
+    colours = np.array([c.colour for c in win.doc.constraints])
+    np.testing.assert_array_equal(view.actor.texel_rgb(),
+                                  overlay(rgb, win.doc.labels(), colours))
+    # the edit is visible where the influence reached, not only where it was painted
+    influenced = (win.doc.influence_matrix()[0] > 0.5) & (win.doc.labels() < 0)  # paint
+    plain = fresh.colours(win.doc.dataset.params.copy())
+    assert influenced.sum() > 1000
+    assert (np.abs(rgb[influenced].astype(int) - plain[influenced]).max(axis=1) > 5).mean() > 0.9
+
+
+def _gauge() -> float:
+    """Median seconds of a fixed numpy workload: how slow the machine is right now."""
+    rng = np.random.default_rng(0)
+    a, v = rng.random((400, 400)), rng.random(200_000)
+    times = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        a @ a
+        np.sort(v)
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def test_the_event_loop_answers_while_a_stroke_is_solved(qtbot, big_window):
+    win = big_window
+    labels = win.doc.dataset.extras["labels"]
+    win.doc.add_constraint(edits={"kd": {"scale": 0.3}})
+    pts = display_of(win, np.flatnonzero(labels == 1)[::400][:8])
+    late, last = [], [time.perf_counter()]
+
+    def tick():
+        now = time.perf_counter()
+        late.append(now - last[0] - 0.01)
+        last[0] = now
+
+    probe = QTimer()
+    probe.setInterval(10)
+    probe.timeout.connect(tick)
+    solved = win.controller.solve_count
+    stroke(qtbot, win, pts)
+    last[0] = time.perf_counter()
+    probe.start()
+    qtbot.waitUntil(lambda: win.controller.solve_count > solved and _settled(win),
+                    timeout=120000)
+    probe.stop()
+    assert len(late) > 5
+    # a quiet machine's gauge is about 3 ms; on a loaded one everything is slower
+    bound = 0.15 * max(1.0, _gauge() / 0.003)
+    assert max(late) < bound, f"event loop stalled {max(late) * 1000:.0f} ms"
