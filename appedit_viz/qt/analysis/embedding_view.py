@@ -22,6 +22,7 @@ from PyQt6.QtWidgets import (
     QHBoxLayout,
     QLabel,
     QPushButton,
+    QSizePolicy,
     QSpinBox,
     QToolTip,
     QVBoxLayout,
@@ -412,15 +413,18 @@ class EmbeddingView(QWidget):
         self.fit.setToolTip("Show all points again after zooming or panning (wheel zooms, "
                             "right or middle drag pans)")
         self.info = QLabel()
+        # its text changes with every redraw: it must never re-lay out the docks
+        self.info.setSizePolicy(QSizePolicy.Policy.Ignored, QSizePolicy.Policy.Preferred)
+        self.info.setMinimumWidth(120)
         top = QHBoxLayout()
         for w in (self.method, self.dims, QLabel("axes"), *self.axes, QLabel("colour"),
                   self.colour_by, self.tool):
             top.addWidget(w)
         top.addStretch(1)
         bottom = QHBoxLayout()
-        for w in (self.to_new, self.to_active, self.clear_selection, self.fit, self.info):
+        for w in (self.to_new, self.to_active, self.clear_selection, self.fit):
             bottom.addWidget(w)
-        bottom.addStretch(1)
+        bottom.addWidget(self.info, 1)
         lay = QVBoxLayout(self)
         lay.setContentsMargins(2, 2, 2, 2)
         lay.addLayout(top)

@@ -42,6 +42,7 @@ from appedit_viz.qt.analysis.widgets import Histogram
 
 ALPHA_STEPS = 100  # slider resolution: alpha = value / ALPHA_STEPS
 MAX_LISTED = 200  # components listed at most (largest first)
+BUSY_REFRESH_MS = 250  # at most four progress repaints a second while a job runs
 
 
 MIN_TABLE_HEIGHT = 110  # pixels, about four rows; a dock squeezed smaller scrolls instead
@@ -77,6 +78,11 @@ class GraphPanel(QWidget):
         self.neighbors.valueChanged.connect(lambda _v: self._debounce.start())
         self.transfer.currentTextChanged.connect(lambda _v: self._debounce.start())
         self.solver.currentTextChanged.connect(self.ctx.set_solver)
+        self._busy_timer = QTimer(self)
+        self._busy_timer.setSingleShot(True)
+        self._busy_timer.setInterval(BUSY_REFRESH_MS)
+        self._busy_timer.timeout.connect(self._show_busy)
+        self._busy_pending = ("", -1.0)
         ctx.controller.busy.connect(self._busy)
         ctx.controller.solved.connect(lambda _r: self.refresh())
         ctx.document_changed.connect(self._document)
@@ -105,9 +111,7 @@ class GraphPanel(QWidget):
 
     def _document(self) -> None:
         self._sync_controls()
-        doc = self.ctx.doc
-        for sig in (doc.events.samples, doc.events.constraints):
-            sig.connect(lambda *_: self.refresh())
+        after_strokes(self.ctx.doc, self.refresh)
         self.refresh()
 
     def _sync_controls(self) -> None:
@@ -139,12 +143,21 @@ class GraphPanel(QWidget):
         return cached
 
     def _busy(self, stage: str, fraction: float) -> None:
-        if fraction >= 0:
-            self.progress.setValue(int(100 * fraction))
-            self.progress.setFormat(f"{stage} %p%")
-        else:
-            self.progress.setValue(100)
-            self.progress.setFormat("ready")
+        """Job progress, repainted at most every BUSY_REFRESH_MS (a repaint composites
+        the whole window on the GUI thread); the end is shown at once."""
+        self._busy_pending = (stage, fraction)
+        if fraction < 0:
+            self._busy_timer.stop()
+            self._show_busy()
+        elif not self._busy_timer.isActive():
+            self._busy_timer.start()
+
+    def _show_busy(self) -> None:
+        stage, fraction = self._busy_pending
+        value, text = (int(100 * fraction), f"{stage} %p%") if fraction >= 0 else (100, "ready")
+        if text != self.progress.format():
+            self.progress.setFormat(text)
+        self.progress.setValue(value)
 
     def refresh(self) -> None:
         g = self.ctx.graph()
@@ -169,6 +182,19 @@ class GraphPanel(QWidget):
         self.histogram.set_data(*degree_histogram(g))
         t = stage_timings(doc.propagator)
         self.timings.setText("\n".join(f"{k}: {v * 1000:.1f} ms" for k, v in t.items()))
+
+
+def after_strokes(doc, refresh) -> None:
+    """Call ``refresh`` when painted samples or constraints change, but during a
+    stroke once at its end, not for every paint event (statistics over the whole
+    graph would otherwise slow the brush down)."""
+    def changed(*_args) -> None:
+        if not doc.stroke_active:
+            refresh()
+
+    for sig in (doc.events.samples, doc.events.constraints):
+        sig.connect(changed)
+    doc.events.stroke.connect(lambda kind: refresh() if kind in ("end", "cancel") else None)
 
 
 class InspectionPanel(QWidget):
@@ -203,9 +229,7 @@ class InspectionPanel(QWidget):
         ctx.document_changed.connect(self._document)
 
     def _document(self) -> None:
-        doc = self.ctx.doc
-        for sig in (doc.events.samples, doc.events.constraints):
-            sig.connect(lambda *_: self.refresh_components())
+        after_strokes(self.ctx.doc, self.refresh_components)
         self.refresh()
 
     def refresh(self) -> None:
