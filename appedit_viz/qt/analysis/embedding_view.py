@@ -22,6 +22,7 @@ from PyQt6.QtWidgets import (
     QHBoxLayout,
     QLabel,
     QPushButton,
+    QSizePolicy,
     QSpinBox,
     QToolTip,
     QVBoxLayout,
@@ -413,15 +414,18 @@ class EmbeddingView(QWidget):
         self.fit.setToolTip("Show all points again after zooming or panning (wheel zooms, "
                             "right or middle drag pans)")
         self.info = QLabel()
+        # its text changes with every redraw: it must never re-lay out the docks
+        self.info.setSizePolicy(QSizePolicy.Policy.Ignored, QSizePolicy.Policy.Preferred)
+        self.info.setMinimumWidth(120)
         top = QHBoxLayout()
         for w in (self.method, self.dims, QLabel("axes"), *self.axes, QLabel("colour"),
                   self.colour_by, self.tool):
             top.addWidget(w)
         top.addStretch(1)
         bottom = QHBoxLayout()
-        for w in (self.to_new, self.to_active, self.clear_selection, self.fit, self.info):
+        for w in (self.to_new, self.to_active, self.clear_selection, self.fit):
             bottom.addWidget(w)
-        bottom.addStretch(1)
+        bottom.addWidget(self.info, 1)
         lay = QVBoxLayout(self)
         lay.setContentsMargins(2, 2, 2, 2)
         lay.addLayout(top)
@@ -549,8 +553,9 @@ class EmbeddingView(QWidget):
         doc = self.ctx.doc
         if doc is None or deferred_while_hidden(self, self.rebuild, "rebuild"):
             return
-        for sig in (doc.events.influence, doc.events.constraints, doc.events.samples):
+        for sig in (doc.events.constraints, doc.events.samples):
             sig.connect(self._on_doc)
+        doc.events.influence.connect(self._on_influence)
         doc.events.edits.connect(self._on_edits)
         doc.selection.changed.connect(self.highlight)
         coords = self.coordinates()
@@ -587,6 +592,12 @@ class EmbeddingView(QWidget):
 
     def _on_doc(self, *_args) -> None:
         self.recolour()
+
+    def _on_influence(self, *_args) -> None:
+        """Only the influence and rendered colourings depend on influences: every
+        preview of a solve would otherwise redraw the whole scatter for nothing."""
+        if self.params.colour_by in ("influence", "rendered"):
+            self.recolour()
 
     def _on_edits(self, *_args) -> None:
         """Only the rendered colours depend on edit values: a slider drag would
