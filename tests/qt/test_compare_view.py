@@ -63,3 +63,25 @@ def test_compare_layout_shows_each_method_scored_and_switches_the_model_edit(qtb
     qtbot.waitUntil(lambda: np.array_equal(doc.influence_of(red.cid), own[0]),
                     timeout=SOLVE_TIMEOUT)
     np.testing.assert_allclose(doc.displayed_params(), before)
+
+
+def test_compare_results_leave_the_documents_own_preview_alone(qtbot, window):
+    """With AppWand chosen for the model view, results arriving from the compare
+    pool never overwrite what the document shows (a preview of its next solve)."""
+    win, doc = window, window.doc
+    win.apply_layout("compare")
+    view = win.analysis_docks["compareDock"].widget()
+    labels = doc.dataset.extras["labels"]
+    solved = win.controller.solve_count
+    red = paint(doc, np.flatnonzero(labels == 1)[::40], {"kd": {"scale": 0.5}})
+    blue = paint(doc, np.flatnonzero(labels == 0)[::300])
+    qtbot.waitUntil(lambda: win.controller.solve_count > solved and win.idle(),
+                    timeout=SOLVE_TIMEOUT)
+    qtbot.waitUntil(lambda: _compare_ready(view, ["appwand", "kmeans", "image-space"]),
+                    timeout=SOLVE_TIMEOUT)
+    preview = np.full((2, doc.n_samples), 0.25)
+    assert doc.set_influence([red.cid, blue.cid], preview, doc.mask_revision, final=False)
+    with qtbot.waitSignal(view.results_ready, timeout=SOLVE_TIMEOUT):
+        view.recompute()  # the same strokes: the pool's results arrive again
+    qtbot.wait(300)  # the queued delivery to the GUI thread
+    np.testing.assert_array_equal(doc.influence_of(red.cid), preview[0])

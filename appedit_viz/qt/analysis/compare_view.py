@@ -110,6 +110,7 @@ class MethodCompareView(QWidget):
         self._cids: list[int] = []
         self._own: tuple[list[int], np.ndarray] | None = None  # the document's own solve
         self._applying = False
+        self._replaced = False  # the document shows another method's influences, put by us
         self._dirty = True
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="compare")
         self._camera_watch = CameraWatch(self._render_panes, self)
@@ -189,6 +190,7 @@ class MethodCompareView(QWidget):
         if self._applying or not final:
             return
         self._own = None
+        self._replaced = False  # a finished solve of the document's own
         self._dirty = True
         self.recompute()
 
@@ -296,6 +298,8 @@ class MethodCompareView(QWidget):
     def _apply_model_method(self) -> None:
         """Put the chosen method's influences (or the own solve back) into the document."""
         doc, name = self.ctx.doc, self.params.model
+        if name == "appwand" and not self._replaced:
+            return  # the document shows its own solve (or a preview of the next one)
         source = self.own_solve() if name == "appwand" else (
             (self._cids, self.results[name][0]) if name in self.results else None)
         if doc is None or source is None:
@@ -310,6 +314,7 @@ class MethodCompareView(QWidget):
             doc.set_influence(list(cids), values)
         finally:
             self._applying = False
+        self._replaced = name != "appwand"
 
     def closeEvent(self, event) -> None:  # noqa: N802 (Qt API)
         self.close_views()
