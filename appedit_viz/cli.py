@@ -26,7 +26,7 @@ from appedit_viz.core.interchange import write_arrays_npz
 from appedit_viz.core.knn import BACKENDS
 from appedit_viz.core.propagation import PropagationSettings, Propagator
 from appedit_viz.core.reduction import DEFAULT_TOLERANCE, ReductionSettings
-from appedit_viz.core.solvers import DEFAULT_SOLVER, DEFAULT_TOL, SOLVERS, solver_name
+from appedit_viz.core.solvers import DEFAULT_TOL, ONE_SHOT_SOLVER, SOLVERS, solver_name
 from appedit_viz.materials import check_material, load_material, save_material
 from appedit_viz.method_commands import (
     add_compare_parser,
@@ -138,7 +138,7 @@ def _settings(args, file_settings: dict, source: Path) -> PropagationSettings:
     except ValueError as err:
         raise blame(err, str(err).split()[0]) from None
     try:
-        solver = solver_name(pick("solver", DEFAULT_SOLVER))
+        solver = solver_name(pick("solver", ONE_SHOT_SOLVER))
     except ValueError as err:
         raise blame(err, "solver") from None
     tol = pick("tol", DEFAULT_TOL)
@@ -166,6 +166,17 @@ def _reduction_line(red: dict) -> str:
             f"tolerance {red['tolerance']:g})")
 
 
+def _solver_line(report: dict) -> str:
+    """The solver that ran (for ``auto``: which one finished, and why)."""
+    used = report.get("solver_used")
+    if not used:
+        return f"solver {report['solver']}, relative residual {report['tol']:g}"
+    after = (f" after {used['jacobi_iterations']} Jacobi iterations"
+             if used["solver"] == "multigrid" and used["jacobi_iterations"] else "")
+    return (f"solver {report['solver']}: {used['solver']}{after} ({used['reason']}), "
+            f"relative residual {report['tol']:g}")
+
+
 def _print_summary(report: dict, out) -> None:
     t = report["timings"]
     print(_reduction_line(report["reduction"]))
@@ -175,6 +186,7 @@ def _print_summary(report: dict, out) -> None:
           f"({report['unchanged_samples']} samples left unchanged)")
     if report.get("hint"):
         print(f"note: {report['hint']}")
+    print(_solver_line(report))
     for c in report["constraints"]:
         print(f"  {c['name']}: {c['samples']} painted, {c['iterations']} iterations, "
               f"relative residual {c['relative_residual']:.2e}")
@@ -353,9 +365,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--report", help="write a JSON report")
     _graph_flags(p)
     p.add_argument("--solver", metavar="{" + ",".join(SOLVERS) + "}",
-                   help="multigrid: CG preconditioned by the multigrid kept per graph "
-                        "(default); pyamg: by pyamg's, rebuilt per solve; jacobi: "
-                        "Jacobi-preconditioned CG (the paper's); direct: sparse LU")
+                   help="auto (default): Jacobi-preconditioned CG, handing over to the "
+                        "multigrid when that is cheaper (large or slowly converging "
+                        "graphs); multigrid: CG preconditioned by the multigrid kept per "
+                        "graph (the application's); pyamg: by pyamg's, rebuilt per solve; "
+                        "jacobi: Jacobi-preconditioned CG (the paper's); direct: sparse LU")
     p.add_argument("--tol", type=float, help=f"relative residual (default {DEFAULT_TOL:g})")
     add_method_flags(p)
     p.set_defaults(func=cmd_propagate)

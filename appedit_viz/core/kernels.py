@@ -1,7 +1,9 @@
 """Compiled kernels of the solver: fused CG updates and sparse products on blocks.
 
-numba, compiled on first use and cached on disk (``compiled()`` is called
-from the multigrid set-up, so the compile is never inside a stroke). The
+numba, compiled on first use and cached on disk. Each kernel loads on its
+first call (``jit()``), so a one-shot run loads only those it uses;
+``compiled()`` loads them all and is called from the multigrid set-up, so no
+load or compile is ever inside a stroke. The
 products walk a row's entries once for up to 4 columns (scipy walks the
 columns of a block one at a time) and large ones run over two row halves,
 the second in a helper thread: the kernels release the GIL, and the products
@@ -19,28 +21,43 @@ import numpy as np
 import scipy.sparse as sp
 
 _KERNELS = None
+_WARMED = False
 
 
-def compiled():
-    """The kernels (``_jit``), loaded from numba's disk cache (compiled on a
-    machine's first run) for the types the solver uses, before any stroke.
-
-    For the CG updates numpy needs about ten passes over the (n, C) blocks per
-    iteration, together as costly as the mat-vec; these need two.
-    """
+def jit():
+    """The kernel module (``_jit``), imported on first use without touching a kernel:
+    each kernel then loads from numba's disk cache on its first call, for the types
+    of that call, so a run loads only the kernels it uses (a one-shot Jacobi solve
+    never loads the multigrid's)."""
     global _KERNELS
     if _KERNELS is None:
         from appedit_viz.core import _jit
 
-        block, column = np.zeros((2, 1)), np.zeros(1)
-        _jit.cg_update(block, block.copy(), block.copy(), block.copy(), column)
-        _jit.new_direction(block, block.copy(), column)
-        _jit.column_dots(block, block, column.copy())
-        at = np.zeros(1, np.int64)
-        _jit.scale_offset_clamp(block, block, at, block, at, column, column, at, block.copy())
-        _warm_fused(_jit, sp.identity(2, format="csr"), block, column)
         _KERNELS = _jit
     return _KERNELS
+
+
+def compiled():
+    """The kernels, every one loaded from numba's disk cache (compiled on a
+    machine's first run) for the types the solver uses: the multigrid set-up
+    calls it, so no load or compile ever lands inside a stroke.
+
+    For the CG updates numpy needs about ten passes over the (n, C) blocks per
+    iteration, together as costly as the mat-vec; these need two.
+    """
+    global _WARMED
+    kernels = jit()
+    if not _WARMED:
+        block, column = np.zeros((2, 1)), np.zeros(1)
+        kernels.cg_update(block, block.copy(), block.copy(), block.copy(), column)
+        kernels.new_direction(block, block.copy(), column)
+        kernels.column_dots(block, block, column.copy())
+        at = np.zeros(1, np.int64)
+        kernels.scale_offset_clamp(block, block, at, block, at, column, column, at,
+                                   block.copy())
+        _warm_fused(kernels, sp.identity(2, format="csr"), block, column)
+        _WARMED = True
+    return kernels
 
 
 def _warm_fused(_jit, eye: sp.csr_matrix, block: np.ndarray, column: np.ndarray) -> None:
@@ -91,7 +108,7 @@ def block_product(matrix: sp.csr_matrix, x: np.ndarray, out: np.ndarray | None =
     x = np.ascontiguousarray(x)
     if out is None:
         out, accumulate = np.empty((matrix.shape[0], x.shape[1]), dtype=x.dtype), False
-    spmm = compiled().spmm
+    spmm = jit().spmm
     ptr, idx, val = matrix.indptr, matrix.indices, matrix.data
 
     def rows(lo: int, hi: int) -> None:
@@ -106,7 +123,7 @@ def product_and_dot(matrix: sp.csr_matrix, x: np.ndarray) -> tuple[np.ndarray, n
     ``p^T A p`` in one pass, instead of a separate einsum over both blocks."""
     x = np.ascontiguousarray(x, dtype=matrix.dtype)
     out = np.empty_like(x)
-    return out, _fused_with_dots(matrix, compiled().spmm_dot, x, out, (out, x))
+    return out, _fused_with_dots(matrix, jit().spmm_dot, x, out, (out, x))
 
 
 def jacobi_plus_product(matrix: sp.csr_matrix, y: np.ndarray, scale: np.ndarray,
@@ -117,7 +134,7 @@ def jacobi_plus_product(matrix: sp.csr_matrix, y: np.ndarray, scale: np.ndarray,
     r = np.ascontiguousarray(r)
     y = np.ascontiguousarray(y, dtype=matrix.dtype)
     out = np.empty_like(r)
-    return out, _fused_with_dots(matrix, compiled().spmm_jacobi_dot, y, out, (out, scale, r))
+    return out, _fused_with_dots(matrix, jit().spmm_jacobi_dot, y, out, (out, scale, r))
 
 
 def residual(matrix: sp.csr_matrix, x: np.ndarray, b: np.ndarray
@@ -126,7 +143,7 @@ def residual(matrix: sp.csr_matrix, x: np.ndarray, b: np.ndarray
     x = np.ascontiguousarray(x, dtype=matrix.dtype)
     b = np.ascontiguousarray(b, dtype=matrix.dtype)
     out = np.empty_like(b)
-    return out, _fused_with_dots(matrix, compiled().spmm_residual, x, out, (b, out))
+    return out, _fused_with_dots(matrix, jit().spmm_residual, x, out, (b, out))
 
 
 def _fused_with_dots(matrix: sp.csr_matrix, kernel: Callable, x: np.ndarray, out: np.ndarray,
@@ -157,7 +174,7 @@ def jacobi_sweep(matrix: sp.csr_matrix, x: np.ndarray, b: np.ndarray,
     b = np.ascontiguousarray(b, dtype=matrix.dtype)
     weight = np.ascontiguousarray(weight, dtype=matrix.dtype)
     out = np.empty_like(x)
-    kernel = compiled().spmm_sweep
+    kernel = jit().spmm_sweep
     ptr, idx, val = matrix.indptr, matrix.indices, matrix.data
 
     def rows(lo: int, hi: int) -> None:
@@ -174,7 +191,7 @@ def gather_rows(x: np.ndarray, index: np.ndarray) -> np.ndarray:
         return np.take(x, index, axis=0)
     x = np.ascontiguousarray(x)
     out = np.empty((len(index), x.shape[1]))
-    kernel = compiled().gather_rows
+    kernel = jit().gather_rows
 
     def rows(lo: int, hi: int) -> None:
         kernel(x, index[lo:hi], out[lo:hi])
@@ -183,10 +200,19 @@ def gather_rows(x: np.ndarray, index: np.ndarray) -> np.ndarray:
     return out
 
 
+# Blocks below this many elements are updated by numpy: its passes over them cost
+# microseconds, less than loading a kernel from the cache in a short-lived process.
+SMALL_BLOCK = 30_000
+
+
 def cg_update(x: np.ndarray, r: np.ndarray, p: np.ndarray, ap: np.ndarray,
               step: np.ndarray) -> np.ndarray:
     """``x += step p; r -= step ap`` in place, over two row halves; returns ``|r|^2``."""
-    kernel = compiled().cg_update
+    if x.size < SMALL_BLOCK:
+        x += step * p
+        r -= step * ap
+        return np.einsum("ij,ij->j", r, r)
+    kernel = jit().cg_update
 
     def rows(lo: int, hi: int) -> np.ndarray:
         return kernel(x[lo:hi], r[lo:hi], p[lo:hi], ap[lo:hi], step)
@@ -197,10 +223,10 @@ def cg_update(x: np.ndarray, r: np.ndarray, p: np.ndarray, ap: np.ndarray,
 def column_dots(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``sum_i a_iq b_iq`` for each column q of two (n, C) float64 blocks, over two
     row halves (``np.einsum`` reduces across the rows' stride, several times slower)."""
-    if a.ndim != 2 or a.dtype != np.float64 or b.dtype != np.float64:
+    if a.ndim != 2 or a.dtype != np.float64 or b.dtype != np.float64 or a.size < SMALL_BLOCK:
         return np.einsum("ij,ij->j", a, b)
     a, b = np.ascontiguousarray(a), np.ascontiguousarray(b)
-    kernel = compiled().column_dots
+    kernel = jit().column_dots
 
     def rows(lo: int, hi: int) -> np.ndarray:
         out = np.zeros(a.shape[1])
@@ -217,7 +243,7 @@ def scale_offset_clamp(old: np.ndarray, factors: np.ndarray, factor_of: np.ndarr
     changed (index -1: no such term), in one pass over two row halves: numpy needed
     a fresh (N, T) array per step (exp, product, sum, comparison, clip, where) and
     their page faults (see ``EditPlan``)."""
-    kernel = compiled().scale_offset_clamp
+    kernel = jit().scale_offset_clamp
 
     def rows(lo: int, hi: int) -> None:
         kernel(old[lo:hi], factors[lo:hi], factor_of, offsets[lo:hi], offset_of, lows, highs,
@@ -228,7 +254,11 @@ def scale_offset_clamp(old: np.ndarray, factors: np.ndarray, factor_of: np.ndarr
 
 def new_direction(p: np.ndarray, z: np.ndarray, beta: np.ndarray) -> None:
     """``p = z + beta p`` in place, over two row halves."""
-    kernel = compiled().new_direction
+    if p.size < SMALL_BLOCK:
+        p *= beta
+        p += z
+        return
+    kernel = jit().new_direction
 
     def rows(lo: int, hi: int) -> None:
         kernel(p[lo:hi], z[lo:hi], beta)

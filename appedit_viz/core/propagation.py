@@ -48,6 +48,7 @@ from appedit_viz.core.reduction import (
     reduce_samples,
 )
 from appedit_viz.core.solvers import (
+    AUTO_SOLVER,
     DEFAULT_SOLVER,
     DEFAULT_TOL,
     LabelledSolution,
@@ -57,6 +58,12 @@ from appedit_viz.core.solvers import (
     rows,
     solve,
     solver_name,
+)
+from appedit_viz.core.solvers.adaptive import (
+    JACOBI_MAX_NODES,
+    MULTIGRID_FIXED_SECONDS,
+    JacobiBudget,
+    SolverChoice,
 )
 from appedit_viz.core.system import InfluenceSystem, build_system
 
@@ -123,6 +130,7 @@ class Propagator:
         self._multigrid: dict[tuple, LaplacianMultigrid] = {}
         self._sample_graphs: dict[tuple, SampleGraph] = {}  # one per cached graph
         self.graph_capacity = 4  # graphs (with Laplacian and multigrid) kept, least recent out
+        self.solver_choice: SolverChoice | None = None  # what ``auto`` did in the last solve
 
     # -- stages ---------------------------------------------------------------
     @property
@@ -251,7 +259,8 @@ class Propagator:
         return self._multigrid[key]
 
     def prepare(self, progress: Progress | None = None) -> None:
-        """Everything that does not depend on the paint, before the first stroke."""
+        """Everything that does not depend on the paint, before the first stroke
+        (``auto`` builds its multigrid only if a solve needs it)."""
         self.graph(progress)
         if self.settings.solver == "multigrid":
             self.multigrid(progress)
@@ -277,13 +286,14 @@ class Propagator:
         """
         prog = as_progress(progress)
         graph = self.graph(prog)
-        if self.settings.solver == "multigrid":
-            self.multigrid(prog)  # per graph; timed as solver_setup, never as solve
         lap = self._graphs[self._key()][1]
         samples = [c.samples for c in constraints]
         red = self.reduction() if self.reduced else None
         system = (build_system(graph, samples, lap) if red is None
                   else build_reduced_system(graph, red, samples, lap))
+        method = self._method(system)
+        if method == "multigrid":
+            self.multigrid(prog)  # per graph; timed as solver_setup, never as solve
         if red is not None and preview_values is not None:
             sink = preview_values
 
@@ -293,9 +303,13 @@ class Propagator:
         t0 = time.perf_counter()
         s = self.settings
         ordered = None
-        if s.solver == "multigrid":
+        built = self._key() in self._multigrid
+        if method == "multigrid":
             result, values, ordered = self._multigrid_solve(
                 system, constraints, warm_start, preview, preview_values, preview_interval, prog)
+        elif method == AUTO_SOLVER:
+            result, values = self._jacobi_first(system, constraints, warm_start, preview,
+                                                preview_values, preview_interval, prog)
         else:
             preview = _preview_callback(lambda x: x, system.scatter, preview, preview_values,
                                         preview_interval)
@@ -304,6 +318,8 @@ class Propagator:
                            prog)
             values = system.scatter(result.solution)
         seconds = time.perf_counter() - t0
+        if method == AUTO_SOLVER and not built and self._key() in self._multigrid:
+            seconds -= self.timings["solver_setup"]  # built after Jacobi: timed as set-up
         np.clip(values, 0.0, 1.0, out=values)  # exact solution lies in [0, 1]
         names = [c.name for c in constraints]
         inf = (Influence(values, names, system, result) if red is None
@@ -314,8 +330,48 @@ class Propagator:
         prog.report("solve", 1.0, "solved")
         return inf
 
+    def _method(self, system: InfluenceSystem | ReducedSystem) -> str:
+        """The solve this system gets: the setting, or for ``auto`` the multigrid on a
+        large system and otherwise ``auto`` (Jacobi first, see ``_jacobi_first``)."""
+        s = self.settings.solver
+        if s != AUTO_SOLVER:
+            self.solver_choice = None
+            return s
+        if len(system.kept) > JACOBI_MAX_NODES:
+            self.solver_choice = SolverChoice(
+                "multigrid", 0, f"{len(system.kept)} nodes > {JACOBI_MAX_NODES}")
+            return "multigrid"
+        return AUTO_SOLVER
+
+    def _jacobi_first(self, system: InfluenceSystem | ReducedSystem, constraints,
+                      warm_start: bool, preview, preview_values, preview_interval: float,
+                      prog) -> tuple[SolveResult, np.ndarray]:
+        """Jacobi-CG on all columns within the multigrid's cost (``JacobiBudget``);
+        if it stops short, the multigrid continues from its iterate to the same
+        tolerance. Returns the result and the (C, N) influences."""
+        s = self.settings
+        built = self._key() in self._multigrid
+        budget = JacobiBudget(0.0 if built else MULTIGRID_FIXED_SECONDS)
+        x0 = self._warm_start(system, constraints) if warm_start else None
+        callback = _preview_callback(lambda x: x, system.scatter, preview, preview_values,
+                                     preview_interval)
+        result = solve(system.matrix, system.rhs, "jacobi", s.tol, s.maxiter, x0, callback,
+                       prog, stop=budget)
+        jacobi_iterations = int(result.iterations.max())
+        if result.converged:
+            self.solver_choice = SolverChoice("jacobi", jacobi_iterations, "converged")
+            return result, system.scatter(result.solution)
+        self.multigrid(prog)
+        result, values, _ = self._multigrid_solve(
+            system, constraints, False, preview, preview_values, preview_interval, prog,
+            start_kept=result.solution)
+        self.solver_choice = SolverChoice("multigrid", jacobi_iterations,
+                                          budget.reason or "Jacobi reached maxiter")
+        return result, values
+
     def _multigrid_solve(self, system: InfluenceSystem, constraints, warm_start: bool,
-                         preview, preview_values, preview_interval: float, prog):
+                         preview, preview_values, preview_interval: float, prog,
+                         start_kept: np.ndarray | None = None):
         """The cached multigrid on the full sample set, in its own (RCM) order.
 
         Unpainted components have a zero right-hand side and start, so CG
@@ -325,6 +381,8 @@ class Propagator:
         so a stroke pays no permutation of (N, C) blocks (nor the product of
         A with its start), and a preview only the gather it shows. Returns
         the result, the (C, N) influences and the solution to keep.
+        ``start_kept``: a start on the system's kept rows (another solver's iterate);
+        the solve then keeps no labelled solution.
         """
         mg = self.multigrid(prog)
         n, n_c = system.n_samples, system.n_constraints
@@ -343,11 +401,19 @@ class Propagator:
         on_iteration = _ordered_previews(mg, kept_index, preview, preview_values,
                                          preview_interval)
         s = self.settings
-        last = self._last
-        start = (last.ordered if warm_start and last is not None and last.graph == self._key()
-                 else None)
-        result, solved = mg.solve_labelled(paint, rhs, [c.name for c in constraints], start,
-                                           s.tol, s.maxiter, on_iteration, prog, ordered=True)
+        if start_kept is not None:
+            start_full = np.zeros((n, n_c))
+            start_full[position[system.kept]] = start_kept
+            result = mg.solve(paint, rhs, s.tol, s.maxiter, start_full, on_iteration, prog,
+                              ordered=True)
+            solved = None
+        else:
+            last = self._last
+            start = (last.ordered if warm_start and last is not None
+                     and last.graph == self._key() else None)
+            result, solved = mg.solve_labelled(paint, rhs, [c.name for c in constraints],
+                                               start, s.tol, s.maxiter, on_iteration, prog,
+                                               ordered=True)
         full = mg.from_order(result.solution)
         result.solution = full if kept_index is None else rows(full, kept_index)
         return result, np.ascontiguousarray(full.T), solved
@@ -408,6 +474,7 @@ class Propagator:
             },
             "feature_transform": self.settings.feature_transform,
             "solver": self.settings.solver,
+            "solver_used": self._choice_report(),
             "tol": self.settings.tol,
             "timings": {k: round(v, 6) for k, v in self.timings.items()
                         if k in ("distinct", "features", "reduction", "graph", "solver_setup",
@@ -425,6 +492,13 @@ class Propagator:
             "converged": result.converged,
         }
 
+
+    def _choice_report(self) -> dict | None:
+        """What ``auto`` chose in the last solve (None for a solver set by name)."""
+        c = self.solver_choice
+        return None if c is None else {"solver": c.solver,
+                                       "jacobi_iterations": c.jacobi_iterations,
+                                       "reason": c.reason}
 
     def reduction_report(self) -> dict:
         """Samples, distinct appearances, nodes, ratio and tolerance of the graph."""

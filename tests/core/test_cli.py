@@ -212,7 +212,7 @@ def test_unwritable_outputs_fail_before_any_work(tmp_path, material, patches_sma
     ({"alpha": "0.3"}, "'alpha' must be a number"),
     ({"neighbors": 0}, "'neighbors': neighbors must be in [1, 200]"),
     ({"solver": "gauss"}, "'solver': unknown solver 'gauss' (choose multigrid, pyamg, jacobi, "
-                          "direct)"),
+                          "direct, auto)"),
 ])
 def test_edit_file_settings_are_strictly_typed(tmp_path, material, patches_small, doc, message):
     edits, _ = edits_file(tmp_path, patches_small, **doc)
@@ -262,4 +262,4 @@ def test_solvers_by_name_old_names_still_work_and_an_unknown_flag_is_one_line(
             "--solver", "gauss")
     assert r.returncode == 2 and r.stderr.strip().splitlines() == [
         "appedit-viz: error: --solver: unknown solver 'gauss' (choose multigrid, pyamg, jacobi, "
-        "direct)"], r.stderr
+        "direct, auto)"], r.stderr

@@ -177,5 +177,5 @@ def test_solver_settings_take_the_current_names_map_old_ones_and_refuse_unknown_
     assert PropagationSettings(solver="amg").solver == "multigrid"  # its name before
     assert PropagationSettings(solver="cg").solver == "jacobi"  # the CLI's old flag value
     with pytest.raises(ValueError, match="^unknown solver 'gauss' \\(choose multigrid, pyamg, "
-                                         "jacobi, direct\\)$"):
+                                         "jacobi, direct, auto\\)$"):
         PropagationSettings(solver="gauss")

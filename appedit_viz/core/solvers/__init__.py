@@ -7,7 +7,9 @@
 - ``interactive``: the starts of a solve after a stroke (warm, coarse-corrected).
 
 The solver names a user chooses (``SOLVERS``) are ``multigrid`` (the default,
-``LaplacianMultigrid``), ``pyamg``, ``jacobi`` (the paper's) and ``direct``.
+``LaplacianMultigrid``), ``pyamg``, ``jacobi`` (the paper's), ``direct`` and
+``auto`` (``adaptive``: Jacobi-CG first where that is cheaper than building the
+multigrid, the default of a one-shot ``propagate``).
 """
 
 from __future__ import annotations
@@ -23,8 +25,10 @@ from appedit_viz.core.solvers.pcg import (
     solve,
 )
 
-SOLVERS = ("multigrid", "pyamg", "jacobi", "direct")
-DEFAULT_SOLVER = "multigrid"
+AUTO_SOLVER = "auto"
+SOLVERS = ("multigrid", "pyamg", "jacobi", "direct", AUTO_SOLVER)
+DEFAULT_SOLVER = "multigrid"  # the application's: a stroke reuses the multigrid
+ONE_SHOT_SOLVER = AUTO_SOLVER  # a batch run solves once: no set-up it does not need
 # Names earlier versions wrote: "amg" was the cached multigrid in sessions and the
 # CLI, "cg" the CLI's Jacobi-preconditioned CG.
 LEGACY_SOLVERS = {"amg": "multigrid", "cg": "jacobi"}
@@ -39,7 +43,8 @@ def solver_name(name: str) -> str:
 
 
 __all__ = [
-    "DEFAULT_SOLVER", "DEFAULT_TOL", "LEGACY_SOLVERS", "SOLVERS", "LabelledSolution",
+    "AUTO_SOLVER", "DEFAULT_SOLVER", "DEFAULT_TOL", "LEGACY_SOLVERS", "ONE_SHOT_SOLVER",
+    "SOLVERS", "LabelledSolution",
     "LaplacianMultigrid", "PreviewCallback", "SolveResult", "relative_residuals", "rows",
     "solve", "solver_name",
 ]

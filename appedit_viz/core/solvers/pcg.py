@@ -22,6 +22,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from appedit_viz.core.kernels import (
+    SMALL_BLOCK,
     CompiledOperator,
     cg_update,
     column_dots,
@@ -74,8 +75,10 @@ def solve(
     x0: np.ndarray | None = None,
     preview: PreviewCallback | None = None,
     progress: Progress | None = None,
+    stop: StopRule | None = None,
 ) -> SolveResult:
-    """Solve ``matrix @ X = rhs`` to relative residual ``tol`` per column."""
+    """Solve ``matrix @ X = rhs`` to relative residual ``tol`` per column
+    (``stop``: see ``block_pcg``; ``converged`` then says whether it stopped short)."""
     if method not in MATRIX_METHODS:
         raise ValueError(f"unknown method '{method}', choose from {', '.join(MATRIX_METHODS)}")
     prog = as_progress(progress)
@@ -90,12 +93,24 @@ def solve(
                            time.perf_counter() - t0)
     precondition = make_preconditioner(matrix, method)
     setup = time.perf_counter() - t0
+    operator = _compiled_operator(matrix)
     solution, iterations = block_pcg(
-        matrix, rhs, precondition, tol, maxiter or default_maxiter(len(rhs)), x0, preview, prog,
+        operator, rhs, precondition, tol, maxiter or default_maxiter(len(rhs)), x0, preview, prog,
+        stop=stop,
     )
     res = relative_residuals(matrix, solution, rhs)
     return SolveResult(solution, iterations, res, bool(np.all(res <= tol * 10)),
                        time.perf_counter() - t0, setup)
+
+
+def _compiled_operator(matrix):
+    """``matrix`` with the fused compiled products where its type allows (float64 CSR)
+    and it is not small (``SMALL_BLOCK`` entries): each CG step is then one pass over
+    A's entries and two over the blocks."""
+    if (sp.issparse(matrix) and matrix.format == "csr" and matrix.dtype == np.float64
+            and matrix.nnz >= SMALL_BLOCK):
+        return CompiledOperator(matrix)
+    return matrix
 
 
 def rows(x: np.ndarray, index: np.ndarray) -> np.ndarray:
@@ -129,8 +144,11 @@ def residual(matrix, x: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return r, np.einsum("ij,ij->j", r, r)
 
 
+StopRule = Callable[[int, np.ndarray], bool]  # (iteration, relative residuals) -> stop now
+
+
 def block_pcg(matrix, rhs, precondition, tol, maxiter, x0, preview, prog, residual0=None,
-              overwrite_x0: bool = False):
+              overwrite_x0: bool = False, stop: StopRule | None = None):
     """Preconditioned CG, one independent recurrence per column, in lockstep.
 
     Converged columns drop out; while all columns are active the block is
@@ -138,6 +156,8 @@ def block_pcg(matrix, rhs, precondition, tol, maxiter, x0, preview, prog, residu
     ``residual0``: ``rhs - matrix @ x0`` if the caller has it; ``overwrite_x0``:
     iterate in ``x0`` itself (a float64 C-ordered block the caller gives up).
     A preconditioner with a ``with_dot`` method returns ``z`` and ``r^T z`` in one pass.
+    ``stop(it, residuals)`` returning True ends the iteration early (unconverged columns
+    then keep their iterate: the caller continues from it with another solver).
     """
     n, c = rhs.shape
     if x0 is None:
@@ -177,7 +197,7 @@ def block_pcg(matrix, rhs, precondition, tol, maxiter, x0, preview, prog, residu
         if preview is not None:
             preview(it, x, current.copy())
         active[a[rel <= tol]] = False
-        if not active.any():
+        if not active.any() or (stop is not None and stop(it, current)):
             break
         a = np.flatnonzero(active)
         z_a, rz_new = _precondition_and_dot(precondition, r if len(a) == c else r[:, a])

@@ -64,7 +64,7 @@ def test_cancelling_stops_the_solve(graph, constraints_on):
 
 
 def test_solver_names_old_names_map_and_unknown_ones_are_refused(graph, constraints_on):
-    assert SOLVERS == ("multigrid", "pyamg", "jacobi", "direct")
+    assert SOLVERS == ("multigrid", "pyamg", "jacobi", "direct", "auto")
     assert [solver_name(n) for n in ("amg", "cg", "pyamg", "direct")] == \
         ["multigrid", "jacobi", "pyamg", "direct"]
     with pytest.raises(ValueError, match="unknown solver 'gmres' \\(choose multigrid, pyamg"):
