@@ -117,9 +117,13 @@ def _auto_recall(r: dict) -> float:
 def _stage_table(results) -> list[str]:
     out = ["## Table 1 stages and propagate, ours against the baseline", "",
            "Baseline: full raw feature matrix, exact kd-tree (1 thread), Jacobi-CG one "
-           "right-hand side at a time to residual 1e-6, float64. Ours: subset PCA, the kNN "
-           "backend `auto` picks (see Data), multigrid-CG on all "
-           f"constraints at once to residual {timing.INTERACTIVE_TOL:g}. Peak = resident memory of "
+           "right-hand side at a time to residual 1e-6, float64. Ours, in the stage rows: the "
+           "per-sample pipeline as in the paper's Table 1 (no appearance reduction), subset "
+           "PCA, the kNN backend `auto` picks (see Data), multigrid-CG on all "
+           f"constraints at once to residual {timing.INTERACTIVE_TOL:g}. Ours, in the propagate "
+           "row: `appedit-viz propagate` as a user runs it, with the product's defaults "
+           "(appearance reduction, the one-shot solver `auto`, residual 1e-8), each side in a "
+           "fresh process; CPU = the child's user + system seconds. Peak = resident memory of "
            "the bench process during the stage (it also holds the other stages' data); for "
            "propagate, the peak RSS of that process alone.", "",
            "| dataset | stage | ours | peak MB | baseline | peak MB | ours / baseline | notes |",
@@ -133,7 +137,8 @@ def _stage_table(results) -> list[str]:
              f"iterations {m['ours.solve.iterations']:.0f} vs {m['base.solve.iterations']:.0f}"
              f" (per rhs); error {m['ours.solve.error']:.1e} vs {m['base.solve.error']:.1e}"),
             ("propagate, file to file", "ours.e2e", "base.e2e",
-             f"edited parameters differ by at most {m['e2e.param_difference']:.1e}"),
+             f"edited parameters differ by at most {m['e2e.param_difference']:.1e}"
+             + _cpu_note(m)),
         ]
         for label, ours, base, note in rows:
             mem = m.get(base + ".mem_mb", m.get("base.knn.mem_mb", 0.0))
@@ -143,6 +148,14 @@ def _stage_table(results) -> list[str]:
                    f"{_s(m['ours.solver_setup'])} | {m['ours.solver_setup.mem_mb']:.0f} | - | - "
                    "| - | RCM order, aggregation, coarse Laplacians |")
     return out
+
+
+def _cpu_note(m: dict) -> str:
+    """CPU seconds of both propagate processes, where measured."""
+    ours, base = m.get("ours.e2e.cpu"), m.get("base.e2e.cpu")
+    if not ours or not base:
+        return ""
+    return f"; CPU {_s(ours)} vs {_s(base)} ({_ratio(ours, base)})"
 
 
 def _start_table(results) -> list[str]:

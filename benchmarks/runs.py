@@ -207,17 +207,30 @@ def write_inputs(case: Case, strokes, folder: Path) -> tuple[Path, Path]:
 
 
 def run_end_to_end(s: Samples, material: Path, edits: Path, folder: Path) -> None:
+    """``appedit-viz propagate`` with the product's defaults (appearance reduction, the
+    one-shot solver ``auto``) against the baseline's, each in a fresh process: wall
+    seconds, the child's CPU seconds and its peak memory."""
     ours_out, base_out = folder / "ours_out.npz", folder / "base_out.npz"
     cli = "from appedit_viz.cli import main; sys.exit(main(sys.argv[1:]))"
-    t, mb = run_process(cli, ["-q", "propagate", str(material), "--edits", str(edits),
-                              "--out", str(ours_out)], folder)
-    s.add("ours.e2e", t)
-    s.add("ours.e2e.mem_mb", mb)
     base = "from benchmarks.baseline import propagate; sys.exit(propagate(*sys.argv[1:]))"
-    t, mb = run_process(base, [str(material), str(edits), str(base_out)], folder)
-    s.add("base.e2e", t)
-    s.add("base.e2e.mem_mb", mb)
+    runs = (("ours.e2e", cli, ["-q", "propagate", str(material), "--edits", str(edits),
+                               "--out", str(ours_out)]),
+            ("base.e2e", base, [str(material), str(edits), str(base_out)]))
+    for key, code, argv in runs:
+        cpu = _children_cpu()
+        t, mb = run_process(code, argv, folder)
+        s.add(key, t)
+        s.add(key + ".cpu", _children_cpu() - cpu)
+        s.add(key + ".mem_mb", mb)
     s.add("e2e.param_difference", param_difference(ours_out, base_out))
+
+
+def _children_cpu() -> float:
+    """User + system seconds of this process's finished children so far."""
+    import resource
+
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
 
 
 def param_difference(a: Path, b: Path) -> float:
