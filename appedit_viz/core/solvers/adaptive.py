@@ -14,9 +14,9 @@ the measured time of one iteration). If Jacobi has not converged when the
 budget is spent, the multigrid is built and continues from Jacobi's iterate.
 Either way the result meets the same relative residual, and a wrong guess
 costs at most the budget, about the multigrid's own cost (so at most twice
-the better choice). CG's residual history does not predict the iterations
-left: early rates overstate them several times on the demos (and understate
-them on others), so the rule does not extrapolate.
+the better choice). CG's early residual rates neither bound nor estimate the
+iterations left (too high on one demo, too low on another: docs/algorithm.md),
+so the rule does not extrapolate them.
 """
 
 from __future__ import annotations
