@@ -7,8 +7,10 @@ modules that implement each setting import their names from here.
 
 from __future__ import annotations
 
-SOLVERS = ("multigrid", "pyamg", "jacobi", "direct")  # core.solvers
-DEFAULT_SOLVER = "multigrid"
+AUTO_SOLVER = "auto"  # core.solvers.adaptive
+SOLVERS = ("multigrid", "pyamg", "jacobi", "direct", AUTO_SOLVER)  # core.solvers
+DEFAULT_SOLVER = "multigrid"  # the application's: a stroke reuses the multigrid
+ONE_SHOT_SOLVER = AUTO_SOLVER  # a batch run solves once: no set-up it does not need
 DEFAULT_TOL = 1e-8  # relative residual of a solve (core.solvers.pcg)
 KNN_BACKENDS = ("auto", "exact", "approx", "pynndescent")  # core.knn
 TRANSFORMS = ("linear", "sqrt")  # core.features

@@ -7,12 +7,14 @@
 - ``interactive``: the starts of a solve after a stroke (warm, coarse-corrected).
 
 The solver names a user chooses (``SOLVERS``) are ``multigrid`` (the default,
-``LaplacianMultigrid``), ``pyamg``, ``jacobi`` (the paper's) and ``direct``.
+``LaplacianMultigrid``), ``pyamg``, ``jacobi`` (the paper's), ``direct`` and
+``auto`` (``adaptive``: Jacobi-CG first where that is cheaper than building the
+multigrid, the default of a one-shot ``propagate``).
 """
 
 from __future__ import annotations
 
-from appedit_viz.core.choices import DEFAULT_SOLVER, SOLVERS
+from appedit_viz.core.choices import AUTO_SOLVER, DEFAULT_SOLVER, ONE_SHOT_SOLVER, SOLVERS
 from appedit_viz.core.solvers.interactive import LabelledSolution
 from appedit_viz.core.solvers.multigrid import LaplacianMultigrid
 from appedit_viz.core.solvers.pcg import (
@@ -38,7 +40,8 @@ def solver_name(name: str) -> str:
 
 
 __all__ = [
-    "DEFAULT_SOLVER", "DEFAULT_TOL", "LEGACY_SOLVERS", "SOLVERS", "LabelledSolution",
+    "AUTO_SOLVER", "DEFAULT_SOLVER", "DEFAULT_TOL", "LEGACY_SOLVERS", "ONE_SHOT_SOLVER",
+    "SOLVERS", "LabelledSolution",
     "LaplacianMultigrid", "PreviewCallback", "SolveResult", "relative_residuals", "rows",
     "solve", "solver_name",
 ]
