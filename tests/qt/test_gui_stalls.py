@@ -27,9 +27,12 @@ SIZE = 200  # 40,000 samples: a change of every row takes several slices
 
 
 @pytest.fixture
-def big_window(qtbot, tmp_path):
+def big_window(qtbot, tmp_path, monkeypatch):
     from appedit_builtins.demos.patches import make_patches
     from appedit_viz.qt.app import MainWindow
+
+    # the per-sample shading meshes and point sets use (a texture shades per appearance)
+    monkeypatch.setattr(model_view.ModelView, "per_appearance", False)
 
     path = tmp_path / "patches.npz"
     write_npz(path, make_patches(size=SIZE, seed=3, count=8))

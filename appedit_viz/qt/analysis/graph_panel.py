@@ -146,12 +146,14 @@ class GraphPanel(QWidget):
 
     def _busy(self, stage: str, fraction: float) -> None:
         """Job progress, repainted at most every BUSY_REFRESH_MS (a repaint composites
-        the whole window on the GUI thread); the end is shown at once."""
+        the whole window on the GUI thread): the first report and the end are shown at
+        once, the latest of a run of reports when the interval is over."""
         self._busy_pending = (stage, fraction)
         if fraction < 0:
             self._busy_timer.stop()
             self._show_busy()
         elif not self._busy_timer.isActive():
+            self._show_busy()
             self._busy_timer.start()
 
     def _show_busy(self) -> None:
