@@ -187,11 +187,9 @@ class ModelView(QWidget):
                 self._units_shader = self.texel_shader
             elif self._refined is None or self._refined[0] is not red:
                 units = refine_units(self.texel_shader.units, red.node_of[self.geometry.samples])
-                shader = TexelShader(doc.model, doc.dataset.params, units, doc.light_intensity)
+                shader = self.texel_shader.split(units)  # same light and view, colours kept
                 self._refined = (red, shader)
                 self._units_shader = shader
-                shader.set_light(doc.light)
-                self._update_eye()
             else:
                 self._units_shader = self._refined[1]
         return self._units_shader

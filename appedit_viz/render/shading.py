@@ -18,6 +18,8 @@ eye), where grouping would only cost.
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 
 from appedit_viz.core.brdf import BRDFModel
@@ -187,6 +189,18 @@ class Shader:
     def rgb(self) -> np.ndarray | None:
         """The colours of the last call (rewritten in place by the next), or None."""
         return self._rgb
+
+    def gathered(self, rows: np.ndarray) -> Shader:
+        """A shader of this one's ``rows`` (repeats allowed) in the same light and eye,
+        with their kept parameters and colours: every per-row array is a gather, so
+        nothing is shaded or recomputed until parameters differ."""
+        child = copy.copy(self)
+        child.positions = np.take(self.positions, rows, axis=0)
+        child.frames = tuple(np.take(f, rows, axis=0) for f in self.frames)
+        for name in ("_wi", "_wo", "_params", "_rgb", "_directions"):
+            kept = getattr(self, name)  # direction labels need only stay equal where equal
+            setattr(child, name, None if kept is None else np.take(kept, rows, axis=0))
+        return child
 
     def shaded_for(self, n_rows: int) -> bool:
         """True if colours of ``n_rows`` rows are kept under the current light and eye,

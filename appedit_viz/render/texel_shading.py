@@ -38,6 +38,7 @@ class TexelUnits:
     unit_of: np.ndarray  # (n,) unit of every displayed texel
     sample: np.ndarray  # (U,) dataset index of one member of each unit (members are alike)
     normals: np.ndarray  # (U, 3) unit normal of each unit
+    parent: np.ndarray | None = None  # (U,) the unit each was split from (refine_units)
 
     @property
     def n_units(self) -> int:
@@ -79,7 +80,8 @@ def refine_units(units: TexelUnits, node_of: np.ndarray) -> TexelUnits:
     n_nodes = int(node_of.max()) + 1 if node_of.size else 1
     unit_of, member = _group_keys(units.unit_of.astype(np.int64) * n_nodes + node_of)
     old = units.unit_of[member]
-    return TexelUnits(unit_of=unit_of, sample=units.sample[old], normals=units.normals[old])
+    return TexelUnits(unit_of=unit_of, sample=units.sample[old], normals=units.normals[old],
+                      parent=old)
 
 
 def _group_keys(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -158,6 +160,18 @@ class TexelShader:
                                                 parse_edit(self.model, c.edits))
                                      for c in doc.constraints])
         return plan.apply(self.base, u)
+
+    def split(self, units: TexelUnits) -> TexelShader:
+        """A shader of ``units`` refined from this one's (``units.parent``), starting from
+        this one's colours: a new graph's split shades only the units whose displayed
+        parameters then differ, not every unit again."""
+        child = TexelShader.__new__(TexelShader)
+        child.model, child.units = self.model, units
+        child.base = self.base[units.parent]
+        child.shader = self.shader.gathered(units.parent)
+        if hasattr(self, "unit_rgb"):
+            child.unit_rgb = self.unit_rgb[units.parent]
+        return child
 
     def colours(self, doc) -> np.ndarray:
         """(n, 3) sRGB uint8 of the displayed texels (a view of 4-byte texels)."""

@@ -137,3 +137,37 @@ def test_gather_rgb_is_fancy_indexing():
     rgb = rng.integers(0, 256, (50, 3), dtype=np.uint8)
     index = rng.integers(0, 50, 1000)
     np.testing.assert_array_equal(gather_rgb(rgb, index), rgb[index])
+
+
+def test_a_split_shader_keeps_its_parents_colours_and_shades_only_what_differs():
+    """A new graph with alpha > 0 splits units by node: the split shader starts from the
+    parent's colours, shades only units whose displayed parameters differ, and ends
+    exactly as a fresh shading of the refined units."""
+    model = CookTorranceModel()
+    rng = np.random.default_rng(4)
+    ds = texture(rng)
+    n = ds.n_samples
+    units = texel_units(ds, distinct_rows(ds.params).row_of, np.arange(n))
+    light, view = np.array([0.3, 0.4, 0.866]), np.array([0.1, -0.2, 1.0])
+    parent = TexelShader(model, ds.params, units, 3.0)
+    parent.set_light(light)
+    parent.set_view_direction(view)
+    c = ConstraintState(0, "e", (1, 0, 0), np.zeros(n, bool), {"kd": {"scale": [0.5, 0.5, 0.5]}})
+    u = rng.random(units.n_units)[units.unit_of]
+    doc = _Doc([c], {0: u})
+    parent.colours(doc)
+    refined = refine_units(units, (np.arange(n) // 7) % 5)
+    child = parent.split(refined)
+    np.testing.assert_array_equal(child.texel_rgb(), parent.texel_rgb())
+    child.colours(doc)  # the same influences per texel: nothing to shade
+    assert child.shader.last_shaded == 0
+    # influences that now differ between the nodes of one old unit
+    u2 = np.where(np.arange(n) % 2 == 0, u, 0.0)
+    u2 = u2[refined.sample][refined.unit_of]  # one value per refined unit
+    doc._inf = {0: u2}
+    got = child.colours(doc)
+    assert 0 < child.shader.last_shaded < refined.n_units
+    fresh = TexelShader(model, ds.params, refined, 3.0)
+    fresh.set_light(light)
+    fresh.set_view_direction(view)
+    np.testing.assert_array_equal(got, fresh.colours(doc))
