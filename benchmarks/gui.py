@@ -200,6 +200,14 @@ def old_way_of_painting(win):
 def release_to_preview(app, win, path: np.ndarray, probe: LatencyProbe) -> tuple[float, float]:
     """Seconds from a stroke's release to the first frame rendered with a solve's result,
     and the longest stall while that solve ran."""
+    marks = timed_release(app, win, path, probe)
+    return marks.get("frame", float("nan")) - marks["released"], marks["stall"]
+
+
+def timed_release(app, win, path: np.ndarray, probe: LatencyProbe) -> dict:
+    """Drag along ``path`` and release; the times (perf_counter) of the release, the first
+    influences that arrived and the first frame rendered after them, and the longest
+    stall (s) while the solve ran."""
     from PyQt6.QtCore import Qt
     from PyQt6.QtTest import QTest
 
@@ -217,15 +225,15 @@ def release_to_preview(app, win, path: np.ndarray, probe: LatencyProbe) -> tuple
     fed_drag(app, win, path, release=False)
     solves = win.controller.solve_count
     probe.start()
-    released = time.perf_counter()
+    marks["released"] = time.perf_counter()
     QTest.mouseRelease(w, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier,
                        to_qt(win, path[-1]))
     wait_until(app, lambda: win.controller.solve_count > solves and win.idle())
-    stall = probe.stop()
+    marks["stall"] = probe.stop()
     wait_until(app, lambda: "frame" in marks, timeout=30.0)  # a paced frame may be due
     view.plotter.render_window.RemoveObserver(tag)
     doc.events.influence.disconnect(on_influence)
-    return marks.get("frame", float("nan")) - released, stall
+    return marks
 
 
 def rebuild_stall(app, win, probe: LatencyProbe, alpha: float) -> float:

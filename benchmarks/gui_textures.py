@@ -48,12 +48,11 @@ if __package__ in (None, ""):  # run as a script: the repository root holds ``be
 
 from benchmarks.gui import (  # noqa: E402
     LatencyProbe,
-    fed_drag,
     idle_cpu,
     rebuild_stall,
     speed_gauge,
     spin,
-    to_qt,
+    timed_release,
     wait_until,
 )
 from benchmarks.texture_sets import SHARED, make_4k  # noqa: E402
@@ -193,33 +192,10 @@ def stroke_to_preview(app, win, path: np.ndarray, probe: LatencyProbe
                       ) -> tuple[float, float, float, float]:
     """(release -> first frame with a solve's influences, release -> the first influences
     (the solve's share), stall during the solve, mean pixel change under the stroke)."""
-    from PyQt6.QtCore import Qt
-    from PyQt6.QtTest import QTest
-
-    doc, view = win.doc, win.view
+    doc = win.doc
     before = view_image(win)
     doc.add_constraint(edits=colour_edit(doc))
-    w = view.plotter.interactor
-    marks: dict = {}
-
-    def on_influence(*_args) -> None:
-        marks.setdefault("influence", time.perf_counter())
-
-    doc.events.influence.connect(on_influence)
-    tag = view.plotter.render_window.AddObserver(
-        "EndEvent", lambda *_: "influence" in marks and marks.setdefault(
-            "frame", time.perf_counter()))
-    fed_drag(app, win, path, release=False)
-    solves = win.controller.solve_count
-    probe.start()
-    released = time.perf_counter()
-    QTest.mouseRelease(w, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier,
-                       to_qt(win, path[-1]))
-    wait_until(app, lambda: win.controller.solve_count > solves and win.idle())
-    stall = probe.stop()
-    wait_until(app, lambda: "frame" in marks, timeout=30.0)
-    view.plotter.render_window.RemoveObserver(tag)
-    doc.events.influence.disconnect(on_influence)
+    marks = timed_release(app, win, path, probe)
     after = view_image(win)
     h = before.shape[0]
     x, y = path[len(path) // 2]
@@ -227,7 +203,8 @@ def stroke_to_preview(app, win, path: np.ndarray, probe: LatencyProbe
     row, col = int(h - 1 - y), int(x)
     block = np.s_[row - r: row + r + 1, col - r: col + r + 1]
     change = float(np.abs(after[block].astype(float) - before[block].astype(float)).mean())
-    return marks["frame"] - released, marks["influence"] - released, stall, change
+    released = marks["released"]
+    return marks["frame"] - released, marks["influence"] - released, marks["stall"], change
 
 
 def bench_set(name: str, repeats: int, made: Path, shots: Path | None,

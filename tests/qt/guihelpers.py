@@ -84,3 +84,41 @@ def view_part(win, image: np.ndarray) -> np.ndarray:
     w = widget_of(win)
     tl = w.mapTo(win, QPoint(0, 0))
     return image[tl.y(): tl.y() + w.height(), tl.x(): tl.x() + w.width()]
+
+
+def machine_gauge() -> float:
+    """Median seconds of a fixed numpy workload: how slow the machine is right now
+    (about 3 ms on a quiet one), to scale time bounds on a loaded one."""
+    import statistics
+    import time
+
+    rng = np.random.default_rng(0)
+    a, v = rng.random((400, 400)), rng.random(200_000)
+    times = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        a @ a
+        np.sort(v)
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def open_in_window(qtbot, tmp_path, source, timeout_ms: int = 120000):
+    """A main window (own settings and autosave), the default layout, ``source`` opened
+    the user's way (``open_in_background``); returns once the window is idle."""
+    from PyQt6.QtCore import QSettings
+
+    from appedit_viz.model.autosave import Autosave
+    from appedit_viz.qt.analysis import layouts
+    from appedit_viz.qt.app import MainWindow
+
+    settings = QSettings(str(tmp_path / "settings.ini"), QSettings.Format.IniFormat)
+    win = MainWindow(settings=settings, autosave=Autosave(tmp_path / "autosave"))
+    qtbot.addWidget(win)
+    layouts.reset_layout(win)
+    win.resize(1200, 800)
+    win.show()
+    qtbot.waitExposed(win)
+    win.open_in_background(source, remember=False)
+    qtbot.waitUntil(lambda: win.doc is not None and win.idle(), timeout=timeout_ms)
+    return win

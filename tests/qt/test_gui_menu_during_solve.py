@@ -14,12 +14,11 @@ machine were 0.3-0.45 s; the 100 ms target is met at 240k samples, not here).
 
 from __future__ import annotations
 
-import statistics
 import time
 
 import numpy as np
 import pytest
-from guihelpers import display_of, stroke
+from guihelpers import display_of, machine_gauge, open_in_window, stroke
 from PIL import Image
 from PyQt6.QtCore import QTimer
 
@@ -42,34 +41,8 @@ def big_set(tmp_path):
     return folder
 
 
-def _gauge() -> float:
-    rng = np.random.default_rng(0)
-    a, v = rng.random((400, 400)), rng.random(200_000)
-    times = []
-    for _ in range(5):
-        t0 = time.perf_counter()
-        a @ a
-        np.sort(v)
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
-
-
 def test_the_view_menu_opens_within_the_bound_while_a_solve_runs(qtbot, tmp_path, big_set):
-    from PyQt6.QtCore import QSettings
-
-    from appedit_viz.model.autosave import Autosave
-    from appedit_viz.qt.analysis import layouts
-    from appedit_viz.qt.app import MainWindow
-
-    settings = QSettings(str(tmp_path / "settings.ini"), QSettings.Format.IniFormat)
-    win = MainWindow(settings=settings, autosave=Autosave(tmp_path / "autosave"))
-    qtbot.addWidget(win)
-    layouts.reset_layout(win)
-    win.resize(1200, 800)
-    win.show()
-    qtbot.waitExposed(win)
-    win.open_in_background(big_set, remember=False)
-    qtbot.waitUntil(lambda: win.doc is not None and win.idle(), timeout=180000)
+    win = open_in_window(qtbot, tmp_path, big_set, timeout_ms=180000)
     try:
         doc = win.doc
         assert doc.n_samples == SIZE * SIZE
@@ -102,7 +75,7 @@ def test_the_view_menu_opens_within_the_bound_while_a_solve_runs(qtbot, tmp_path
         qtbot.waitUntil(lambda: win.idle() and not menu.isVisible(), timeout=180000)
         # clicks kept coming while the solve ran, its previews included
         assert len(latencies) >= 5
-        bound = BOUND_SECONDS * max(1.0, _gauge() / 0.003)
+        bound = BOUND_SECONDS * max(1.0, machine_gauge() / 0.003)
         assert max(latencies) < bound, (
             f"the menu took {max(latencies) * 1000:.0f} ms (bound {bound * 1e3:.0f})")
     finally:

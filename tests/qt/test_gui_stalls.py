@@ -8,12 +8,11 @@ measures how late the event loop answers while the solve runs.
 
 from __future__ import annotations
 
-import statistics
 import time
 
 import numpy as np
 import pytest
-from guihelpers import display_of, paint, stroke
+from guihelpers import display_of, machine_gauge, paint, stroke
 from PyQt6.QtCore import QSettings, QTimer
 
 from appedit_viz.core.interchange import write_npz
@@ -92,19 +91,6 @@ def test_a_solve_is_reshaded_in_slices_and_ends_as_one_full_shading(qtbot, big_w
     assert (np.abs(rgb[influenced].astype(int) - plain[influenced]).max(axis=1) > 5).mean() > 0.9
 
 
-def _gauge() -> float:
-    """Median seconds of a fixed numpy workload: how slow the machine is right now."""
-    rng = np.random.default_rng(0)
-    a, v = rng.random((400, 400)), rng.random(200_000)
-    times = []
-    for _ in range(5):
-        t0 = time.perf_counter()
-        a @ a
-        np.sort(v)
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
-
-
 def test_the_event_loop_answers_while_a_stroke_is_solved(qtbot, big_window):
     win = big_window
     labels = win.doc.dataset.extras["labels"]
@@ -129,5 +115,5 @@ def test_the_event_loop_answers_while_a_stroke_is_solved(qtbot, big_window):
     probe.stop()
     assert len(late) > 5
     # a quiet machine's gauge is about 3 ms; on a loaded one everything is slower
-    bound = 0.15 * max(1.0, _gauge() / 0.003)
+    bound = 0.15 * max(1.0, machine_gauge() / 0.003)
     assert max(late) < bound, f"event loop stalled {max(late) * 1000:.0f} ms"

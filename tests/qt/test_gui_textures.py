@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from guihelpers import grab, pixel, stroke, view_part
+from guihelpers import grab, open_in_window, pixel, stroke, view_part
 from PIL import Image
 
 from appedit_viz.render.shading import Shader
@@ -38,21 +38,7 @@ def texture_set(tmp_path):
 
 @pytest.fixture
 def opened(qtbot, tmp_path, texture_set):
-    from PyQt6.QtCore import QSettings
-
-    from appedit_viz.model.autosave import Autosave
-    from appedit_viz.qt.analysis import layouts
-    from appedit_viz.qt.app import MainWindow
-
-    settings = QSettings(str(tmp_path / "settings.ini"), QSettings.Format.IniFormat)
-    win = MainWindow(settings=settings, autosave=Autosave(tmp_path / "autosave"))
-    qtbot.addWidget(win)
-    layouts.reset_layout(win)
-    win.resize(1200, 800)
-    win.show()
-    qtbot.waitExposed(win)
-    win.open_in_background(texture_set, remember=False)
-    qtbot.waitUntil(lambda: win.doc is not None and win.idle(), timeout=120000)
+    win = open_in_window(qtbot, tmp_path, texture_set)
     yield win
     win.controller.cancel_all()
     win.controller.wait()
