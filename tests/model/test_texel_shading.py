@@ -105,26 +105,38 @@ class _Doc:
         return self._inf.get(cid)
 
 
-def test_per_unit_colours_equal_shading_every_texel():
+LIGHT, VIEW = np.array([0.3, 0.4, 0.866]), np.array([0.1, -0.2, 1.0])
+
+
+def lit(shader: TexelShader) -> TexelShader:
+    shader.set_light(LIGHT)
+    shader.set_view_direction(VIEW)
+    return shader
+
+
+def edited_texture(seed: int):
+    """A texture, its units, a lit per-unit shader, and a document halving kd with an
+    influence that is one value per unit (as the reduced solve gives it)."""
     model = CookTorranceModel()
-    rng = np.random.default_rng(1)
+    rng = np.random.default_rng(seed)
     ds = texture(rng)
     n = ds.n_samples
     units = texel_units(ds, distinct_rows(ds.params).row_of, np.arange(n))
-    light, view = np.array([0.3, 0.4, 0.866]), np.array([0.1, -0.2, 1.0])
-    shader = TexelShader(model, ds.params, units, 3.0)
-    shader.set_light(light)
-    shader.set_view_direction(view)
-    # an edit whose influence is one value per unit (as the reduced solve gives it)
+    shader = lit(TexelShader(model, ds.params, units, 3.0))
     u = rng.random(units.n_units)[units.unit_of]
     c = ConstraintState(0, "e", (1, 0, 0), np.zeros(n, bool), {"kd": {"scale": [0.5, 0.5, 0.5]}})
-    doc = _Doc([c], {0: u})
+    return model, ds, units, shader, c, u, _Doc([c], {0: u})
+
+
+def test_per_unit_colours_equal_shading_every_texel():
+    model, ds, units, shader, c, u, doc = edited_texture(1)
+    n = ds.n_samples
     got = shader.colours(doc)
     assert shader.last_evaluated <= units.n_units < n / 10
     edited = EditPlan(model, [c.to_core(model)]).apply(ds.params, u[None, :])
     every = Shader(model, np.zeros((n, 3)), ds.extras["normals"], 3.0)
-    every.set_light(light)
-    every.set_eye(view / np.linalg.norm(view))
+    every.set_light(LIGHT)
+    every.set_eye(VIEW / np.linalg.norm(VIEW))
     np.testing.assert_array_equal(got, every.colours(edited))
     # only the units whose parameters changed are shaded again
     doc._inf = {0: np.where(units.unit_of == units.unit_of[0], 0.0, u)}
@@ -143,18 +155,8 @@ def test_a_split_shader_keeps_its_parents_colours_and_shades_only_what_differs()
     """A new graph with alpha > 0 splits units by node: the split shader starts from the
     parent's colours, shades only units whose displayed parameters differ, and ends
     exactly as a fresh shading of the refined units."""
-    model = CookTorranceModel()
-    rng = np.random.default_rng(4)
-    ds = texture(rng)
+    model, ds, units, parent, _c, u, doc = edited_texture(4)
     n = ds.n_samples
-    units = texel_units(ds, distinct_rows(ds.params).row_of, np.arange(n))
-    light, view = np.array([0.3, 0.4, 0.866]), np.array([0.1, -0.2, 1.0])
-    parent = TexelShader(model, ds.params, units, 3.0)
-    parent.set_light(light)
-    parent.set_view_direction(view)
-    c = ConstraintState(0, "e", (1, 0, 0), np.zeros(n, bool), {"kd": {"scale": [0.5, 0.5, 0.5]}})
-    u = rng.random(units.n_units)[units.unit_of]
-    doc = _Doc([c], {0: u})
     parent.colours(doc)
     refined = refine_units(units, (np.arange(n) // 7) % 5)
     child = parent.split(refined)
@@ -167,7 +169,5 @@ def test_a_split_shader_keeps_its_parents_colours_and_shades_only_what_differs()
     doc._inf = {0: u2}
     got = child.colours(doc)
     assert 0 < child.shader.last_shaded < refined.n_units
-    fresh = TexelShader(model, ds.params, refined, 3.0)
-    fresh.set_light(light)
-    fresh.set_view_direction(view)
+    fresh = lit(TexelShader(model, ds.params, refined, 3.0))
     np.testing.assert_array_equal(got, fresh.colours(doc))

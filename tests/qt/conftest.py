@@ -9,11 +9,10 @@ import pytest
 
 pytest.importorskip("pyvistaqt")
 
-from PyQt6.QtCore import QSettings  # noqa: E402
+
+from guihelpers import bound_window, close_window  # noqa: E402
 
 from appedit_viz.core.interchange import write_npz  # noqa: E402
-from appedit_viz.model.autosave import Autosave  # noqa: E402
-from appedit_viz.model.session import open_source  # noqa: E402
 
 
 @pytest.fixture
@@ -27,17 +26,6 @@ def material(tmp_path):
 
 @pytest.fixture
 def window(qtbot, tmp_path, material):
-    from appedit_viz.qt.app import MainWindow
-
-    settings = QSettings(str(tmp_path / "settings.ini"), QSettings.Format.IniFormat)
-    win = MainWindow(settings=settings, autosave=Autosave(tmp_path / "autosave"))
-    qtbot.addWidget(win)
-    win.resize(1200, 800)
-    win.set_document(open_source(str(material)))
-    win.show()
-    qtbot.waitExposed(win)
-    qtbot.waitUntil(win.idle, timeout=60000)
+    win = bound_window(qtbot, tmp_path, material)
     yield win
-    win.controller.cancel_all()
-    win.controller.wait()
-    win.close()
+    close_window(win)

@@ -103,20 +103,47 @@ def machine_gauge() -> float:
     return statistics.median(times)
 
 
-def open_in_window(qtbot, tmp_path, source, timeout_ms: int = 120000):
-    """A main window (own settings and autosave), the default layout, ``source`` opened
-    the user's way (``open_in_background``); returns once the window is idle."""
+def new_window(qtbot, tmp_path):
+    """A main window with its own settings and autosave in ``tmp_path``, 1200 x 800."""
     from PyQt6.QtCore import QSettings
 
     from appedit_viz.model.autosave import Autosave
-    from appedit_viz.qt.analysis import layouts
     from appedit_viz.qt.app import MainWindow
 
     settings = QSettings(str(tmp_path / "settings.ini"), QSettings.Format.IniFormat)
     win = MainWindow(settings=settings, autosave=Autosave(tmp_path / "autosave"))
     qtbot.addWidget(win)
-    layouts.reset_layout(win)
     win.resize(1200, 800)
+    return win
+
+
+def bound_window(qtbot, tmp_path, path, timeout_ms: int = 60000):
+    """A new window with the material at ``path`` bound at once (read on this thread);
+    returns once the window is idle (graph built)."""
+    from appedit_viz.model.session import open_source
+
+    win = new_window(qtbot, tmp_path)
+    win.set_document(open_source(str(path)))
+    win.show()
+    qtbot.waitExposed(win)
+    qtbot.waitUntil(win.idle, timeout=timeout_ms)
+    return win
+
+
+def close_window(win) -> None:
+    """Stop the window's jobs, wait for them, close it (a test leaves no threads)."""
+    win.controller.cancel_all()
+    win.controller.wait()
+    win.close()
+
+
+def open_in_window(qtbot, tmp_path, source, timeout_ms: int = 120000):
+    """A new window in the default layout, ``source`` opened the user's way
+    (``open_in_background``); returns once the window is idle."""
+    from appedit_viz.qt.analysis import layouts
+
+    win = new_window(qtbot, tmp_path)
+    layouts.reset_layout(win)
     win.show()
     qtbot.waitExposed(win)
     win.open_in_background(source, remember=False)

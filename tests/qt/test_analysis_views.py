@@ -11,7 +11,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from guihelpers import paint
+from guihelpers import close_window, paint
 from PyQt6.QtCore import QPoint, QPointF, QSettings, Qt
 from PyQt6.QtGui import QImage
 from PyQt6.QtTest import QTest
@@ -105,12 +105,6 @@ def wait_settled(qtbot, canvas, timeout_ms: int = 10_000) -> None:
                 and np.array_equal(current, previous):
             return
         previous = current
-
-
-def close_window(win):
-    win.controller.cancel_all()
-    win.controller.wait()
-    win.close()
 
 
 @pytest.fixture

@@ -15,16 +15,12 @@ def _compare_ready(view, names):
     return all(n in view.results for n in names)
 
 
-def test_compare_layout_shows_each_method_scored_and_switches_the_model_edit(qtbot, window):
-    from appedit_viz.analysis.influence import dominant_colours
-    from appedit_viz.core.methods.scoring import score
-
-    win, doc = window, window.doc
+def _painted_and_compared(qtbot, win):
+    """The compare layout, a red stroke (kd halved) on patch 1 and a blue one on the
+    background, once the solve and the compare panes' methods have finished."""
+    doc = win.doc
     win.apply_layout("compare")
-    dock = win.analysis_docks["compareDock"]
-    view = dock.widget()
-    assert dock.isVisible() and not win.analysis_docks["influenceDock"].isVisible()
-    assert [p.method.currentText() for p in view.panes] == ["appwand", "kmeans", "image-space"]
+    view = win.analysis_docks["compareDock"].widget()
     labels = doc.dataset.extras["labels"]
     solved = win.controller.solve_count
     red = paint(doc, np.flatnonzero(labels == 1)[::40], {"kd": {"scale": 0.5}})
@@ -33,6 +29,19 @@ def test_compare_layout_shows_each_method_scored_and_switches_the_model_edit(qtb
                     timeout=SOLVE_TIMEOUT)
     qtbot.waitUntil(lambda: _compare_ready(view, ["appwand", "kmeans", "image-space"]),
                     timeout=SOLVE_TIMEOUT)
+    return view, red, blue
+
+
+def test_compare_layout_shows_each_method_scored_and_switches_the_model_edit(qtbot, window):
+    from appedit_viz.analysis.influence import dominant_colours
+    from appedit_viz.core.methods.scoring import score
+
+    win, doc = window, window.doc
+    view, red, blue = _painted_and_compared(qtbot, win)
+    dock = win.analysis_docks["compareDock"]
+    assert dock.isVisible() and not win.analysis_docks["influenceDock"].isVisible()
+    assert [p.method.currentText() for p in view.panes] == ["appwand", "kmeans", "image-space"]
+    labels = doc.dataset.extras["labels"]
     cids = [red.cid, blue.cid]
     own = np.array([doc.influence_of(c) for c in cids])
     colours = np.array([red.colour, blue.colour])
@@ -69,16 +78,7 @@ def test_compare_results_leave_the_documents_own_preview_alone(qtbot, window):
     """With AppWand chosen for the model view, results arriving from the compare
     pool never overwrite what the document shows (a preview of its next solve)."""
     win, doc = window, window.doc
-    win.apply_layout("compare")
-    view = win.analysis_docks["compareDock"].widget()
-    labels = doc.dataset.extras["labels"]
-    solved = win.controller.solve_count
-    red = paint(doc, np.flatnonzero(labels == 1)[::40], {"kd": {"scale": 0.5}})
-    blue = paint(doc, np.flatnonzero(labels == 0)[::300])
-    qtbot.waitUntil(lambda: win.controller.solve_count > solved and win.idle(),
-                    timeout=SOLVE_TIMEOUT)
-    qtbot.waitUntil(lambda: _compare_ready(view, ["appwand", "kmeans", "image-space"]),
-                    timeout=SOLVE_TIMEOUT)
+    view, red, blue = _painted_and_compared(qtbot, win)
     preview = np.full((2, doc.n_samples), 0.25)
     assert doc.set_influence([red.cid, blue.cid], preview, doc.mask_revision, final=False)
     with qtbot.waitSignal(view.results_ready, timeout=SOLVE_TIMEOUT):

@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 import pytest
-from guihelpers import display_of, machine_gauge, open_in_window, stroke
+from guihelpers import close_window, display_of, machine_gauge, open_in_window, stroke
 from PIL import Image
 from PyQt6.QtCore import QTimer
 
@@ -81,6 +81,4 @@ def test_the_view_menu_opens_within_the_bound_while_a_solve_runs(qtbot, tmp_path
         assert max(latencies) < bound, (
             f"the menu took {max(latencies) * 1000:.0f} ms (bound {bound * 1e3:.0f})")
     finally:
-        win.controller.cancel_all()
-        win.controller.wait()
-        win.close()
+        close_window(win)

@@ -12,12 +12,10 @@ import time
 
 import numpy as np
 import pytest
-from guihelpers import display_of, machine_gauge, paint, stroke
-from PyQt6.QtCore import QSettings, QTimer
+from guihelpers import bound_window, close_window, display_of, machine_gauge, paint, stroke
+from PyQt6.QtCore import QTimer
 
 from appedit_viz.core.interchange import write_npz
-from appedit_viz.model.autosave import Autosave
-from appedit_viz.model.session import open_source
 from appedit_viz.qt import model_view
 from appedit_viz.render.shading import Shader, overlay
 
@@ -28,25 +26,14 @@ SIZE = 200  # 40,000 samples: a change of every row takes several slices
 @pytest.fixture
 def big_window(qtbot, tmp_path, monkeypatch):
     from appedit_builtins.demos.patches import make_patches
-    from appedit_viz.qt.app import MainWindow
-
     # the per-sample shading meshes and point sets use (a texture shades per appearance)
     monkeypatch.setattr(model_view.ModelView, "per_appearance", False)
 
     path = tmp_path / "patches.npz"
     write_npz(path, make_patches(size=SIZE, seed=3, count=8))
-    settings = QSettings(str(tmp_path / "settings.ini"), QSettings.Format.IniFormat)
-    win = MainWindow(settings=settings, autosave=Autosave(tmp_path / "autosave"))
-    qtbot.addWidget(win)
-    win.resize(1200, 800)
-    win.set_document(open_source(str(path)))
-    win.show()
-    qtbot.waitExposed(win)
-    qtbot.waitUntil(win.idle, timeout=120000)
+    win = bound_window(qtbot, tmp_path, path, timeout_ms=120000)
     yield win
-    win.controller.cancel_all()
-    win.controller.wait()
-    win.close()
+    close_window(win)
 
 
 def _settled(win) -> bool:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from guihelpers import grab, open_in_window, pixel, stroke, view_part
+from guihelpers import close_window, grab, open_in_window, pixel, stroke, view_part
 from PIL import Image
 
 from appedit_viz.render.shading import Shader
@@ -40,9 +40,7 @@ def texture_set(tmp_path):
 def opened(qtbot, tmp_path, texture_set):
     win = open_in_window(qtbot, tmp_path, texture_set)
     yield win
-    win.controller.cancel_all()
-    win.controller.wait()
-    win.close()
+    close_window(win)
 
 
 def display_of(win, texels) -> np.ndarray:
