@@ -106,7 +106,11 @@ class Constraint:
     edits: list[ParamEdit] = field(default_factory=list)
 
     def __post_init__(self):
-        self.samples = np.unique(np.asarray(self.samples, dtype=np.int64))
+        samples = np.array(self.samples, dtype=np.int64)  # a copy: the caller's may change
+        # painted masks give sorted, distinct indices (flatnonzero): a check of O(n), where
+        # unique would sort millions of them at every solve request
+        ordered = samples.ndim == 1 and bool(np.all(samples[1:] > samples[:-1]))
+        self.samples = samples if ordered else np.unique(samples)
 
     def edit_json(self) -> dict:
         out: dict[str, dict] = {}

@@ -9,7 +9,10 @@ on a timer: renders are requested and coalesced into one per event-loop turn.
 A drag paints the brush swept along the segment between consecutive mouse
 positions (the release point included), picked from a screen-space index
 that is rebuilt only when the camera moves; painting re-tints only the
-samples whose constraint changed.
+samples whose constraint changed. A new graph with alpha > 0 splits a
+texture's shading units by node: the split and its first shading run in a
+worker while the view keeps showing what it showed (latest graph wins), and
+the view swaps the split shader in and refreshes when it is done.
 """
 
 from __future__ import annotations
@@ -25,14 +28,16 @@ from vtkmodules.util.numpy_support import vtk_to_numpy
 
 from appedit_viz.model.document import Document, ParamsChange, union_indices
 from appedit_viz.model.tracing import traced
+from appedit_viz.qt.workers import Worker
 from appedit_viz.render.actors import MULTI_SAMPLES, BrushCursor, LightGizmo, MaterialActor
 from appedit_viz.render.camera import home_camera
 from appedit_viz.render.geometry import SurfaceGeometry, geometry_for, up_axis
 from appedit_viz.render.picking import GridPicker, ScreenIndex, front_facing, project
 from appedit_viz.render.shading import Shader, overlay
 from appedit_viz.render.texel_shading import (
+    ShownEdits,
     TexelShader,
-    refine_units,
+    split_shader,
     texel_units,
     uses_texel_units,
 )
@@ -71,6 +76,9 @@ class ModelView(QWidget):
         self.texel_shader: TexelShader | None = None  # textures: per appearance unit
         self._units_shader: TexelShader | None = None  # the one in use (see _unit_shader)
         self._refined: tuple | None = None  # (reduction, its TexelShader) for alpha > 0
+        self._split_job: tuple | None = None  # (reduction, parent, revision, Worker) running
+        self._split_workers: list[Worker] = []  # started and maybe still running
+        self._refresh_due = False  # a refresh waits for the split shader
         self._picker: GridPicker | None = None
         self.brush = BrushCursor(self.plotter.renderer)
         self.gizmo = LightGizmo(self.plotter.renderer)
@@ -145,6 +153,7 @@ class ModelView(QWidget):
         self.actor = MaterialActor(self.plotter, self.geometry)
         self._shader = self.texel_shader = self._units_shader = None
         self._refined: tuple | None = None  # (reduction, its TexelShader) for alpha > 0
+        self._split_job = None  # a split of the previous frame's shader is not wanted
         if self.per_appearance and self.geometry.kind == "grid" and doc.propagator.reduced:
             units = texel_units(doc.dataset, doc.propagator.distinct().row_of,
                                 self.geometry.samples)
@@ -176,7 +185,8 @@ class ModelView(QWidget):
 
         With alpha > 0 nodes split distinct rows, so units are split by the nodes of
         the current graph once it exists; until then the influences shown are the
-        previous graph's, and so are the units.
+        previous graph's, and so are the units. The split is made in a worker
+        (``_awaiting_split``); until it is swapped in, this is the previous shader.
         """
         doc = self.doc
         if self.texel_shader is None or not uses_texel_units(doc, self.geometry.kind):
@@ -185,14 +195,65 @@ class ModelView(QWidget):
             red = doc.propagator.reduction()  # cached with its graph
             if red.alpha == 0.0:
                 self._units_shader = self.texel_shader
-            elif self._refined is None or self._refined[0] is not red:
-                units = refine_units(self.texel_shader.units, red.node_of[self.geometry.samples])
-                shader = self.texel_shader.split(units)  # same light and view, colours kept
-                self._refined = (red, shader)
-                self._units_shader = shader
-            else:
+            elif self._refined is not None and self._refined[0] is red:
                 self._units_shader = self._refined[1]
         return self._units_shader
+
+    def _split_wanted(self):
+        """The current graph's reduction if it needs a split shader not made yet, or None."""
+        doc = self.doc
+        if (self.texel_shader is None or not uses_texel_units(doc, self.geometry.kind)
+                or not doc.propagator.has_graph(doc.graph_settings)):
+            return None
+        red = doc.propagator.reduction()
+        if red.alpha == 0.0 or (self._refined is not None and self._refined[0] is red):
+            return None
+        return red
+
+    def _awaiting_split(self) -> bool:
+        """True while the split shader of the current graph is being made (started here
+        if it is not): until then the view keeps what it shows."""
+        red = self._split_wanted()
+        if red is None:
+            return False
+        if self._split_job is None or self._split_job[0] is not red:
+            self._start_split(red)
+        return True
+
+    def _start_split(self, red) -> None:
+        """Split units and first colours of ``red``'s graph in a worker; a newer graph's
+        split replaces this one (its result is then dropped)."""
+        parent, samples = self.texel_shader, self.geometry.samples
+        shown = ShownEdits.of(self.doc)  # the worker never reads the document itself
+
+        def job(_progress, _preview):
+            return split_shader(parent, red.node_of, samples, shown)
+
+        worker = Worker(job, self)
+        token = (red, parent, parent.revision, worker)
+        worker.done.connect(traced("ModelView.split_done",
+                                   lambda child: self._split_done(token, child)))
+        worker.failed.connect(lambda m: self._split_failed(token, m))
+        self._split_workers = [w for w in self._split_workers if w.isRunning()] + [worker]
+        self._split_job = token
+        worker.start()
+
+    def _split_done(self, token: tuple, child: TexelShader) -> None:
+        red, parent, revision, _worker = token
+        if token is not self._split_job:
+            return  # a newer graph's split is on its way
+        self._split_job = None
+        if parent is self.texel_shader and parent.revision == revision:
+            self._refined = (red, child)  # light and view as the parent's, colours kept
+        # else the parent changed (light, view) while it was read: the refresh starts over
+        if self._refresh_due:
+            self._refresh_due = False
+            self.refresh()
+
+    def _split_failed(self, token: tuple, message: str) -> None:
+        if token is self._split_job:
+            self._split_job = None
+            self.message.emit(f"shading the new graph's texels failed: {message}")
 
     def _texel_shaders(self) -> list[TexelShader]:
         return [s for s in (self.texel_shader, self._refined and self._refined[1]) if s]
@@ -287,6 +348,9 @@ class ModelView(QWidget):
             return
         if self.doc.frame != self._frame:  # time-varying data: show the current frame
             self._build_scene()
+        if self._awaiting_split():  # shown once the new graph's split shader is made
+            self._refresh_due = True
+            return
         t0 = time.perf_counter()
         doc, g = self.doc, self.geometry
         unit_shader = self._unit_shader()
@@ -340,8 +404,9 @@ class ModelView(QWidget):
             self._shade_timer.start()
 
     def shading_pending(self) -> bool:
-        """True while queued rows have still to be compared and re-shaded."""
-        return self._shade_timer.isActive()
+        """True while queued rows have still to be compared and re-shaded, or a refresh
+        waits for a new graph's split shader."""
+        return self._shade_timer.isActive() or self._split_job is not None
 
     def _shade_slice(self) -> None:
         """One slice of the queued rows (about SHADE_SLICE_SECONDS of work), from a
@@ -642,6 +707,8 @@ class ModelView(QWidget):
                           f"elevation {elevation:.0f} deg above the surface")
 
     def close(self) -> bool:
+        for worker in self._split_workers:  # a short job: never left running on its own
+            worker.wait()
         self.plotter.close()
         return super().close()
 

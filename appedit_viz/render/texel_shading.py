@@ -13,12 +13,17 @@ camera's axis), as material previews do, so directions repeat per normal.
 Units are found once per dataset and frame (``texel_units``: the distinct
 rows come from the propagator's cache, which the graph job reuses) and may be
 prepared off the GUI thread right after a file is read (``prepare_texels``).
+A new graph with alpha > 0 splits them by node, and ``split_shader`` makes the
+split shader with its first colours in a worker, from a ``ShownEdits``
+snapshot of the document (``TexelShader.revision`` tells whether the parent
+changed meanwhile, so that a stale split is thrown away).
 """
 
 from __future__ import annotations
 
+import copy
 import weakref
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -74,13 +79,15 @@ def _units(dataset: MaterialDataset, row_of: np.ndarray, samples: np.ndarray) ->
                       normals=table[normal_of[member]])
 
 
-def refine_units(units: TexelUnits, node_of: np.ndarray) -> TexelUnits:
-    """Units split so that none spans two graph nodes (``node_of`` per displayed texel):
-    needed when nodes split distinct rows (alpha > 0)."""
+def refine_units(units: TexelUnits, node_of: np.ndarray, samples: np.ndarray) -> TexelUnits:
+    """Units split so that none spans two graph nodes (``node_of`` per displayed texel,
+    ``samples`` the texels' dataset indices): needed when nodes split distinct rows
+    (alpha > 0). Each unit's ``sample`` is one of its own members, so the influence
+    read there is its node's."""
     n_nodes = int(node_of.max()) + 1 if node_of.size else 1
     unit_of, member = _group_keys(units.unit_of.astype(np.int64) * n_nodes + node_of)
     old = units.unit_of[member]
-    return TexelUnits(unit_of=unit_of, sample=units.sample[old], normals=units.normals[old],
+    return TexelUnits(unit_of=unit_of, sample=samples[member], normals=units.normals[old],
                       parent=old)
 
 
@@ -121,8 +128,40 @@ def uses_texel_units(doc, kind: str) -> bool:
     return kind == "grid" and doc.model.interactive and doc.propagator.reduced
 
 
+@dataclass(frozen=True)
+class ShownConstraint:
+    cid: int
+    edits: dict
+
+
+@dataclass(frozen=True)
+class ShownEdits:
+    """What ``TexelShader.unit_params`` reads of a document, captured on the GUI thread so
+    that a worker may shade from it while the document moves on: the document replaces
+    its influence rows and never writes them in place, so holding them is a snapshot."""
+
+    show_original: bool
+    constraints: tuple[ShownConstraint, ...]
+    influences: dict = field(default_factory=dict)
+
+    @classmethod
+    def of(cls, doc) -> ShownEdits:
+        constraints = tuple(ShownConstraint(c.cid, copy.deepcopy(c.edits))
+                            for c in doc.constraints)
+        return cls(bool(doc.show_original), constraints,
+                   {c.cid: doc.influence_of(c.cid) for c in constraints})
+
+    def influence_of(self, cid: int) -> np.ndarray | None:
+        return self.influences.get(cid)
+
+
 class TexelShader:
-    """Colours of a texture's displayed texels, one BRDF evaluation per changed unit."""
+    """Colours of a texture's displayed texels, one BRDF evaluation per changed unit.
+
+    ``revision`` moves on after every change of its state (light, view, colours):
+    a worker reading it (``split_shader``) got a consistent state if the revision
+    is the same once it is done.
+    """
 
     def __init__(self, model: BRDFModel, params: np.ndarray, units: TexelUnits,
                  intensity: float):
@@ -130,6 +169,7 @@ class TexelShader:
         self.units = units
         self.base = np.ascontiguousarray(params[units.sample])  # (U, P) unedited
         self.shader = Shader(model, np.zeros((units.n_units, 3)), units.normals, intensity)
+        self.revision = 0
 
     @property
     def last_evaluated(self) -> int:
@@ -137,11 +177,13 @@ class TexelShader:
 
     def set_light(self, direction: np.ndarray) -> None:
         self.shader.set_light(direction)
+        self.revision += 1
 
     def set_view_direction(self, towards_viewer: np.ndarray) -> None:
         """The distant viewer: every texel sees the camera along ``towards_viewer``."""
         d = np.asarray(towards_viewer, dtype=np.float64)
         self.shader.set_eye(d / np.linalg.norm(d))  # unit positions are the origin
+        self.revision += 1
 
     def unit_params(self, doc) -> np.ndarray:
         """(U, P) parameters as displayed: the edits applied with each unit's influence."""
@@ -166,7 +208,7 @@ class TexelShader:
         this one's colours: a new graph's split shades only the units whose displayed
         parameters then differ, not every unit again."""
         child = TexelShader.__new__(TexelShader)
-        child.model, child.units = self.model, units
+        child.model, child.units, child.revision = self.model, units, 0
         child.base = self.base[units.parent]
         child.shader = self.shader.gathered(units.parent)
         if hasattr(self, "unit_rgb"):
@@ -176,11 +218,23 @@ class TexelShader:
     def colours(self, doc) -> np.ndarray:
         """(n, 3) sRGB uint8 of the displayed texels (a view of 4-byte texels)."""
         self.unit_rgb = self.shader.colours(self.unit_params(doc))
+        self.revision += 1  # after the writes: a reader that began before them sees it
         return self.texel_rgb()
 
     def texel_rgb(self) -> np.ndarray:
         """A new (n, 3) array of the last colours: cheaper than copying the last result."""
         return gather_rgb(self.unit_rgb, self.units.unit_of)
+
+
+def split_shader(parent: TexelShader, node_of: np.ndarray, samples: np.ndarray,
+                 shown: ShownEdits | None) -> TexelShader:
+    """``parent`` split so that no unit spans two graph nodes (``node_of``: the node of
+    every sample) and shaded for ``shown``: a new graph's whole re-shade, for a worker
+    (it only reads ``parent``; compare its ``revision`` before and after)."""
+    child = parent.split(refine_units(parent.units, node_of[samples], samples))
+    if shown is not None:
+        child.colours(shown)
+    return child
 
 
 def gather_rgb(rgb: np.ndarray, index: np.ndarray) -> np.ndarray:

@@ -85,14 +85,16 @@ def test_units_are_the_distinct_pairs_of_row_and_normal():
     # members of a unit share their parameters and their normal, exactly
     assert np.array_equal(ds.params[units.sample[units.unit_of]], ds.params)
     assert np.allclose(units.normals[units.unit_of], ds.extras["normals"], atol=1e-12)
-    # split by nodes: no unit spans two nodes, and units never merge
+    # split by nodes: no unit spans two nodes, units never merge, and each unit's
+    # sample (where its influence is read) is one of its own members
     node_of = (samples // 7) % 5
-    refined = refine_units(units, node_of)
+    refined = refine_units(units, node_of, samples)
     assert refined.n_units >= units.n_units
     for u in range(refined.n_units):
         members = np.flatnonzero(refined.unit_of == u)
         assert len(np.unique(node_of[members])) == 1
         assert len(np.unique(units.unit_of[members])) == 1
+        assert refined.sample[u] in samples[members]
 
 
 class _Doc:
@@ -158,7 +160,7 @@ def test_a_split_shader_keeps_its_parents_colours_and_shades_only_what_differs()
     model, ds, units, parent, _c, u, doc = edited_texture(4)
     n = ds.n_samples
     parent.colours(doc)
-    refined = refine_units(units, (np.arange(n) // 7) % 5)
+    refined = refine_units(units, (np.arange(n) // 7) % 5, np.arange(n))
     child = parent.split(refined)
     np.testing.assert_array_equal(child.texel_rgb(), parent.texel_rgb())
     child.colours(doc)  # the same influences per texel: nothing to shade

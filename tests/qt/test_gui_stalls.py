@@ -12,7 +12,15 @@ import time
 
 import numpy as np
 import pytest
-from guihelpers import bound_window, close_window, display_of, machine_gauge, paint, stroke
+from guihelpers import (
+    bound_window,
+    close_window,
+    display_of,
+    machine_gauge,
+    open_in_window,
+    paint,
+    stroke,
+)
 from PyQt6.QtCore import QTimer
 
 from appedit_viz.core.interchange import write_npz
@@ -104,3 +112,75 @@ def test_the_event_loop_answers_while_a_stroke_is_solved(qtbot, big_window):
     # a quiet machine's gauge is about 3 ms; on a loaded one everything is slower
     bound = 0.15 * max(1.0, machine_gauge() / 0.003)
     assert max(late) < bound, f"event loop stalled {max(late) * 1000:.0f} ms"
+
+
+def _probe():
+    """A 10 ms timer whose lateness at each tick is how long the event loop stalled."""
+    late, last = [], [time.perf_counter()]
+
+    def tick():
+        now = time.perf_counter()
+        late.append(now - last[0] - 0.01)
+        last[0] = now
+
+    timer = QTimer()
+    timer.setInterval(10)
+    timer.timeout.connect(tick)
+    return timer, late, last
+
+
+def test_an_alpha_change_on_a_1k_texture_set_leaves_the_event_loop_answering(
+        qtbot, tmp_path, shared_data):
+    """A new graph with alpha > 0 splits a million texels' shading units by node: the
+    split and its first shading run in a worker, and the window then shows exactly a
+    fresh shading of the split units (the edit confined by the new influences)."""
+    from appedit_viz.qt.analysis.docks import analysis_context
+
+    metal = shared_data / "ambientcg_metal030"
+    if not metal.is_dir():
+        pytest.skip("../shared/data/ambientcg_metal030 is not present")
+    win = open_in_window(qtbot, tmp_path, metal)
+    try:
+        doc, view = win.doc, win.view
+        rows, cols = view.geometry.grid_shape
+        block = (np.arange(rows)[:, None] // 64 % 4 == 1) & (np.arange(cols)[None, :] < 300)
+        solved = win.controller.solve_count
+        paint(doc, np.flatnonzero(block.ravel())[::7], {"base_color": {"scale": 0.3}})
+        qtbot.waitUntil(lambda: win.controller.solve_count > solved and _settled(win),
+                        timeout=120000)
+        ctx, timer, late, last = analysis_context(win), *_probe()
+        g = ctx.params.graph
+        solved = win.controller.solve_count
+        last[0] = time.perf_counter()
+        timer.start()
+        ctx.set_graph(0.05, g.neighbors, g.transfer)
+        qtbot.waitUntil(lambda: doc.graph_settings.alpha == 0.05, timeout=5000)
+        qtbot.waitUntil(lambda: win.controller.solve_count > solved and _settled(win),
+                        timeout=120000)
+        timer.stop()
+        assert len(late) > 10
+        # issue 18's bound on a quiet machine (gauge about 3 ms), scaled on a loaded one
+        bound = 0.1 * max(1.0, machine_gauge() / 0.003)
+        assert max(late) < bound, f"event loop stalled {max(late) * 1000:.0f} ms (bound " \
+            f"{bound * 1000:.0f} ms)"
+        # the split shader is in use, and no unit spans two of the new graph's nodes
+        shader = view._unit_shader()
+        assert shader is not view.texel_shader and shader.units.n_units > \
+            view.texel_shader.units.n_units
+        node_of = doc.propagator.reduction().node_of[view.geometry.samples]
+        first = np.full(shader.units.n_units, -1)
+        first[shader.units.unit_of] = node_of
+        np.testing.assert_array_equal(first[shader.units.unit_of], node_of)
+        # what is shown is a fresh shading of the displayed parameters, tint on top
+        kept = shader.shader
+        normals = shader.units.normals[shader.units.unit_of]
+        fresh = Shader(doc.model, np.zeros_like(normals), normals, kept.intensity, kept.exposure)
+        fresh.set_light(kept.light)
+        fresh.set_eye(kept.eye)
+        samples = view.geometry.samples
+        expected = fresh.colours(doc.displayed_params()[samples])
+        colours = np.array([c.colour for c in doc.constraints])
+        np.testing.assert_array_equal(view.actor.texel_rgb(),
+                                      overlay(expected, doc.labels()[samples], colours))
+    finally:
+        close_window(win)

@@ -20,7 +20,7 @@ from appedit_viz.analysis.timeline import Timeline
 from appedit_viz.core.graph import AppearanceGraph
 from appedit_viz.model.document import Document
 
-GRAPH_SWITCH_POLL_MS = 20  # how often a graph switch checks that cancelled jobs returned
+GRAPH_SWITCH_POLL_MS = 20  # how often a settings switch checks that cancelled jobs returned
 
 
 class AnalysisContext(QObject):
@@ -39,8 +39,8 @@ class AnalysisContext(QObject):
         self.params = AnalysisParams()
         self.inspection = Inspection()
         self.inspection.changed.connect(self.inspection_changed.emit)
-        # a graph switch waiting for cancelled jobs to return: (document, settings)
-        self._pending_graph: tuple = (None, None)
+        # a settings switch waiting for cancelled jobs to return: (document, graph, solver)
+        self._pending_settings: tuple = (None, None, None)
         controller.graph_ready.connect(self._graph_ready)
 
     # -- document -----------------------------------------------------------------
@@ -142,28 +142,49 @@ class AnalysisContext(QObject):
             return False
         settings = self.cache.settings_for(alpha, neighbors, transfer)
         if settings == self.doc.graph_settings:
-            self._pending_graph = (None, None)  # a switch back cancels one still waiting
+            self._drop_pending(graph=True)  # a switch back cancels one still waiting
             self.controller.ensure_graph()
             return self.controller.ready
         self.cache.count(settings)
-        self.controller.cancel_all()
-        self._pending_graph = (self.doc, settings)
-        self._switch_graph_when_idle()
+        self._switch_when_idle(settings, None)
         return self.doc.propagator.has_graph(settings)
 
-    def _switch_graph_when_idle(self) -> None:
-        doc, settings = self._pending_graph
+    def set_solver(self, solver: str) -> None:
+        """Switch the solver (one undo step) once cancelled jobs returned, as ``set_graph``."""
+        if self.doc is None:
+            return
+        if solver == self.doc.solver:
+            self._drop_pending(graph=False)
+        else:
+            self._switch_when_idle(None, solver)
+
+    def _drop_pending(self, graph: bool) -> None:
+        """Forget the waiting switch of the graph (or of the solver), keep the other."""
+        doc, pending_graph, pending_solver = self._pending_settings
+        pending_graph, pending_solver = ((None, pending_solver) if graph
+                                         else (pending_graph, None))
+        self._pending_settings = ((doc, pending_graph, pending_solver)
+                                  if pending_graph is not None or pending_solver is not None
+                                  else (None, None, None))
+
+    def _switch_when_idle(self, graph, solver: str | None) -> None:
+        doc, pending_graph, pending_solver = self._pending_settings
+        if doc is self.doc:  # a switch still waiting: this one adds to it
+            graph = graph if graph is not None else pending_graph
+            solver = solver if solver is not None else pending_solver
+        self.controller.cancel_all()
+        self._pending_settings = (self.doc, graph, solver)
+        self._apply_when_idle()
+
+    def _apply_when_idle(self) -> None:
+        doc, graph, solver = self._pending_settings
         if doc is None or doc is not self.doc:
             return
         if self.controller.busy_now():  # a cancelled job has not returned yet
-            QTimer.singleShot(GRAPH_SWITCH_POLL_MS, self._switch_graph_when_idle)
+            QTimer.singleShot(GRAPH_SWITCH_POLL_MS, self._apply_when_idle)
             return
-        self._pending_graph = (None, None)
-        doc.set_settings(graph=settings)
-
-    def set_solver(self, solver: str) -> None:
-        if self.doc is not None:
-            self.doc.set_settings(solver=solver)
+        self._pending_settings = (None, None, None)
+        doc.set_settings(graph=graph, solver=solver)
 
     # -- parameters -------------------------------------------------------------------
     def apply_params(self, data: dict) -> None:
