@@ -188,6 +188,11 @@ class UndoStack:
         return self._done[-1] if self._done else None
 
     @property
+    def redo_top(self) -> Command | None:
+        """The command ``redo`` would apply next."""
+        return self._undone[-1] if self._undone else None
+
+    @property
     def undo_label(self) -> str:
         return self._done[-1].label if self._done else ""
 

@@ -242,7 +242,10 @@ class PaintScheduler:
             self.schedule()
 
     def _on_settings_changing(self, _change: SettingsChange) -> None:
-        self.cancel_all()  # no job may read the propagator while its settings switch
+        """Stop every job: no job may read the propagator while its settings switch. The
+        window's switches (graph panel, undo) cancel and wait for the jobs on its event
+        loop before they switch, so the wait here returns at once there."""
+        self.cancel_all()
         self.wait()
         self.graph_job = None  # their late outcomes must not end what starts next
         if self.solve_job is not None:

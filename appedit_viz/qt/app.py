@@ -31,9 +31,11 @@ from appedit_viz.core.atomic import atomic_path, write_text_atomic
 from appedit_viz.core.errors import InputError
 from appedit_viz.materials import save_material
 from appedit_viz.model.autosave import Autosave
+from appedit_viz.model.commands import SetSettings
 from appedit_viz.model.document import Document
 from appedit_viz.model.session import load_session, open_source, save_session
 from appedit_viz.qt.analysis import layouts
+from appedit_viz.qt.analysis.context import GRAPH_SWITCH_POLL_MS
 from appedit_viz.qt.analysis.docks import (
     analysis_view_state,
     install_analysis_docks,
@@ -409,12 +411,24 @@ class MainWindow(QMainWindow):
 
     # -- actions ---------------------------------------------------------------------
     def undo(self) -> None:
-        if self.doc is not None and not self.doc.stroke_active:
-            self.doc.do_undo()
+        self._history_step(redo=False)
 
     def redo(self) -> None:
-        if self.doc is not None and not self.doc.stroke_active:
-            self.doc.do_redo()
+        self._history_step(redo=True)
+
+    def _history_step(self, redo: bool, doc: Document | None = None) -> None:
+        """Undo or redo one step. A graph or solver switch first cancels the running jobs
+        and waits for them on the event loop (polling), never blocking the GUI thread,
+        since no job may read the propagator while its settings switch."""
+        if self.doc is None or self.doc.stroke_active or doc not in (None, self.doc):
+            return
+        step = self.doc.undo.redo_top if redo else self.doc.undo.top
+        if isinstance(step, SetSettings) and self.controller.busy_now():
+            self.controller.cancel_all()
+            doc = self.doc
+            QTimer.singleShot(GRAPH_SWITCH_POLL_MS, lambda: self._history_step(redo, doc))
+            return
+        self.doc.do_redo() if redo else self.doc.do_undo()
 
     def _undo_changed(self) -> None:
         u = self.doc.undo

@@ -707,3 +707,34 @@ def test_a_switch_back_cancels_a_graph_switch_still_waiting_for_jobs(qtbot, anal
     assert doc.graph_settings == original
     ctx.set_graph(0.3, original.neighbors, original.transfer)  # idle: switches at once
     assert doc.graph_settings.alpha == 0.3
+
+
+def test_solver_switch_and_undo_of_a_graph_switch_wait_for_jobs_on_the_event_loop(
+        qtbot, analysis, monkeypatch):
+    """While a job runs, neither the solver combo nor undo of a graph switch blocks the
+    GUI thread (``wait``): each cancels and switches once the jobs returned."""
+    from appedit_viz.qt.analysis.context import GRAPH_SWITCH_POLL_MS
+
+    win, _ = analysis
+    ctx, doc = ctx_of(win), win.doc
+    original, solver = doc.graph_settings, doc.solver
+    ctx.set_graph(0.3, original.neighbors, original.transfer)
+    qtbot.waitUntil(lambda: doc.graph_settings.alpha == 0.3 and win.idle(), timeout=60000)
+    other = "jacobi" if solver != "jacobi" else "multigrid"
+    busy, switched_while_busy = [True], []
+    monkeypatch.setattr(win.controller, "busy_now", lambda: busy[0])
+    doc.events.settings_changing.connect(lambda _c: switched_while_busy.append(busy[0]))
+    ctx.set_solver(other)
+    qtbot.wait(5 * GRAPH_SWITCH_POLL_MS)
+    assert doc.solver == solver  # waiting for the "running" job
+    busy[0] = False
+    qtbot.waitUntil(lambda: doc.solver == other, timeout=5000)
+    busy[0] = True
+    win.undo()  # the solver switch
+    win.undo()  # and the graph switch, back to alpha 0 (queued behind the first)
+    qtbot.wait(5 * GRAPH_SWITCH_POLL_MS)
+    assert doc.solver == other and doc.graph_settings.alpha == 0.3
+    busy[0] = False
+    qtbot.waitUntil(lambda: doc.graph_settings == original and doc.solver == solver,
+                    timeout=5000)
+    assert switched_while_busy == [False] * 3  # so the scheduler's wait had nothing to do
