@@ -9,7 +9,9 @@ is 240,100 samples), waits for the graph, then measures, each ``--repeats``
 times (medians reported):
 
 - longest GUI-thread stall while a solve runs and while a graph rebuild runs:
-  a 10 ms QTimer records how late it fires (its lateness is the stall);
+  a 10 ms QTimer records how late it fires (its lateness is the stall); each
+  rebuild is measured twice, with the split texel units made in a worker and
+  (the in-process baseline) on the GUI thread, at alternating new alphas;
 - paint events handled per second during a 60-step drag fed at 100 Hz, and
   the same drag through the previous way of painting (every event a full
   re-colour and a synchronous render), as the in-process baseline;
@@ -236,6 +238,46 @@ def timed_release(app, win, path: np.ndarray, probe: LatencyProbe) -> dict:
     return marks
 
 
+def split_on_gui_thread(win):
+    """Context manager: a new graph's split texel units and their first shading made on
+    the GUI thread at the first refresh that needs them (the previous way), not in a
+    worker: the in-process baseline of the rebuild stall."""
+    import contextlib
+
+    from appedit_viz.render.texel_shading import ShownEdits, split_shader
+
+    @contextlib.contextmanager
+    def patched():
+        view = win.view
+
+        def split_now() -> bool:
+            red = view._split_wanted()
+            if red is not None:
+                view._refined = (red, split_shader(view.texel_shader, red.node_of,
+                                                   view.geometry.samples,
+                                                   ShownEdits.of(view.doc)))
+            return False
+
+        view._awaiting_split = split_now
+        try:
+            yield
+        finally:
+            del view._awaiting_split
+
+    return patched()
+
+
+def rebuild_stalls(app, win, probe: LatencyProbe, alphas: tuple[float, float], k: int
+                   ) -> tuple[float, float]:
+    """Rebuild stalls (the worker's split, the previous way) at two new alphas, in an
+    order that alternates with ``k`` so that neither way always gets the larger alpha."""
+    first, second = alphas if k % 2 == 0 else alphas[::-1]
+    new = rebuild_stall(app, win, probe, first)
+    with split_on_gui_thread(win):
+        old = rebuild_stall(app, win, probe, second)
+    return new, old
+
+
 def rebuild_stall(app, win, probe: LatencyProbe, alpha: float) -> float:
     """The longest stall while the graph is rebuilt (a new alpha) and re-solved."""
     from appedit_viz.qt.analysis.docks import analysis_context
@@ -292,7 +334,7 @@ def main(argv: list[str] | None = None) -> int:
     probe = LatencyProbe()
     path = drag_path(win)
     win.view.set_radius(12.0)
-    rates, old_rates, previews, solve_stalls, rebuild_stalls = [], [], [], [], []
+    rates, old_rates, previews, solve_stalls, rebuilds, old_rebuilds = [], [], [], [], [], []
     for k in range(args.repeats):
         win.doc.add_constraint()
         rates.append(fed_drag(app, win, path + [0, 4 * k]))
@@ -307,9 +349,12 @@ def main(argv: list[str] | None = None) -> int:
         solve_stalls.append(stall)
         if args.trace:
             print(f"solve stall {stall * 1000:.0f} ms: {probe.culprits()}")
-        rebuild_stalls.append(rebuild_stall(app, win, probe, alpha=0.05 * (k + 1)))
-        if args.trace:
-            print(f"rebuild stall {rebuild_stalls[-1] * 1000:.0f} ms: {probe.culprits()}")
+        new, old = rebuild_stalls(app, win, probe, (0.05 * (2 * k + 1), 0.05 * (2 * k + 2)), k)
+        rebuilds.append(new)
+        old_rebuilds.append(old)
+        if args.trace:  # the culprits of the last one (the previous way)
+            print(f"rebuild stall {new * 1000:.0f} ms (previous way {old * 1000:.0f} ms): "
+                  f"{probe.culprits()}")
     idle = [idle_cpu(app) for _ in range(args.repeats)]
     plotters = _plotters(win)
     for p in plotters:  # pyvistaqt's default, auto_update=5.0: a render every 200 ms
@@ -324,8 +369,9 @@ def main(argv: list[str] | None = None) -> int:
     rows = [
         ("samples", f"{n}", ""),
         ("longest stall during a solve", f"{med(solve_stalls) * 1000:.0f} ms", "< 100 ms"),
-        ("longest stall during a graph rebuild", f"{med(rebuild_stalls) * 1000:.0f} ms",
-         "< 100 ms"),
+        ("longest stall during a graph rebuild", f"{med(rebuilds) * 1000:.0f} ms",
+         f"< 100 ms; split on the GUI thread {med(old_rebuilds) * 1000:.0f} ms "
+         f"({med(rebuilds) / med(old_rebuilds):.2f} x)"),
         ("paint events handled per second (100 Hz feed)", f"{med(rates):.1f}",
          f">= 20; old way {med(old_rates):.1f} ({med(rates) / med(old_rates):.1f} x)"),
         ("stroke release to first preview frame", f"{med(previews) * 1000:.0f} ms", "< 300 ms"),

@@ -23,7 +23,8 @@ drop, the command line) and measures:
   frame rendered after a solve's (preview or final) influences arrived, and
   the longest GUI-thread stall while that solve ran;
 - the longest stall while the graph is rebuilt (a new alpha) and re-solved (sets up
-  to 1.1 M texels: issue 18's targets are at 1K);
+  to 1.1 M texels: issue 18's targets are at 1K), with the split texel units made
+  in a worker and, in brackets, on the GUI thread (the in-process baseline);
 - idle CPU over 2 s once everything is done.
 
 Medians over the repeats (the first open, which also pays one-off imports and
@@ -49,7 +50,7 @@ if __package__ in (None, ""):  # run as a script: the repository root holds ``be
 from benchmarks.gui import (  # noqa: E402
     LatencyProbe,
     idle_cpu,
-    rebuild_stall,
+    rebuild_stalls,
     speed_gauge,
     spin,
     timed_release,
@@ -216,7 +217,8 @@ def bench_set(name: str, repeats: int, made: Path, shots: Path | None,
     tmp = Path(tempfile.mkdtemp(prefix="appedit-gui-textures-"))
     app, win = make_window(tmp)
     probe = LatencyProbe()
-    opens, previews, solve_stalls, rebuild_stalls, changes, spreads = [], [], [], [], [], []
+    opens, previews, solve_stalls, rebuilds, changes, spreads = [], [], [], [], [], []
+    old_rebuilds = []
     first_influences = []
     for k in range(repeats):
         opens.append(open_set(app, win, folder, probe))
@@ -234,7 +236,9 @@ def bench_set(name: str, repeats: int, made: Path, shots: Path | None,
         if shots is not None and k == 0:
             win.screenshot(shots / f"{folder.name}{tag}-stroke.png")
         if win.doc.n_samples <= REBUILD_MAX_TEXELS:  # issue 18's stall targets are at 1K
-            rebuild_stalls.append(rebuild_stall(app, win, probe, alpha=0.05))
+            new, old = rebuild_stalls(app, win, probe, (0.05, 0.1), k)
+            rebuilds.append(new)
+            old_rebuilds.append(old)
     idle = [idle_cpu(app) for _ in range(repeats)]
     result = {
         "name": name, "folder": str(folder), "texels": win.doc.n_samples,
@@ -243,7 +247,8 @@ def bench_set(name: str, repeats: int, made: Path, shots: Path | None,
                   else win.doc.n_samples),
         "opens": opens, "previews": previews, "influences": first_influences,
         "solve_stalls": solve_stalls,
-        "rebuild_stalls": rebuild_stalls, "idle": idle, "pixel_spread": spreads,
+        "rebuild_stalls": rebuilds, "old_rebuild_stalls": old_rebuilds, "idle": idle,
+        "pixel_spread": spreads,
         "stroke_change": changes,
     }
     win.controller.cancel_all()
@@ -270,7 +275,8 @@ def table(results: list[dict], repeats: int, gauges: tuple[float, float],
         opens = r["opens"]
         key = max(1, round(r["texels"] / 1e6))
         target = TARGETS.get(key, (float("nan"), float("nan")))
-        rebuild = f"{med(r['rebuild_stalls']) * 1000:.0f}" if r["rebuild_stalls"] else "-"
+        rebuild = (f"{med(r['rebuild_stalls']) * 1000:.0f} (on the GUI thread "
+                   f"{med(r['old_rebuild_stalls']) * 1000:.0f})" if r["rebuild_stalls"] else "-")
         lines.append(
             f"| {r['name']} | {r['texels']:,} | {r['units']:,} | {r['nodes']:,} "
             f"| {med(o.shown for o in opens):.2f} ({opens[0].shown:.2f}) "
