@@ -79,6 +79,8 @@ class ModelView(QWidget):
         self._split_job: tuple | None = None  # (reduction, parent, revision, Worker) running
         self._split_workers: list[Worker] = []  # started and maybe still running
         self._refresh_due = False  # a refresh waits for the split shader
+        # (split shader, its revision, what it was shaded for) until the refresh after its swap
+        self._split_shown: tuple | None = None
         self._picker: GridPicker | None = None
         self.brush = BrushCursor(self.plotter.renderer)
         self.gizmo = LightGizmo(self.plotter.renderer)
@@ -153,7 +155,7 @@ class ModelView(QWidget):
         self.actor = MaterialActor(self.plotter, self.geometry)
         self._shader = self.texel_shader = self._units_shader = None
         self._refined: tuple | None = None  # (reduction, its TexelShader) for alpha > 0
-        self._split_job = None  # a split of the previous frame's shader is not wanted
+        self._split_job = self._split_shown = None  # the previous frame's split is not wanted
         if self.per_appearance and self.geometry.kind == "grid" and doc.propagator.reduced:
             units = texel_units(doc.dataset, doc.propagator.distinct().row_of,
                                 self.geometry.samples)
@@ -230,7 +232,7 @@ class ModelView(QWidget):
             return split_shader(parent, red.node_of, samples, shown)
 
         worker = Worker(job, self)
-        token = (red, parent, parent.revision, worker)
+        token = (red, parent, parent.revision, shown)
         worker.done.connect(traced("ModelView.split_done",
                                    lambda child: self._split_done(token, child)))
         worker.failed.connect(lambda m: self._split_failed(token, m))
@@ -239,12 +241,13 @@ class ModelView(QWidget):
         worker.start()
 
     def _split_done(self, token: tuple, child: TexelShader) -> None:
-        red, parent, revision, _worker = token
+        red, parent, revision, shown = token
         if token is not self._split_job:
             return  # a newer graph's split is on its way
         self._split_job = None
         if parent is self.texel_shader and parent.revision == revision:
             self._refined = (red, child)  # light and view as the parent's, colours kept
+            self._split_shown = (child, child.revision, shown)
         # else the parent changed (light, view) while it was read: the refresh starts over
         if self._refresh_due:
             self._refresh_due = False
@@ -354,7 +357,12 @@ class ModelView(QWidget):
         t0 = time.perf_counter()
         doc, g = self.doc, self.geometry
         unit_shader = self._unit_shader()
-        if unit_shader is not None:
+        fresh, self._split_shown = self._split_shown, None
+        if (unit_shader is not None and fresh is not None and fresh[0] is unit_shader
+                and fresh[1] == unit_shader.revision and fresh[2].shows(doc)):
+            rgb = unit_shader.texel_rgb()  # the worker shaded what the document shows
+            self._changed_rows = self._changed_columns = None
+        elif unit_shader is not None:
             rgb = unit_shader.colours(doc)
             self._changed_rows = self._changed_columns = None  # the sample shader is stale
         elif doc.model.interactive:

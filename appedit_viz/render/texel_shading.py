@@ -154,6 +154,15 @@ class ShownEdits:
     def influence_of(self, cid: int) -> np.ndarray | None:
         return self.influences.get(cid)
 
+    def shows(self, doc) -> bool:
+        """Whether ``doc`` still displays what this snapshot holds (the same influence
+        arrays, edits and before/after switch), so colours shaded from it are current."""
+        return (self.show_original == bool(doc.show_original)
+                and self.constraints == tuple(ShownConstraint(c.cid, c.edits)
+                                              for c in doc.constraints)
+                and all(self.influences[c.cid] is doc.influence_of(c.cid)
+                        for c in self.constraints))
+
 
 class TexelShader:
     """Colours of a texture's displayed texels, one BRDF evaluation per changed unit.

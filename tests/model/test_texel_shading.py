@@ -12,7 +12,14 @@ from appedit_viz.model.document import ConstraintState
 from appedit_viz.render.geometry import grid_points
 from appedit_viz.render.picking import GridPicker, ScreenIndex, project
 from appedit_viz.render.shading import Shader
-from appedit_viz.render.texel_shading import TexelShader, gather_rgb, refine_units, texel_units
+from appedit_viz.render.texel_shading import (
+    ShownEdits,
+    TexelShader,
+    gather_rgb,
+    refine_units,
+    split_shader,
+    texel_units,
+)
 
 
 def perspective(eye, centre, up=(0.0, 1.0, 0.0), fov=30.0, aspect=4 / 3, near=0.1, far=10.0):
@@ -173,3 +180,30 @@ def test_a_split_shader_keeps_its_parents_colours_and_shades_only_what_differs()
     assert 0 < child.shader.last_shaded < refined.n_units
     fresh = lit(TexelShader(model, ds.params, refined, 3.0))
     np.testing.assert_array_equal(got, fresh.colours(doc))
+
+
+def test_a_split_made_from_a_snapshot_equals_a_fresh_shading_and_knows_when_it_is_stale():
+    """``split_shader`` (what the window runs in a worker after an alpha change) shades
+    the split units for a ``ShownEdits`` snapshot exactly as a fresh shader does; the
+    snapshot tells whether the document still shows it, and the parent's revision
+    moves with every change a worker could have read half of."""
+    model, ds, units, parent, c, u, doc = edited_texture(5)
+    n = ds.n_samples
+    parent.colours(doc)
+    node_of = (np.arange(n) // 5) % 7
+    u2 = (0.2 + node_of / 10.0)  # one value per node, as the new graph's solve gives it
+    doc._inf = {0: u2}
+    shown = ShownEdits.of(doc)
+    revision = parent.revision
+    child = split_shader(parent, node_of, np.arange(n), shown)
+    assert parent.revision == revision  # the worker only read the parent
+    fresh = lit(TexelShader(model, ds.params, child.units, 3.0))
+    np.testing.assert_array_equal(child.texel_rgb(), fresh.colours(doc))
+    assert shown.shows(doc)
+    doc._inf = {0: u2.copy()}  # a new influence array (a preview) is another state
+    assert not shown.shows(doc)
+    doc._inf = {0: shown.influence_of(0)}
+    c.edits = {"kd": {"scale": [0.4, 0.5, 0.5]}}
+    assert not shown.shows(doc) and shown.constraints[0].edits["kd"]["scale"][0] == 0.5
+    parent.set_light(LIGHT * [1, -1, 1])
+    assert parent.revision > revision
