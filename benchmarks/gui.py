@@ -284,6 +284,9 @@ def rebuild_stall(app, win, probe: LatencyProbe, alpha: float) -> float:
 
     ctx = analysis_context(win)
     g = ctx.params.graph
+    # the previous solve's last refresh and frame may still be queued: not the rebuild's
+    wait_until(app, lambda: win.idle() and not win.view.shading_pending())
+    spin(app, 0.2)
     probe.start()
     ctx.set_graph(alpha, g.neighbors, g.transfer)
     spin(app, 0.05)

@@ -76,7 +76,8 @@ class ModelView(QWidget):
         self.texel_shader: TexelShader | None = None  # textures: per appearance unit
         self._units_shader: TexelShader | None = None  # the one in use (see _unit_shader)
         self._refined: tuple | None = None  # (reduction, its TexelShader) for alpha > 0
-        self._split_job: tuple | None = None  # (reduction, parent, revision, Worker) running
+        self._split_job: tuple | None = None  # (reduction, parent, its revision, snapshot)
+        self._split_failed_for = None  # a reduction whose split failed: shown unsplit
         self._split_workers: list[Worker] = []  # started and maybe still running
         self._refresh_due = False  # a refresh waits for the split shader
         # (split shader, its revision, what it was shaded for) until the refresh after its swap
@@ -216,7 +217,7 @@ class ModelView(QWidget):
         """True while the split shader of the current graph is being made (started here
         if it is not): until then the view keeps what it shows."""
         red = self._split_wanted()
-        if red is None:
+        if red is None or red is self._split_failed_for:
             return False
         if self._split_job is None or self._split_job[0] is not red:
             self._start_split(red)
@@ -254,9 +255,13 @@ class ModelView(QWidget):
             self.refresh()
 
     def _split_failed(self, token: tuple, message: str) -> None:
+        """The window stays usable: the previous units are shown (one colour per old unit)."""
         if token is self._split_job:
             self._split_job = None
-            self.message.emit(f"shading the new graph's texels failed: {message}")
+            self._split_failed_for = token[0]
+            self.message.emit(f"splitting the texels by the new graph failed: {message}")
+            self._refresh_due = False
+            self.refresh()
 
     def _texel_shaders(self) -> list[TexelShader]:
         return [s for s in (self.texel_shader, self._refined and self._refined[1]) if s]

@@ -148,6 +148,7 @@ def test_an_alpha_change_on_a_1k_texture_set_leaves_the_event_loop_answering(
         paint(doc, np.flatnonzero(block.ravel())[::7], {"base_color": {"scale": 0.3}})
         qtbot.waitUntil(lambda: win.controller.solve_count > solved and _settled(win),
                         timeout=120000)
+        qtbot.wait(200)  # the solve's last refresh and frame are not the rebuild's
         ctx, timer, late, last = analysis_context(win), *_probe()
         g = ctx.params.graph
         solved = win.controller.solve_count
