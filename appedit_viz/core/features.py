@@ -14,10 +14,13 @@ PCA keeps the leading components; the result is scaled so the largest
 pairwise distance in the dataset is about 1.
 
 Memory stays O(N x dims): the (N, 3S) matrix is never held; it is produced
-in chunks, once for the covariance and once to project. Above
-``PCA_SAMPLES`` samples the covariance comes from a fixed random subset of
-that size (its leading directions are then accurate to a fraction of a
-percent), so the BRDFs are evaluated about once per sample, not twice.
+in chunks for the covariance, and the raw blocks of the covariance rows (at
+most ``KEEP_CHUNKS`` chunks) are kept to be projected once the basis is
+known. Above ``PCA_SAMPLES`` samples the covariance comes from a fixed random
+subset of that size (its leading directions are then accurate to a fraction
+of a percent), and only the other rows are evaluated in the projection pass:
+every sample's BRDFs are evaluated once. Covariance rows too many to keep are
+evaluated again when projecting.
 
 The chunks are evaluated by ``WORKERS`` threads (numpy releases the GIL in
 its array loops, so two chunks really run at once) while the calling thread
@@ -48,6 +51,7 @@ DEFAULT_COMPONENTS = 15
 DEFAULT_SEED = 20070805  # fixed so features (and graphs) are reproducible
 CHUNK_VALUES = 4_000_000  # floats per chunk of the raw feature matrix (~32 MB)
 PCA_SAMPLES = 50_000  # covariance from at most this many samples
+KEEP_CHUNKS = 4  # covariance rows' raw blocks kept for projecting: at most 4 chunks (128 MB)
 WORKERS = 2  # threads evaluating chunks; 1 evaluates in the calling thread
 EVAL_VALUES = 100_000  # samples x directions per model.evaluate call (cache-sized)
 
@@ -134,51 +138,42 @@ def compute_features(
     wi, wo = sample_direction_pairs(n_directions, seed)
     dim = 3 * n_directions
     chunk = max(1, CHUNK_VALUES // dim)
-    starts = range(0, n, chunk)
-    subset = _pca_subset(n, seed)
-    # The raw matrix is kept only if small; otherwise it is recomputed chunkwise.
-    keep = subset is None and n * dim <= 4 * CHUNK_VALUES
-    kept: list[np.ndarray] = []
-    pca_params = params if subset is None else params[subset]
-    m = len(pca_params)
-
-    # One stream of raw blocks: the covariance subset, then (unless kept) all
-    # samples, so the workers run ahead across the switch from one to the other.
-    pca_starts = range(0, m, chunk)
-    jobs = [pca_params[s : s + chunk] for s in pca_starts]
-    if not keep:
-        jobs += [params[s : s + chunk] for s in starts]
+    plan = _RawPlan.of(n, dim, chunk, seed)
+    # One stream of raw blocks: the covariance rows, then the rows still to project,
+    # so the workers run ahead across the switch from one to the other.
+    jobs = [params[rows] for rows in plan.pca_blocks + plan.rest_blocks]
+    total_rows = sum(len(job) for job in jobs)
+    evaluated = 0
     blocks = _raw_blocks(model, jobs, wi, wo, transform)
     with one_blas_thread(), contextlib.closing(blocks):  # closing drops queued chunks
         total = np.zeros(dim)
         gram = np.zeros((dim, dim))
-        for k in range(len(pca_starts)):
+        kept: list[np.ndarray] = []
+        for _ in plan.pca_blocks:
             block = next(blocks)
             total += block.sum(axis=0)
             gram += block.T @ block
-            if keep:
+            if plan.keep:
                 kept.append(block)
+            evaluated += len(block)
             del block  # before the next one: WORKERS raw blocks at most, not WORKERS + 1
-            prog.report("features", (k + 1) / len(pca_starts) * m / (m + n),
-                        "evaluating BRDFs")
+            prog.report("features", evaluated / total_rows, "evaluating BRDFs")
+        m = plan.pca_rows
         mean = total / m
         cov = gram / m - np.outer(mean, mean)
-        evals, evecs = np.linalg.eigh(cov)
-        order = np.argsort(evals)[::-1]
-        d = max(1, min(n_components, dim, n))
-        basis = evecs[:, order[:d]]
-        # Fix each eigenvector's sign (largest entry positive): reproducible coordinates.
-        basis = basis * np.sign(basis[np.abs(basis).argmax(axis=0), np.arange(d)])
-        evals = np.maximum(evals[order], 0.0)
-        explained = evals[:d] / max(evals.sum(), 1e-300)
+        basis, explained = _principal_directions(cov, max(1, min(n_components, dim, n)))
 
-        vectors = np.empty((n, d), dtype=np.float64)
-        for k, s in enumerate(starts):
-            block = kept[k] if keep else next(blocks)
-            vectors[s : s + chunk] = (block - mean) @ basis
+        vectors = np.empty((n, basis.shape[1]), dtype=np.float64)
+        if plan.keep:
+            for rows, block in zip(plan.pca_blocks, kept, strict=True):
+                vectors[rows] = (block - mean) @ basis
+            kept.clear()
+        for rows in plan.rest_blocks:
+            block = next(blocks)
+            vectors[rows] = (block - mean) @ basis
+            evaluated += len(block)
             del block
-            done = (m + min(s + chunk, n)) / (m + n)
-            prog.report("features", done, "projecting")
+            prog.report("features", evaluated / total_rows, "projecting")
     scale = estimate_diameter(vectors)
     if scale > 0:
         vectors /= scale
@@ -186,6 +181,59 @@ def compute_features(
         vectors=vectors.astype(np.float32), mean=mean, basis=basis, scale=float(scale or 1.0),
         explained=explained, n_directions=n_directions, seed=seed, transform=transform,
     )
+
+
+@dataclass
+class _RawPlan:
+    """Which rows' raw features are evaluated, in which blocks, and which are kept.
+
+    ``pca_blocks`` (row indices or slices) make the covariance: every row, or
+    the ``PCA_SAMPLES`` subset. When their raw blocks fit in ``KEEP_CHUNKS``
+    chunks they are kept and projected once the basis is known, and
+    ``rest_blocks`` cover only the other rows: each row's BRDFs are evaluated
+    once. Otherwise ``rest_blocks`` cover every row again (bounded memory).
+    """
+
+    pca_blocks: list
+    rest_blocks: list
+    pca_rows: int
+    keep: bool
+
+    @classmethod
+    def of(cls, n: int, dim: int, chunk: int, seed: int) -> _RawPlan:
+        subset = _pca_subset(n, seed)
+        pca = np.arange(n) if subset is None else subset
+        keep = len(pca) * dim <= KEEP_CHUNKS * CHUNK_VALUES
+        if keep and subset is not None:
+            rest = np.setdiff1d(np.arange(n), subset, assume_unique=True)
+        elif keep:
+            rest = np.zeros(0, dtype=np.int64)
+        else:
+            rest = None
+        if subset is None:
+            pca_blocks = _slices(n, chunk)
+        else:
+            pca_blocks = [subset[s : s + chunk] for s in range(0, len(subset), chunk)]
+        if rest is None:
+            rest_blocks = _slices(n, chunk)
+        else:
+            rest_blocks = [rest[s : s + chunk] for s in range(0, len(rest), chunk)]
+        return cls(pca_blocks, rest_blocks, len(pca), keep)
+
+
+def _slices(n: int, chunk: int) -> list[slice]:
+    return [slice(s, min(s + chunk, n)) for s in range(0, n, chunk)]
+
+
+def _principal_directions(cov: np.ndarray, d: int) -> tuple[np.ndarray, np.ndarray]:
+    """The ``d`` leading eigenvectors of ``cov`` (each with its largest entry positive,
+    for reproducible coordinates) and the fraction of variance each explains."""
+    evals, evecs = np.linalg.eigh(cov)
+    order = np.argsort(evals)[::-1]
+    basis = evecs[:, order[:d]]
+    basis = basis * np.sign(basis[np.abs(basis).argmax(axis=0), np.arange(d)])
+    evals = np.maximum(evals[order], 0.0)
+    return basis, evals[:d] / max(evals.sum(), 1e-300)
 
 
 def _raw_blocks(

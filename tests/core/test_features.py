@@ -153,3 +153,48 @@ def test_a_failing_model_raises_in_the_caller(many_chunks):
     with pytest.raises(FloatingPointError, match="bad sample"):
         feat.compute_features(Broken(), many_chunks)
     assert not [t for t in threading.enumerate() if t.name.startswith("features")]
+
+
+class CountingWard(WardModel):
+    """Ward, counting the sample rows it is evaluated on (from any thread)."""
+
+    def __init__(self):
+        super().__init__()
+        self.rows = 0
+        self._lock = threading.Lock()
+
+    def evaluate(self, params, wi, wo):
+        with self._lock:
+            self.rows += len(params)
+        return super().evaluate(params, wi, wo)
+
+
+@pytest.mark.parametrize("transform", ["sqrt", "linear"])
+def test_kept_covariance_blocks_give_the_features_of_evaluating_twice(
+        monkeypatch, patches_small, transform):
+    """Above PCA_SAMPLES the covariance subset's raw blocks are projected, not evaluated
+    again: every row is evaluated once, and the features equal the two-pass result."""
+    params = patches_small.params[:4000]
+    monkeypatch.setattr(feat, "CHUNK_VALUES", 30_000)  # chunks of 100 samples
+    monkeypatch.setattr(feat, "PCA_SAMPLES", 1000)
+    monkeypatch.setattr(feat, "KEEP_CHUNKS", 10)  # the 1000 subset rows fit
+    once_model = CountingWard()
+    once = feat.compute_features(once_model, params, transform=transform)
+    monkeypatch.setattr(feat, "KEEP_CHUNKS", 0)  # nothing kept: the two-pass path
+    twice_model = CountingWard()
+    twice = feat.compute_features(twice_model, params, transform=transform)
+    assert once_model.rows == 4000 and twice_model.rows == 5000
+    np.testing.assert_array_equal(once.basis, twice.basis)
+    np.testing.assert_array_equal(once.mean, twice.mean)
+    assert abs(once.scale - twice.scale) <= 1e-12 * twice.scale
+    assert once.vectors.tobytes() == twice.vectors.tobytes()
+
+
+def test_default_sizes_evaluate_the_covariance_subset_once():
+    """The defaults keep the 50k-sample subset (300 floats a row): at 65,536 samples,
+    the BRDFs are evaluated 65,536 times, not 115,536."""
+    dim = 3 * feat.DEFAULT_DIRECTIONS
+    plan = feat._RawPlan.of(65_536, dim, feat.CHUNK_VALUES // dim, feat.DEFAULT_SEED)
+    assert plan.keep and plan.pca_rows == feat.PCA_SAMPLES
+    evaluated = np.concatenate([np.arange(65_536)[b] for b in plan.pca_blocks + plan.rest_blocks])
+    assert np.array_equal(np.sort(evaluated), np.arange(65_536))
