@@ -175,7 +175,8 @@ def _settings(args, file_settings: dict, source: Path) -> PropagationSettings:
                                f"(choose {' or '.join(TRANSFORMS)})"), "features")
     try:
         reduction = ReductionSettings(tolerance=pick("tolerance", DEFAULT_TOLERANCE),
-                                      enabled=not getattr(args, "per_sample", False))
+                                      enabled=not getattr(args, "per_sample", False),
+                                      spacing_cap="tolerance" not in origin)
     except ValueError as err:
         raise blame(err, "tolerance") from None
     return PropagationSettings(graph=graph, solver=solver, tol=tol, feature_transform=transform,
@@ -186,9 +187,12 @@ def _reduction_line(red: dict) -> str:
     """Samples, distinct appearances, nodes, ratio and tolerance, on one line."""
     if not red.get("enabled"):
         return f"reduction off: {red['samples']} samples are the graph's nodes"
+    requested = red.get("requested_tolerance", red["tolerance"])
+    capped = (f", capped from {requested:g} by the spacing of the distinct rows"
+              if requested != red["tolerance"] else "")
     return (f"{red['samples']} samples, {red['distinct_appearances']} distinct appearances, "
             f"{red['nodes']} nodes (ratio {red['reduction_ratio']:.4g}, "
-            f"tolerance {red['tolerance']:g})")
+            f"tolerance {red['tolerance']:g}{capped})")
 
 
 def _solver_line(report: dict) -> str:
@@ -379,7 +383,8 @@ def _reduction_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tolerance", type=float,
                    help=f"appearances closer than this (feature units, diameter 1) share a "
                         f"graph node; 0 merges identical ones only (default "
-                        f"{DEFAULT_TOLERANCE:g})")
+                        f"{DEFAULT_TOLERANCE:g}, at most a fifth of the distinct rows' "
+                        f"spacing; a value given here is used as it is)")
     p.add_argument("--per-sample", action="store_true",
                    help="no appearance reduction: one graph node per sample (the plain "
                         "pipeline; slow and copy-sensitive on texture sets)")

@@ -124,7 +124,7 @@ class Propagator:
         self._features: Features | None = None
         self._rows: DistinctRows | None = None
         self._row_features: Features | None = None
-        self._reductions: dict[tuple[float, float], Reduction] = {}
+        self._reductions: dict[tuple[float, bool, float], Reduction] = {}
         self._graphs: dict[tuple, tuple[AppearanceGraph, object]] = {}
         self._last: _LastSolve | None = None  # the one warm-start cache
         self._multigrid: dict[tuple, LaplacianMultigrid] = {}
@@ -163,15 +163,15 @@ class Propagator:
 
     def reduction(self, progress: Progress | None = None) -> Reduction:
         """Samples grouped into the graph's nodes for the current settings."""
-        tol = self.settings.reduction.tolerance
+        rs = self.settings.reduction
         alpha = self.settings.graph.alpha
-        key = (tol, alpha)
+        key = (rs.tolerance, rs.spacing_cap, alpha)
         if key not in self._reductions:
             feats = self.row_features(progress)
             t0 = time.perf_counter()
             self._reductions[key] = reduce_samples(
-                self.distinct(), feats.vectors, tol, self.dataset.positions,
-                self.dataset.sample_times(), alpha)
+                self.distinct(), feats.vectors, rs.tolerance, self.dataset.positions,
+                self.dataset.sample_times(), alpha, rs.spacing_cap)
             self.timings["reduction"] = time.perf_counter() - t0
         return self._reductions[key]
 

@@ -11,7 +11,9 @@ other. So samples are grouped into *nodes* before the graph is built:
 3. clustering of the features on a grid of side ``tolerance`` (feature units,
    where the data's diameter is 1): rows whose coordinates fall in one cell
    merge, so members of a node differ by less than ``tolerance`` per
-   coordinate. ``tolerance = 0`` merges only identical feature vectors;
+   coordinate. By default the tolerance is capped at a fifth of the rows'
+   spacing (``merge_limit``), so a dense continuum of appearances keeps its
+   neighbourhoods. ``tolerance = 0`` merges only identical feature vectors;
 4. with alpha > 0 (Eq. 5) the nodes are also split by cells of the joint
    space's position and time part, of the same side in joint units, so a
    local edit stays local.
@@ -32,6 +34,7 @@ from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.spatial import cKDTree
 
 from appedit_viz.core.choices import DEFAULT_TOLERANCE
 from appedit_viz.core.duplicates import _row_hashes
@@ -44,10 +47,15 @@ MAX_TOLERANCE = 0.05  # well below the graph's k-th neighbour distances (0.007-0
 
 @dataclass(frozen=True)
 class ReductionSettings:
-    """How samples merge into nodes; ``enabled=False`` is the plain per-sample pipeline."""
+    """How samples merge into nodes; ``enabled=False`` is the plain per-sample pipeline.
+
+    ``spacing_cap``: the tolerance is at most ``SPACING_FRACTION`` of the rows'
+    spacing (``merge_limit``); the default, and off when a user sets a tolerance.
+    """
 
     tolerance: float = DEFAULT_TOLERANCE
     enabled: bool = True
+    spacing_cap: bool = True
 
     def __post_init__(self) -> None:
         tol = self.tolerance
@@ -215,8 +223,9 @@ class Reduction:
     positions: np.ndarray | None  # (M, 3) mean member positions (alpha > 0), else None
     times: np.ndarray | None  # (M,) mean member times (alpha > 0, time-varying), else None
     rows: DistinctRows
-    tolerance: float
+    tolerance: float  # used: the requested one, capped by ``merge_limit``
     alpha: float
+    requested_tolerance: float | None = None  # the setting (None: as ``tolerance``)
 
     @property
     def n_samples(self) -> int:
@@ -234,7 +243,10 @@ class Reduction:
     def stats(self) -> dict:
         return {"samples": self.n_samples, "distinct_appearances": self.rows.n_rows,
                 "nodes": self.n_nodes, "reduction_ratio": self.ratio,
-                "tolerance": self.tolerance, "largest_node": int(self.counts.max())}
+                "tolerance": self.tolerance,
+                "requested_tolerance": (self.tolerance if self.requested_tolerance is None
+                                        else self.requested_tolerance),
+                "largest_node": int(self.counts.max())}
 
     @cached_property
     def members(self) -> sp.csr_matrix:
@@ -265,9 +277,16 @@ class Reduction:
 def reduce_samples(
     rows: DistinctRows, row_vectors: np.ndarray, tolerance: float,
     positions: np.ndarray | None = None, times: np.ndarray | None = None, alpha: float = 0.0,
+    spacing_cap: bool = True,
 ) -> Reduction:
     """Nodes from distinct rows and their features (see the module docstring)."""
-    cluster = _grid_clusters(np.asarray(row_vectors, dtype=np.float32), tolerance)
+    vectors = np.asarray(row_vectors, dtype=np.float32)
+    requested = float(tolerance)
+    cluster = _grid_clusters(vectors, tolerance)
+    if spacing_cap and tolerance > 0 and cluster.n_clusters < rows.n_rows:  # it merged
+        tolerance = min(tolerance, merge_limit(vectors, _grid_clusters(vectors, 0.0)))
+        if tolerance < requested:
+            cluster = _grid_clusters(vectors, tolerance)
     local = alpha > 0.0 and positions is not None
     if local:
         cells = _joint_cells(positions, times, alpha, max(tolerance, LOCAL_CELL_MIN))
@@ -278,26 +297,52 @@ def reduce_samples(
     m = int(node_of.max()) + 1
     counts = np.bincount(node_of, minlength=m).astype(np.float64)
     if local:  # nodes split rows: average over samples
-        vectors = _node_means(node_of, rows.row_of, row_vectors, counts)
+        node_vectors = _node_means(node_of, rows.row_of, vectors, counts)
     else:  # nodes are unions of rows: average over rows, weighted by their counts
-        vectors = _node_means(cluster.labels, np.arange(rows.n_rows), row_vectors, counts,
-                              rows.counts.astype(np.float64))
+        node_vectors = _node_means(cluster.labels, np.arange(rows.n_rows), vectors, counts,
+                                   rows.counts.astype(np.float64))
     node_pos = node_times = None
     if local:
         node_pos = np.stack([np.bincount(node_of, positions[:, d], m) for d in range(3)],
                             axis=1) / counts[:, None]
         if times is not None:
             node_times = np.bincount(node_of, times, m) / counts
-    return Reduction(node_of=node_of, counts=counts, vectors=vectors, positions=node_pos,
-                     times=node_times, rows=rows, tolerance=float(tolerance), alpha=alpha)
+    return Reduction(node_of=node_of, counts=counts, vectors=node_vectors, positions=node_pos,
+                     times=node_times, rows=rows, tolerance=float(tolerance), alpha=alpha,
+                     requested_tolerance=requested)
 
 
 LOCAL_CELL_MIN = 0.002  # joint-space side of a position/time cell when tolerance is 0
+SPACING_FRACTION = 0.2  # a merging cell's side is at most this fraction of the row spacing
+SPACING_NEIGHBOR = 10  # the row spacing: median distance to this many-th nearest other row
+SPACING_PROBES = 2000  # rows (evenly spaced, fixed) the median is taken over
+
+
+def merge_limit(vectors: np.ndarray, exact: _Clusters) -> float:
+    """The largest merging tolerance for these rows' features: ``SPACING_FRACTION`` of
+    the median distance from a fixed probe of distinct feature vectors to their
+    ``SPACING_NEIGHBOR``-th nearest other one (``exact``: the rows grouped by identical
+    vectors). Merging then stays well below what the graph resolves on data whose
+    appearances lie densely (a measured material's continuum), where cells as wide as
+    the neighbour distances would replace the per-sample graph's neighbourhoods."""
+    distinct = vectors[exact.first]
+    k = min(SPACING_NEIGHBOR, len(distinct) - 1)
+    if k < 1:
+        return np.inf
+    probe = np.linspace(0, len(distinct) - 1, min(SPACING_PROBES, len(distinct)))
+    tree = cKDTree(distinct)
+    dist, _ = tree.query(distinct[probe.astype(np.int64)], k=k + 1, workers=-1)
+    return SPACING_FRACTION * float(np.median(dist[:, k]))
 
 
 @dataclass
 class _Clusters:
     labels: np.ndarray  # (R,) cluster of each distinct row, in first-occurrence order
+    first: np.ndarray  # (K,) a row of each cluster (its first)
+
+    @property
+    def n_clusters(self) -> int:
+        return len(self.first)
 
 
 def _grid_clusters(vectors: np.ndarray, tolerance: float) -> _Clusters:
@@ -307,7 +352,7 @@ def _grid_clusters(vectors: np.ndarray, tolerance: float) -> _Clusters:
     else:
         keys = np.ascontiguousarray(vectors)
     groups = distinct_rows(keys)
-    return _Clusters(groups.row_of)
+    return _Clusters(groups.row_of, groups.first)
 
 
 def _joint_cells(positions, times, alpha: float, side: float) -> np.ndarray:

@@ -147,7 +147,8 @@ def test_reduced_solution_minimises_the_member_level_energy_restricted_to_nodes(
 
 @pytest.mark.parametrize("noise", [0.003, 0.006])
 def test_merging_stays_within_two_hundredths_of_the_exact_solve(noise):
-    """Default tolerance against exact de-duplication: 99th percentile of |du| < 0.02."""
+    """A tolerance of 1e-3, set by the user (no spacing cap), on noise clouds around a few
+    materials, against exact de-duplication: 99th percentile of |du| < 0.02."""
     ds = make_patches(size=64, seed=6, noise=noise)
     model = WardModel()
     # Two strokes on one material (its left and right ends) and one on another.
@@ -157,9 +158,10 @@ def test_merging_stays_within_two_hundredths_of_the_exact_solve(noise):
            Constraint("b", first[x > np.quantile(x, 0.7)], []),
            Constraint("c", _paint(ds, 0.05, 1), [])]
     exact = Propagator(ds, model, PropagationSettings(reduction=EXACT)).influence(con).values
-    merged_prop = Propagator(ds, model)
+    merged_prop = Propagator(ds, model, PropagationSettings(
+        reduction=ReductionSettings(tolerance=1e-3, spacing_cap=False)))
     merged = merged_prop.influence(con).values
-    assert merged_prop.reduction().ratio < 0.97  # the default tolerance really merged samples
+    assert merged_prop.reduction().ratio < 0.97  # the tolerance really merged samples
     assert np.quantile(np.abs(merged - exact), 0.99) < 0.02
 
 
@@ -223,3 +225,33 @@ def test_cli_reports_the_reduction_and_refuses_a_bad_tolerance(tmp_path, capsys)
     assert main(["-q", "info", str(path), "--tolerance", "0.5"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "tolerance must be in [0, 0.05], got 0.5" in err[0]
+
+
+def test_default_tolerance_is_capped_by_the_spacing_of_a_dense_continuum():
+    """The dove (a measured material's continuum of appearances, no two samples alike):
+    its rows lie closer than the default 1e-3 (24,450 samples: median 10th-neighbour
+    distance 1.4e-3), so cells of 1e-3 would replace the per-sample neighbourhoods, and
+    two constraints that compete along the continuum move by up to 0.34 (p99 0.019).
+    Capped at a fifth of the spacing, the influences stay within 0.02 everywhere of
+    exact de-duplication (measured: max 0.006, p99 3e-4)."""
+    from appedit_builtins.demos.dove import make_dove
+    from appedit_viz.materials import check_material
+    from benchmarks.data import make_constraints, make_strokes
+
+    ds = make_dove(150)
+    model = check_material(ds)
+    con = make_constraints(model, make_strokes(ds))
+    exact = Propagator(ds, model, PropagationSettings(reduction=EXACT))
+    u_exact = exact.influence(con).values
+
+    def influences(settings: ReductionSettings):
+        prop = Propagator(ds, model, PropagationSettings(reduction=settings))
+        return prop, np.abs(prop.influence(con).values - u_exact)
+
+    capped, du = influences(ReductionSettings())
+    red = capped.reduction()
+    assert red.requested_tolerance == 1e-3 and 1e-4 < red.tolerance < 0.5e-3  # 2.7e-4
+    assert du.max() < 0.02 and np.quantile(du, 0.99) < 0.002
+    uncapped, du_uncapped = influences(ReductionSettings(tolerance=1e-3, spacing_cap=False))
+    assert uncapped.reduction().n_nodes < 0.95 * ds.n_samples  # 1e-3 merges 8 % of the rows
+    assert du_uncapped.max() > 0.2  # what the cap prevents
