@@ -141,10 +141,9 @@ def compute_features(
     plan = _RawPlan.of(n, dim, chunk, seed)
     # One stream of raw blocks: the covariance rows, then the rows still to project,
     # so the workers run ahead across the switch from one to the other.
-    jobs = [params[rows] for rows in plan.pca_blocks + plan.rest_blocks]
-    total_rows = sum(len(job) for job in jobs)
+    total_rows = sum(_length(rows, n) for rows in plan.pca_blocks + plan.rest_blocks)
     evaluated = 0
-    blocks = _raw_blocks(model, jobs, wi, wo, transform)
+    blocks = _raw_blocks(model, params, plan.pca_blocks + plan.rest_blocks, wi, wo, transform)
     with one_blas_thread(), contextlib.closing(blocks):  # closing drops queued chunks
         total = np.zeros(dim)
         gram = np.zeros((dim, dim))
@@ -221,6 +220,10 @@ class _RawPlan:
         return cls(pca_blocks, rest_blocks, len(pca), keep)
 
 
+def _length(rows, n: int) -> int:
+    return len(range(n)[rows]) if isinstance(rows, slice) else len(rows)
+
+
 def _slices(n: int, chunk: int) -> list[slice]:
     return [slice(s, min(s + chunk, n)) for s in range(0, n, chunk)]
 
@@ -237,10 +240,12 @@ def _principal_directions(cov: np.ndarray, d: int) -> tuple[np.ndarray, np.ndarr
 
 
 def _raw_blocks(
-    model: BRDFModel, jobs: list[np.ndarray], wi: np.ndarray, wo: np.ndarray,
+    model: BRDFModel, params: np.ndarray, jobs: list, wi: np.ndarray, wo: np.ndarray,
     transform: str,
 ) -> Iterator[np.ndarray]:
-    """``raw_features`` of each parameter block, in order, ``WORKERS`` at a time.
+    """``raw_features`` of ``params[rows]`` for each ``rows`` of ``jobs`` (slices or
+    index arrays), in order, ``WORKERS`` at a time; a block of parameters is
+    gathered only when it is submitted.
 
     At most ``WORKERS`` blocks are being computed, waiting or held by the
     caller (who drops each before asking for the next), so memory stays
@@ -249,19 +254,20 @@ def _raw_blocks(
     most one chunk's time.
     """
     if WORKERS <= 1 or len(jobs) <= 1:
-        for job in jobs:
-            yield raw_features(model, job, wi, wo, transform)
+        for rows in jobs:
+            yield raw_features(model, params[rows], wi, wo, transform)
         return
     with ThreadPoolExecutor(WORKERS, thread_name_prefix="features") as pool:
         queue: deque = deque()
         try:
-            for job in jobs:
+            for rows in jobs:
+                job = params[rows]
                 # Allocated here, filled there: a block lives on this thread's heap, which
                 # the later stages reuse, not on a worker's (glibc keeps per-thread heaps,
                 # which would otherwise each grow to a block's size).
                 block = np.empty((len(job), 3 * len(wi)))
                 queue.append(pool.submit(raw_features, model, job, wi, wo, transform, block))
-                del block
+                del block, job
                 if len(queue) > WORKERS - 1:
                     yield queue.popleft().result()
             while queue:

@@ -154,8 +154,11 @@ class Propagator:
             rows = self.distinct(progress)
             t0 = time.perf_counter()
             s = self.settings
+            params = self.dataset.params
+            if rows.n_rows < len(params):  # else every row is distinct, in order: no copy
+                params = params[rows.first]
             self._row_features = compute_features(
-                self.model, self.dataset.params[rows.first], s.n_directions, s.n_components,
+                self.model, params, s.n_directions, s.n_components,
                 s.feature_seed, progress=progress, transform=s.feature_transform,
             )
             self.timings["features"] = time.perf_counter() - t0

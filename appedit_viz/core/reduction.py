@@ -330,7 +330,7 @@ def merge_limit(vectors: np.ndarray, exact: _Clusters) -> float:
     if k < 1:
         return np.inf
     probe = np.linspace(0, len(distinct) - 1, min(SPACING_PROBES, len(distinct)))
-    tree = cKDTree(distinct)
+    tree = cKDTree(distinct, balanced_tree=False, compact_nodes=False)  # exact, quicker built
     dist, _ = tree.query(distinct[probe.astype(np.int64)], k=k + 1, workers=-1)
     return SPACING_FRACTION * float(np.median(dist[:, k]))
 
