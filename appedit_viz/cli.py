@@ -93,8 +93,10 @@ def cmd_propagate(args) -> int:
     settings = _settings(args, file_settings, Path(args.edits))
     prop = Propagator(dataset, model, settings)
     printer = ProgressPrinter(args.quiet)
+    preload = None
     try:
         if method is None:
+            preload = _preload_solver(prop, printer)
             edited, influence, report = prop.run(edit_file.constraints, printer,
                                                  in_place=True)  # the input is not needed after
         else:
@@ -102,6 +104,9 @@ def cmd_propagate(args) -> int:
                                                         printer)
     except InputError as err:
         raise err.with_path(args.input) from None
+    finally:
+        if preload is not None:
+            preload.join()
     save_material(args.out, edited)
     if args.influence:
         write_arrays_npz(args.influence, influence=influence.values.astype(np.float32),
@@ -113,6 +118,44 @@ def cmd_propagate(args) -> int:
     else:
         print_method_summary(report, args.out)
     return 0
+
+
+def _preload_solver(prop, progress):
+    """Load the solve's compiled kernels in a helper thread while the graph is built.
+
+    The kernels (numba, and pyamg for the multigrid) load on first use, after the
+    graph; loaded here they overlap the graph build's single-threaded stretches (tree
+    build, symmetrisation), where a core is idle. Known once the nodes are: the
+    multigrid's set-up loads every kernel, a Jacobi solve only the module. A failure
+    here is left for the solve to report. Returns the thread (joined by the caller).
+    """
+    import threading
+
+    from appedit_viz.core.choices import AUTO_SOLVER
+    from appedit_viz.core.solvers.adaptive import JACOBI_MAX_NODES
+
+    solver = prop.settings.solver
+    if solver not in ("multigrid", AUTO_SOLVER, "jacobi"):
+        return None
+    nodes = prop.reduction(progress).n_nodes if prop.reduced else prop.dataset.n_samples
+    multigrid = solver == "multigrid" or (solver == AUTO_SOLVER and nodes > JACOBI_MAX_NODES)
+
+    def load() -> None:
+        try:
+            from appedit_viz.core import kernels
+
+            if multigrid:
+                import pyamg.aggregation.aggregate  # noqa: F401  (what the set-up imports)
+
+                kernels.compiled()
+            else:
+                kernels.jit()
+        except Exception:  # noqa: BLE001  (the solve loads them again and reports)
+            pass
+
+    thread = threading.Thread(target=load, name="preload-kernels", daemon=True)
+    thread.start()
+    return thread
 
 
 SETTING_TYPES = {"neighbors": int, "alpha": float, "transfer": str, "sigma": float,
