@@ -201,23 +201,16 @@ class _RawPlan:
     @classmethod
     def of(cls, n: int, dim: int, chunk: int, seed: int) -> _RawPlan:
         subset = _pca_subset(n, seed)
-        pca = np.arange(n) if subset is None else subset
-        keep = len(pca) * dim <= KEEP_CHUNKS * CHUNK_VALUES
-        if keep and subset is not None:
-            rest = np.setdiff1d(np.arange(n), subset, assume_unique=True)
-        elif keep:
-            rest = np.zeros(0, dtype=np.int64)
-        else:
-            rest = None
-        if subset is None:
-            pca_blocks = _slices(n, chunk)
-        else:
-            pca_blocks = [subset[s : s + chunk] for s in range(0, len(subset), chunk)]
-        if rest is None:
+        pca_rows = n if subset is None else len(subset)
+        keep = pca_rows * dim <= KEEP_CHUNKS * CHUNK_VALUES
+        pca_blocks = _slices(n, chunk) if subset is None else _split(subset, chunk)
+        if not keep:
             rest_blocks = _slices(n, chunk)
+        elif subset is None:
+            rest_blocks = []
         else:
-            rest_blocks = [rest[s : s + chunk] for s in range(0, len(rest), chunk)]
-        return cls(pca_blocks, rest_blocks, len(pca), keep)
+            rest_blocks = _split(np.setdiff1d(np.arange(n), subset, assume_unique=True), chunk)
+        return cls(pca_blocks, rest_blocks, pca_rows, keep)
 
 
 def _length(rows, n: int) -> int:
@@ -226,6 +219,10 @@ def _length(rows, n: int) -> int:
 
 def _slices(n: int, chunk: int) -> list[slice]:
     return [slice(s, min(s + chunk, n)) for s in range(0, n, chunk)]
+
+
+def _split(rows: np.ndarray, chunk: int) -> list[np.ndarray]:
+    return [rows[s : s + chunk] for s in range(0, len(rows), chunk)]
 
 
 def _principal_directions(cov: np.ndarray, d: int) -> tuple[np.ndarray, np.ndarray]:
