@@ -39,6 +39,8 @@ import numpy as np
 STEPS = 60
 FEED_MS = 10  # one synthetic mouse move per 10 ms: a 100 Hz mouse
 PROBE_MS = 10
+RELEASE_STEPS: list[dict] = []  # ``timeline`` of each timed release
+LAST_MARKS: dict = {}  # the last timed release's marks
 
 
 def speed_gauge(runs: int = 7) -> float:
@@ -201,6 +203,9 @@ def release_to_preview(app, win, path: np.ndarray, probe: LatencyProbe) -> tuple
     """Seconds from a stroke's release to the first frame rendered with a solve's result,
     and the longest stall while that solve ran."""
     marks = timed_release(app, win, path, probe)
+    RELEASE_STEPS.append(timeline(marks))
+    LAST_MARKS.clear()
+    LAST_MARKS.update(marks)
     return marks.get("frame", float("nan")) - marks["released"], marks["stall"]
 
 
@@ -224,16 +229,66 @@ def timed_release(app, win, path: np.ndarray, probe: LatencyProbe) -> dict:
             "frame", time.perf_counter()))
     fed_drag(app, win, path, release=False)
     solves = win.controller.solve_count
+    runner = win.controller.scheduler.runner
+    runner.start = _marking_start(runner.start, marks)  # solves started after the release
     probe.start()
     marks["released"] = time.perf_counter()
-    QTest.mouseRelease(w, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier,
-                       to_qt(win, path[-1]))
-    wait_until(app, lambda: win.controller.solve_count > solves and win.idle())
+    try:
+        QTest.mouseRelease(w, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier,
+                           to_qt(win, path[-1]))
+        wait_until(app, lambda: win.controller.solve_count > solves and win.idle())
+    finally:
+        del runner.start  # the class's own again
     marks["stall"] = probe.stop()
     wait_until(app, lambda: "frame" in marks, timeout=30.0)  # a paced frame may be due
     view.plotter.render_window.RemoveObserver(tag)
     doc.events.influence.disconnect(on_influence)
     return marks
+
+
+def _marking_start(start, marks: dict):
+    """The runner's ``start`` with time marks: the first job's start on its thread
+    ("job"), its first preview sent ("emitted") and handled on the GUI thread
+    ("received"). A job that sends no preview leaves the last two unset."""
+    def marked_start(fn, handlers):
+        def job(progress, emit_preview):
+            marks.setdefault("job", time.perf_counter())
+
+            def emit(payload) -> None:
+                marks.setdefault("emitted", time.perf_counter())
+                emit_preview(payload)
+            return fn(progress, emit)
+
+        show = handlers.preview
+
+        def preview(payload) -> None:
+            marks.setdefault("received", time.perf_counter())
+            show(payload)
+        handlers.preview = preview
+        return start(job, handlers)
+    return marked_start
+
+
+def applying_slices(top: int = 6) -> str:
+    """The traced GUI-thread slices between the last timed release's first preview
+    applied and its first frame (``--trace``)."""
+    from appedit_viz.model.tracing import TRACE
+
+    marks = LAST_MARKS
+    if "influence" not in marks or "frame" not in marks:
+        return "no preview frame"
+    slices = TRACE.during(marks["influence"], marks["frame"])
+    return "; ".join(f"{s.name} {s.seconds * 1000:.0f} ms" for s in slices[:top]) or "none traced"
+
+
+def timeline(marks: dict) -> dict:
+    """Milliseconds of each step from release to the first preview frame (nan if a
+    step did not happen): release -> job start -> preview emitted -> received ->
+    applied (influences set) -> frame."""
+    steps = ("released", "job", "emitted", "received", "influence", "frame")
+    nan = float("nan")
+    return {f"{a}->{b}": (marks.get(b, nan) - marks.get(a, nan)) * 1000
+            for a, b in zip(steps, steps[1:], strict=False)}
 
 
 def rebuild_stall(app, win, probe: LatencyProbe, alpha: float) -> float:
@@ -280,13 +335,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--trace", action="store_true",
                         help="name the traced GUI-thread slices behind each longest stall")
+    parser.add_argument("--release-only", action="store_true",
+                        help="skip the launch, graph-rebuild and idle measurements (the "
+                             "strokes, and so the solves, are the full run's while alpha is 0)")
     args = parser.parse_args(argv)
     if args.trace:
         from appedit_viz.model.tracing import TRACE
 
         TRACE.enable(0.0, record_from=0.005)
+    full = not args.release_only
     gauge0 = speed_gauge()
-    shown = [window_shown_seconds() for _ in range(args.repeats)]
+    shown = [window_shown_seconds() for _ in range(args.repeats)] if full else []
     app, win = open_window(args.size)
     n = win.doc.n_samples
     probe = LatencyProbe()
@@ -306,35 +365,46 @@ def main(argv: list[str] | None = None) -> int:
         previews.append(preview)
         solve_stalls.append(stall)
         if args.trace:
+            steps = ", ".join(f"{k_} {v:.0f}" for k_, v in RELEASE_STEPS[-1].items())
+            print(f"release -> first preview {preview * 1000:.0f} ms ({steps} ms)")
             print(f"solve stall {stall * 1000:.0f} ms: {probe.culprits()}")
-        rebuild_stalls.append(rebuild_stall(app, win, probe, alpha=0.05 * (k + 1)))
-        if args.trace:
+            print(f"  preview applied -> frame: {applying_slices()}")
+        if full:
+            rebuild_stalls.append(rebuild_stall(app, win, probe, alpha=0.05 * (k + 1)))
+        if args.trace and full:
             print(f"rebuild stall {rebuild_stalls[-1] * 1000:.0f} ms: {probe.culprits()}")
-    idle = [idle_cpu(app) for _ in range(args.repeats)]
-    plotters = _plotters(win)
-    for p in plotters:  # pyvistaqt's default, auto_update=5.0: a render every 200 ms
-        p.render_timer.timeout.connect(p._auto_render)
-        p.render_timer.start(200)
-    idle_auto = [idle_cpu(app) for _ in range(args.repeats)]
-    for p in plotters:
-        p.render_timer.stop()
-        p.render_timer.timeout.disconnect(p._auto_render)
+    idle, idle_auto = [], []
+    if full:
+        idle = [idle_cpu(app) for _ in range(args.repeats)]
+        plotters = _plotters(win)
+        for p in plotters:  # pyvistaqt's default, auto_update=5.0: a render every 200 ms
+            p.render_timer.timeout.connect(p._auto_render)
+            p.render_timer.start(200)
+        idle_auto = [idle_cpu(app) for _ in range(args.repeats)]
+        for p in plotters:
+            p.render_timer.stop()
+            p.render_timer.timeout.disconnect(p._auto_render)
     gauge1 = speed_gauge()
     med = statistics.median
+    steps = {name: med(t[name] for t in RELEASE_STEPS) for name in RELEASE_STEPS[0]}
     rows = [
         ("samples", f"{n}", ""),
         ("longest stall during a solve", f"{med(solve_stalls) * 1000:.0f} ms", "< 100 ms"),
-        ("longest stall during a graph rebuild", f"{med(rebuild_stalls) * 1000:.0f} ms",
-         "< 100 ms"),
-        ("paint events handled per second (100 Hz feed)", f"{med(rates):.1f}",
-         f">= 20; old way {med(old_rates):.1f} ({med(rates) / med(old_rates):.1f} x)"),
         ("stroke release to first preview frame", f"{med(previews) * 1000:.0f} ms", "< 300 ms"),
-        ("idle CPU (share of a core)", f"{med(idle) * 100:.2f} %",
-         f"< 2 %; with auto-render {med(idle_auto) * 100:.1f} %"),
-        ("window shown after launch", f"{med(shown):.2f} s", "< 1 s"),
-        ("machine gauge (numpy workload, start / end)",
-         f"{gauge0 * 1000:.1f} / {gauge1 * 1000:.1f} ms", ""),
+        *[(f"  {name}", f"{ms:.0f} ms", "") for name, ms in steps.items()],
     ]
+    rows[2:2] = [("paint events handled per second (100 Hz feed)", f"{med(rates):.1f}",
+                  f">= 20; old way {med(old_rates):.1f} ({med(rates) / med(old_rates):.1f} x)")]
+    if full:
+        rows[2:2] = [("longest stall during a graph rebuild",
+                      f"{med(rebuild_stalls) * 1000:.0f} ms", "< 100 ms")]
+        rows += [
+            ("idle CPU (share of a core)", f"{med(idle) * 100:.2f} %",
+             f"< 2 %; with auto-render {med(idle_auto) * 100:.1f} %"),
+            ("window shown after launch", f"{med(shown):.2f} s", "< 1 s"),
+        ]
+    rows.append(("machine gauge (numpy workload, start / end)",
+                 f"{gauge0 * 1000:.1f} / {gauge1 * 1000:.1f} ms", ""))
     print(f"GUI benchmark, medians of {args.repeats} (patches demo {args.size} x {args.size})")
     for name, value, target in rows:
         print(f"  {name:48s} {value:>14s}   {target}")

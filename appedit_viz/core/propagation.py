@@ -386,13 +386,13 @@ class Propagator:
         """
         mg = self.multigrid(prog)
         n, n_c = system.n_samples, system.n_constraints
-        paint = np.zeros(n)
-        rhs = np.zeros((n, n_c))
         position = mg.from_order_index()
-        if isinstance(system, ReducedSystem):
-            paint[position] = system.paint
-            rhs[position] = system.node_rhs
+        if isinstance(system, ReducedSystem):  # every node has a row: gathers in solver order
+            paint = np.take(system.paint, mg.perm)
+            rhs = mg.to_order(np.ascontiguousarray(system.node_rhs, dtype=np.float64))
         else:
+            paint = np.zeros(n)
+            rhs = np.zeros((n, n_c))
             for c, con in enumerate(constraints):
                 rows_c = position[con.samples]
                 paint[rows_c] = 1.0

@@ -1,10 +1,14 @@
 """The painting tool's Logic: when to build the graph and when to solve (no Qt).
 
-A stroke asks for a solve. Requests closer together than the debounce
-interval make one solve; a request while the graph is being built waits and
-solves once when the graph is ready; a new solve cancels the running one;
-and a result whose revision is older than the document's is dropped (the
-document refuses it, see ``Document.set_influence``). A change of the graph
+A stroke's end starts a solve at once (the end of a stroke is one request);
+other requests (undo, redo, constraints added or removed) closer together
+than the debounce interval make one solve. A stroke's beginning stops the
+running solve, whose result the stroke makes stale. A request while the
+graph is being built waits and solves once when the graph is ready; a new
+solve cancels the running one without waiting for it (it stops at its next
+check, and the solver never makes a new solve wait for it); and a result
+whose revision is older than the document's is dropped (the document
+refuses it, see ``Document.set_influence``). A change of the graph
 or solver settings stops every job first and then switches to a cached graph
 (and re-solves) or builds the new one. A running solve sends its next
 preview only once the last one was handled, so previews never queue up
@@ -30,7 +34,7 @@ from appedit_viz.core.propagation import Propagator
 from appedit_viz.model.document import Document, SettingsChange, SolveRequest
 from appedit_viz.model.events import Signal
 
-DEBOUNCE_SECONDS = 0.03  # strokes closer than this make one solve
+DEBOUNCE_SECONDS = 0.03  # requests other than a stroke's end closer than this make one solve
 PREVIEW_SECONDS = 0.1  # at most one preview of a running solve per interval
 PREVIEW_TOLERANCE = 1 / 512  # a preview re-sends a sample whose influence moved more
 
@@ -149,6 +153,7 @@ class PaintScheduler:
         self.solve_job: Job | None = None
         self.solve_count = 0
         self._pending = False  # a solve was asked for before the graph was ready
+        self._stopped_by_stroke = False  # a stroke's beginning stopped a solve still due
         self._retired: list[Job] = []  # cancelled solves that may still run
         self._open: list[Job] = []  # started, outcome not yet handled here
         self._counts: tuple = ()
@@ -234,8 +239,26 @@ class PaintScheduler:
             self.schedule()
 
     def _on_stroke(self, kind: str) -> None:
-        if kind == "end":
-            self.schedule()
+        if kind == "begin":
+            self._stop_for_stroke()
+        elif kind == "end":
+            self._counts = self._sample_counts()
+            self.solve_now()
+        elif self._stopped_by_stroke:  # a no-op or cancelled stroke: what ran is still due
+            self.solve_now()
+
+    def _stop_for_stroke(self) -> None:
+        """Cancel the running solve or the one about to start: the stroke changes the
+        paint, so its result would be refused, and it would only take the CPU from the
+        stroke and from the solve at the stroke's end."""
+        job = self.solve_job
+        running = job is not None and job.is_running()
+        self._stopped_by_stroke = running or self._debounce.is_active()
+        self._debounce.stop()
+        if running:
+            self._cancel_solve()
+            self.solve_job = None  # its late outcome is no one's: no revert, no status
+            self.events.busy.emit("", -1.0)
 
     def _on_constraints(self) -> None:
         if self._sample_counts() != self._counts:  # add/remove changes the system; rename not
@@ -274,6 +297,8 @@ class PaintScheduler:
             self.ensure_graph()
             return
         self._pending = False
+        self._stopped_by_stroke = False
+        self._debounce.stop()  # a request due later is answered by this solve
         self._cancel_solve()
         request = doc.solve_request()
         if request is None:
@@ -367,7 +392,7 @@ class PaintScheduler:
     def cancel_all(self) -> None:
         """Stop whatever runs and forget a solve that was about to start (Cancel button)."""
         self._debounce.stop()
-        self._pending = False
+        self._pending = self._stopped_by_stroke = False
         for job in (self.graph_job, self.solve_job):
             if job is not None and job.is_running():
                 job.cancel()

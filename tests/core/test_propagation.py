@@ -158,18 +158,23 @@ def test_previews_show_the_iterates_on_kept_and_all_samples(solver):
     prop = Propagator(ds, model, PropagationSettings(solver=solver, tol=1e-9,
                                                      reduction=PER_SAMPLE))
     paint = np.flatnonzero(ds.extras["patch"] == 0)[:5]
-    kept_iterates, shown = [], []
+    kept_iterates, shown, numbers = [], [], []
     inf = prop.influence([Constraint("paint", paint, [])],
                          preview=lambda it, x, res: kept_iterates.append(x.copy()),
-                         preview_values=lambda it, v: shown.append(v.copy()))
+                         preview_values=lambda it, v: (shown.append(v.copy()),
+                                                       numbers.append(it)))
     kept = inf.system.kept
     assert 0 < len(kept) < ds.n_samples
-    assert len(shown) == len(kept_iterates) == inf.result.iterations.max()
+    first = 0 if solver == "multigrid" else 1  # the multigrid's coarse-corrected start is shown
+    iterations = int(inf.result.iterations.max())
+    assert numbers == list(range(first, iterations + 1))
+    assert len(shown) == len(kept_iterates) == iterations + 1 - first
     assert kept_iterates[-1].shape == (len(kept), 1)
     np.testing.assert_allclose(np.clip(kept_iterates[-1][:, 0], 0, 1), inf.values[0, kept])
     np.testing.assert_array_equal(shown[-1], inf.values)
     assert np.all(shown[0][:, np.setdiff1d(np.arange(ds.n_samples), kept)] == 0)
-    assert np.abs(shown[0] - inf.values).max() > 1e-7  # the first preview is not the end (tol 1e-9)
+    # the first iterate is not the end (tol 1e-9), though clipped to [0, 1] it may look so
+    assert np.abs(kept_iterates[0] - kept_iterates[-1]).max() > 1e-7
 
 
 def test_solver_settings_take_the_current_names_map_old_ones_and_refuse_unknown_ones():

@@ -136,25 +136,64 @@ def paint_two_constraints(doc, first, second) -> None:
     paint(doc, second)
 
 
-def test_strokes_within_the_debounce_window_make_exactly_one_solve(scheduler, runner, clock,
-                                                                    doc):
+def test_a_stroke_end_starts_its_solve_at_once_and_the_next_stroke_stops_it(
+        scheduler, runner, clock, doc):
+    jobs = opened(scheduler, runner, doc)
+    doc.add_constraint("a")  # a request of the debounced kind: due in DEBOUNCE_SECONDS
+    assert len(runner.jobs) == jobs and scheduler.busy()
+    for k in range(5):  # five strokes with no time between them: the clock never moves
+        doc.begin_stroke()
+        assert all(job.progress.cancelled for job in runner.jobs[jobs:])  # none runs on
+        doc.stroke_paint(np.arange(10 * k, 10 * k + 8))
+        doc.end_stroke()
+        assert len(runner.jobs) == jobs + k + 1 and not runner.jobs[-1].progress.cancelled
+    assert clock.now == 0.0
+    clock.advance(1.0)  # nothing was left due: the constraint's request was answered
+    assert len(runner.jobs) == jobs + 5
+    for job in runner.jobs[jobs:]:
+        job.finish()
+    assert [job.outcome[0] for job in runner.jobs[jobs:]] == ["cancelled"] * 4 + ["done"]
+    assert scheduler.solve_count == 1 and not scheduler.busy()
+    assert not any("cancelled" in s for s in scheduler.statuses)
+    np.testing.assert_allclose(doc.influence_matrix(), direct_influence(doc), atol=1e-4)
+    assert scheduler.statuses[-1].startswith("solved in ")
+
+
+def test_undo_steps_within_the_debounce_window_make_exactly_one_solve(scheduler, runner,
+                                                                       clock, doc):
     jobs = opened(scheduler, runner, doc)
     doc.add_constraint("a")
-    for k in range(5):  # five strokes a third of the window apart: each restarts the countdown
+    for k in range(5):
         paint(doc, np.arange(10 * k, 10 * k + 8))
+    runner.jobs[-1].finish()
+    jobs = len(runner.jobs)
+    for _ in range(4):  # four undo steps a third of the window apart: each restarts it
+        doc.do_undo()
         clock.advance(DEBOUNCE_SECONDS / 3)
     assert len(runner.jobs) == jobs and scheduler.busy()
     clock.advance(DEBOUNCE_SECONDS)
     assert len(runner.jobs) == jobs + 1
-    doc.add_constraint("b")
-    paint(doc, np.arange(500, 520))
-    clock.advance(1.0)  # the second constraint's stroke came later: it cancels the first
-    assert len(runner.jobs) == jobs + 2 and runner.jobs[-2].progress.cancelled
-    runner.jobs[-2].finish()
+    runner.jobs[-1].finish()
+    assert doc.constraints[0].count == 8
+    np.testing.assert_allclose(doc.influence_matrix(), direct_influence(doc), atol=1e-4)
+
+
+def test_a_stroke_that_changes_nothing_restarts_the_solve_it_stopped(scheduler, runner, clock,
+                                                                    doc):
+    jobs = opened(scheduler, runner, doc)
+    doc.add_constraint("a")
+    paint(doc, np.arange(0, 20))
+    running = runner.jobs[-1]
+    assert len(runner.jobs) == jobs + 1
+    doc.begin_stroke()  # a click where "a" is painted already: no change
+    doc.stroke_paint(np.arange(0, 5))
+    assert running.progress.cancelled
+    assert not doc.end_stroke()
+    assert len(runner.jobs) == jobs + 2  # the stopped solve is due again, at once
+    running.finish()
     runner.jobs[-1].finish()
     assert scheduler.solve_count == 1 and not scheduler.busy()
     np.testing.assert_allclose(doc.influence_matrix(), direct_influence(doc), atol=1e-4)
-    assert scheduler.statuses[-1].startswith("solved in ")
 
 
 def test_strokes_further_apart_than_the_window_solve_each(scheduler, runner, clock, doc):
@@ -219,11 +258,17 @@ def test_cancel_reaches_the_running_solve_and_its_end_changes_nothing(scheduler,
     np.testing.assert_allclose(doc.influence_matrix(), direct_influence(doc), atol=1e-4)
 
 
+def finish_all(runner) -> None:
+    """Every job run to its end and its outcome delivered, oldest first."""
+    for job in runner.jobs:
+        if job.outcome is None:
+            job.finish()
+
+
 def test_cancel_all_keeps_the_previous_result(scheduler, runner, clock, doc):
     opened(scheduler, runner, doc)
     paint_two_constraints(doc, np.arange(0, 20), np.arange(700, 720))
-    clock.advance(DEBOUNCE_SECONDS)
-    runner.jobs[-1].finish()
+    finish_all(runner)
     before = doc.influence_matrix().copy()
     paint(doc, np.arange(300, 340))
     clock.advance(DEBOUNCE_SECONDS)
@@ -235,22 +280,29 @@ def test_cancel_all_keeps_the_previous_result(scheduler, runner, clock, doc):
     assert scheduler.solve_count == 1 and not scheduler.busy()
 
 
-def test_a_stroke_pending_in_the_window_is_forgotten_by_cancel_all(scheduler, runner, clock,
-                                                                  doc):
+def test_cancel_all_stops_the_stroke_solve_and_forgets_a_request_due(scheduler, runner, clock,
+                                                                   doc):
     jobs = opened(scheduler, runner, doc)
     doc.add_constraint()
     paint(doc, [5, 6])
+    paint(doc, [7, 8])
+    doc.do_undo()  # a request due in DEBOUNCE_SECONDS
+    assert len(runner.jobs) == jobs + 2 and scheduler.busy()
     scheduler.cancel_all()
     clock.advance(1.0)
-    assert len(runner.jobs) == jobs and not scheduler.busy()
+    assert len(runner.jobs) == jobs + 2  # the undo's request was forgotten
+    finish_all(runner)
+    assert [job.outcome for job in runner.jobs[jobs:]] == [("cancelled",)] * 2
+    assert not scheduler.busy() and doc.influence_matrix() is None
 
 
 def test_graph_switch_stops_jobs_builds_and_undo_takes_the_cached_graph(scheduler, runner,
                                                                         clock, doc):
-    jobs = opened(scheduler, runner, doc)
+    opened(scheduler, runner, doc)
     paint_two_constraints(doc, np.arange(0, 20), np.arange(700, 720))
-    clock.advance(DEBOUNCE_SECONDS)
+    jobs = len(runner.jobs) - 1  # the first stroke's solve was stopped by the second
     solve = runner.jobs[-1]
+    runner.jobs[-2].finish()
     first = doc.graph_settings
     from dataclasses import replace
 

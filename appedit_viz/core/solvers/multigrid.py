@@ -17,6 +17,7 @@ reaches a visually converged re-solve sooner despite a few more iterations
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 from collections.abc import Sequence
@@ -60,6 +61,7 @@ L1_OMEGA = 4.0 / 3.0  # coarse levels' l1-Jacobi weight (< 2): 2/3 Jacobi where 
 MAX_LEVELS = 10  # as pyamg's default
 SMOOTHING_OMEGA = 4.0 / 3.0  # Jacobi weight of the prolongation smoother (pyamg's default)
 AGGREGATION_SHIFT = 1e-2  # of the mean diagonal: keeps L + shift definite for aggregation
+KEPT_VALUES = 2  # fine-operator value sets kept for reuse: a solve and the one replacing it
 
 
 # -- set-up: smoothed aggregation of the graph Laplacian -------------------------------
@@ -121,6 +123,18 @@ def _norm(v: np.ndarray) -> float:
 
 
 # -- levels of one paint ----------------------------------------------------------------
+@dataclass
+class _FineValues:
+    """Values of ``L + diag(w)`` on L's index arrays, kept with the ``w`` they hold and
+    the coarse levels' Galerkin terms of that paint, so the next solve rewrites only
+    the diagonal entries whose paint changed and, when paint was only added, forms
+    the coarse terms of the added paint alone."""
+
+    data: np.ndarray
+    paint: np.ndarray
+    shifts: list[sp.csr_matrix] | None = None  # P^T diag(paint) P per coarse level
+
+
 @dataclass
 class Level:
     """One level of the cycle for the current paint."""
@@ -317,9 +331,8 @@ class LaplacianMultigrid:
         self._lap_diag = lap.diagonal()
         self._inverse = np.argsort(self.perm)
         self._coarse = [_CoarseBase(lap) for lap in self.coarse_laplacians]
-        self._fine_data: np.ndarray | None = None  # values of the reused fine operator
-        self._fine_paint: np.ndarray | None = None  # and the paint they hold
-        self._solving = threading.Lock()  # one solve at a time: they share _fine_data
+        self._free_values: list[_FineValues] = []  # reusable fine values no solve holds
+        self._values_lock = threading.Lock()  # guards the list only, never a solve
         self.setup_seconds = time.perf_counter() - t0
         prog.report("multigrid set-up", 1.0,
                     f"multigrid ready ({len(self.prolongators) + 1} levels)")
@@ -338,19 +351,38 @@ class LaplacianMultigrid:
 
         ``reuse`` rewrites, in values kept by this object, only the diagonal
         entries whose paint changed, instead of copying all of L's: the matrix
-        is then valid until the next such call (``solve`` holds a lock).
+        is then valid until the next such call or solve.
         """
-        return self._operator(np.take(np.asarray(paint, dtype=np.float64), self.perm), reuse)
+        w = np.take(np.asarray(paint, dtype=np.float64), self.perm)
+        if not reuse:
+            return self._operator(w, None)
+        with self._fine_values() as values:
+            return self._operator(w, values)
 
-    def _operator(self, w: np.ndarray, reuse: bool) -> sp.csr_matrix:
+    @contextlib.contextmanager
+    def _fine_values(self):
+        """Values of the fine operator for one solve: a kept set no other solve holds
+        (its paint rewritten where it changed), else a new copy of L's. So a solve never
+        waits for another, e.g. for a cancelled one to reach its next check."""
+        with self._values_lock:
+            values = self._free_values.pop() if self._free_values else None
+        if values is None:
+            values = _FineValues(self.laplacian.data.copy(), np.zeros(self.n))
+        try:
+            yield values
+        finally:
+            with self._values_lock:
+                if len(self._free_values) < KEPT_VALUES:
+                    self._free_values.append(values)
+
+    def _operator(self, w: np.ndarray, values: _FineValues | None) -> sp.csr_matrix:
         base = self.laplacian
-        if reuse:
-            if self._fine_data is None:
-                self._fine_data, self._fine_paint = base.data.copy(), np.zeros(self.n)
-            changed = np.flatnonzero(w != self._fine_paint)
-            self._fine_data[self._diag_pos[changed]] = self._lap_diag[changed] + w[changed]
-            self._fine_paint[changed] = w[changed]
-            data = self._fine_data
+        if values is not None:
+            values.shifts = None  # they hold the paint written before, until recomputed
+            changed = np.flatnonzero(w != values.paint)
+            values.data[self._diag_pos[changed]] = self._lap_diag[changed] + w[changed]
+            values.paint[changed] = w[changed]
+            data = values.data
         else:
             data = base.data.copy()
             data[self._diag_pos] += w
@@ -364,24 +396,49 @@ class LaplacianMultigrid:
         costs one write of the changed diagonal (``reuse``, see ``operator``)
         or a copy of L's values, plus work proportional to the paint.
         """
-        return self._prepare(np.take(np.asarray(paint, dtype=np.float64), self.perm), reuse)
+        w = np.take(np.asarray(paint, dtype=np.float64), self.perm)
+        if not reuse:
+            return self._prepare(w, None)
+        with self._fine_values() as values:
+            return self._prepare(w, values)
 
-    def _prepare(self, w: np.ndarray, reuse: bool, painted: np.ndarray | None = None
+    def _prepare(self, w: np.ndarray, values: _FineValues | None,
+                 painted: np.ndarray | None = None
                  ) -> tuple[sp.csr_matrix, list[Level], np.ndarray]:
-        fine = self._operator(w, reuse)
+        kept = None
+        if values is not None and values.shifts is not None:
+            changed = np.flatnonzero(w != values.paint)
+            grown = w[changed] - values.paint[changed]
+            if np.all(grown > 0):  # paint only added: the kept terms plus the new ones
+                kept = (values.shifts, changed, grown)
+        fine = self._operator(w, values)
         omega = ADDITIVE_OMEGA if self.cycle == "hybrid" else JACOBI_OMEGA
         levels = [_fine_level(fine, self._lap_diag + w, omega)]
-        painted_rows = np.flatnonzero(w) if painted is None else painted
-        p_rows = self.prolongators[0][painted_rows] if self.prolongators else None
-        shift = None
-        for i in range(len(self.coarse_laplacians)):
-            if i == 0:
-                shift = (p_rows.T @ sp.diags(w[painted_rows]) @ p_rows).tocsr()
-            else:
-                shift = (self._restrictors[i] @ shift @ self.prolongators[i]).tocsr()
+        if kept is None:
+            rows_ = np.flatnonzero(w) if painted is None else painted
+            shifts = self._galerkin_terms(rows_, w[rows_])
+        else:
+            shifts = [(old + new).tocsr() for old, new in
+                      zip(kept[0], self._galerkin_terms(*kept[1:]), strict=True)]
+        if values is not None:
+            values.shifts = shifts
+        for i, shift in enumerate(shifts):
             levels[-1].p, levels[-1].r = self.prolongators[i], self._restrictors[i]
             levels.append(_l1_level(*self._coarse[i].plus(shift)))
         return fine, levels, coarse_inverse(levels[-1].a.toarray())
+
+    def _galerkin_terms(self, rows_: np.ndarray, weights: np.ndarray) -> list[sp.csr_matrix]:
+        """``P^T diag(w) P`` on every coarse level for paint ``weights`` on fine ``rows_``
+        only (linear in w: the terms of added paint are added to the kept ones)."""
+        terms: list[sp.csr_matrix] = []
+        for i in range(len(self.coarse_laplacians)):
+            if i == 0:
+                p_rows = self.prolongators[0][rows_]
+                terms.append((p_rows.T @ sp.diags(weights, shape=(len(rows_),) * 2)
+                              @ p_rows).tocsr())
+            else:
+                terms.append((self._restrictors[i] @ terms[-1] @ self.prolongators[i]).tocsr())
+        return terms
 
     def preconditioner(self, levels: list[Level], coarsest: np.ndarray) -> _Cycle:
         """The configured cycle over ``prepare``'s levels, as CG's preconditioner."""
@@ -409,15 +466,15 @@ class LaplacianMultigrid:
         ``ordered=True``: ``paint``, ``rhs``, ``x0``, the previews and the
         solution are in the solver's order (``to_order``/``from_order``), which
         saves a gather of every block per call and per preview; otherwise in
-        the caller's. Solves on one multigrid run one at a time.
+        the caller's. Solves on one multigrid may run at once (in separate values).
         """
-        with self._solving:
+        with self._fine_values() as values:
             w, b = self._paint_and_rhs(paint, rhs, ordered)
             start = None
             if x0 is not None:
                 start = np.asarray(x0, dtype=np.float64).reshape(b.shape)
                 start = start if ordered else self.to_order(start)
-            result, _ = self._solve(w, b, start, None, None, tol, maxiter, preview,
+            result, _ = self._solve(values, w, b, start, None, None, tol, maxiter, preview,
                                     as_progress(progress), ordered)
             return result
 
@@ -434,12 +491,12 @@ class LaplacianMultigrid:
         Returns the result and the ``LabelledSolution`` for the next call; a
         solve cancelled before its end raises and leaves ``last`` as it was.
         """
-        with self._solving:
+        with self._fine_values() as values:
             w, b = self._paint_and_rhs(paint, rhs, ordered)
             start = residual = changed = None
             if last is not None:
                 start, residual, changed = last.start_for(labels, w, b)
-            return self._solve(w, b, start, residual, changed, tol, maxiter, preview,
+            return self._solve(values, w, b, start, residual, changed, tol, maxiter, preview,
                                as_progress(progress), ordered, tuple(labels))
 
     def _paint_and_rhs(self, paint, rhs, ordered: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -448,14 +505,18 @@ class LaplacianMultigrid:
         b = np.asarray(rhs, dtype=np.float64).reshape(self.n, -1)
         return w, b if ordered else self.to_order(b)
 
-    def _solve(self, w, b, start, residual, changed, tol, maxiter, preview, prog, ordered,
-               labels: tuple[str, ...] | None = None
+    def _solve(self, values, w, b, start, residual, changed, tol, maxiter, preview, prog,
+               ordered, labels: tuple[str, ...] | None = None
                ) -> tuple[SolveResult, LabelledSolution | None]:
         """The solve in the solver's order. ``changed``: rows whose paint changed since
-        ``start`` was exact (``None``: an arbitrary start, whose residual can be anywhere)."""
+        ``start`` was exact (``None``: an arbitrary start, whose residual can be anywhere).
+        A cancel is honoured between the set-up's steps, not only between iterations.
+        The start is previewed (iteration 0) when it is the coarse-corrected one, which
+        already holds the coarse solution near new paint."""
         t0 = time.perf_counter()
         painted = np.flatnonzero(w)
-        matrix, levels, coarsest = self._prepare(w, True, painted)
+        prog.check()
+        matrix, levels, coarsest = self._prepare(w, values, painted)
         fine = CompiledOperator(matrix)
         setup = time.perf_counter() - t0
         if start is None:
@@ -474,9 +535,10 @@ class LaplacianMultigrid:
                 self.cold_start_steps if start is None else self.start_steps,
                 self.start_sweeps, self.start_omega)
             residual = None
+            prog.check()
         x, iterations = block_pcg(
             fine, b, precondition, tol, maxiter or default_maxiter(self.n),
-            start, wrapped, prog, residual, overwrite_x0=corrected,
+            start, wrapped, prog, residual, overwrite_x0=corrected, preview_start=corrected,
         )
         product = fine @ x  # kept: the next warm start's residual comes from it
         res = relative_difference(b, product)

@@ -149,7 +149,8 @@ StopRule = Callable[[int, np.ndarray], bool]  # (iteration, relative residuals) 
 
 
 def block_pcg(matrix, rhs, precondition, tol, maxiter, x0, preview, prog, residual0=None,
-              overwrite_x0: bool = False, stop: StopRule | None = None):
+              overwrite_x0: bool = False, stop: StopRule | None = None,
+              preview_start: bool = False):
     """Preconditioned CG, one independent recurrence per column, in lockstep.
 
     Converged columns drop out; while all columns are active the block is
@@ -159,6 +160,8 @@ def block_pcg(matrix, rhs, precondition, tol, maxiter, x0, preview, prog, residu
     A preconditioner with a ``with_dot`` method returns ``z`` and ``r^T z`` in one pass.
     ``stop(it, residuals)`` returning True ends the iteration early (unconverged columns
     then keep their iterate: the caller continues from it with another solver).
+    ``preview_start``: preview the start too (iteration 0), for a start that is itself an
+    approximation worth showing before the first iteration ends.
     """
     n, c = rhs.shape
     if x0 is None:
@@ -182,9 +185,12 @@ def block_pcg(matrix, rhs, precondition, tol, maxiter, x0, preview, prog, residu
     current /= bnorm
     active = current > tol
     report = ConvergenceReport(prog, tol)
+    if preview is not None and preview_start:
+        preview(0, x, current.copy())
     if not active.any():
         report(0, float(current.max(initial=0.0)), final=True)
         return x, iterations
+    prog.check()
     z, rz = _precondition_and_dot(precondition, r)
     p = z.copy()
     for it in range(1, maxiter + 1):
@@ -203,6 +209,7 @@ def block_pcg(matrix, rhs, precondition, tol, maxiter, x0, preview, prog, residu
         active[a[rel <= tol]] = False
         if not active.any() or (stop is not None and stop(it, current)):
             break
+        prog.check()  # the preconditioner is half an iteration's cost
         a = np.flatnonzero(active)
         z_a, rz_new = _precondition_and_dot(precondition, r if len(a) == c else r[:, a])
         beta = rz_new / rz[a]

@@ -85,6 +85,26 @@ def test_reused_operator_equals_a_fresh_one_and_concurrent_solves_stay_correct(
         np.testing.assert_allclose(out[k], exact[k], atol=1e-7)
 
 
+def test_levels_of_added_paint_equal_those_formed_from_scratch(laplacian, strokes):
+    """A reused solve adds the coarse terms of the paint a stroke added to the kept
+    ones; after more paint, less paint (an erase) and the same paint again, every
+    level equals the one formed from all painted rows."""
+    mg = LaplacianMultigrid(laplacian, max_coarse=50)
+    assert mg.levels >= 3
+    n = laplacian.shape[0]
+    grown = paint_of(n, strokes)[0]
+    grown[::7] += 0.5  # more paint on rows that had some, too
+    paints = [paint_of(n, strokes[:1])[0], paint_of(n, strokes)[0], grown,
+              paint_of(n, strokes[:2])[0], paint_of(n, strokes[:2])[0]]
+    for paint in paints:
+        _, reused, coarsest = mg.prepare(paint, reuse=True)
+        _, fresh, fresh_coarsest = mg.prepare(paint)
+        for a, b in zip(reused[1:], fresh[1:], strict=True):
+            assert abs(a.a - b.a).max() <= 1e-12 * abs(b.a).max()
+            np.testing.assert_allclose(a.scaled_inv_diag, b.scaled_inv_diag, rtol=1e-12)
+        np.testing.assert_allclose(coarsest, fresh_coarsest, rtol=1e-9, atol=1e-12)
+
+
 def test_unknown_cycle_is_refused(laplacian):
     with pytest.raises(ValueError, match="unknown cycle"):
         LaplacianMultigrid(laplacian, cycle="w")
