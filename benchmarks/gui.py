@@ -269,15 +269,15 @@ def _marking_start(start, marks: dict):
     return marked_start
 
 
-def applying_slices(top: int = 6) -> str:
-    """The traced GUI-thread slices between the last timed release's first preview
-    applied and its first frame (``--trace``)."""
+def slices_between(first: str, last: str, top: int = 6) -> str:
+    """The traced GUI-thread slices between two marks of the last timed release
+    (``--trace``)."""
     from appedit_viz.model.tracing import TRACE
 
     marks = LAST_MARKS
-    if "influence" not in marks or "frame" not in marks:
-        return "no preview frame"
-    slices = TRACE.during(marks["influence"], marks["frame"])
+    if first not in marks or last not in marks:
+        return f"no {first} or {last} mark"
+    slices = TRACE.during(marks[first], marks[last])
     return "; ".join(f"{s.name} {s.seconds * 1000:.0f} ms" for s in slices[:top]) or "none traced"
 
 
@@ -368,7 +368,8 @@ def main(argv: list[str] | None = None) -> int:
             steps = ", ".join(f"{k_} {v:.0f}" for k_, v in RELEASE_STEPS[-1].items())
             print(f"release -> first preview {preview * 1000:.0f} ms ({steps} ms)")
             print(f"solve stall {stall * 1000:.0f} ms: {probe.culprits()}")
-            print(f"  preview applied -> frame: {applying_slices()}")
+            print(f"  released -> job: {slices_between('released', 'job')}")
+            print(f"  preview applied -> frame: {slices_between('influence', 'frame')}")
         if full:
             rebuild_stalls.append(rebuild_stall(app, win, probe, alpha=0.05 * (k + 1)))
         if args.trace and full:

@@ -327,8 +327,6 @@ class PaintScheduler:
             finally:
                 free.set()
 
-        self.events.busy.emit("solving", 0.0)
-        self.events.status.emit(f"solving {len(request.cids)} influence function(s) ...")
         handle = self._start(job, JobHandlers(
             progress=lambda s, f, m: self._solve_progress(handle, s, f, m),
             preview=show,
@@ -337,6 +335,9 @@ class PaintScheduler:
             cancelled=lambda: self._solve_cancelled(handle),
         ))
         self.solve_job = handle
+        # reported after the start: the status bar's repaint need not delay the solve
+        self.events.busy.emit("solving", 0.0)
+        self.events.status.emit(f"solving {len(request.cids)} influence function(s) ...")
 
     def _start(self, fn: JobFunction, handlers: JobHandlers) -> Job:
         """Start a job, tracked until its outcome was handled here."""

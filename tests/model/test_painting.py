@@ -148,6 +148,7 @@ def test_a_stroke_end_starts_its_solve_at_once_and_the_next_stroke_stops_it(
         doc.end_stroke()
         assert len(runner.jobs) == jobs + k + 1 and not runner.jobs[-1].progress.cancelled
     assert clock.now == 0.0
+    assert all(job.outcome is None for job in runner.jobs[jobs:])  # none was waited for
     clock.advance(1.0)  # nothing was left due: the constraint's request was answered
     assert len(runner.jobs) == jobs + 5
     for job in runner.jobs[jobs:]:
@@ -398,3 +399,24 @@ def test_previews_are_sent_one_at_a_time_and_only_where_they_moved(scheduler, ru
     assert np.abs(doc.influence_matrix() - steps[2]).max() <= painting.PREVIEW_TOLERANCE
     np.testing.assert_array_equal(doc.influence_matrix(), job.previews[-1][1])
     assert doc.influence_matrix().shape == (2, n)
+
+
+def test_the_first_preview_is_the_corrected_start_sent_before_the_first_iteration(
+        scheduler, runner, doc):
+    """A new constraint starts at 0; its first preview (iteration 0, the coarse-corrected
+    start) is already far closer to the solution than that start."""
+    opened(scheduler, runner, doc)
+    paint_two_constraints(doc, np.arange(0, 20), np.arange(700, 720))
+    finish_all(runner)
+    doc.add_constraint("c")
+    paint(doc, np.arange(400, 430))
+    job = runner.jobs[-1]
+    job.run()
+    assert len(job.previews) == 1  # the next waits until the GUI thread showed this one
+    it, values, rows = job.previews[0]
+    final = job.outcome[1].values
+    assert it == 0 and rows.size > 0
+    error = np.abs(values[2] - final[2]).mean()
+    assert error < 0.25 * np.abs(final[2]).mean()  # the start (0) is off by all of it
+    job.deliver()
+    np.testing.assert_allclose(doc.influence_matrix(), direct_influence(doc), atol=1e-4)

@@ -83,8 +83,8 @@ def test_escape_stops_an_open_and_resumes_the_solve_it_interrupted(qtbot, window
     stopped runs again and the status bar reports that solve, not the old file's state."""
     paint_two(window)
     solves = window.controller.solve_count
-    window.open_in_background(other_file)  # before the scheduled solve ran: it is stopped
-    assert not window.controller.busy_now()
+    window.open_in_background(other_file)  # the strokes' solve started: the open stops it
+    assert window.controller.solve_worker.control.cancelled
     window.windowHandle().requestActivate()  # window shortcuts need the active window
     qtbot.waitUntil(lambda: QApplication.activeWindow() is window, timeout=5000)
     widget_of(window).setFocus()

@@ -66,12 +66,13 @@ class LabelledSolution:
         known = [c for c, name in enumerate(labels) if name in self.labels]
         source = [self.labels.index(labels[c]) for c in known]
         if known == source and len(known) == self.solution.shape[1] == len(labels):
-            x0, ax = self.solution, self.product  # same columns: no selection, no copy
+            x0 = self.solution  # same columns: no selection, no copy
+            residual = b - self.product
         else:
-            x0, ax = np.zeros_like(b), np.zeros_like(b)
+            x0 = np.zeros_like(b)
             x0[:, known] = self.solution[:, source]
-            ax[:, known] = self.product[:, source]
-        residual = b - ax
+            residual = b.copy()  # a new column's start is 0, its residual b
+            residual[:, known] -= self.product[:, source]
         changed = np.flatnonzero(w != self.paint)
         residual[changed] -= (w[changed] - self.paint[changed])[:, None] * x0[changed]
         return x0, residual, changed

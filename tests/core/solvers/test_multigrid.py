@@ -105,6 +105,31 @@ def test_levels_of_added_paint_equal_those_formed_from_scratch(laplacian, stroke
         np.testing.assert_allclose(coarsest, fresh_coarsest, rtol=1e-9, atol=1e-12)
 
 
+def test_a_solve_never_waits_for_another_on_the_same_multigrid(laplacian, strokes):
+    """A solve held inside its preview (as a cancelled one is until its next check) does
+    not keep a second solve on the same hierarchy from running to its end."""
+    mg = LaplacianMultigrid(laplacian, max_coarse=50)
+    paint, rhs = paint_of(laplacian.shape[0], strokes)
+    inside, release = threading.Event(), threading.Event()
+
+    def held(it, x, res):
+        inside.set()
+        release.wait(30)
+
+    first = threading.Thread(target=lambda: mg.solve(paint, rhs, tol=1e-10, preview=held))
+    first.start()
+    assert inside.wait(30)
+    second: list = []
+    other = threading.Thread(target=lambda: second.append(mg.solve(paint, rhs, tol=1e-10)))
+    other.start()
+    other.join(30)
+    held_still = first.is_alive()
+    release.set()
+    first.join(30)
+    assert held_still and second and second[0].converged
+    np.testing.assert_allclose(second[0].solution.T, direct(laplacian, strokes), atol=1e-7)
+
+
 def test_unknown_cycle_is_refused(laplacian):
     with pytest.raises(ValueError, match="unknown cycle"):
         LaplacianMultigrid(laplacian, cycle="w")
