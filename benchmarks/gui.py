@@ -369,6 +369,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"release -> first preview {preview * 1000:.0f} ms ({steps} ms)")
             print(f"solve stall {stall * 1000:.0f} ms: {probe.culprits()}")
             print(f"  released -> job: {slices_between('released', 'job')}")
+            print(f"  job -> emitted: {slices_between('job', 'emitted')}")
             print(f"  preview applied -> frame: {slices_between('influence', 'frame')}")
         if full:
             rebuild_stalls.append(rebuild_stall(app, win, probe, alpha=0.05 * (k + 1)))

@@ -258,7 +258,6 @@ class PaintScheduler:
         if running:
             self._cancel_solve()
             self.solve_job = None  # its late outcome is no one's: no revert, no status
-            self.events.busy.emit("", -1.0)
 
     def _on_constraints(self) -> None:
         if self._sample_counts() != self._counts:  # add/remove changes the system; rename not
