@@ -238,6 +238,14 @@ def gather_rows(x, index, out):  # out[i] = x[index[i]]
             out[i, q] = x[j, q]
 
 
+@njit(cache=True, nogil=True, fastmath=CONTRACT)
+def gather_rows_transposed(x, index, out):  # out[:, i] = x[index[i]]
+    for i in range(out.shape[1]):
+        j = uint64(index[i])
+        for q in range(out.shape[0]):
+            out[q, i] = x[j, q]
+
+
 @njit(cache=True, nogil=True)  # no contraction: v * f + o rounds twice, as numpy's steps do
 def scale_offset_clamp(old, factors, factor_of, offsets, offset_of, lows, highs, cols, out):
     # out[i, cols[t]] = old[i, t] * factors[i, factor_of[t]] + offsets[i, offset_of[t]]

@@ -67,6 +67,8 @@ def _warm_fused(_jit, eye: sp.csr_matrix, block: np.ndarray, column: np.ndarray)
     _jit.spmm_residual(ptr, idx, eye.data, block, block, block.copy(), column.copy())
     _jit.spmm_sweep(ptr, idx, eye.data, block, block, block, block, block.copy())
     _jit.gather_rows(block, np.zeros(2, np.int64), block.copy())
+    for out in (np.zeros((2, 2)), np.zeros((2, 4))[:, :2]):  # a whole block, a half's columns
+        _jit.gather_rows_transposed(block, np.zeros(2, np.int64), out)
     _jit.spmm(ptr, idx, eye.data, block, block.copy(), True)
     _jit.spmm_jacobi_dot(ptr, idx, eye.data, block, block.copy(), block, block, column.copy())
 
@@ -197,6 +199,24 @@ def gather_rows(x: np.ndarray, index: np.ndarray) -> np.ndarray:
         kernel(x, index[lo:hi], out[lo:hi])
 
     _in_halves(_element_split(out), len(out), rows)
+    return out
+
+
+def gather_rows_transposed(x: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """``x[index].T`` as a C-ordered (C, len(index)) array, in one pass over two halves
+    of ``index`` (a preview's (C, N) influences from the solver's (n, C) iterate):
+    a gather and then a transposing copy read and write the block twice, the second
+    time across its rows' stride."""
+    if x.ndim != 2 or x.dtype != np.float64 or index.dtype != np.int64:
+        return np.ascontiguousarray(np.take(x, index, axis=0).T)
+    x = np.ascontiguousarray(x)
+    out = np.empty((x.shape[1], len(index)))
+    kernel = jit().gather_rows_transposed
+
+    def columns(lo: int, hi: int) -> None:
+        kernel(x, index[lo:hi], out[:, lo:hi])
+
+    _in_halves(_element_split(out.T), len(index), columns)
     return out
 
 

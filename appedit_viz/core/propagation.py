@@ -548,5 +548,4 @@ def _ordered_previews(mg: LaplacianMultigrid, kept_index, inner, sink, interval:
         def on_kept(x):
             return rows(x, positions)
 
-    return _preview_callback(on_kept, lambda x: np.ascontiguousarray(mg.from_order(x).T),
-                             inner, sink, interval)
+    return _preview_callback(on_kept, mg.from_order_transposed, inner, sink, interval)

@@ -65,5 +65,8 @@ def test_fused_kernels_match_numpy_in_one_call_and_in_halves(monkeypatch, column
     np.testing.assert_allclose(rz, (r * zz).sum(axis=0), rtol=1e-10)
     index = rng.permutation(n)[: n - 7]
     np.testing.assert_array_equal(kernels.gather_rows(x, index), x[index])
+    transposed = kernels.gather_rows_transposed(x, index)
+    assert transposed.flags.c_contiguous and transposed.shape == (columns, len(index))
+    np.testing.assert_array_equal(transposed, x[index].T)
     np.testing.assert_allclose(kernels.column_dots(x, r), (x * r).sum(axis=0),
                                rtol=1e-10, atol=1e-10)

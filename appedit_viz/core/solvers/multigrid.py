@@ -32,6 +32,7 @@ from appedit_viz.core.kernels import (
     CompiledOperator,
     block_product,
     compiled,
+    gather_rows_transposed,
     jacobi_plus_product,
 )
 from appedit_viz.core.progress import Progress, as_progress
@@ -452,6 +453,10 @@ class LaplacianMultigrid:
         """Rows of a solver-ordered ``x`` back in the caller's order (``index``: only those
         samples), in one gather."""
         return rows(x, self._inverse if index is None else self._inverse[index])
+
+    def from_order_transposed(self, x: np.ndarray) -> np.ndarray:
+        """``from_order(x).T``, C-ordered (columns of ``x`` as rows), in one pass."""
+        return gather_rows_transposed(x, self._inverse)
 
     def from_order_index(self) -> np.ndarray:
         """Position in the solver's order of each sample (caller's order)."""
