@@ -8,7 +8,8 @@ It opens the patches demo (``--size`` texels a side; 490 is 240,100 samples),
 prepares the graph and the multigrid, then paints ``--strokes`` strokes, each
 on a new constraint (as the GUI benchmark does), and times each solve from
 its start to its first preview, turned into (C, N) influences and diffed
-against what was shown, as the job does. Strokes alternate between the
+against what was shown, as the job does. Strokes alternate (in pairs, so
+that both see the same mean number of constraints) between the
 current solver, whose first preview is its coarse-corrected start
 (iteration 0), and the same solver previewing from iteration 1 on (the
 previous way), which is the in-process baseline. Wall time and process CPU
@@ -18,7 +19,6 @@ are both given: on a loaded machine they part.
 from __future__ import annotations
 
 import argparse
-import functools
 import statistics
 import sys
 import time
@@ -29,7 +29,7 @@ import numpy as np
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--size", type=int, default=490, help="texels a side (490: 240k)")
-    parser.add_argument("--strokes", type=int, default=12)
+    parser.add_argument("--strokes", type=int, default=16)
     args = parser.parse_args(argv)
     from appedit_builtins.demos.patches import make_patches
     from appedit_viz.core.progress import Progress
@@ -45,10 +45,13 @@ def main(argv: list[str] | None = None) -> int:
     span = min(20_000, doc.n_samples // 4)
     firsts: dict[str, list[tuple[float, float]]] = {"iteration 0": [], "iteration 1": []}
     current = multigrid.block_pcg
+
+    def from_iteration_1(*args, **kwargs):
+        return current(*args, **{**kwargs, "preview_start": False})
     for k in range(args.strokes):
-        mode = "iteration 0" if k % 2 else "iteration 1"
-        multigrid.block_pcg = current if k % 2 else functools.partial(current,
-                                                                      preview_start=False)
+        now = k % 4 in (1, 2)  # 0 1 1 0 0 1 1 0 ...: both ways see the same mean C
+        mode = "iteration 0" if now else "iteration 1"
+        multigrid.block_pcg = current if now else from_iteration_1
         doc.add_constraint()
         start = int(rng.integers(0, doc.n_samples - span))
         doc.begin_stroke()
