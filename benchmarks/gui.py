@@ -13,13 +13,17 @@ times (medians reported):
 - paint events handled per second during a 60-step drag fed at 100 Hz, and
   the same drag through the previous way of painting (every event a full
   re-colour and a synchronous render), as the in-process baseline;
-- stroke release to the first rendered frame that shows a solve's preview;
+- stroke release to the first rendered frame that shows a solve's preview,
+  split at the solve job's start on its thread, its first preview sent, that
+  preview handled and applied on the GUI thread (``timeline``);
 - idle CPU over 2 s (process CPU time / wall time), and the same with
   pyvistaqt's default 5 Hz auto-render switched back on, as the baseline;
 - window shown after launch: a separate ``appedit-viz gui`` process reports
   when its first window (the splash) is on screen.
 
-The machine-speed gauge is the median of a fixed numpy workload, so numbers
+``--release-only`` skips the launch, rebuild and idle measurements (quick A/Bs
+of the release; the drags, and so the solves, are the full run's). The
+machine-speed gauge is the median of a fixed numpy workload, so numbers
 from a loaded machine can be read against it.
 """
 
