@@ -93,8 +93,10 @@ def cmd_propagate(args) -> int:
     settings = _settings(args, file_settings, Path(args.edits))
     prop = Propagator(dataset, model, settings)
     printer = ProgressPrinter(args.quiet)
+    preload = None
     try:
         if method is None:
+            preload = _preload_solver(prop, printer)
             edited, influence, report = prop.run(edit_file.constraints, printer,
                                                  in_place=True)  # the input is not needed after
         else:
@@ -102,6 +104,9 @@ def cmd_propagate(args) -> int:
                                                         printer)
     except InputError as err:
         raise err.with_path(args.input) from None
+    finally:
+        if preload is not None:
+            preload.join()
     save_material(args.out, edited)
     if args.influence:
         write_arrays_npz(args.influence, influence=influence.values.astype(np.float32),
@@ -113,6 +118,44 @@ def cmd_propagate(args) -> int:
     else:
         print_method_summary(report, args.out)
     return 0
+
+
+def _preload_solver(prop, progress):
+    """Load the solve's compiled kernels in a helper thread while the graph is built.
+
+    The kernels (numba, and pyamg for the multigrid) load on first use, after the
+    graph; loaded here they overlap the graph build's single-threaded stretches (tree
+    build, symmetrisation), where a core is idle. Known once the nodes are: the
+    multigrid's set-up loads every kernel, a Jacobi solve only the module. A failure
+    here is left for the solve to report. Returns the thread (joined by the caller).
+    """
+    import threading
+
+    from appedit_viz.core.choices import AUTO_SOLVER
+    from appedit_viz.core.solvers.adaptive import JACOBI_MAX_NODES
+
+    solver = prop.settings.solver
+    if solver not in ("multigrid", AUTO_SOLVER, "jacobi"):
+        return None
+    nodes = prop.reduction(progress).n_nodes if prop.reduced else prop.dataset.n_samples
+    multigrid = solver == "multigrid" or (solver == AUTO_SOLVER and nodes > JACOBI_MAX_NODES)
+
+    def load() -> None:
+        try:
+            from appedit_viz.core import kernels
+
+            if multigrid:
+                import pyamg.aggregation.aggregate  # noqa: F401  (what the set-up imports)
+
+                kernels.compiled()
+            else:
+                kernels.jit()
+        except Exception:  # noqa: BLE001  (the solve loads them again and reports)
+            pass
+
+    thread = threading.Thread(target=load, name="preload-kernels", daemon=True)
+    thread.start()
+    return thread
 
 
 SETTING_TYPES = {"neighbors": int, "alpha": float, "transfer": str, "sigma": float,
@@ -175,7 +218,8 @@ def _settings(args, file_settings: dict, source: Path) -> PropagationSettings:
                                f"(choose {' or '.join(TRANSFORMS)})"), "features")
     try:
         reduction = ReductionSettings(tolerance=pick("tolerance", DEFAULT_TOLERANCE),
-                                      enabled=not getattr(args, "per_sample", False))
+                                      enabled=not getattr(args, "per_sample", False),
+                                      spacing_cap="tolerance" not in origin)
     except ValueError as err:
         raise blame(err, "tolerance") from None
     return PropagationSettings(graph=graph, solver=solver, tol=tol, feature_transform=transform,
@@ -186,9 +230,12 @@ def _reduction_line(red: dict) -> str:
     """Samples, distinct appearances, nodes, ratio and tolerance, on one line."""
     if not red.get("enabled"):
         return f"reduction off: {red['samples']} samples are the graph's nodes"
+    requested = red.get("requested_tolerance", red["tolerance"])
+    capped = (f", capped from {requested:g} by the spacing of the distinct rows"
+              if requested != red["tolerance"] else "")
     return (f"{red['samples']} samples, {red['distinct_appearances']} distinct appearances, "
             f"{red['nodes']} nodes (ratio {red['reduction_ratio']:.4g}, "
-            f"tolerance {red['tolerance']:g})")
+            f"tolerance {red['tolerance']:g}{capped})")
 
 
 def _solver_line(report: dict) -> str:
@@ -379,7 +426,8 @@ def _reduction_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tolerance", type=float,
                    help=f"appearances closer than this (feature units, diameter 1) share a "
                         f"graph node; 0 merges identical ones only (default "
-                        f"{DEFAULT_TOLERANCE:g})")
+                        f"{DEFAULT_TOLERANCE:g}, at most a fifth of the distinct rows' "
+                        f"spacing; a value given here is used as it is)")
     p.add_argument("--per-sample", action="store_true",
                    help="no appearance reduction: one graph node per sample (the plain "
                         "pipeline; slow and copy-sensitive on texture sets)")
