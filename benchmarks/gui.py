@@ -18,6 +18,8 @@ times (medians reported):
   preview handled and applied on the GUI thread (``timeline``);
 - idle CPU over 2 s (process CPU time / wall time), and the same with
   pyvistaqt's default 5 Hz auto-render switched back on, as the baseline;
+- that the first preview is visible: the view's pixels it changed (the solve
+  held until the window drew it) against those the finished solve changed;
 - window shown after launch: a separate ``appedit-viz gui`` process reports
   when its first window (the splash) is on screen.
 
@@ -295,6 +297,76 @@ def timeline(marks: dict) -> dict:
             for a, b in zip(steps, steps[1:], strict=False)}
 
 
+def view_pixels(win) -> np.ndarray:
+    """The model view as last drawn, (h, w, 3) uint8, without the brush."""
+    import vtk
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+
+    win.view.brush.hide()
+    win.view.render_now()
+    grab = vtk.vtkWindowToImageFilter()
+    grab.SetInput(win.view.plotter.render_window)
+    grab.ReadFrontBufferOff()
+    grab.SetInputBufferTypeToRGB()
+    grab.Update()
+    out = grab.GetOutput()
+    w, h, _ = out.GetDimensions()
+    return vtk_to_numpy(out.GetPointData().GetScalars()).reshape(h, w, -1)[:, :, :3].copy()
+
+
+def first_preview_pixels(app, win, path: np.ndarray) -> tuple[int, int]:
+    """Pixels of the model view that a stroke's first preview changed, and those its
+    finished solve changed, against the view just before the release (a constraint
+    with a colour edit). The solve is held right after sending its first preview until
+    the window has drawn it, so what is grabbed is that preview."""
+    import threading
+
+    from PyQt6.QtCore import Qt
+    from PyQt6.QtTest import QTest
+
+    doc = win.doc
+    doc.add_constraint(edits={"kd": {"scale": [0.2, 1.0, 3.0]}})
+    wait_until(app, win.idle)
+    fed_drag(app, win, path, release=False)
+    spin(app, 0.3)
+    before = view_pixels(win)
+    sent, resume = threading.Event(), threading.Event()
+    runner = win.controller.scheduler.runner
+    start = runner.start
+
+    def held_start(fn, handlers):
+        def job(progress, emit_preview):
+            def emit(payload) -> None:
+                emit_preview(payload)
+                if not sent.is_set():
+                    sent.set()
+                    resume.wait(60)
+            return fn(progress, emit)
+        return start(job, handlers)
+
+    shown: list[bool] = []
+    doc.events.influence.connect(shown.append)
+    runner.start = held_start
+    solves = win.controller.solve_count
+    try:
+        QTest.mouseRelease(win.view.plotter.interactor, Qt.MouseButton.LeftButton,
+                           Qt.KeyboardModifier.NoModifier, to_qt(win, path[-1]))
+        wait_until(app, lambda: shown, timeout=60.0)
+        spin(app, 0.3)  # its re-shade and frame
+        first = view_pixels(win)
+    finally:
+        resume.set()
+        del runner.start
+    wait_until(app, lambda: win.controller.solve_count > solves and win.idle())
+    final = view_pixels(win)
+    doc.events.influence.disconnect(shown.append)
+
+    def changed(a: np.ndarray, b: np.ndarray) -> int:
+        return int((np.abs(a.astype(np.int16) - b).max(axis=2) > 8).sum())
+
+    return (changed(before, first) if shown and not shown[0] else 0), changed(before, final)
+
+
 def rebuild_stall(app, win, probe: LatencyProbe, alpha: float) -> float:
     """The longest stall while the graph is rebuilt (a new alpha) and re-solved."""
     from appedit_viz.qt.analysis.docks import analysis_context
@@ -379,6 +451,7 @@ def main(argv: list[str] | None = None) -> int:
             rebuild_stalls.append(rebuild_stall(app, win, probe, alpha=0.05 * (k + 1)))
         if args.trace and full:
             print(f"rebuild stall {rebuild_stalls[-1] * 1000:.0f} ms: {probe.culprits()}")
+    first_px, final_px = first_preview_pixels(app, win, path - [0, 40])
     idle, idle_auto = [], []
     if full:
         idle = [idle_cpu(app) for _ in range(args.repeats)]
@@ -409,6 +482,8 @@ def main(argv: list[str] | None = None) -> int:
              f"< 2 %; with auto-render {med(idle_auto) * 100:.1f} %"),
             ("window shown after launch", f"{med(shown):.2f} s", "< 1 s"),
         ]
+    rows.append(("view pixels a stroke's first preview changed", f"{first_px}",
+                 f"> 0; the finished solve {final_px}"))
     rows.append(("machine gauge (numpy workload, start / end)",
                  f"{gauge0 * 1000:.1f} / {gauge1 * 1000:.1f} ms", ""))
     print(f"GUI benchmark, medians of {args.repeats} (patches demo {args.size} x {args.size})")
