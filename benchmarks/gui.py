@@ -15,13 +15,19 @@ times (medians reported):
 - paint events handled per second during a 60-step drag fed at 100 Hz, and
   the same drag through the previous way of painting (every event a full
   re-colour and a synchronous render), as the in-process baseline;
-- stroke release to the first rendered frame that shows a solve's preview;
+- stroke release to the first rendered frame that shows a solve's preview,
+  split at the solve job's start on its thread, its first preview sent, that
+  preview handled and applied on the GUI thread (``timeline``);
 - idle CPU over 2 s (process CPU time / wall time), and the same with
   pyvistaqt's default 5 Hz auto-render switched back on, as the baseline;
+- that the first preview is visible: the view's pixels it changed (the solve
+  held until the window drew it) against those the finished solve changed;
 - window shown after launch: a separate ``appedit-viz gui`` process reports
   when its first window (the splash) is on screen.
 
-The machine-speed gauge is the median of a fixed numpy workload, so numbers
+``--release-only`` skips the launch, rebuild and idle measurements (quick A/Bs
+of the release; the drags, and so the solves, are the full run's). The
+machine-speed gauge is the median of a fixed numpy workload, so numbers
 from a loaded machine can be read against it.
 """
 
@@ -41,6 +47,8 @@ import numpy as np
 STEPS = 60
 FEED_MS = 10  # one synthetic mouse move per 10 ms: a 100 Hz mouse
 PROBE_MS = 10
+RELEASE_STEPS: list[dict] = []  # ``timeline`` of each timed release
+LAST_MARKS: dict = {}  # the last timed release's marks
 
 
 def speed_gauge(runs: int = 7) -> float:
@@ -203,6 +211,9 @@ def release_to_preview(app, win, path: np.ndarray, probe: LatencyProbe) -> tuple
     """Seconds from a stroke's release to the first frame rendered with a solve's result,
     and the longest stall while that solve ran."""
     marks = timed_release(app, win, path, probe)
+    RELEASE_STEPS.append(timeline(marks))
+    LAST_MARKS.clear()
+    LAST_MARKS.update(marks)
     return marks.get("frame", float("nan")) - marks["released"], marks["stall"]
 
 
@@ -226,11 +237,16 @@ def timed_release(app, win, path: np.ndarray, probe: LatencyProbe) -> dict:
             "frame", time.perf_counter()))
     fed_drag(app, win, path, release=False)
     solves = win.controller.solve_count
+    runner = win.controller.scheduler.runner
+    runner.start = _marking_start(runner.start, marks)  # solves started after the release
     probe.start()
     marks["released"] = time.perf_counter()
-    QTest.mouseRelease(w, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier,
-                       to_qt(win, path[-1]))
-    wait_until(app, lambda: win.controller.solve_count > solves and win.idle())
+    try:
+        QTest.mouseRelease(w, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier,
+                           to_qt(win, path[-1]))
+        wait_until(app, lambda: win.controller.solve_count > solves and win.idle())
+    finally:
+        del runner.start  # the class's own again
     marks["stall"] = probe.stop()
     wait_until(app, lambda: "frame" in marks, timeout=30.0)  # a paced frame may be due
     view.plotter.render_window.RemoveObserver(tag)
@@ -276,6 +292,121 @@ def rebuild_stalls(app, win, probe: LatencyProbe, alphas: tuple[float, float], k
     with split_on_gui_thread(win):
         old = rebuild_stall(app, win, probe, second)
     return new, old
+
+
+def _marking_start(start, marks: dict):
+    """The runner's ``start`` with time marks: the first job's start on its thread
+    ("job"), its first preview sent ("emitted") and handled on the GUI thread
+    ("received"). A job that sends no preview leaves the last two unset."""
+    def marked_start(fn, handlers):
+        def job(progress, emit_preview):
+            marks.setdefault("job", time.perf_counter())
+
+            def emit(payload) -> None:
+                marks.setdefault("emitted", time.perf_counter())
+                emit_preview(payload)
+            return fn(progress, emit)
+
+        show = handlers.preview
+
+        def preview(payload) -> None:
+            marks.setdefault("received", time.perf_counter())
+            show(payload)
+        handlers.preview = preview
+        return start(job, handlers)
+    return marked_start
+
+
+def slices_between(first: str, last: str, top: int = 6) -> str:
+    """The traced GUI-thread slices between two marks of the last timed release
+    (``--trace``)."""
+    from appedit_viz.model.tracing import TRACE
+
+    marks = LAST_MARKS
+    if first not in marks or last not in marks:
+        return f"no {first} or {last} mark"
+    slices = TRACE.during(marks[first], marks[last])
+    return "; ".join(f"{s.name} {s.seconds * 1000:.0f} ms" for s in slices[:top]) or "none traced"
+
+
+def timeline(marks: dict) -> dict:
+    """Milliseconds of each step from release to the first preview frame (nan if a
+    step did not happen): release -> job start -> preview emitted -> received ->
+    applied (influences set) -> frame."""
+    steps = ("released", "job", "emitted", "received", "influence", "frame")
+    nan = float("nan")
+    return {f"{a}->{b}": (marks.get(b, nan) - marks.get(a, nan)) * 1000
+            for a, b in zip(steps, steps[1:], strict=False)}
+
+
+def view_pixels(win) -> np.ndarray:
+    """The model view as last drawn, (h, w, 3) uint8, without the brush."""
+    import vtk
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+
+    win.view.brush.hide()
+    win.view.render_now()
+    grab = vtk.vtkWindowToImageFilter()
+    grab.SetInput(win.view.plotter.render_window)
+    grab.ReadFrontBufferOff()
+    grab.SetInputBufferTypeToRGB()
+    grab.Update()
+    out = grab.GetOutput()
+    w, h, _ = out.GetDimensions()
+    return vtk_to_numpy(out.GetPointData().GetScalars()).reshape(h, w, -1)[:, :, :3].copy()
+
+
+def first_preview_pixels(app, win, path: np.ndarray) -> tuple[int, int]:
+    """Pixels of the model view that a stroke's first preview changed, and those its
+    finished solve changed, against the view just before the release (a constraint
+    with a colour edit). The solve is held right after sending its first preview until
+    the window has drawn it, so what is grabbed is that preview."""
+    import threading
+
+    from PyQt6.QtCore import Qt
+    from PyQt6.QtTest import QTest
+
+    doc = win.doc
+    doc.add_constraint(edits={"kd": {"scale": [0.2, 1.0, 3.0]}})
+    wait_until(app, win.idle)
+    fed_drag(app, win, path, release=False)
+    spin(app, 0.3)
+    before = view_pixels(win)
+    sent, resume = threading.Event(), threading.Event()
+    runner = win.controller.scheduler.runner
+    start = runner.start
+
+    def held_start(fn, handlers):
+        def job(progress, emit_preview):
+            def emit(payload) -> None:
+                emit_preview(payload)
+                if not sent.is_set():
+                    sent.set()
+                    resume.wait(60)
+            return fn(progress, emit)
+        return start(job, handlers)
+
+    shown: list[bool] = []
+    doc.events.influence.connect(shown.append)
+    runner.start = held_start
+    solves = win.controller.solve_count
+    try:
+        QTest.mouseRelease(win.view.plotter.interactor, Qt.MouseButton.LeftButton,
+                           Qt.KeyboardModifier.NoModifier, to_qt(win, path[-1]))
+        wait_until(app, lambda: shown, timeout=60.0)
+        spin(app, 0.3)  # its re-shade and frame
+        first = view_pixels(win)
+    finally:
+        resume.set()
+        del runner.start
+    wait_until(app, lambda: win.controller.solve_count > solves and win.idle())
+    final = view_pixels(win)
+    doc.events.influence.disconnect(shown.append)
+
+    def changed(a: np.ndarray, b: np.ndarray) -> int:
+        return int((np.abs(a.astype(np.int16) - b).max(axis=2) > 8).sum())
+
+    return (changed(before, first) if shown and not shown[0] else 0), changed(before, final)
 
 
 def rebuild_stall(app, win, probe: LatencyProbe, alpha: float) -> float:
@@ -325,13 +456,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--trace", action="store_true",
                         help="name the traced GUI-thread slices behind each longest stall")
+    parser.add_argument("--release-only", action="store_true",
+                        help="skip the launch, graph-rebuild and idle measurements (the "
+                             "strokes, and so the solves, are the full run's while alpha is 0)")
     args = parser.parse_args(argv)
     if args.trace:
         from appedit_viz.model.tracing import TRACE
 
         TRACE.enable(0.0, record_from=0.005)
+    full = not args.release_only
     gauge0 = speed_gauge()
-    shown = [window_shown_seconds() for _ in range(args.repeats)]
+    shown = [window_shown_seconds() for _ in range(args.repeats)] if full else []
     app, win = open_window(args.size)
     n = win.doc.n_samples
     probe = LatencyProbe()
@@ -351,39 +486,56 @@ def main(argv: list[str] | None = None) -> int:
         previews.append(preview)
         solve_stalls.append(stall)
         if args.trace:
+            steps = ", ".join(f"{k_} {v:.0f}" for k_, v in RELEASE_STEPS[-1].items())
+            print(f"release -> first preview {preview * 1000:.0f} ms ({steps} ms)")
             print(f"solve stall {stall * 1000:.0f} ms: {probe.culprits()}")
-        new, old = rebuild_stalls(app, win, probe, (0.05 * (2 * k + 1), 0.05 * (2 * k + 2)), k)
-        rebuilds.append(new)
-        old_rebuilds.append(old)
-        if args.trace:  # the culprits of the last one (the previous way)
-            print(f"rebuild stall {new * 1000:.0f} ms (previous way {old * 1000:.0f} ms): "
-                  f"{probe.culprits()}")
-    idle = [idle_cpu(app) for _ in range(args.repeats)]
-    plotters = _plotters(win)
-    for p in plotters:  # pyvistaqt's default, auto_update=5.0: a render every 200 ms
-        p.render_timer.timeout.connect(p._auto_render)
-        p.render_timer.start(200)
-    idle_auto = [idle_cpu(app) for _ in range(args.repeats)]
-    for p in plotters:
-        p.render_timer.stop()
-        p.render_timer.timeout.disconnect(p._auto_render)
+            print(f"  released -> job: {slices_between('released', 'job')}")
+            print(f"  job -> emitted: {slices_between('job', 'emitted')}")
+            print(f"  preview applied -> frame: {slices_between('influence', 'frame')}")
+        if full:
+            new, old = rebuild_stalls(app, win, probe,
+                                      (0.05 * (2 * k + 1), 0.05 * (2 * k + 2)), k)
+            rebuilds.append(new)
+            old_rebuilds.append(old)
+            if args.trace:  # the culprits of the last one (the previous way)
+                print(f"rebuild stall {new * 1000:.0f} ms (previous way {old * 1000:.0f} ms): "
+                      f"{probe.culprits()}")
+    first_px, final_px = first_preview_pixels(app, win, path - [0, 40])
+    idle, idle_auto = [], []
+    if full:
+        idle = [idle_cpu(app) for _ in range(args.repeats)]
+        plotters = _plotters(win)
+        for p in plotters:  # pyvistaqt's default, auto_update=5.0: a render every 200 ms
+            p.render_timer.timeout.connect(p._auto_render)
+            p.render_timer.start(200)
+        idle_auto = [idle_cpu(app) for _ in range(args.repeats)]
+        for p in plotters:
+            p.render_timer.stop()
+            p.render_timer.timeout.disconnect(p._auto_render)
     gauge1 = speed_gauge()
     med = statistics.median
+    steps = {name: med(t[name] for t in RELEASE_STEPS) for name in RELEASE_STEPS[0]}
     rows = [
         ("samples", f"{n}", ""),
         ("longest stall during a solve", f"{med(solve_stalls) * 1000:.0f} ms", "< 100 ms"),
-        ("longest stall during a graph rebuild", f"{med(rebuilds) * 1000:.0f} ms",
-         f"< 100 ms; split on the GUI thread {med(old_rebuilds) * 1000:.0f} ms "
-         f"({med(rebuilds) / med(old_rebuilds):.2f} x)"),
-        ("paint events handled per second (100 Hz feed)", f"{med(rates):.1f}",
-         f">= 20; old way {med(old_rates):.1f} ({med(rates) / med(old_rates):.1f} x)"),
         ("stroke release to first preview frame", f"{med(previews) * 1000:.0f} ms", "< 300 ms"),
-        ("idle CPU (share of a core)", f"{med(idle) * 100:.2f} %",
-         f"< 2 %; with auto-render {med(idle_auto) * 100:.1f} %"),
-        ("window shown after launch", f"{med(shown):.2f} s", "< 1 s"),
-        ("machine gauge (numpy workload, start / end)",
-         f"{gauge0 * 1000:.1f} / {gauge1 * 1000:.1f} ms", ""),
+        *[(f"  {name}", f"{ms:.0f} ms", "") for name, ms in steps.items()],
     ]
+    rows[2:2] = [("paint events handled per second (100 Hz feed)", f"{med(rates):.1f}",
+                  f">= 20; old way {med(old_rates):.1f} ({med(rates) / med(old_rates):.1f} x)")]
+    if full:
+        rows[2:2] = [("longest stall during a graph rebuild", f"{med(rebuilds) * 1000:.0f} ms",
+                      f"< 100 ms; split on the GUI thread {med(old_rebuilds) * 1000:.0f} ms "
+                      f"({med(rebuilds) / med(old_rebuilds):.2f} x)")]
+        rows += [
+            ("idle CPU (share of a core)", f"{med(idle) * 100:.2f} %",
+             f"< 2 %; with auto-render {med(idle_auto) * 100:.1f} %"),
+            ("window shown after launch", f"{med(shown):.2f} s", "< 1 s"),
+        ]
+    rows.append(("view pixels a stroke's first preview changed", f"{first_px}",
+                 f"> 0; the finished solve {final_px}"))
+    rows.append(("machine gauge (numpy workload, start / end)",
+                 f"{gauge0 * 1000:.1f} / {gauge1 * 1000:.1f} ms", ""))
     print(f"GUI benchmark, medians of {args.repeats} (patches demo {args.size} x {args.size})")
     for name, value, target in rows:
         print(f"  {name:48s} {value:>14s}   {target}")
