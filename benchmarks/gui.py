@@ -32,6 +32,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -204,10 +205,13 @@ def release_to_preview(app, win, path: np.ndarray, probe: LatencyProbe) -> tuple
     return marks.get("frame", float("nan")) - marks["released"], marks["stall"]
 
 
-def timed_release(app, win, path: np.ndarray, probe: LatencyProbe) -> dict:
+def timed_release(app, win, path: np.ndarray, probe: LatencyProbe,
+                  shown: Callable[[int], bool] | None = None) -> dict:
     """Drag along ``path`` and release; the times (perf_counter) of the release, the first
     influences that arrived and the first frame rendered after them, and the longest
-    stall (s) while the solve ran."""
+    stall (s) while the solve ran. ``shown(token)``: whether the view holds influences
+    newer than the document's ``influence_token`` at the release (a frame counts only
+    then: a texture's texels may be gathered over several event-loop turns)."""
     from PyQt6.QtCore import Qt
     from PyQt6.QtTest import QTest
 
@@ -219,10 +223,11 @@ def timed_release(app, win, path: np.ndarray, probe: LatencyProbe) -> dict:
         marks.setdefault("influence", time.perf_counter())
 
     doc.events.influence.connect(on_influence)
-    tag = view.plotter.render_window.AddObserver(
-        "EndEvent", lambda *_: "influence" in marks and marks.setdefault(
-            "frame", time.perf_counter()))
     fed_drag(app, win, path, release=False)
+    token = doc.influence_token
+    tag = view.plotter.render_window.AddObserver(
+        "EndEvent", lambda *_: "influence" in marks and (shown is None or shown(token))
+        and marks.setdefault("frame", time.perf_counter()))
     solves = win.controller.solve_count
     probe.start()
     marks["released"] = time.perf_counter()

@@ -195,7 +195,8 @@ def stroke_to_preview(app, win, path: np.ndarray, probe: LatencyProbe
     doc = win.doc
     before = view_image(win)
     doc.add_constraint(edits=colour_edit(doc))
-    marks = timed_release(app, win, path, probe)
+    marks = timed_release(app, win, path, probe,
+                          shown=lambda token: getattr(win.view, "shown_token", token + 1) > token)
     after = view_image(win)
     h = before.shape[0]
     x, y = path[len(path) // 2]

@@ -277,12 +277,16 @@ class Propagator:
         warm_start: bool = True,
         preview_values: Callable[[int, np.ndarray], None] | None = None,
         preview_interval: float = 0.0,
+        preview_nodes: bool = False,
     ) -> Influence:
         """Solve A u_c = w_c for every constraint (one system, all columns).
 
         ``preview`` gets each CG iterate on the kept samples; ``preview_values``
         gets (C, N) influences over all samples, at most every
-        ``preview_interval`` seconds (what a view draws).
+        ``preview_interval`` seconds (what a view draws); with ``preview_nodes``
+        and the reduction, (C, M) influences on the graph's nodes instead
+        (``reduction().scatter`` gives the samples'), so a preview costs no
+        per-sample pass.
         """
         prog = as_progress(progress)
         graph = self.graph(prog)
@@ -294,7 +298,7 @@ class Propagator:
         method = self._method(system)
         if method == "multigrid":
             self.multigrid(prog)  # per graph; timed as solver_setup, never as solve
-        if red is not None and preview_values is not None:
+        if red is not None and preview_values is not None and not preview_nodes:
             sink = preview_values
 
             def preview_values(it: int, node_values: np.ndarray) -> None:

@@ -24,6 +24,7 @@ from appedit_viz.core.edits import Constraint, EditBuffer, EditPlan, parse_edit
 from appedit_viz.core.errors import InputError
 from appedit_viz.core.graph import AppearanceGraph, GraphSettings
 from appedit_viz.core.propagation import PropagationSettings, Propagator
+from appedit_viz.core.reduction import Reduction
 from appedit_viz.model.commands import (
     AddConstraint,
     Command,
@@ -35,6 +36,7 @@ from appedit_viz.model.commands import (
     UndoStack,
 )
 from appedit_viz.model.events import Signal
+from appedit_viz.model.influences import NodeHistory, StoredInfluences, node_rows
 from appedit_viz.model.selection import Selection
 
 if TYPE_CHECKING:
@@ -122,8 +124,9 @@ class Document:
         self.show_original = False
         self.frame = 0
         self.undo = UndoStack(undo_limit)
-        self._influence: dict[int, np.ndarray] = {}
-        self._final: dict[int, np.ndarray] = {}  # the last finished solve (previews excluded)
+        self._influence = StoredInfluences()
+        self._final = self._influence  # the last finished solve (previews excluded)
+        self.node_history = NodeHistory()  # nodes the last node-row changes touched
         self._next_cid = 0
         self._edited: np.ndarray | None = None
         self._buffer: EditBuffer | None = None
@@ -186,7 +189,7 @@ class Document:
         if self._matrix is None:
             out = np.zeros((len(self.constraints), self.n_samples))
             for i, c in enumerate(self.constraints):
-                row = self._influence.get(c.cid)
+                row = self._influence.sample_row(c.cid)
                 if row is not None:
                     out[i] = row
             out.setflags(write=False)
@@ -194,7 +197,18 @@ class Document:
         return self._matrix
 
     def influence_of(self, cid: int) -> np.ndarray | None:
-        return self._influence.get(cid)
+        """(N,) influences of constraint ``cid`` on every sample (read-only), or None."""
+        return self._influence.sample_row(cid)
+
+    @property
+    def influence_reduction(self) -> Reduction | None:
+        """The reduction whose nodes the stored influences are kept on (one value per
+        node, see ``node_influence``), or None when they are kept per sample."""
+        return self._influence.reduction
+
+    def node_influence(self, cid: int) -> np.ndarray | None:
+        """(M,) influences of ``cid`` on the nodes of ``influence_reduction``, or None."""
+        return self._influence.node_row(cid)
 
     def edited_params(self) -> np.ndarray:
         """Parameters with every edit applied (cached until edits or influences change).
@@ -376,7 +390,8 @@ class Document:
         self.influence_token += 1
         with self._announcing_params():
             self.constraints = states
-            self._influence, self._final = {}, {}
+            self._influence = self._final = StoredInfluences()
+            self.node_history.reset(self.influence_token)
             self.active = max(session.active, 0) if states else -1
             self._constraints_changed()
         self.undo.clear()
@@ -397,40 +412,88 @@ class Document:
 
     def set_influence(self, cids: list[int], values: np.ndarray, revision: int | None = None,
                       final: bool = True, rows: np.ndarray | None = None,
-                      base: int | None = None) -> bool:
+                      base: int | None = None, reduction: Reduction | None = None) -> bool:
         """Store influences (C, N) for ``cids``; stale results (older revision) are dropped.
 
-        ``rows`` with ``base``: the values equal the influences stored when
-        ``influence_token`` was ``base`` except in ``rows`` (a preview that
-        changed part of the surface). If nothing else changed since, only those
-        rows are re-edited and announced; otherwise it is a full update.
+        ``reduction``: the values are (C, M), one per node of that reduction
+        (what a reduced solve gives), kept so; per-sample rows are scattered
+        only when read. ``rows`` with ``base``: the values equal the influences
+        stored when ``influence_token`` was ``base`` except in ``rows`` (samples,
+        or nodes with ``reduction``: a preview that changed part of the
+        surface). If nothing else changed since, only those are re-edited and
+        announced; otherwise it is a full update.
         """
         if revision is not None and revision != self.mask_revision:
             return False
         if (rows is not None and base is not None and base == self.influence_token
-                and not final and all(cid in self._influence for cid in cids)):
-            self._set_influence_rows(cids, values, np.asarray(rows, dtype=np.int64))
+                and not final and all(cid in self._influence for cid in cids)
+                and reduction is self._influence.reduction):
+            rows = np.asarray(rows, dtype=np.int64)
+            if reduction is None:
+                self._set_influence_rows(cids, values, rows)
+            else:
+                self._set_node_rows(cids, values, rows)
             return True
         self.influence_token += 1
+        old = self._influence
         with self._announcing_params():
+            if reduction is not None:
+                kept = (self._influence.nodes if not final
+                        and self._influence.reduction is reduction else {})
+                self._influence = StoredInfluences(None, reduction, kept).with_node_rows(
+                    cids, node_rows(values))
+            else:
+                kept = {} if final else {c: self._influence.sample_row(c)
+                                         for c in self._influence}
+                for cid, row in zip(cids, values, strict=True):
+                    kept[cid] = np.asarray(row, dtype=np.float64)
+                self._influence = StoredInfluences(kept)
             if final:
-                self._influence = {}
-            for cid, row in zip(cids, values, strict=True):
-                self._influence[cid] = np.asarray(row, dtype=np.float64)
-            if final:
-                self._final = dict(self._influence)
+                self._final = self._influence
             self._edited = self._rows = self._matrix = None
+        nodes = changed_nodes(old, self._influence)
+        if nodes is None:
+            self.node_history.reset(self.influence_token)
+        else:  # a solve's result after its previews: views re-draw the nodes that differ
+            self.node_history.add(self.influence_token, reduction, nodes)
         self.events.influence.emit(final)
         return True
 
     def _set_influence_rows(self, cids: list[int], values: np.ndarray, rows: np.ndarray) -> None:
         """``set_influence`` where only ``rows`` changed: those re-edited and announced."""
         self.influence_token += 1
+        self.node_history.reset(self.influence_token)
+        samples = {c: self._influence.sample_row(c) for c in self._influence}
         for cid, row in zip(cids, values, strict=True):
-            self._influence[cid] = np.asarray(row, dtype=np.float64)
+            samples[cid] = np.asarray(row, dtype=np.float64)
+        self._influence = StoredInfluences(samples)
+        self._rows_changed(rows)
+
+    def _set_node_rows(self, cids: list[int], values: np.ndarray, nodes: np.ndarray) -> None:
+        """``set_influence`` of node rows where only ``nodes`` changed: a new snapshot of
+        the rows, the nodes kept for views that catch up (``node_history``); samples are
+        re-edited and announced only if someone holds or listens to per-sample results."""
+        self.influence_token += 1
+        self._influence = self._influence.with_node_rows(cids, node_rows(values))
+        red = self._influence.reduction
+        self.node_history.add(self.influence_token, red, nodes)
+        if self._edited_held() or (self.events.params and not self.show_original):
+            changed = np.zeros(red.n_nodes, dtype=bool)
+            changed[nodes] = True
+            self._rows_changed(np.flatnonzero(changed[red.node_of]))
+            return
+        self._matrix = self._rows = self._edited = None
+        self.events.influence.emit(False)
+
+    def _edited_held(self) -> bool:
+        """Whether ``edited_params()`` is held in the edit buffer (rows can be updated)."""
+        return (self._edited is not None and self._buffer is not None
+                and self._edited is not self.dataset.params)
+
+    def _rows_changed(self, rows: np.ndarray) -> None:
+        """Influences changed in the sample ``rows`` only: re-edit those, announce."""
         self._matrix = self._rows = None
-        if self._edited is not None and self._buffer is not None and self._edited is not \
-                self.dataset.params:
+        if self._edited_held():
             self._edited = self._buffer.update_rows(self._edit_plan(), self.influence_matrix(),
                                                     rows)
         else:
@@ -441,19 +504,19 @@ class Document:
 
     def revert_preview(self) -> None:
         """Drop partial (preview) influences: back to the last finished solve."""
-        if self._influence.keys() != self._final.keys() or any(
-                self._influence[k] is not self._final[k] for k in self._final):
+        if not self._influence.same_rows(self._final):
             self.influence_token += 1
+            self.node_history.reset(self.influence_token)
             with self._announcing_params():
-                self._influence = dict(self._final)
+                self._influence = self._final
                 self._edited = self._rows = self._matrix = None
             self.events.influence.emit(True)
 
     def clear_influence(self) -> None:
         self.influence_token += 1
+        self.node_history.reset(self.influence_token)
         with self._announcing_params():
-            self._influence = {}
-            self._final = {}
+            self._influence = self._final = StoredInfluences()
             self._edited = self._rows = self._matrix = None
         self.events.influence.emit(True)
 
@@ -591,6 +654,20 @@ class Document:
         rows1, cols1 = self._footprint()
         self.events.params.emit(ParamsChange(union_indices(rows0, rows1, self.n_samples),
                                              np.union1d(cols0, cols1)))
+
+
+def changed_nodes(old: StoredInfluences, new: StoredInfluences) -> np.ndarray | None:
+    """Nodes where two snapshots' node rows differ (a row only one holds counts as 0
+    in the other), or None unless both are kept on the nodes of one reduction."""
+    red = new.reduction
+    if red is None or old.reduction is not red:
+        return None
+    differs = np.zeros(red.n_nodes, dtype=bool)
+    for cid in {*old, *new}:
+        a, b = old.node_row(cid), new.node_row(cid)
+        if a is not b:
+            differs |= (0.0 if a is None else a) != (0.0 if b is None else b)
+    return np.flatnonzero(differs)
 
 
 def union_indices(a: np.ndarray, b: np.ndarray, n: int) -> np.ndarray:

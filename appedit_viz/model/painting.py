@@ -27,6 +27,7 @@ import numpy as np
 
 from appedit_viz.core.progress import Progress
 from appedit_viz.core.propagation import Propagator
+from appedit_viz.core.reduction import Reduction
 from appedit_viz.model.document import Document, SettingsChange, SolveRequest
 from appedit_viz.model.events import Signal
 
@@ -83,23 +84,36 @@ class JobRunner(Protocol):
 
 @dataclass
 class SolveOutcome:
-    """What a finished solve hands back: influences (C, N) and its iteration count."""
+    """What a finished solve hands back: influences (C, N) and its iteration count;
+    with the appearance reduction also (C, M) on the nodes of ``reduction``."""
 
     values: np.ndarray
     iterations: int
     seconds: float
+    node_values: np.ndarray | None = None
+    reduction: Reduction | None = None
 
 
 def run_solve(propagator: Propagator, request: SolveRequest, progress: Progress,
               preview: Callable[[int, np.ndarray], None] | None = None,
               preview_interval: float = PREVIEW_SECONDS) -> SolveOutcome:
     """Solve the request (only reads the propagator and the snapshot: safe off the main
-    thread); previews of (C, N) influences at most every ``preview_interval`` s."""
+    thread); previews at most every ``preview_interval`` s, of (C, M) influences on the
+    nodes of ``solve_reduction(propagator)`` if it is not None, else of (C, N)."""
+    red = solve_reduction(propagator)
     result = propagator.influence(request.constraints, progress=progress,
-                                  preview_values=preview, preview_interval=preview_interval)
+                                  preview_values=preview, preview_interval=preview_interval,
+                                  preview_nodes=red is not None)
     iterations = np.asarray(result.result.iterations)
     return SolveOutcome(result.values, int(iterations.max()) if iterations.size else 0,
-                        float(propagator.timings.get("solve", 0.0)))
+                        float(propagator.timings.get("solve", 0.0)),
+                        result.node_values if red is not None else None, red)
+
+
+def solve_reduction(propagator: Propagator) -> Reduction | None:
+    """The reduction whose nodes a solve of the current settings runs on, or None
+    (per-sample pipeline). Call it where the graph is ready (it is cached with it)."""
+    return propagator.reduction() if propagator.reduced else None
 
 
 def stage_text(stage: str, message: str) -> str:
@@ -110,22 +124,35 @@ def stage_text(stage: str, message: str) -> str:
     return f"{stage}: {message}"
 class PreviewDiff:
     """What a solve's previews have shown so far, kept in the worker: each preview
-    sends only the samples whose influence moved by more than PREVIEW_TOLERANCE
-    since (the others keep what was shown), so the GUI thread re-edits and
-    re-shades those alone. The finished solve is always sent whole."""
+    sends only the entries (graph nodes with the appearance reduction, else samples)
+    whose influence moved by more than PREVIEW_TOLERANCE since (the others keep
+    what was shown), so the GUI thread re-edits and re-shades those alone. The
+    finished solve is always sent whole."""
 
-    def __init__(self, start: list[np.ndarray | None], n_samples: int) -> None:
-        self.shown = np.zeros((len(start), n_samples))
+    def __init__(self, start: list[np.ndarray | None], n_entries: int) -> None:
+        self.shown = np.zeros((len(start), n_entries))
         for c, row in enumerate(start):
             if row is not None:
                 self.shown[c] = row
 
     def update(self, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(influences to show, the samples where they differ from the last ones)."""
+        """(influences to show, the entries where they differ from the last ones)."""
         moved = np.abs(values - self.shown) > PREVIEW_TOLERANCE
         rows = np.flatnonzero(moved.any(axis=0))
         self.shown[:, rows] = values[:, rows]
         return self.shown.copy(), rows
+
+
+def preview_start(doc: Document, cids: list[int], reduction: Reduction | None
+                  ) -> tuple[list[np.ndarray | None], int]:
+    """What the document shows now for ``cids`` in the previews' terms (node rows of
+    ``reduction``, else sample rows), and the rows' length. Rows the document holds
+    on other nodes are left None: the first preview is then a full update anyway."""
+    if reduction is None:
+        return [doc.influence_of(cid) for cid in cids], doc.n_samples
+    if doc.influence_reduction is not reduction:
+        return [None] * len(cids), reduction.n_nodes
+    return [doc.node_influence(cid) for cid in cids], reduction.n_nodes
 
 
 class SchedulerEvents:
@@ -282,11 +309,12 @@ class PaintScheduler:
 
         free = threading.Event()  # no preview is on its way: the next one may be sent
         free.set()
-        start = [doc.influence_of(cid) for cid in request.cids]  # never written in place
+        reduction = solve_reduction(doc.propagator)
+        start, width = preview_start(doc, request.cids, reduction)  # never written in place
         base = [doc.influence_token]  # what the next preview's rows are relative to
 
         def job(progress, emit_preview):
-            shown = PreviewDiff(start, doc.n_samples)
+            shown = PreviewDiff(start, width)
 
             def preview(it: int, values: np.ndarray) -> None:
                 if free.is_set():  # one in flight at most: a busy GUI thread gets no backlog
@@ -297,7 +325,7 @@ class PaintScheduler:
         def show(payload) -> None:
             try:
                 it, values, rows = payload
-                applied = self._preview(doc, request, it, values, rows, base[0])
+                applied = self._preview(doc, request, values, rows, base[0], reduction)
                 base[0] = doc.influence_token if applied else None
             finally:
                 free.set()
@@ -337,14 +365,17 @@ class PaintScheduler:
             self.events.busy.emit(stage_text("solving" if stage == "solve" else stage, message),
                                   fraction)
 
-    def _preview(self, doc: Document, request: SolveRequest, it: int, values: np.ndarray,
-                 rows: np.ndarray, base: int | None) -> bool:
+    def _preview(self, doc: Document, request: SolveRequest, values: np.ndarray,
+                 rows: np.ndarray, base: int | None, reduction: Reduction | None) -> bool:
         return doc is self.doc and doc.set_influence(request.cids, values, request.revision,
-                                                     False, rows=rows, base=base)
+                                                     False, rows=rows, base=base,
+                                                     reduction=reduction)
 
     def _solve_done(self, doc: Document, request: SolveRequest, outcome: SolveOutcome) -> None:
-        if doc is not self.doc or not doc.set_influence(request.cids, outcome.values,
-                                                         request.revision):
+        by_node = outcome.reduction is not None
+        if doc is not self.doc or not doc.set_influence(
+                request.cids, outcome.node_values if by_node else outcome.values,
+                request.revision, reduction=outcome.reduction):
             return  # a result of an older revision (or document) is not shown
         self.solve_count += 1
         self.events.busy.emit("", -1.0)

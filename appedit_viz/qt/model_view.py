@@ -31,8 +31,11 @@ from appedit_viz.render.geometry import SurfaceGeometry, geometry_for, up_axis
 from appedit_viz.render.picking import GridPicker, ScreenIndex, front_facing, project
 from appedit_viz.render.shading import Shader, overlay
 from appedit_viz.render.texel_shading import (
+    TexelGather,
     TexelShader,
+    UnitColours,
     refine_units,
+    rgba_words,
     texel_units,
     uses_texel_units,
 )
@@ -44,6 +47,11 @@ MIN_ELEVATION = np.radians(5.0)  # the light stays this far above the horizon
 # and re-shaded in slices of about SHADE_SLICE_SECONDS, one per event-loop turn.
 SHADE_CHUNK_ROWS = 16384
 SHADE_SLICE_SECONDS = 0.012
+# A texture's texels are gathered from their units' colours in blocks of about
+# SHADE_SLICE_SECONDS each (the first block at once), starting at this many texels.
+TEXEL_BLOCK = 1 << 20
+# A preview that changed more units than UNIT_BLOCK re-shades them in slices of the same length.
+UNIT_BLOCK = 16384
 
 
 class ModelView(QWidget):
@@ -100,6 +108,13 @@ class ModelView(QWidget):
         self._shade_timer.setInterval(0)
         self._shade_timer.timeout.connect(traced("ModelView.shade_slice", self._shade_slice))
         self._slice_rows = SHADE_CHUNK_ROWS
+        self._texel_timer = QTimer(self)
+        self._texel_timer.setSingleShot(True)
+        self._texel_timer.setInterval(0)
+        self._texel_timer.timeout.connect(traced("ModelView.texel_slice", self._texel_slice))
+        self._texel_block = TEXEL_BLOCK
+        self._unit_block = UNIT_BLOCK
+        self.shown_token = -1  # the document's influence_token whose colours are on screen
         self._last_render = 0.0
         self._frame_cost = 0.0  # seconds from render to the frame on screen, last frame
         self.plotter.interactor.installEventFilter(self)
@@ -145,6 +160,14 @@ class ModelView(QWidget):
         self.actor = MaterialActor(self.plotter, self.geometry)
         self._shader = self.texel_shader = self._units_shader = None
         self._refined: tuple | None = None  # (reduction, its TexelShader) for alpha > 0
+        # what the texture's texels were last gathered from: a full re-shade is due when
+        # anything but the influences changed or the shader was replaced
+        self._texels_of: TexelShader | None = None
+        self._texels_token = -1
+        self._gather: TexelGather | None = None
+        self._painted: np.ndarray | None = None  # displayed texels with a tint (cached)
+        self._unit_queue: np.ndarray | None = None  # units of _texels_of still to re-shade
+        self._gather_due = False  # unit colours changed since the gather last restarted
         if self.per_appearance and self.geometry.kind == "grid" and doc.propagator.reduced:
             units = texel_units(doc.dataset, doc.propagator.distinct().row_of,
                                 self.geometry.samples)
@@ -204,6 +227,7 @@ class ModelView(QWidget):
             self._changed_columns = np.union1d(self._changed_columns, change.columns)
 
     def _on_change(self, *_args) -> None:
+        self._texels_of = None  # edits, display, constraints, settings: re-shade every unit
         self.refresh()
 
     def _on_samples(self, *_args) -> None:
@@ -233,6 +257,7 @@ class ModelView(QWidget):
             rows = np.flatnonzero(labels != self._shown_labels)
             new = labels[rows]
         if rows.size:
+            self._painted = None  # the tinted texels changed
             colours = np.array([c.colour for c in doc.constraints]).reshape(-1, 3)
             self.actor.set_colours_rows(rows, overlay(self._base_rgb[rows], new, colours))
             self._shown_labels[rows] = new
@@ -265,6 +290,7 @@ class ModelView(QWidget):
             self._shader.set_light(self.doc.light)
         for shader in self._texel_shaders():
             shader.set_light(self.doc.light)
+        self._texels_of = None
         self._place_gizmo()
         self.refresh()
 
@@ -291,9 +317,14 @@ class ModelView(QWidget):
         doc, g = self.doc, self.geometry
         unit_shader = self._unit_shader()
         if unit_shader is not None:
-            rgb = unit_shader.colours(doc)
+            self._refresh_texels(unit_shader)
             self._changed_rows = self._changed_columns = None  # the sample shader is stale
-        elif doc.model.interactive:
+            self.last_shade_seconds = time.perf_counter() - t0
+            self.rendered.emit(self.last_shade_seconds)
+            return
+        self._gather = self._texels_of = None  # the texels are written per sample below
+        self._texel_timer.stop()
+        if doc.model.interactive:
             candidates, columns = self._changed_rows, self._changed_columns
             if candidates is not None:
                 candidates = self._display_index[candidates]
@@ -316,16 +347,95 @@ class ModelView(QWidget):
             labels = doc.labels()
             self._shown_labels = labels if self._identity else labels[g.samples]
             colours = np.array([c.colour for c in doc.constraints]).reshape(-1, 3)
-            if unit_shader is not None:  # a fresh gather, tinted in place where painted
-                rgb = unit_shader.texel_rgb()
-                painted = np.flatnonzero(self._shown_labels >= 0)
-                rgb[painted] = overlay(rgb[painted], self._shown_labels[painted], colours)
-            else:
-                rgb = overlay(rgb, self._shown_labels, colours)
+            rgb = overlay(rgb, self._shown_labels, colours)
         self.actor.set_colours(rgb)
+        self.shown_token = doc.influence_token
         self.last_shade_seconds = time.perf_counter() - t0
         self.request_render()
         self.rendered.emit(self.last_shade_seconds)
+
+    # -- textures: units re-shaded, texels gathered in blocks ---------------------------
+    def _refresh_texels(self, shader: TexelShader) -> None:
+        """Re-shade the units whose influences changed since the texels were last
+        gathered (all of them after any other change), then gather the texels from
+        the units' colours. A preview's units and the texels are done in slices of
+        about SHADE_SLICE_SECONDS (the first at once, the rest in later event-loop
+        turns); a newer preview joins the queue and its colours win."""
+        doc = self.doc
+        units = None
+        red = doc.influence_reduction
+        if shader is self._texels_of and red is not None:
+            nodes = doc.node_history.since(self._texels_token, red)
+            units = None if nodes is None else shader.units_of_nodes(nodes, red)
+        self._texels_of, self._texels_token = shader, doc.influence_token
+        if units is None:  # everything may have changed: every unit, at once
+            self._unit_queue = None
+            shader.update(doc)
+            self._gather_due = True
+            self._shown_labels = self._painted = None
+            if not doc.show_original:
+                labels = doc.labels()
+                self._shown_labels = labels if self._identity else labels[self.geometry.samples]
+        elif units.size:
+            if self._unit_queue is None:
+                self._unit_queue = np.zeros(shader.units.n_units, dtype=bool)
+            self._unit_queue[units] = True
+        self._base_rgb = UnitColours(shader.unit_rgb, shader.units.unit_of)
+        if self._gather is None or self._gather.index is not shader.units.unit_of:
+            self._gather = TexelGather(shader.units.unit_of, self.actor.texel_words)
+        self._texel_timer.stop()
+        self._texel_slice()
+
+    def _texel_slice(self) -> None:
+        """One slice: queued units re-shaded, else a block of the texture's gather; the
+        last block re-tints the painted texels and hands the texture to the next frame."""
+        gather, shader = self._gather, self._texels_of
+        if gather is None or shader is None or self.doc is None:
+            return
+        t0 = time.perf_counter()
+        queue = self._unit_queue
+        if queue is not None:
+            units = np.flatnonzero(queue)[:self._unit_block]
+            queue[units] = False
+            if shader.update(self.doc, units).size:
+                self._gather_due = True
+            self._unit_block = _next_block(self._unit_block, units.size, t0, UNIT_BLOCK)
+            if queue.any():
+                self._texel_timer.start()
+                return
+            self._unit_queue = None
+            if (self._gather_due or gather.pending) and (
+                    time.perf_counter() - t0 > SHADE_SLICE_SECONDS / 2):
+                self._texel_timer.start()  # the gather in the next turn
+                return
+            t0 = time.perf_counter()
+        if not self._gather_due and not gather.pending:
+            self.shown_token = self._texels_token  # the texels already show these colours
+            return
+        if self._gather_due:
+            gather.restart(rgba_words(shader.unit_rgb))
+            self._gather_due = False
+        done = gather.step(self._texel_block)
+        self._texel_block = _next_block(self._texel_block, self._texel_block, t0, TEXEL_BLOCK)
+        if not done:
+            self._texel_timer.start()
+            return
+        self._tint_texels()
+        self.actor.texels_modified()
+        self.shown_token = self._texels_token
+        self.request_render()
+
+    def _tint_texels(self) -> None:
+        labels = self._shown_labels
+        if labels is None or self.doc is None:
+            return
+        if self._painted is None:
+            self._painted = np.flatnonzero(labels >= 0)
+        painted = self._painted
+        if painted.size:
+            colours = np.array([c.colour for c in self.doc.constraints]).reshape(-1, 3)
+            self.actor.set_colours_rows(painted, overlay(self._base_rgb[painted],
+                                                         labels[painted], colours))
 
     # -- shading spread over event-loop turns ------------------------------------------
     def _queue_shading(self, rows: np.ndarray, columns: np.ndarray | None) -> None:
@@ -644,6 +754,13 @@ class ModelView(QWidget):
     def close(self) -> bool:
         self.plotter.close()
         return super().close()
+
+
+def _next_block(block: int, done: int, t0: float, start: int) -> int:
+    """The next slice's length: ``done`` items took since ``t0``; aim at SHADE_SLICE_SECONDS."""
+    seconds = max(time.perf_counter() - t0, 1e-6)
+    rate = max(done, 1) / seconds
+    return int(np.clip(rate * SHADE_SLICE_SECONDS, start // 8, start * 8)) if done else block
 
 
 def above_horizon(light: np.ndarray, axis: np.ndarray, min_elevation: float) -> np.ndarray:

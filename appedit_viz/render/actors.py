@@ -36,10 +36,14 @@ class MaterialActor:
         w, h = self.geometry.extent
         plane = pv.PolyData(np.array([[0, 0, 0], [w, 0, 0], [w, h, 0], [0, h, 0]], float),
                             faces=np.array([4, 0, 1, 2, 3]))
-        plane.active_texture_coordinates = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float)
+        # v runs downwards, so texture row 0 is the image's top row: texels are stored in
+        # displayed-sample order and a gather writes them in place, with no flip
+        plane.active_texture_coordinates = np.array([[0, 1], [1, 1], [1, 0], [0, 0]], float)
         self._image = vtk.vtkImageData()
         self._image.SetDimensions(cols, rows, 1)
-        self._texels = np.zeros((rows * cols, 3), dtype=np.uint8)
+        # RGBA: one 4-byte word per texel, the unit a gather writes (alpha is 255; the
+        # actor is forced opaque, so VTK never scans the alpha for translucency)
+        self._texels = np.full((rows * cols, 4), 255, dtype=np.uint8)
         arr = numpy_to_vtk(self._texels, deep=False)
         arr.SetName("rgb")
         self._image.GetPointData().SetScalars(arr)
@@ -48,8 +52,10 @@ class MaterialActor:
         texture.InterpolateOff()
         texture.SetColorModeToDirectScalars()
         self._plane = plane
-        return self.plotter.add_mesh(plane, texture=pv.Texture(texture), lighting=False,
-                                     name="material", pickable=False)
+        actor = self.plotter.add_mesh(plane, texture=pv.Texture(texture), lighting=False,
+                                      name="material", pickable=False)
+        actor.ForceOpaqueOn()
+        return actor
 
     def _add_mesh(self) -> vtk.vtkActor:
         g = self.geometry
@@ -69,11 +75,8 @@ class MaterialActor:
     def set_colours(self, rgb: np.ndarray) -> None:
         """Per displayed sample sRGB uint8 (n, 3); updates the VTK data in place."""
         if self.geometry.kind == "grid":
-            rows, cols = self.geometry.grid_shape
-            # image row 0 is at the top; VTK texture row 0 at the bottom (one pass, no copy)
-            self._texels.reshape(rows, cols, 3)[:] = rgb.reshape(rows, cols, 3)[::-1]
-            self._image.GetPointData().GetScalars().Modified()
-            self._image.Modified()
+            self._texels[:, :3] = rgb
+            self.texels_modified()
         else:
             self._mesh.point_data["rgb"][:] = rgb
             self._mesh.point_data.GetArray("rgb").Modified()
@@ -82,22 +85,28 @@ class MaterialActor:
     def set_colours_rows(self, rows: np.ndarray, rgb: np.ndarray) -> None:
         """Colours of some displayed samples only (a stroke's re-tint), in place."""
         if self.geometry.kind == "grid":
-            _, cols = self.geometry.grid_shape
-            r, c = np.divmod(rows, cols)
-            # image row 0 is at the top; VTK texture row 0 at the bottom
-            self._texels[(self.geometry.grid_shape[0] - 1 - r) * cols + c] = rgb
-            self._image.GetPointData().GetScalars().Modified()
-            self._image.Modified()
+            self._texels[rows, :3] = rgb
+            self.texels_modified()
         else:
             self._mesh.point_data["rgb"][rows] = rgb
             self._mesh.point_data.GetArray("rgb").Modified()
             self._mesh.Modified()
 
+    @property
+    def texel_words(self) -> np.ndarray:
+        """A texture's (n,) uint32 RGBA words in displayed-sample order, written in place
+        by ``gather_words`` (call ``texels_modified`` after writing them)."""
+        return self._texels.view(np.uint32).ravel()
+
+    def texels_modified(self) -> None:
+        """The texture's texels were rewritten: upload them with the next render."""
+        self._image.GetPointData().GetScalars().Modified()
+        self._image.Modified()
+
     def texel_rgb(self) -> np.ndarray:
         """The colours as shown, in displayed-sample order (for tests)."""
         if self.geometry.kind == "grid":
-            rows, cols = self.geometry.grid_shape
-            return self._texels.reshape(rows, cols, 3)[::-1].reshape(-1, 3).copy()
+            return self._texels[:, :3].copy()
         return np.asarray(self._mesh.point_data["rgb"]).copy()
 
 

@@ -143,23 +143,75 @@ class TexelShader:
         d = np.asarray(towards_viewer, dtype=np.float64)
         self.shader.set_eye(d / np.linalg.norm(d))  # unit positions are the origin
 
-    def unit_params(self, doc) -> np.ndarray:
-        """(U, P) parameters as displayed: the edits applied with each unit's influence."""
-        if doc.show_original or not doc.constraints:
-            return self.base
-        u = np.zeros((len(doc.constraints), self.units.n_units))
+    def unit_nodes(self, reduction) -> np.ndarray:
+        """(U,) node of ``reduction`` holding each unit's samples (cached per reduction)."""
+        kept = getattr(self, "_unit_nodes", None)
+        if kept is None or kept[0] is not reduction:
+            kept = self._unit_nodes = (reduction, reduction.node_of[self.units.sample])
+        return kept[1]
+
+    def units_of_nodes(self, nodes: np.ndarray, reduction) -> np.ndarray:
+        """Units whose samples lie in ``nodes`` of ``reduction`` (ascending)."""
+        hit = np.zeros(reduction.n_nodes, dtype=bool)
+        hit[nodes] = True
+        return np.flatnonzero(hit[self.unit_nodes(reduction)])
+
+    def unit_influences(self, doc, units: np.ndarray | None = None) -> np.ndarray | None:
+        """(C, k) influences of ``units`` (None: all), read where the document keeps them:
+        per node (no per-sample row is touched) or per sample; None if there are none."""
+        red = doc.influence_reduction
+        if red is not None:
+            index = self.unit_nodes(red)
+            read = doc.node_influence
+        else:
+            index = self.units.sample
+            read = doc.influence_of
+        if units is not None:
+            index = index[units]
+        u = np.zeros((len(doc.constraints), len(index)))
         found = False
         for i, c in enumerate(doc.constraints):
-            row = doc.influence_of(c.cid)
+            row = read(c.cid)
             if row is not None:
-                u[i] = row[self.units.sample]
+                u[i] = row[index]
                 found = True
-        if not found:
-            return self.base
+        return u if found else None
+
+    def unit_params(self, doc, units: np.ndarray | None = None) -> np.ndarray:
+        """(U, P) parameters as displayed (only ``units`` if given): the edits applied
+        with each unit's influence. Rows are edited independently, so a part equals
+        the same rows of the whole."""
+        base = self.base if units is None else self.base[units]
+        if doc.show_original or not doc.constraints:
+            return base
+        u = self.unit_influences(doc, units)
+        if u is None:
+            return base
         plan = EditPlan(self.model, [Constraint(str(c.cid), np.empty(0, dtype=np.int64),
                                                 parse_edit(self.model, c.edits))
                                      for c in doc.constraints])
-        return plan.apply(self.base, u)
+        return plan.apply(base, u)
+
+    def update(self, doc, units: np.ndarray | None = None) -> np.ndarray:
+        """Re-edit and re-shade: every unit (``units`` None), or only ``units``, the ones
+        whose influences may have changed since the last call (a preview's nodes).
+        Returns the units whose colour changed; ``unit_rgb`` holds every unit's."""
+        kept = getattr(self, "_params", None)
+        old = getattr(self, "unit_rgb", None)
+        if units is None or kept is None or old is None:
+            params = self.unit_params(doc)
+            before = None if old is None else old.copy()
+            self.unit_rgb = self.shader.colours(params)
+            self._params = np.array(params)
+            if before is None or before.shape != self.unit_rgb.shape:
+                return np.arange(self.units.n_units)
+            return np.flatnonzero((self.unit_rgb != before).any(axis=1))
+        if units.size == 0:
+            return units
+        kept[units] = self.unit_params(doc, units)
+        before = old[units]
+        self.unit_rgb = self.shader.colours(kept, candidates=units)
+        return units[(self.unit_rgb[units] != before).any(axis=1)]
 
     def split(self, units: TexelUnits) -> TexelShader:
         """A shader of ``units`` refined from this one's (``units.parent``), starting from
@@ -175,12 +227,71 @@ class TexelShader:
 
     def colours(self, doc) -> np.ndarray:
         """(n, 3) sRGB uint8 of the displayed texels (a view of 4-byte texels)."""
-        self.unit_rgb = self.shader.colours(self.unit_params(doc))
+        self.update(doc)
         return self.texel_rgb()
 
     def texel_rgb(self) -> np.ndarray:
         """A new (n, 3) array of the last colours: cheaper than copying the last result."""
         return gather_rgb(self.unit_rgb, self.units.unit_of)
+
+
+class UnitColours:
+    """Per-texel colours read through their units' colours: ``[rows]`` gathers only
+    those rows (what a stroke's re-tint needs), never the whole texture."""
+
+    def __init__(self, unit_rgb: np.ndarray, unit_of: np.ndarray):
+        self.unit_rgb, self.unit_of = unit_rgb, unit_of
+
+    def __getitem__(self, rows) -> np.ndarray:
+        return self.unit_rgb[self.unit_of[rows]]
+
+    def __len__(self) -> int:
+        return len(self.unit_of)
+
+
+def rgba_words(rgb: np.ndarray) -> np.ndarray:
+    """(k,) uint32 RGBA words (alpha 255) of (k, 3) uint8 colours: the unit of a gather."""
+    packed = np.full((len(rgb), 4), 255, dtype=np.uint8)
+    packed[:, :3] = rgb
+    return packed.view(np.uint32).ravel()
+
+
+class TexelGather:
+    """Texels written from a per-unit (or per-node) colour table, a block at a time.
+
+    ``restart`` takes the newest table; ``step`` writes the next block of texels
+    from it, from a cursor that goes round the texture, and says when every
+    texel holds the newest table's colour. A newer table arriving mid-way wins:
+    the pass then runs a full round from where it stands. So the GUI thread
+    never gathers millions of texels at once, and never shows a table that
+    was replaced before it was drawn.
+    """
+
+    def __init__(self, index: np.ndarray, out: np.ndarray):
+        self.index, self.out = index, out  # (n,) table row of each texel; (n,) uint32 words
+        self.words: np.ndarray | None = None
+        self.cursor = 0
+        self.left = 0
+
+    @property
+    def pending(self) -> bool:
+        return self.left > 0
+
+    def restart(self, words: np.ndarray) -> None:
+        self.words = words
+        self.left = len(self.index)
+
+    def step(self, block: int) -> bool:
+        """Write up to ``block`` texels; True once the pass is complete."""
+        if self.left <= 0:
+            return True
+        n = len(self.index)
+        a = self.cursor
+        b = min(a + max(int(block), 1), n, a + self.left)
+        np.take(self.words, self.index[a:b], out=self.out[a:b])
+        self.left -= b - a
+        self.cursor = b % n
+        return self.left <= 0
 
 
 def gather_rgb(rgb: np.ndarray, index: np.ndarray) -> np.ndarray:

@@ -305,15 +305,20 @@ def test_a_new_document_ignores_the_old_one(scheduler, runner, clock, doc, patch
 def test_previews_are_sent_one_at_a_time_and_only_where_they_moved(scheduler, runner, clock,
                                                                    doc, monkeypatch):
     """A solve sends its next preview only once the last one was handled, and each
-    preview carries the samples whose influence moved since the last one shown."""
+    preview carries the graph nodes whose influence moved since the last one shown
+    (the solve runs on appearance nodes: previews never touch every sample)."""
     from appedit_viz.model import painting
 
     opened(scheduler, runner, doc)
     paint_two_constraints(doc, np.arange(0, 20), np.arange(700, 720))
     clock.advance(DEBOUNCE_SECONDS)
     runner.jobs[-1].finish()  # a finished solve: what the previews start from
-    start = doc.influence_matrix().copy()
-    n = doc.n_samples
+    red = doc.influence_reduction
+    assert red is doc.propagator.reduction()  # kept per node
+    cids = [c.cid for c in doc.constraints]
+    start = np.array([doc.node_influence(cid) for cid in cids])
+    m = red.n_nodes
+    assert start.shape == (2, m) and m < doc.n_samples
     steps = [start.copy() for _ in range(3)]
     steps[0][:, 100:200] = 0.5
     steps[1][:, 100:200] = 0.5  # the same again: nothing moved since the first
@@ -328,12 +333,14 @@ def test_previews_are_sent_one_at_a_time_and_only_where_they_moved(scheduler, ru
             preview(k, values)  # a second one before the GUI thread handled the first
             sent.append(len(job.previews))
             job.handlers.preview(job.previews[-1])  # the GUI thread shows it
-        return painting.SolveOutcome(steps[-1], 3, 0.01)
+        return painting.SolveOutcome(red.scatter(steps[-1]), 3, 0.01, steps[-1], red)
 
     monkeypatch.setattr(painting, "run_solve", fake_solve)
     paint(doc, np.arange(20, 25))
     clock.advance(DEBOUNCE_SECONDS)
     job = runner.jobs[-1]
+    tokens = []
+    doc.events.influence.connect(lambda final: tokens.append((final, doc.influence_token)))
     job.run()
     assert sent == [1, 2, 3]  # the doubles were never sent
     rows = [payload[2] for payload in job.previews]
@@ -342,7 +349,15 @@ def test_previews_are_sent_one_at_a_time_and_only_where_they_moved(scheduler, ru
     assert 0 < rows[0].size <= 100
     assert rows[1].size == 0
     np.testing.assert_array_equal(rows[2], np.arange(300, 310))
+    # the previews were applied as node-row changes, and the document says which nodes
+    previews = [t for final, t in tokens if not final]
+    assert len(previews) == 3
+    np.testing.assert_array_equal(doc.node_history.since(previews[0], red), rows[2])
+    np.testing.assert_array_equal(doc.node_history.since(previews[0] - 1, red),
+                                  np.union1d(rows[0], rows[2]))
+    shown = np.array([doc.node_influence(cid) for cid in cids])
     # shown as sent: the last step, except where a step moved less than the tolerance
-    assert np.abs(doc.influence_matrix() - steps[2]).max() <= painting.PREVIEW_TOLERANCE
-    np.testing.assert_array_equal(doc.influence_matrix(), job.previews[-1][1])
-    assert doc.influence_matrix().shape == (2, n)
+    assert np.abs(shown - steps[2]).max() <= painting.PREVIEW_TOLERANCE
+    np.testing.assert_array_equal(shown, job.previews[-1][1])
+    np.testing.assert_array_equal(doc.influence_matrix(), red.scatter(job.previews[-1][1]))
+    assert doc.influence_matrix().shape == (2, doc.n_samples)

@@ -98,6 +98,8 @@ def test_units_are_the_distinct_pairs_of_row_and_normal():
 class _Doc:
     """What ``TexelShader.unit_params`` reads of a document."""
 
+    influence_reduction = None  # influences kept per sample
+
     def __init__(self, constraints, influences):
         self.constraints, self._inf, self.show_original = constraints, influences, False
 

@@ -9,6 +9,8 @@ for graph inspection.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import vtk
 from PyQt6.QtCore import QEvent, QObject, Qt, QTimer
@@ -24,6 +26,7 @@ from pyvistaqt import QtInteractor
 
 from appedit_viz.analysis.influence import COLORMAPS, dominant_colours, map_scalars
 from appedit_viz.analysis.selecting import nearest_point
+from appedit_viz.model.tracing import traced
 from appedit_viz.qt.analysis.camera_watch import CameraWatch
 from appedit_viz.qt.analysis.context import AnalysisContext
 from appedit_viz.qt.analysis.overlay import SampleOverlay, highlight_all
@@ -33,7 +36,10 @@ from appedit_viz.render.actors import MULTI_SAMPLES, MaterialActor
 from appedit_viz.render.camera import home_camera
 from appedit_viz.render.geometry import SurfaceGeometry, geometry_for, up_axis
 from appedit_viz.render.picking import project
-from appedit_viz.render.texel_shading import gather_rgb
+from appedit_viz.render.texel_shading import TexelGather, rgba_words
+
+SLICE_SECONDS = 0.012  # a texture's gather from per-node colours runs in blocks this long
+TEXEL_BLOCK = 1 << 20  # texels of the first block
 
 MIN_VIEW_SIZE = (220, 160)  # pixels
 CLICK_PIXELS = 4  # a press and release closer than this is a click, not a drag
@@ -53,13 +59,20 @@ class InfluenceView(QWidget):
         self.actor: MaterialActor | None = None
         self.overlay = SampleOverlay(self.plotter, lambda: self.geometry, "influence")
         self._values: np.ndarray | tuple = np.zeros(0)  # shown scalars, or (per node, nodes)
-        self.colours = np.zeros((0, 3), dtype=np.uint8)
+        self.colours = np.zeros((0, 3), dtype=np.uint8)  # per displayed sample, if gathered
         self._nodes: tuple | None = None  # (reduction, member per node, shown nodes, present)
         # previews arrive faster than a large texture redraws: one redraw per loop turn
         self._refresh_timer = QTimer(self)
         self._refresh_timer.setSingleShot(True)
         self._refresh_timer.setInterval(0)
-        self._refresh_timer.timeout.connect(self.refresh)
+        self._refresh_timer.timeout.connect(traced("InfluenceView.refresh", self.refresh))
+        self._gather: TexelGather | None = None  # a texture's texels from per-node colours
+        self._gather_timer = QTimer(self)
+        self._gather_timer.setSingleShot(True)
+        self._gather_timer.setInterval(0)
+        self._gather_timer.timeout.connect(traced("InfluenceView.gather_slice",
+                                                  self._gather_slice))
+        self._block = TEXEL_BLOCK
         self._own_camera = vtk.vtkCamera()
         self._press = None
         self._build_controls()
@@ -133,6 +146,8 @@ class InfluenceView(QWidget):
         self.overlay.clear()
         self.geometry = geometry_for(doc.dataset, doc.frame)
         self.actor = MaterialActor(self.plotter, self.geometry)
+        self._gather = None
+        self._gather_timer.stop()
         for sig in (doc.events.influence, doc.events.active, doc.events.constraints):
             sig.connect(self._on_doc)
         doc.selection.changed.connect(self.highlight)
@@ -151,6 +166,15 @@ class InfluenceView(QWidget):
             per_node, nodes = self._values
             self._values = per_node[nodes]
         return self._values
+
+    def _node_values(self, cid: int, member: np.ndarray) -> np.ndarray | None:
+        """(M,) influences of ``cid`` on the current graph's nodes: the document's node row
+        when it keeps them on these nodes (no per-sample row is read), else gathered."""
+        doc = self.ctx.doc
+        if doc.influence_reduction is self._nodes[0]:
+            return doc.node_influence(cid)
+        u = doc.influence_of(cid)
+        return None if u is None else np.asarray(u)[member]
 
     def _node_index(self) -> tuple | None:
         """(one member per node, node of each displayed sample, nodes shown) of the current
@@ -211,24 +235,62 @@ class InfluenceView(QWidget):
         else:
             row = self.current_row()
             c = doc.active_constraint
-            u = doc.influence_of(c.cid) if c is not None else None
-            nodes = None if u is None else self._node_index()
-            if nodes is not None:  # one colour per node, gathered to the samples
-                member, shown_nodes, present = nodes
-                per_node = np.asarray(u)[member]
+            nodes = self._node_index() if c is not None else None
+            per_node = None if nodes is None else self._node_values(c.cid, nodes[0])
+            if per_node is not None:  # one colour per node, gathered to the samples
+                _, shown_nodes, present = nodes
                 self._values = (per_node, shown_nodes)
-                self.colours = gather_rgb(map_scalars(per_node, p.vmin, p.vmax, p.colormap),
-                                          shown_nodes)
                 lo_hi = per_node[present]
-            else:
-                self._values = np.zeros(g.n) if u is None else np.asarray(u)[g.samples]
-                self.colours = map_scalars(self._values, p.vmin, p.vmax, p.colormap)
-                lo_hi = self._values
+                what = f"influence of '{c.name}'" if row >= 0 else "no constraint"
+                self._show_node_colours(map_scalars(per_node, p.vmin, p.vmax, p.colormap),
+                                        shown_nodes)
+                self._label(what, lo_hi)
+                return
+            u = doc.influence_of(c.cid) if c is not None else None
+            self._values = np.zeros(g.n) if u is None else np.asarray(u)[g.samples]
+            self.colours = map_scalars(self._values, p.vmin, p.vmax, p.colormap)
+            lo_hi = self._values
             what = f"influence of '{c.name}'" if c is not None and row >= 0 else "no constraint"
+        self._gather = None
+        self._gather_timer.stop()
         self.actor.set_colours(self.colours)
+        self._label(what, lo_hi)
+
+    def _label(self, what: str, lo_hi: np.ndarray) -> None:
         self.label.setText(f"{what}: min {lo_hi.min():.3f}, max {lo_hi.max():.3f}"
                            if lo_hi.size else what)
         self.highlight()
+
+    def _show_node_colours(self, per_node: np.ndarray, shown_nodes: np.ndarray) -> None:
+        """Per-node colours onto the surface: a texture's texels are gathered in blocks
+        (the first now, the rest in later event-loop turns, the newest colours winning),
+        other surfaces at once."""
+        if self.geometry.kind != "grid":
+            self._gather = None
+            self.colours = per_node[shown_nodes]
+            self.actor.set_colours(self.colours)
+            return
+        self.colours = np.zeros((0, 3), dtype=np.uint8)  # not gathered per sample
+        if self._gather is None or self._gather.index is not shown_nodes:
+            self._gather = TexelGather(shown_nodes, self.actor.texel_words)
+        self._gather.restart(rgba_words(per_node))
+        self._gather_slice(render=False)
+
+    def _gather_slice(self, render: bool = True) -> None:
+        gather = self._gather
+        if gather is None:
+            return
+        t0 = time.perf_counter()
+        done = gather.step(self._block)
+        seconds = time.perf_counter() - t0
+        self._block = int(np.clip(self._block * SLICE_SECONDS / max(seconds, 1e-6),
+                                  TEXEL_BLOCK // 8, TEXEL_BLOCK * 8))
+        if not done:
+            self._gather_timer.start()
+            return
+        self.actor.texels_modified()
+        if render:
+            self.plotter.render()
 
     def highlight(self) -> None:
         doc = self.ctx.doc

@@ -1,0 +1,141 @@
+"""Previews kept per graph node, from the solver's worker up to the texture's texels.
+
+With the appearance reduction a solve gives one value per node. The worker
+compares previews on the nodes (``PreviewDiff``), the document keeps node
+rows and says which nodes each preview changed (``node_history``), the texel
+shader re-edits and re-shades only the units of those nodes, and the texels
+are gathered from the units' colours in blocks (``TexelGather``). Every step
+is checked bit for bit against a full application of the same influences.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from modelhelpers import paint
+from test_texel_shading import lit, texture
+
+from appedit_builtins.brdf.cook_torrance import CookTorranceModel
+from appedit_viz.model.document import Document
+from appedit_viz.model.painting import PreviewDiff
+from appedit_viz.render.texel_shading import TexelGather, TexelShader, rgba_words, texel_units
+
+
+def _textured_document(seed: int) -> tuple[Document, list[int]]:
+    ds = texture(np.random.default_rng(seed))
+    doc = Document(ds, CookTorranceModel())
+    a = doc.add_constraint("a", edits={"kd": {"scale": [0.5, 0.5, 0.5]}})
+    paint(doc, np.arange(0, 300))
+    b = doc.add_constraint("b", edits={"rough": {"scale": 1.8}})
+    paint(doc, np.arange(4000, 4300))
+    doc.propagator.prepare()
+    return doc, [a.cid, b.cid]
+
+
+def _start(m: int, seed: int) -> np.ndarray:
+    return np.random.default_rng(seed).random((2, m)) * 0.2
+
+
+def _node_steps(m: int, steps: int, seed: int) -> list[np.ndarray]:
+    """Influences a solve might preview after ``_start``: each step moves another part
+    of the nodes."""
+    rng = np.random.default_rng(seed + 100)
+    out, values = [], _start(m, seed)
+    for k in range(steps):
+        values = values.copy()
+        part = slice(k * m // steps, (k + 1) * m // steps)
+        values[:, part] = rng.random((2, len(range(m)[part])))
+        out.append(values)
+    return out
+
+
+def _fresh(doc: Document, cids: list[int], sample_values: np.ndarray) -> Document:
+    """A document that never saw a preview, given the same influences per sample."""
+    other = Document(doc.dataset, doc.model)
+    for c in doc.constraints:
+        other.add_constraint(c.name, edits=c.edits)
+        paint(other, c.samples)
+    other.set_influence(cids, sample_values, final=False)
+    return other
+
+
+def test_node_previews_are_kept_per_node_and_equal_a_full_application():
+    doc, cids = _textured_document(5)
+    red = doc.propagator.reduction()
+    m = red.n_nodes
+    assert m < doc.n_samples / 10  # a texture's copies: far fewer nodes than texels
+    doc.set_influence(cids, _start(m, 1), reduction=red)  # a finished solve, per node
+    assert doc.influence_reduction is red
+    diff = PreviewDiff([doc.node_influence(c) for c in cids], m)
+    announced = []
+    for k, target in enumerate(_node_steps(m, 4, 1)):
+        if k == 2:  # from now on someone holds per-sample results and listens
+            doc.edited_params()
+            doc.events.params.connect(announced.append)
+        shown, nodes = diff.update(target)
+        base = doc.influence_token
+        assert doc.set_influence(cids, shown, doc.mask_revision, final=False, rows=nodes,
+                                 base=base, reduction=red)
+        assert doc.influence_token == base + 1
+        np.testing.assert_array_equal(doc.node_history.since(base, red), nodes)
+        samples = red.scatter(shown)
+        np.testing.assert_array_equal(doc.influence_matrix(), samples)
+        fresh = _fresh(doc, cids, samples)
+        np.testing.assert_array_equal(doc.edited_params(), fresh.edited_params())
+        if k >= 2:  # the samples of the changed nodes, exactly, were announced
+            members = np.flatnonzero(np.isin(red.node_of, nodes))
+            np.testing.assert_array_equal(announced[-1].rows, members)
+    # the finished solve on the same nodes: the nodes that differ, exactly, are kept
+    last = doc.influence_token
+    result = np.array([doc.node_influence(c) for c in cids])
+    result[1, 5:9] += 1e-15
+    doc.set_influence(cids, result, doc.mask_revision, reduction=red)
+    np.testing.assert_array_equal(doc.node_history.since(last, red), np.arange(5, 9))
+    np.testing.assert_array_equal(doc.node_history.since(doc.influence_token, red), [])
+    # influences of unknown extent (per sample): views that drew before must redraw all
+    stale = doc.influence_token
+    doc.set_influence(cids, red.scatter(result), final=False)
+    assert doc.influence_reduction is None
+    assert doc.node_history.since(stale, red) is None
+
+
+def test_the_texel_shader_reshades_only_the_changed_nodes_units_as_a_full_pass_would():
+    doc, cids = _textured_document(6)
+    red = doc.propagator.reduction()
+    m, n = red.n_nodes, doc.n_samples
+    units = texel_units(doc.dataset, doc.propagator.distinct().row_of, np.arange(n))
+    shader = lit(TexelShader(doc.model, doc.dataset.params, units, 3.0))
+    doc.set_influence(cids, _start(m, 2), reduction=red)
+    shader.update(doc)
+    drawn = doc.influence_token
+    diff = PreviewDiff([doc.node_influence(c) for c in cids], m)
+    words = np.zeros(n, dtype=np.uint32)
+    gather = TexelGather(units.unit_of, words)
+    for target in _node_steps(m, 3, 2):
+        shown, nodes = diff.update(target)
+        before = shader.unit_rgb.copy()
+        doc.set_influence(cids, shown, doc.mask_revision, final=False, rows=nodes,
+                          base=doc.influence_token, reduction=red)
+        changed_nodes = doc.node_history.since(drawn, red)
+        drawn = doc.influence_token
+        touched = shader.units_of_nodes(changed_nodes, red)
+        assert 0 < touched.size < units.n_units
+        changed = shader.update(doc, touched)
+        fresh = lit(TexelShader(doc.model, doc.dataset.params, units, 3.0))
+        fresh.update(doc)
+        np.testing.assert_array_equal(shader.unit_rgb, fresh.unit_rgb)
+        np.testing.assert_array_equal(
+            changed, np.flatnonzero((fresh.unit_rgb != before).any(axis=1)))
+        # the per-sample route of the same influences gives the same colours
+        per_sample = _fresh(doc, cids, red.scatter(shown))
+        other = lit(TexelShader(doc.model, doc.dataset.params, units, 3.0))
+        np.testing.assert_array_equal(other.colours(per_sample), shader.texel_rgb())
+        # texels gathered a block at a time, a newer table winning mid-way
+        gather.restart(rgba_words(before))
+        gather.step(n // 3)
+        gather.restart(rgba_words(shader.unit_rgb))
+        blocks = 1
+        while not gather.step(n // 7):
+            blocks += 1
+        assert blocks >= 7
+        np.testing.assert_array_equal(words.view(np.uint8).reshape(-1, 4)[:, :3],
+                                      shader.texel_rgb())
