@@ -364,9 +364,12 @@ class ModelView(QWidget):
         doc = self.doc
         units = None
         red = doc.influence_reduction
-        if shader is self._texels_of and red is not None:
-            nodes = doc.node_history.since(self._texels_token, red)
-            units = None if nodes is None else shader.units_of_nodes(nodes, red)
+        if shader is self._texels_of and self._shown_labels is not None:
+            # only influences changed since the last gather: those of some nodes, or of
+            # unknown extent (then every unit is queued: compared and re-shaded in slices)
+            nodes = None if red is None else doc.node_history.since(self._texels_token, red)
+            units = (np.arange(shader.units.n_units) if nodes is None
+                     else shader.units_of_nodes(nodes, red))
         self._texels_of, self._texels_token = shader, doc.influence_token
         if units is None:  # everything may have changed: every unit, at once
             self._unit_queue = None

@@ -398,11 +398,16 @@ def test_influence_view_shows_the_values_the_core_computed(qtbot, analysis, patc
     ref = core.influence([Constraint("r", paint_s), Constraint("b", bg_s)]).values
     iv = docks["influenceDock"].widget()
     np.testing.assert_allclose(iv.values, ref[0], atol=1e-5)
-    np.testing.assert_array_equal(iv.actor.texel_rgb(), map_scalars(iv.values, 0, 1, "viridis"))
+
+    def drawn():  # a texture's texels are gathered over the next event-loop turns
+        qtbot.waitUntil(lambda: not iv.drawing_pending(), timeout=10000)
+        return iv.actor.texel_rgb()
+
+    np.testing.assert_array_equal(drawn(), map_scalars(iv.values, 0, 1, "viridis"))
     # colour map and limits from the widgets
     iv.cmap.setCurrentText("magma")
     iv.bar.high.setValue(0.5)
-    np.testing.assert_array_equal(iv.actor.texel_rgb(), map_scalars(ref[0], 0, 0.5, "magma"))
+    np.testing.assert_array_equal(drawn(), map_scalars(ref[0], 0, 0.5, "magma"))
     # all constraints: the strongest one's colour per sample
     iv.mode.setCurrentText("all")
     colours = np.array([red.colour, blue.colour])
@@ -413,7 +418,7 @@ def test_influence_view_shows_the_values_the_core_computed(qtbot, analysis, patc
     preview = np.full((2, doc.n_samples), 0.25)
     assert doc.set_influence([red.cid, blue.cid], preview, doc.mask_revision, final=False)
     qtbot.waitUntil(lambda: bool(np.all(iv.values == 0.25)), timeout=10000)  # the next turn
-    np.testing.assert_array_equal(iv.actor.texel_rgb(), map_scalars(iv.values, 0, 0.5, "magma"))
+    np.testing.assert_array_equal(drawn(), map_scalars(iv.values, 0, 0.5, "magma"))
 
 
 def test_influence_camera_follows_the_model_view_when_linked(qtbot, analysis):

@@ -77,7 +77,12 @@ def test_the_view_menu_opens_within_the_bound_while_a_solve_runs(qtbot, tmp_path
         qtbot.waitUntil(lambda: win.idle() and not menu.isVisible(), timeout=180000)
         # clicks kept coming while the solve ran, its previews included
         assert len(latencies) >= 5
-        bound = BOUND_SECONDS * max(1.0, max(gauge, machine_gauge()) / 0.003)
+        gauge = max(gauge, machine_gauge())
+        bound = BOUND_SECONDS * max(1.0, gauge / 0.003)
+        print(f"menu waits over {len(latencies)} clicks: worst "
+              f"{', '.join(f'{w * 1000:.0f}' for w in sorted(latencies)[-3:])} ms, median "
+              f"{np.median(latencies) * 1000:.0f} ms; gauge {gauge * 1000:.1f} ms, "
+              f"bound {bound * 1000:.0f} ms")
         assert max(latencies) < bound, (
             f"the menu took {max(latencies) * 1000:.0f} ms (bound {bound * 1e3:.0f})")
     finally:

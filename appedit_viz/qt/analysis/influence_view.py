@@ -39,6 +39,7 @@ from appedit_viz.render.picking import project
 from appedit_viz.render.texel_shading import TexelGather, rgba_words
 
 SLICE_SECONDS = 0.012  # a texture's gather from per-node colours runs in blocks this long
+PREVIEW_SECONDS = 0.25  # a running solve's previews are drawn at most this often
 TEXEL_BLOCK = 1 << 20  # texels of the first block
 
 MIN_VIEW_SIZE = (220, 160)  # pixels
@@ -73,6 +74,7 @@ class InfluenceView(QWidget):
         self._gather_timer.timeout.connect(traced("InfluenceView.gather_slice",
                                                   self._gather_slice))
         self._block = TEXEL_BLOCK
+        self._last_refresh = -np.inf
         self._own_camera = vtk.vtkCamera()
         self._press = None
         self._build_controls()
@@ -148,8 +150,9 @@ class InfluenceView(QWidget):
         self.actor = MaterialActor(self.plotter, self.geometry)
         self._gather = None
         self._gather_timer.stop()
-        for sig in (doc.events.influence, doc.events.active, doc.events.constraints):
+        for sig in (doc.events.active, doc.events.constraints):
             sig.connect(self._on_doc)
+        doc.events.influence.connect(self._on_influence)
         doc.selection.changed.connect(self.highlight)
         self.apply_camera_link()
         if not self.params.camera_link:
@@ -157,7 +160,16 @@ class InfluenceView(QWidget):
         self.refresh()
 
     def _on_doc(self, *_args) -> None:
-        self._refresh_timer.start()
+        self._refresh_timer.start(0)
+
+    def _on_influence(self, final: bool) -> None:
+        """Results at once; a solve's previews at most every PREVIEW_SECONDS (each costs a
+        frame of this view, and the model view shows every preview)."""
+        if final:
+            self._refresh_timer.start(0)
+        elif not self._refresh_timer.isActive():
+            wait = self._last_refresh + PREVIEW_SECONDS - time.perf_counter()
+            self._refresh_timer.start(max(int(wait * 1000), 0))
 
     @property
     def values(self) -> np.ndarray:
@@ -223,6 +235,7 @@ class InfluenceView(QWidget):
         self._refresh_timer.stop()
         if deferred_while_hidden(self, self.refresh, "refresh"):
             return
+        self._last_refresh = time.perf_counter()
         p = self.params
         if p.mode == "all":
             inf = doc.influence_matrix()
@@ -259,7 +272,8 @@ class InfluenceView(QWidget):
     def _label(self, what: str, lo_hi: np.ndarray) -> None:
         self.label.setText(f"{what}: min {lo_hi.min():.3f}, max {lo_hi.max():.3f}"
                            if lo_hi.size else what)
-        self.highlight()
+        # drawn now unless a texture's gather is still running (it draws when done)
+        self._overlays(render=self._gather is None or not self._gather.pending)
 
     def _show_node_colours(self, per_node: np.ndarray, shown_nodes: np.ndarray) -> None:
         """Per-node colours onto the surface: a texture's texels are gathered in blocks
@@ -274,9 +288,13 @@ class InfluenceView(QWidget):
         if self._gather is None or self._gather.index is not shown_nodes:
             self._gather = TexelGather(shown_nodes, self.actor.texel_words)
         self._gather.restart(rgba_words(per_node))
-        self._gather_slice(render=False)
+        self._gather_timer.start()  # the texels in the next event-loop turns
 
-    def _gather_slice(self, render: bool = True) -> None:
+    def drawing_pending(self) -> bool:
+        """True while a texture's texels are still being gathered (drawn when done)."""
+        return self._gather is not None and self._gather.pending
+
+    def _gather_slice(self) -> None:
         gather = self._gather
         if gather is None:
             return
@@ -289,17 +307,21 @@ class InfluenceView(QWidget):
             self._gather_timer.start()
             return
         self.actor.texels_modified()
-        if render:
-            self.plotter.render()
+        self.plotter.render()
 
     def highlight(self) -> None:
+        self._overlays(render=True)
+
+    def _overlays(self, render: bool) -> None:
+        """Selection, probed sample and neighbours drawn over the surface."""
         doc = self.ctx.doc
         if doc is None or self.geometry is None:
             return
         ins = self.ctx.inspection
         nb = ins.current.indices if ins.current is not None else np.zeros(0, dtype=np.int64)
         highlight_all(self.overlay, doc.selection.mask, nb, ins.sample)
-        self.plotter.render()
+        if render:
+            self.plotter.render()
 
     # -- picking --------------------------------------------------------------------
     def displayed_positions(self) -> np.ndarray:
