@@ -47,11 +47,12 @@ MIN_ELEVATION = np.radians(5.0)  # the light stays this far above the horizon
 # and re-shaded in slices of about SHADE_SLICE_SECONDS, one per event-loop turn.
 SHADE_CHUNK_ROWS = 16384
 SHADE_SLICE_SECONDS = 0.012
-# A texture's texels are gathered from their units' colours in blocks of about
-# SHADE_SLICE_SECONDS each (the first block at once), starting at this many texels.
-TEXEL_BLOCK = 1 << 20
-# A preview that changed more units than UNIT_BLOCK re-shades them in slices of the same length.
-UNIT_BLOCK = 16384
+# A texture's preview: its changed units re-shaded, then its texels gathered from the
+# units' colours, in slices of about TEXEL_SLICE_SECONDS each (the first one at once),
+# starting at UNIT_BLOCK units and TEXEL_BLOCK texels a slice.
+TEXEL_SLICE_SECONDS = 0.025
+TEXEL_BLOCK = 1 << 21
+UNIT_BLOCK = 32768
 
 
 class ModelView(QWidget):
@@ -359,7 +360,7 @@ class ModelView(QWidget):
         """Re-shade the units whose influences changed since the texels were last
         gathered (all of them after any other change), then gather the texels from
         the units' colours. A preview's units and the texels are done in slices of
-        about SHADE_SLICE_SECONDS (the first at once, the rest in later event-loop
+        about TEXEL_SLICE_SECONDS (the first at once, the rest in later event-loop
         turns); a newer preview joins the queue and its colours win."""
         doc = self.doc
         units = None
@@ -390,7 +391,7 @@ class ModelView(QWidget):
         self._texel_slice()
 
     def _texel_slice(self) -> None:
-        """One slice: queued units re-shaded, else a block of the texture's gather; the
+        """One slice: queued units re-shaded, then a block of the texture's gather; the
         last block re-tints the painted texels and hands the texture to the next frame."""
         gather, shader = self._gather, self._texels_of
         if gather is None or shader is None or self.doc is None:
@@ -408,7 +409,7 @@ class ModelView(QWidget):
                 return
             self._unit_queue = None
             if (self._gather_due or gather.pending) and (
-                    time.perf_counter() - t0 > SHADE_SLICE_SECONDS / 2):
+                    time.perf_counter() - t0 > TEXEL_SLICE_SECONDS / 2):
                 self._texel_timer.start()  # the gather in the next turn
                 return
             t0 = time.perf_counter()
@@ -760,10 +761,10 @@ class ModelView(QWidget):
 
 
 def _next_block(block: int, done: int, t0: float, start: int) -> int:
-    """The next slice's length: ``done`` items took since ``t0``; aim at SHADE_SLICE_SECONDS."""
+    """The next slice's length: ``done`` items took since ``t0``; aim at TEXEL_SLICE_SECONDS."""
     seconds = max(time.perf_counter() - t0, 1e-6)
     rate = max(done, 1) / seconds
-    return int(np.clip(rate * SHADE_SLICE_SECONDS, start // 8, start * 8)) if done else block
+    return int(np.clip(rate * TEXEL_SLICE_SECONDS, start // 8, start * 8)) if done else block
 
 
 def above_horizon(light: np.ndarray, axis: np.ndarray, min_elevation: float) -> np.ndarray:

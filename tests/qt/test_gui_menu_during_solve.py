@@ -5,12 +5,14 @@ real sets are) is opened the user's way; a stroke starts a solve, and while
 it runs a click on the View menu is posted to the event loop, as a user's
 click is. Clicks keep coming while the solve runs, and each menu must be on screen
 within the bound: the worker solves, and what the GUI thread does per preview
-(re-edit and re-shade the changed appearance units, one frame) is bounded.
-Strong code noise makes most texels an appearance of their own, so a
-preview re-shades a large share of the million texels' units. The bound, 1 s
-on a quiet machine, guards against the freezes of seconds a solve used to
-cause; it is not the issue's 100 ms stall target, which is met at 240k
-samples but not here (the longest waits seen on a quiet machine: 0.3-0.45 s).
+is cut into slices (the changed nodes' appearance units re-shaded, the texels
+gathered from their colours, a block at a time, then one frame). Strong code
+noise makes most texels an appearance of their own, so a preview re-shades a
+large share of the million texels' units. A click then waits for at most the
+slice or the frame being drawn: the bound, 0.3 s on a quiet machine (gauge
+about 3 ms, scaled by the gauge below), is three times the issue's 100 ms,
+for the software-rendered frames of the whole window that a menu waits
+behind.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from PyQt6.QtCore import QTimer
 
 pytestmark = pytest.mark.gui
 SIZE = 1024  # 1,048,576 texels
-BOUND_SECONDS = 1.0  # on a quiet machine (gauge about 3 ms); scaled by the gauge below
+BOUND_SECONDS = 0.3  # on a quiet machine (gauge about 3 ms); scaled by the gauge below
 
 
 @pytest.fixture

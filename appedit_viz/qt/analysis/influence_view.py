@@ -38,7 +38,7 @@ from appedit_viz.render.geometry import SurfaceGeometry, geometry_for, up_axis
 from appedit_viz.render.picking import project
 from appedit_viz.render.texel_shading import TexelGather, rgba_words
 
-SLICE_SECONDS = 0.012  # a texture's gather from per-node colours runs in blocks this long
+SLICE_SECONDS = 0.025  # a texture's gather from per-node colours runs in blocks this long
 PREVIEW_SECONDS = 0.25  # a running solve's previews are drawn at most this often
 TEXEL_BLOCK = 1 << 20  # texels of the first block
 
@@ -250,6 +250,8 @@ class InfluenceView(QWidget):
             c = doc.active_constraint
             nodes = self._node_index() if c is not None else None
             per_node = None if nodes is None else self._node_values(c.cid, nodes[0])
+            if nodes is not None and per_node is None:  # not solved yet: 0 on every node
+                per_node = np.zeros(len(nodes[0]))
             if per_node is not None:  # one colour per node, gathered to the samples
                 _, shown_nodes, present = nodes
                 self._values = (per_node, shown_nodes)
