@@ -37,7 +37,7 @@ from appedit_viz.core.choices import DEFAULT_TOLERANCE
 from appedit_viz.core.duplicates import _row_hashes
 from appedit_viz.core.errors import InputError
 from appedit_viz.core.graph import AppearanceGraph
-from appedit_viz.core.system import KeptSystem, check_disjoint
+from appedit_viz.core.system import KeptSystem, check_disjoint_painted
 
 MAX_TOLERANCE = 0.05  # well below the graph's k-th neighbour distances (0.007-0.06)
 
@@ -415,7 +415,7 @@ def build_reduced_system(graph: AppearanceGraph, reduction: Reduction,
     if not constraint_samples:
         raise ValueError("at least one constraint is needed")
     samples = tuple(np.asarray(s, dtype=np.int64) for s in constraint_samples)
-    check_disjoint(samples, reduction.n_samples)
+    check_disjoint_painted(samples, reduction.n_samples)
     m = reduction.n_nodes
     node_rhs = np.zeros((m, len(samples)))
     for c, s in enumerate(samples):

@@ -82,6 +82,24 @@ class InfluenceSystem(KeptSystem):
         return self.kept_matrix(self.painted.astype(np.float64))
 
 
+def check_disjoint_painted(constraint_samples: Sequence[np.ndarray], n_samples: int) -> None:
+    """``check_disjoint`` (the same errors) without its per-sample array: the work grows
+    with the painted samples, not with the dataset (millions of texels)."""
+    samples = [np.asarray(s, dtype=np.int64) for s in constraint_samples]
+    for c, s in enumerate(samples):
+        if s.size and (s.min() < 0 or s.max() >= n_samples):
+            raise ValueError(f"constraint {c} has sample indices outside [0, {n_samples - 1}]")
+    every = np.concatenate(samples) if samples else np.empty(0, dtype=np.int64)
+    owner = np.repeat(np.arange(len(samples)), [len(s) for s in samples])
+    order = np.argsort(every, kind="stable")  # a sample's constraints in order
+    every, owner = every[order], owner[order]
+    clash = np.flatnonzero((every[1:] == every[:-1]) & (owner[1:] != owner[:-1]))
+    if clash.size:
+        k = int(clash[0])
+        raise ValueError(f"sample {int(every[k])} is in constraints {int(owner[k])} and "
+                         f"{int(owner[k + 1])}")
+
+
 def check_disjoint(constraint_samples: Sequence[np.ndarray], n_samples: int) -> np.ndarray:
     """Each sample index in range and in at most one constraint; returns each
     sample's constraint (-1: none)."""
