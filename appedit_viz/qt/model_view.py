@@ -9,7 +9,10 @@ on a timer: renders are requested and coalesced into one per event-loop turn.
 A drag paints the brush swept along the segment between consecutive mouse
 positions (the release point included), picked from a screen-space index
 that is rebuilt only when the camera moves; painting re-tints only the
-samples whose constraint changed.
+samples whose constraint changed. A new graph with alpha > 0 splits a
+texture's shading units by node: the split and its first shading run in a
+worker while the view keeps showing what it showed (latest graph wins), and
+the view swaps the split shader in and refreshes when it is done.
 """
 
 from __future__ import annotations
@@ -25,17 +28,19 @@ from vtkmodules.util.numpy_support import vtk_to_numpy
 
 from appedit_viz.model.document import Document, ParamsChange, union_indices
 from appedit_viz.model.tracing import traced
+from appedit_viz.qt.workers import Worker
 from appedit_viz.render.actors import MULTI_SAMPLES, BrushCursor, LightGizmo, MaterialActor
 from appedit_viz.render.camera import home_camera
 from appedit_viz.render.geometry import SurfaceGeometry, geometry_for, up_axis
 from appedit_viz.render.picking import GridPicker, ScreenIndex, front_facing, project
 from appedit_viz.render.shading import Shader, overlay
 from appedit_viz.render.texel_shading import (
+    ShownEdits,
     TexelGather,
     TexelShader,
     UnitColours,
-    refine_units,
     rgba_words,
+    split_shader,
     texel_units,
     uses_texel_units,
 )
@@ -80,6 +85,12 @@ class ModelView(QWidget):
         self.texel_shader: TexelShader | None = None  # textures: per appearance unit
         self._units_shader: TexelShader | None = None  # the one in use (see _unit_shader)
         self._refined: tuple | None = None  # (reduction, its TexelShader) for alpha > 0
+        self._split_job: tuple | None = None  # (reduction, parent, its revision, snapshot)
+        self._split_failed_for = None  # a reduction whose split failed: shown unsplit
+        self._split_workers: list[Worker] = []  # started and maybe still running
+        self._refresh_due = False  # a refresh waits for the split shader
+        # (split shader, its revision, what it was shaded for) until the refresh after its swap
+        self._split_shown: tuple | None = None
         self._picker: GridPicker | None = None
         self.brush = BrushCursor(self.plotter.renderer)
         self.gizmo = LightGizmo(self.plotter.renderer)
@@ -169,6 +180,7 @@ class ModelView(QWidget):
         self._painted: np.ndarray | None = None  # displayed texels with a tint (cached)
         self._unit_queue: np.ndarray | None = None  # units of _texels_of still to re-shade
         self._gather_due = False  # unit colours changed since the gather last restarted
+        self._split_job = self._split_shown = None  # the previous frame's split is not wanted
         if self.per_appearance and self.geometry.kind == "grid" and doc.propagator.reduced:
             units = texel_units(doc.dataset, doc.propagator.distinct().row_of,
                                 self.geometry.samples)
@@ -200,7 +212,8 @@ class ModelView(QWidget):
 
         With alpha > 0 nodes split distinct rows, so units are split by the nodes of
         the current graph once it exists; until then the influences shown are the
-        previous graph's, and so are the units.
+        previous graph's, and so are the units. The split is made in a worker
+        (``_awaiting_split``); until it is swapped in, this is the previous shader.
         """
         doc = self.doc
         if self.texel_shader is None or not uses_texel_units(doc, self.geometry.kind):
@@ -209,14 +222,70 @@ class ModelView(QWidget):
             red = doc.propagator.reduction()  # cached with its graph
             if red.alpha == 0.0:
                 self._units_shader = self.texel_shader
-            elif self._refined is None or self._refined[0] is not red:
-                units = refine_units(self.texel_shader.units, red.node_of[self.geometry.samples])
-                shader = self.texel_shader.split(units)  # same light and view, colours kept
-                self._refined = (red, shader)
-                self._units_shader = shader
-            else:
+            elif self._refined is not None and self._refined[0] is red:
                 self._units_shader = self._refined[1]
         return self._units_shader
+
+    def _split_wanted(self):
+        """The current graph's reduction if it needs a split shader not made yet, or None."""
+        doc = self.doc
+        if (self.texel_shader is None or not uses_texel_units(doc, self.geometry.kind)
+                or not doc.propagator.has_graph(doc.graph_settings)):
+            return None
+        red = doc.propagator.reduction()
+        if red.alpha == 0.0 or (self._refined is not None and self._refined[0] is red):
+            return None
+        return red
+
+    def _awaiting_split(self) -> bool:
+        """True while the split shader of the current graph is being made (started here
+        if it is not): until then the view keeps what it shows."""
+        red = self._split_wanted()
+        if red is None or red is self._split_failed_for:
+            return False
+        if self._split_job is None or self._split_job[0] is not red:
+            self._start_split(red)
+        return True
+
+    def _start_split(self, red) -> None:
+        """Split units and first colours of ``red``'s graph in a worker; a newer graph's
+        split replaces this one (its result is then dropped)."""
+        parent, samples = self.texel_shader, self.geometry.samples
+        shown = ShownEdits.of(self.doc)  # the worker never reads the document itself
+
+        def job(_progress, _preview):
+            return split_shader(parent, red.node_of, samples, shown)
+
+        worker = Worker(job, self)
+        token = (red, parent, parent.revision, shown)
+        worker.done.connect(traced("ModelView.split_done",
+                                   lambda child: self._split_done(token, child)))
+        worker.failed.connect(lambda m: self._split_failed(token, m))
+        self._split_workers = [w for w in self._split_workers if w.isRunning()] + [worker]
+        self._split_job = token
+        worker.start()
+
+    def _split_done(self, token: tuple, child: TexelShader) -> None:
+        red, parent, revision, shown = token
+        if token is not self._split_job:
+            return  # a newer graph's split is on its way
+        self._split_job = None
+        if parent is self.texel_shader and parent.revision == revision:
+            self._refined = (red, child)  # light and view as the parent's, colours kept
+            self._split_shown = (child, child.revision, shown)
+        # else the parent changed (light, view) while it was read: the refresh starts over
+        if self._refresh_due:
+            self._refresh_due = False
+            self.refresh()
+
+    def _split_failed(self, token: tuple, message: str) -> None:
+        """The window stays usable: the previous units are shown (one colour per old unit)."""
+        if token is self._split_job:
+            self._split_job = None
+            self._split_failed_for = token[0]
+            self.message.emit(f"splitting the texels by the new graph failed: {message}")
+            self._refresh_due = False
+            self.refresh()
 
     def _texel_shaders(self) -> list[TexelShader]:
         return [s for s in (self.texel_shader, self._refined and self._refined[1]) if s]
@@ -314,11 +383,18 @@ class ModelView(QWidget):
             return
         if self.doc.frame != self._frame:  # time-varying data: show the current frame
             self._build_scene()
+        if self._awaiting_split():  # shown once the new graph's split shader is made
+            self._refresh_due = True
+            return
         t0 = time.perf_counter()
         doc, g = self.doc, self.geometry
         unit_shader = self._unit_shader()
+        fresh, self._split_shown = self._split_shown, None
         if unit_shader is not None:
-            self._refresh_texels(unit_shader)
+            # the worker shaded what the document shows: only the texels are due
+            shaded = (fresh is not None and fresh[0] is unit_shader
+                      and fresh[1] == unit_shader.revision and fresh[2].shows(doc))
+            self._refresh_texels(unit_shader, shaded)
             self._changed_rows = self._changed_columns = None  # the sample shader is stale
             self.last_shade_seconds = time.perf_counter() - t0
             self.rendered.emit(self.last_shade_seconds)
@@ -356,7 +432,7 @@ class ModelView(QWidget):
         self.rendered.emit(self.last_shade_seconds)
 
     # -- textures: units re-shaded, texels gathered in blocks ---------------------------
-    def _refresh_texels(self, shader: TexelShader) -> None:
+    def _refresh_texels(self, shader: TexelShader, shaded: bool = False) -> None:
         """Re-shade the units whose influences changed since the texels were last
         gathered (all of them after any other change), then gather the texels from
         the units' colours. A preview's units and the texels are done in slices of
@@ -374,7 +450,8 @@ class ModelView(QWidget):
         self._texels_of, self._texels_token = shader, doc.influence_token
         if units is None:  # everything may have changed: every unit, at once
             self._unit_queue = None
-            shader.update(doc)
+            if not shaded:
+                shader.update(doc)
             self._gather_due = True
             self._shown_labels = self._painted = None
             if not doc.show_original:
@@ -454,8 +531,9 @@ class ModelView(QWidget):
             self._shade_timer.start()
 
     def shading_pending(self) -> bool:
-        """True while queued rows have still to be compared and re-shaded."""
-        return self._shade_timer.isActive()
+        """True while queued rows have still to be compared and re-shaded, or a refresh
+        waits for a new graph's split shader."""
+        return self._shade_timer.isActive() or self._split_job is not None
 
     def _shade_slice(self) -> None:
         """One slice of the queued rows (about SHADE_SLICE_SECONDS of work), from a
@@ -756,6 +834,8 @@ class ModelView(QWidget):
                           f"elevation {elevation:.0f} deg above the surface")
 
     def close(self) -> bool:
+        for worker in self._split_workers:  # a short job: never left running on its own
+            worker.wait()
         self.plotter.close()
         return super().close()
 

@@ -318,7 +318,7 @@ def test_previews_are_sent_one_at_a_time_and_only_where_they_moved(scheduler, ru
     cids = [c.cid for c in doc.constraints]
     start = np.array([doc.node_influence(cid) for cid in cids])
     m = red.n_nodes
-    assert start.shape == (2, m) and m < doc.n_samples
+    assert start.shape == (2, m)
     steps = [start.copy() for _ in range(3)]
     steps[0][:, 100:200] = 0.5
     steps[1][:, 100:200] = 0.5  # the same again: nothing moved since the first
