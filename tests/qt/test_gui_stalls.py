@@ -107,6 +107,7 @@ def test_the_event_loop_answers_while_a_stroke_is_solved(qtbot, big_window):
     probe.start()
     qtbot.waitUntil(lambda: win.controller.solve_count > solved and _settled(win),
                     timeout=120000)
+    qtbot.wait(100)  # a solve and its previews may settle within a few ticks
     probe.stop()
     assert len(late) > 5
     # a quiet machine's gauge is about 3 ms; on a loaded one everything is slower
