@@ -36,7 +36,10 @@ from appedit_viz.render.picking import GridPicker, ScreenIndex, front_facing, pr
 from appedit_viz.render.shading import Shader, overlay
 from appedit_viz.render.texel_shading import (
     ShownEdits,
+    TexelGather,
     TexelShader,
+    UnitColours,
+    rgba_words,
     split_shader,
     texel_units,
     uses_texel_units,
@@ -49,6 +52,12 @@ MIN_ELEVATION = np.radians(5.0)  # the light stays this far above the horizon
 # and re-shaded in slices of about SHADE_SLICE_SECONDS, one per event-loop turn.
 SHADE_CHUNK_ROWS = 16384
 SHADE_SLICE_SECONDS = 0.012
+# A texture's preview: its changed units re-shaded, then its texels gathered from the
+# units' colours, in slices of about TEXEL_SLICE_SECONDS each (the first one at once),
+# starting at UNIT_BLOCK units and TEXEL_BLOCK texels a slice.
+TEXEL_SLICE_SECONDS = 0.025
+TEXEL_BLOCK = 1 << 21
+UNIT_BLOCK = 32768
 
 
 class ModelView(QWidget):
@@ -111,6 +120,13 @@ class ModelView(QWidget):
         self._shade_timer.setInterval(0)
         self._shade_timer.timeout.connect(traced("ModelView.shade_slice", self._shade_slice))
         self._slice_rows = SHADE_CHUNK_ROWS
+        self._texel_timer = QTimer(self)
+        self._texel_timer.setSingleShot(True)
+        self._texel_timer.setInterval(0)
+        self._texel_timer.timeout.connect(traced("ModelView.texel_slice", self._texel_slice))
+        self._texel_block = TEXEL_BLOCK
+        self._unit_block = UNIT_BLOCK
+        self.shown_token = -1  # the document's influence_token whose colours are on screen
         self._last_render = 0.0
         self._frame_cost = 0.0  # seconds from render to the frame on screen, last frame
         self.plotter.interactor.installEventFilter(self)
@@ -156,6 +172,14 @@ class ModelView(QWidget):
         self.actor = MaterialActor(self.plotter, self.geometry)
         self._shader = self.texel_shader = self._units_shader = None
         self._refined: tuple | None = None  # (reduction, its TexelShader) for alpha > 0
+        # what the texture's texels were last gathered from: a full re-shade is due when
+        # anything but the influences changed or the shader was replaced
+        self._texels_of: TexelShader | None = None
+        self._texels_token = -1
+        self._gather: TexelGather | None = None
+        self._painted: np.ndarray | None = None  # displayed texels with a tint (cached)
+        self._unit_queue: np.ndarray | None = None  # units of _texels_of still to re-shade
+        self._gather_due = False  # unit colours changed since the gather last restarted
         self._split_job = self._split_shown = None  # the previous frame's split is not wanted
         if self.per_appearance and self.geometry.kind == "grid" and doc.propagator.reduced:
             units = texel_units(doc.dataset, doc.propagator.distinct().row_of,
@@ -273,6 +297,7 @@ class ModelView(QWidget):
             self._changed_columns = np.union1d(self._changed_columns, change.columns)
 
     def _on_change(self, *_args) -> None:
+        self._texels_of = None  # edits, display, constraints, settings: re-shade every unit
         self.refresh()
 
     def _on_samples(self, *_args) -> None:
@@ -302,6 +327,7 @@ class ModelView(QWidget):
             rows = np.flatnonzero(labels != self._shown_labels)
             new = labels[rows]
         if rows.size:
+            self._painted = None  # the tinted texels changed
             colours = np.array([c.colour for c in doc.constraints]).reshape(-1, 3)
             self.actor.set_colours_rows(rows, overlay(self._base_rgb[rows], new, colours))
             self._shown_labels[rows] = new
@@ -334,6 +360,7 @@ class ModelView(QWidget):
             self._shader.set_light(self.doc.light)
         for shader in self._texel_shaders():
             shader.set_light(self.doc.light)
+        self._texels_of = None
         self._place_gizmo()
         self.refresh()
 
@@ -363,14 +390,18 @@ class ModelView(QWidget):
         doc, g = self.doc, self.geometry
         unit_shader = self._unit_shader()
         fresh, self._split_shown = self._split_shown, None
-        if (unit_shader is not None and fresh is not None and fresh[0] is unit_shader
-                and fresh[1] == unit_shader.revision and fresh[2].shows(doc)):
-            rgb = unit_shader.texel_rgb()  # the worker shaded what the document shows
-            self._changed_rows = self._changed_columns = None
-        elif unit_shader is not None:
-            rgb = unit_shader.colours(doc)
+        if unit_shader is not None:
+            # the worker shaded what the document shows: only the texels are due
+            shaded = (fresh is not None and fresh[0] is unit_shader
+                      and fresh[1] == unit_shader.revision and fresh[2].shows(doc))
+            self._refresh_texels(unit_shader, shaded)
             self._changed_rows = self._changed_columns = None  # the sample shader is stale
-        elif doc.model.interactive:
+            self.last_shade_seconds = time.perf_counter() - t0
+            self.rendered.emit(self.last_shade_seconds)
+            return
+        self._gather = self._texels_of = None  # the texels are written per sample below
+        self._texel_timer.stop()
+        if doc.model.interactive:
             candidates, columns = self._changed_rows, self._changed_columns
             if candidates is not None:
                 candidates = self._display_index[candidates]
@@ -393,16 +424,99 @@ class ModelView(QWidget):
             labels = doc.labels()
             self._shown_labels = labels if self._identity else labels[g.samples]
             colours = np.array([c.colour for c in doc.constraints]).reshape(-1, 3)
-            if unit_shader is not None:  # a fresh gather, tinted in place where painted
-                rgb = unit_shader.texel_rgb()
-                painted = np.flatnonzero(self._shown_labels >= 0)
-                rgb[painted] = overlay(rgb[painted], self._shown_labels[painted], colours)
-            else:
-                rgb = overlay(rgb, self._shown_labels, colours)
+            rgb = overlay(rgb, self._shown_labels, colours)
         self.actor.set_colours(rgb)
+        self.shown_token = doc.influence_token
         self.last_shade_seconds = time.perf_counter() - t0
         self.request_render()
         self.rendered.emit(self.last_shade_seconds)
+
+    # -- textures: units re-shaded, texels gathered in blocks ---------------------------
+    def _refresh_texels(self, shader: TexelShader, shaded: bool = False) -> None:
+        """Re-shade the units whose influences changed since the texels were last
+        gathered (all of them after any other change), then gather the texels from
+        the units' colours. A preview's units and the texels are done in slices of
+        about TEXEL_SLICE_SECONDS (the first at once, the rest in later event-loop
+        turns); a newer preview joins the queue and its colours win."""
+        doc = self.doc
+        units = None
+        red = doc.influence_reduction
+        if shader is self._texels_of and self._shown_labels is not None:
+            # only influences changed since the last gather: those of some nodes, or of
+            # unknown extent (then every unit is queued: compared and re-shaded in slices)
+            nodes = None if red is None else doc.node_history.since(self._texels_token, red)
+            units = (np.arange(shader.units.n_units) if nodes is None
+                     else shader.units_of_nodes(nodes, red))
+        self._texels_of, self._texels_token = shader, doc.influence_token
+        if units is None:  # everything may have changed: every unit, at once
+            self._unit_queue = None
+            if not shaded:
+                shader.update(doc)
+            self._gather_due = True
+            self._shown_labels = self._painted = None
+            if not doc.show_original:
+                labels = doc.labels()
+                self._shown_labels = labels if self._identity else labels[self.geometry.samples]
+        elif units.size:
+            if self._unit_queue is None:
+                self._unit_queue = np.zeros(shader.units.n_units, dtype=bool)
+            self._unit_queue[units] = True
+        self._base_rgb = UnitColours(shader.unit_rgb, shader.units.unit_of)
+        if self._gather is None or self._gather.index is not shader.units.unit_of:
+            self._gather = TexelGather(shader.units.unit_of, self.actor.texel_words)
+        self._texel_timer.stop()
+        self._texel_slice()
+
+    def _texel_slice(self) -> None:
+        """One slice: queued units re-shaded, then a block of the texture's gather; the
+        last block re-tints the painted texels and hands the texture to the next frame."""
+        gather, shader = self._gather, self._texels_of
+        if gather is None or shader is None or self.doc is None:
+            return
+        t0 = time.perf_counter()
+        queue = self._unit_queue
+        if queue is not None:
+            units = np.flatnonzero(queue)[:self._unit_block]
+            queue[units] = False
+            if shader.update(self.doc, units).size:
+                self._gather_due = True
+            self._unit_block = _next_block(self._unit_block, units.size, t0, UNIT_BLOCK)
+            if queue.any():
+                self._texel_timer.start()
+                return
+            self._unit_queue = None
+            if (self._gather_due or gather.pending) and (
+                    time.perf_counter() - t0 > TEXEL_SLICE_SECONDS / 2):
+                self._texel_timer.start()  # the gather in the next turn
+                return
+            t0 = time.perf_counter()
+        if not self._gather_due and not gather.pending:
+            self.shown_token = self._texels_token  # the texels already show these colours
+            return
+        if self._gather_due:
+            gather.restart(rgba_words(shader.unit_rgb))
+            self._gather_due = False
+        done = gather.step(self._texel_block)
+        self._texel_block = _next_block(self._texel_block, self._texel_block, t0, TEXEL_BLOCK)
+        if not done:
+            self._texel_timer.start()
+            return
+        self._tint_texels()
+        self.actor.texels_modified()
+        self.shown_token = self._texels_token
+        self.request_render()
+
+    def _tint_texels(self) -> None:
+        labels = self._shown_labels
+        if labels is None or self.doc is None:
+            return
+        if self._painted is None:
+            self._painted = np.flatnonzero(labels >= 0)
+        painted = self._painted
+        if painted.size:
+            colours = np.array([c.colour for c in self.doc.constraints]).reshape(-1, 3)
+            self.actor.set_colours_rows(painted, overlay(self._base_rgb[painted],
+                                                         labels[painted], colours))
 
     # -- shading spread over event-loop turns ------------------------------------------
     def _queue_shading(self, rows: np.ndarray, columns: np.ndarray | None) -> None:
@@ -724,6 +838,13 @@ class ModelView(QWidget):
             worker.wait()
         self.plotter.close()
         return super().close()
+
+
+def _next_block(block: int, done: int, t0: float, start: int) -> int:
+    """The next slice's length: ``done`` items took since ``t0``; aim at TEXEL_SLICE_SECONDS."""
+    seconds = max(time.perf_counter() - t0, 1e-6)
+    rate = max(done, 1) / seconds
+    return int(np.clip(rate * TEXEL_SLICE_SECONDS, start // 8, start * 8)) if done else block
 
 
 def above_horizon(light: np.ndarray, axis: np.ndarray, min_elevation: float) -> np.ndarray:
