@@ -121,6 +121,9 @@ def spin(app, seconds: float) -> None:
         time.sleep(0.001)
 
 
+COLOUR_EDIT = {"kd": {"scale": [0.2, 1.0, 3.0]}}  # the diffuse colour pushed to blue
+
+
 def open_window(size: int):
     from PyQt6.QtCore import QSettings
     from PyQt6.QtWidgets import QApplication
@@ -211,7 +214,8 @@ def old_way_of_painting(win):
 def release_to_preview(app, win, path: np.ndarray, probe: LatencyProbe) -> tuple[float, float]:
     """Seconds from a stroke's release to the first frame rendered with a solve's result,
     and the longest stall while that solve ran."""
-    marks = timed_release(app, win, path, probe)
+    marks = timed_release(app, win, path, probe,
+                          shown=lambda token: getattr(win.view, "shown_token", token + 1) > token)
     RELEASE_STEPS.append(timeline(marks))
     LAST_MARKS.clear()
     LAST_MARKS.update(marks)
@@ -239,8 +243,8 @@ def timed_release(app, win, path: np.ndarray, probe: LatencyProbe,
     fed_drag(app, win, path, release=False)
     token = doc.influence_token
     tag = view.plotter.render_window.AddObserver(
-        "EndEvent", lambda *_: "influence" in marks and (shown is None or shown(token))
-        and marks.setdefault("frame", time.perf_counter()))
+        "EndEvent", lambda *_: ("received" in marks or "influence" in marks)
+        and (shown is None or shown(token)) and marks.setdefault("frame", time.perf_counter()))
     solves = win.controller.solve_count
     runner = win.controller.scheduler.runner
     runner.start = _marking_start(runner.start, marks)  # solves started after the release
@@ -372,7 +376,7 @@ def first_preview_pixels(app, win, path: np.ndarray) -> tuple[int, int]:
     from PyQt6.QtTest import QTest
 
     doc = win.doc
-    doc.add_constraint(edits={"kd": {"scale": [0.2, 1.0, 3.0]}})
+    doc.add_constraint(edits=COLOUR_EDIT)
     wait_until(app, win.idle)
     fed_drag(app, win, path, release=False)
     spin(app, 0.3)
@@ -486,7 +490,7 @@ def main(argv: list[str] | None = None) -> int:
             win.doc.add_constraint()
             old_rates.append(fed_drag(app, win, path + [0, 4 * k + 2]))
         wait_until(app, win.idle)
-        win.doc.add_constraint()
+        win.doc.add_constraint(edits=COLOUR_EDIT)  # a preview that changes what is seen
         preview, stall = release_to_preview(app, win, path - [0, 4 * k + 6], probe)
         previews.append(preview)
         solve_stalls.append(stall)

@@ -179,6 +179,11 @@ class ModelView(QWidget):
         self._gather: TexelGather | None = None
         self._painted: np.ndarray | None = None  # displayed texels with a tint (cached)
         self._unit_queue: np.ndarray | None = None  # units of _texels_of still to re-shade
+        # a pass (queued units re-shaded, then the texels gathered) shows _pass_token once
+        # complete; units that newer previews change meanwhile wait for the next pass, so
+        # a stream of previews cannot hold every frame back until the solve ends
+        self._pass_token = -1
+        self._later: np.ndarray | None = None
         self._gather_due = False  # unit colours changed since the gather last restarted
         self._split_job = self._split_shown = None  # the previous frame's split is not wanted
         if self.per_appearance and self.geometry.kind == "grid" and doc.propagator.reduced:
@@ -448,8 +453,11 @@ class ModelView(QWidget):
             units = (np.arange(shader.units.n_units) if nodes is None
                      else shader.units_of_nodes(nodes, red))
         self._texels_of, self._texels_token = shader, doc.influence_token
+        running = units is not None and self._pass_running()
+        if not running:
+            self._pass_token = doc.influence_token
         if units is None:  # everything may have changed: every unit, at once
-            self._unit_queue = None
+            self._unit_queue = self._later = None
             if not shaded:
                 shader.update(doc)
             self._gather_due = True
@@ -458,9 +466,14 @@ class ModelView(QWidget):
                 labels = doc.labels()
                 self._shown_labels = labels if self._identity else labels[self.geometry.samples]
         elif units.size:
-            if self._unit_queue is None:
-                self._unit_queue = np.zeros(shader.units.n_units, dtype=bool)
-            self._unit_queue[units] = True
+            queue = self._later if running else self._unit_queue
+            if queue is None:
+                queue = np.zeros(shader.units.n_units, dtype=bool)
+            queue[units] = True
+            if running:
+                self._later = queue
+            else:
+                self._unit_queue = queue
         self._base_rgb = UnitColours(shader.unit_rgb, shader.units.unit_of)
         if self._gather is None or self._gather.index is not shader.units.unit_of:
             self._gather = TexelGather(shader.units.unit_of, self.actor.texel_words)
@@ -491,7 +504,7 @@ class ModelView(QWidget):
                 return
             t0 = time.perf_counter()
         if not self._gather_due and not gather.pending:
-            self.shown_token = self._texels_token  # the texels already show these colours
+            self._pass_done()  # the texels already show these colours
             return
         if self._gather_due:
             gather.restart(rgba_words(shader.unit_rgb))
@@ -503,8 +516,22 @@ class ModelView(QWidget):
             return
         self._tint_texels()
         self.actor.texels_modified()
-        self.shown_token = self._texels_token
         self.request_render()
+        self._pass_done()
+
+    def _pass_running(self) -> bool:
+        gather = self._gather
+        return (self._unit_queue is not None or self._gather_due
+                or (gather is not None and gather.pending))
+
+    def _pass_done(self) -> None:
+        """The pass's influences are on screen (units it queued hold them or newer
+        ones); the units changed since start the next pass."""
+        self.shown_token = self._pass_token
+        later, self._later = self._later, None
+        if later is not None and later.any():
+            self._unit_queue, self._pass_token = later, self._texels_token
+            self._texel_timer.start()
 
     def _tint_texels(self) -> None:
         labels = self._shown_labels
