@@ -91,16 +91,7 @@ def test_the_event_loop_answers_while_a_stroke_is_solved(qtbot, big_window):
     labels = win.doc.dataset.extras["labels"]
     win.doc.add_constraint(edits={"kd": {"scale": 0.3}})
     pts = display_of(win, np.flatnonzero(labels == 1)[::400][:8])
-    late, last = [], [time.perf_counter()]
-
-    def tick():
-        now = time.perf_counter()
-        late.append(now - last[0] - 0.01)
-        last[0] = now
-
-    probe = QTimer()
-    probe.setInterval(10)
-    probe.timeout.connect(tick)
+    probe, late, last = _probe()
     solved = win.controller.solve_count
     stroke(qtbot, win, pts)
     last[0] = time.perf_counter()
