@@ -660,8 +660,9 @@ def changed_nodes(old: StoredInfluences, new: StoredInfluences) -> np.ndarray | 
     """Nodes where two snapshots' node rows differ (a row only one holds counts as 0
     in the other), or None unless both are kept on the nodes of one reduction."""
     red = new.reduction
+    # an old snapshot without rows is 0 on every node of any reduction, so it compares
     if red is None or (old.reduction is not red and len(old)):
-        return None  # (no rows at all: every influence was 0, on any nodes)
+        return None
     differs = np.zeros(red.n_nodes, dtype=bool)
     for cid in {*old, *new}:
         a, b = old.node_row(cid), new.node_row(cid)
