@@ -133,8 +133,12 @@ def graph_from_neighbors(
     """Symmetrise directed kNN lists into the weighted undirected graph."""
     n, k = idx.shape
     keep = idx != np.arange(n)[:, None]
-    cols = idx[keep]
-    d = dist[keep].astype(np.float64)
+    if keep.all():  # no list names its own sample: the lists are the rows as they are
+        cols, d = idx.ravel(), dist.astype(np.float64).ravel()
+        row_lengths = np.full(n, k)
+    else:
+        cols, d = idx[keep], dist[keep].astype(np.float64)
+        row_lengths = keep.sum(axis=1)
     if settings.transfer == "gaussian":
         t = np.exp(-(d**2) / (2.0 * settings.sigma**2))
     else:
@@ -144,7 +148,7 @@ def graph_from_neighbors(
     # The lists are the rows already: CSR directly, no COO sort (sum_duplicates
     # still sorts each row and merges repeated neighbours, as COO did).
     indptr = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(keep.sum(axis=1), out=indptr[1:])
+    np.cumsum(row_lengths, out=indptr[1:])
     directed = sp.csr_matrix((t, cols, indptr), shape=(n, n))
     directed.sum_duplicates()
     union = directed.maximum(directed.T).tocsr()
@@ -152,13 +156,29 @@ def graph_from_neighbors(
     degree = np.diff(union.indptr)
     max_degree = int(degree.max()) if n else 1
     union.data /= max(max_degree, 1)
-    n_comp, labels = connected_components(union, directed=False)
+    n_comp, labels = components_of(union)
     stats = graph_health(idx, dist, degree, labels, n_comp)
     stats["max_degree"] = max_degree
     return AppearanceGraph(
         weights=union, degree=degree, components=labels, n_components=int(n_comp),
         settings=settings, stats=stats,
     )
+
+
+def components_of(symmetric: sp.csr_matrix) -> tuple[int, np.ndarray]:
+    """Connected components of a graph with a symmetric pattern, labelled in order of
+    each component's first node (as scipy labels undirected components).
+
+    On a symmetric pattern the strongly connected components are the connected
+    ones, and scipy finds them without the transpose its undirected search forms.
+    """
+    n_comp, labels = connected_components(symmetric, directed=True, connection="strong")
+    if n_comp > 1:
+        _, first = np.unique(labels, return_index=True)
+        rank = np.empty(n_comp, dtype=labels.dtype)
+        rank[np.argsort(first)] = np.arange(n_comp, dtype=labels.dtype)
+        labels = rank[labels]
+    return int(n_comp), labels
 
 
 def graph_health(idx, dist, degree, labels, n_comp) -> dict:

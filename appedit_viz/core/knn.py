@@ -186,6 +186,10 @@ def _drop_self(idx: np.ndarray, dist: np.ndarray, k: int) -> tuple[np.ndarray, n
     idx = np.asarray(idx, dtype=np.int64)
     dist = np.asarray(dist, dtype=np.float32)
     n = len(idx)
+    # The common case, every list led by its own sample and free of invalid entries, is a
+    # slice; only the other rows (copies at distance 0, missing entries) need the masks.
+    if (idx[:, 0] == np.arange(n)).all() and (idx[:, 1 : k + 1] >= 0).all():
+        return np.ascontiguousarray(idx[:, 1 : k + 1]), np.ascontiguousarray(dist[:, 1 : k + 1])
     is_self = idx == np.arange(n)[:, None]
     is_self |= idx < 0  # pynndescent marks missing neighbours with -1
     # Where self is absent, drop the farthest entry instead.

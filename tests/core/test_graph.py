@@ -112,3 +112,34 @@ def test_self_entries_are_dropped_and_repeated_neighbours_merged():
     g = graph_from_neighbors(idx, dist, GraphSettings(transfer="constant"))
     dense = g.weights.toarray() * g.stats["max_degree"]
     assert np.array_equal(dense, [[0, 1, 1], [1, 0, 2], [1, 2, 0]])
+
+
+def test_components_are_labelled_as_scipy_labels_undirected_ones():
+    """Many islands: the strong-component search on the symmetric pattern gives the
+    same labels, in first-node order, as scipy's undirected search."""
+    from scipy.sparse.csgraph import connected_components
+
+    from appedit_viz.core.graph import components_of
+
+    rng = np.random.default_rng(4)
+    centres = rng.permutation(np.repeat(rng.random((60, 3)) * 100, 10, axis=0))
+    g = build_graph((centres + rng.random(centres.shape) * 0.01).astype(np.float32),
+                    GraphSettings(neighbors=4))
+    count, labels = connected_components(g.weights, directed=False)
+    assert g.n_components == count == 60
+    assert np.array_equal(g.components, labels)
+    assert components_of(sp.csr_matrix((3, 3)))[0] == 3
+
+
+def test_lists_led_by_their_own_sample_lose_only_that_entry():
+    """The sliced common case and the masked general case drop the same entries."""
+    from appedit_viz.core import knn
+
+    idx = np.array([[0, 5, 3, 4], [1, 0, 2, 3], [2, 1, 0, 5]])
+    dist = np.tile(np.float32([0.0, 0.1, 0.2, 0.3]), (3, 1))
+    out_idx, out_dist = knn._drop_self(idx, dist, 3)
+    assert np.array_equal(out_idx, idx[:, 1:]) and np.array_equal(out_dist, dist[:, 1:])
+    copies = idx.copy()
+    copies[1, :2] = [0, 1]  # a copy at distance 0 listed before the sample itself
+    out_idx, _ = knn._drop_self(copies, dist, 3)
+    assert out_idx[1].tolist() == [0, 2, 3] and np.array_equal(out_idx[[0, 2]], idx[[0, 2], 1:])
