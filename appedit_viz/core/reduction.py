@@ -299,7 +299,7 @@ def reduce_samples(
     if local:  # nodes split rows: average over samples
         node_vectors = _node_means(node_of, rows.row_of, vectors, counts)
     else:  # nodes are unions of rows: average over rows, weighted by their counts
-        node_vectors = _node_means(cluster.labels, np.arange(rows.n_rows), vectors, counts,
+        node_vectors = _node_means(cluster.labels, None, vectors, counts,
                                    rows.counts.astype(np.float64))
     node_pos = node_times = None
     if local:
@@ -373,12 +373,19 @@ def _joint_cells(positions, times, alpha: float, side: float) -> np.ndarray:
 
 def _node_means(node_of, row_of, row_vectors, counts, weights=None) -> np.ndarray:
     """Mean feature vector of each node's members: ``node_of[k]`` is the node of item
-    k, ``row_of[k]`` its distinct row, ``weights[k]`` how many samples it stands for."""
+    k, ``row_of[k]`` its distinct row (None: item k is row k), ``weights[k]`` how many
+    samples it stands for. A node of one unweighted row is that row's vector."""
     m = len(counts)
+    if row_of is None and m == len(node_of) and np.array_equal(node_of, np.arange(m)) and (
+            weights is None or np.array_equal(weights, counts)):
+        return np.asarray(row_vectors, dtype=np.float32)  # every node is one row
     out = np.empty((m, row_vectors.shape[1]), dtype=np.float64)
-    vec = np.asarray(row_vectors, dtype=np.float64)
-    for d in range(vec.shape[1]):
-        values = vec[row_of, d] if weights is None else vec[row_of, d] * weights
+    # Feature columns contiguous: bincount then reads each in order, not at a stride.
+    columns = np.array(np.asarray(row_vectors).T, dtype=np.float64, order="C")
+    if row_of is not None:
+        columns = np.take(columns, row_of, axis=1)
+    for d in range(len(columns)):
+        values = columns[d] if weights is None else columns[d] * weights
         out[:, d] = np.bincount(node_of, values, m)
     return (out / counts[:, None]).astype(np.float32)
 
