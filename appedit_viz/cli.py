@@ -87,8 +87,10 @@ def cmd_propagate(args) -> int:
         if extra:
             check_writable(extra)
     method = method_from_args(args)  # a bad method or setting fails before loading
+    t_read = time.perf_counter()
     dataset, model = load_material(args.input)
     edit_file = load_edit_file(args.edits, model, dataset.n_samples)
+    t_read = time.perf_counter() - t_read
     file_settings = edit_file.settings
     settings = _settings(args, file_settings, Path(args.edits))
     prop = Propagator(dataset, model, settings)
@@ -107,11 +109,14 @@ def cmd_propagate(args) -> int:
     finally:
         if preload is not None:
             preload.join()
+    t_write = time.perf_counter()
     save_material(args.out, edited)
     if args.influence:
         write_arrays_npz(args.influence, influence=influence.values.astype(np.float32),
                          names=np.array(influence.names))
     if args.report:
+        report["files"] = {"read_seconds": round(t_read, 6),
+                           "write_seconds": round(time.perf_counter() - t_write, 6)}
         write_text_atomic(args.report, json.dumps(report, indent=2) + "\n")
     if method is None or influence.native is not None:
         _print_summary(report, args.out)

@@ -10,6 +10,7 @@ one, measured in the same process on the same data.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 
 import numpy as np
@@ -82,15 +83,39 @@ def laplacian(z: sp.csr_matrix) -> sp.csr_matrix:
     return (sp.diags(np.asarray(z.sum(axis=1)).ravel()) - z).tocsr()
 
 
-def propagate(material: str, edits: str, out: str) -> int:
-    """The baseline's ``propagate``: file in, edited file out, nothing cached."""
+def propagate(material: str, edits: str, out: str, timings: dict | None = None) -> int:
+    """The baseline's ``propagate``: file in, edited file out, nothing cached.
+
+    ``timings``, if given, receives each stage's wall seconds (the work is the same).
+    """
     from appedit_viz.materials import load_material, save_material
 
+    stage = _StageClock(timings)
     dataset, model = load_material(material)
     constraints = load_edit_file(edits, model, dataset.n_samples).constraints
+    stage("read")
     feats = features(model, dataset.params)
+    stage("features")
     z = weights(*neighbors(feats, 10))
+    stage("graph")
     influence, _ = solve(z, [c.samples for c in constraints])
+    stage("solve")
     edited = EditPlan(model, constraints).apply(dataset.params, np.clip(influence, 0, 1))
+    stage("edit")
     save_material(out, dataset.with_params(edited))
+    stage("write")
     return 0
+
+
+class _StageClock:
+    """``clock(name)`` stores the wall seconds since the previous call under ``name``."""
+
+    def __init__(self, timings: dict | None):
+        self.timings = timings
+        self.last = time.perf_counter()
+
+    def __call__(self, name: str) -> None:
+        now = time.perf_counter()
+        if self.timings is not None:
+            self.timings[name] = now - self.last
+        self.last = now

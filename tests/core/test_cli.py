@@ -57,6 +57,7 @@ def test_propagate_end_to_end(tmp_path, material, patches_small):
     for key in ("samples", "nnz_A", "components", "components_without_constraints", "timings"):
         assert key in report
     assert set(report["timings"]) >= {"features", "graph", "solve"}
+    assert 0 < report["files"]["read_seconds"] < 60 and 0 < report["files"]["write_seconds"] < 60
     assert all(c["relative_residual"] <= 1.01e-9 for c in report["constraints"])
 
 
