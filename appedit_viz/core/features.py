@@ -163,13 +163,16 @@ def compute_features(
         basis, explained = _principal_directions(cov, max(1, min(n_components, dim, n)))
 
         vectors = np.empty((n, basis.shape[1]), dtype=np.float64)
+        # (block - mean) @ basis as block @ basis - mean @ basis: no centred copy of the
+        # raw block (its fresh pages cost more than the product).
+        shift = mean @ basis
         if plan.keep:
             for rows, block in zip(plan.pca_blocks, kept, strict=True):
-                vectors[rows] = (block - mean) @ basis
+                vectors[rows] = block @ basis - shift
             kept.clear()
         for rows in plan.rest_blocks:
             block = next(blocks)
-            vectors[rows] = (block - mean) @ basis
+            vectors[rows] = block @ basis - shift
             evaluated += len(block)
             del block
             prog.report("features", evaluated / total_rows, "projecting")
