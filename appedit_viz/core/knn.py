@@ -125,23 +125,27 @@ def _tree_query(points: np.ndarray, k: int, tree: cKDTree | None, eps: float,
 
     threads = min(_cpu_count(), len(starts))
     prog = as_progress(progress)
-    parts = []
+    out_dist = np.empty((len(points), k + 1))
+    out_idx = np.empty((len(points), k + 1), dtype=np.intp)
+    finished = 0
 
-    def done(part) -> None:  # on the calling thread, so the fraction moves per block
-        parts.append(part)
-        prog.report("graph", 0.8 * len(parts) / len(starts), "kd-tree neighbour search")
+    def done(s: int, part) -> None:
+        """On the calling thread, while the pool answers the next blocks: the block's
+        rows go to their points' places, and the fraction moves per block."""
+        nonlocal finished
+        rows = order[s : s + QUERY_BLOCK]
+        out_dist[rows] = part[0].reshape(-1, k + 1)
+        out_idx[rows] = part[1].reshape(-1, k + 1)
+        finished += 1
+        prog.report("graph", 0.8 * finished / len(starts), "kd-tree neighbour search")
 
     if threads > 1:
         with ThreadPoolExecutor(threads, thread_name_prefix="knn") as pool:
-            for part in pool.map(block, starts):
-                done(part)
+            for s, part in zip(starts, pool.map(block, starts), strict=True):
+                done(s, part)
     else:
         for s in starts:
-            done(block(s))
-    out_dist = np.empty((len(points), k + 1))
-    out_idx = np.empty((len(points), k + 1), dtype=np.intp)
-    out_dist[order] = np.concatenate([d.reshape(-1, k + 1) for d, _ in parts])
-    out_idx[order] = np.concatenate([i.reshape(-1, k + 1) for _, i in parts])
+            done(s, block(s))
     return out_dist, out_idx
 
 
