@@ -35,6 +35,7 @@ START_OMEGA = 0.8  # Jacobi weight of the fine sweeps after the correction
 START_SWEEPS = 1  # fine sweeps after the correction
 
 CoarseCycle = Callable[[np.ndarray], np.ndarray]
+CorrectedHook = Callable[[np.ndarray], None]
 
 
 @dataclass(frozen=True)
@@ -60,47 +61,111 @@ class LabelledSolution:
         ``b - (A_last x_last) - (w - w_last) x0``: the kept product and the
         rows whose paint changed, exact without a product with A.
         """
-        labels = list(labels)
-        if not set(labels) & set(self.labels):
+        x0, changed = self.start(labels, w)
+        if x0 is None:
             return None, None, None
+        columns = self._columns(labels)
+        if columns is None:  # same columns: no selection
+            residual = b - self.product
+        else:
+            residual = b - _placed(self.product, *columns, b.shape)  # a new column's is b
+        residual[changed] -= (w[changed] - self.paint[changed])[:, None] * x0[changed]
+        return x0, residual, changed
+
+    def start(self, labels: Sequence[str], w: np.ndarray
+              ) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """``start_for``'s start and changed rows, without the residual (``None`` each
+        if no label matches). The start is the kept block itself when the columns are
+        the same (read-only), else a new block."""
+        if not set(labels) & set(self.labels):
+            return None, None
+        changed = np.flatnonzero(w != self.paint)
+        columns = self._columns(labels)
+        if columns is None:
+            return self.solution, changed
+        return _placed(self.solution, *columns, (len(w), len(labels))), changed
+
+    def residual_rows(self, labels: Sequence[str], w: np.ndarray, b: np.ndarray,
+                      x0: np.ndarray, at: np.ndarray) -> np.ndarray:
+        """Rows ``at`` of ``start_for``'s residual for the start ``x0`` (the work grows
+        with ``len(at)``, not with the block)."""
+        columns = self._columns(labels)
+        residual = np.array(b[at], dtype=np.float64)
+        if columns is None:
+            residual -= self.product[at]
+        else:
+            known, source = columns
+            residual[:, known] -= self.product[at][:, source]
+        residual -= (w[at] - self.paint[at])[:, None] * x0[at]
+        return residual
+
+    def _columns(self, labels: Sequence[str]) -> tuple[list[int], list[int]] | None:
+        """(columns of ``labels`` that are kept, their columns here); ``None``: the same
+        columns in the same order."""
+        labels = list(labels)
         known = [c for c, name in enumerate(labels) if name in self.labels]
         source = [self.labels.index(labels[c]) for c in known]
         if known == source and len(known) == self.solution.shape[1] == len(labels):
-            x0 = self.solution  # same columns: no selection, no copy
-            residual = b - self.product
-        else:
-            x0 = np.zeros_like(b)
-            x0[:, known] = self.solution[:, source]
-            residual = b.copy()  # a new column's start is 0, its residual b
-            residual[:, known] -= self.product[:, source]
-        changed = np.flatnonzero(w != self.paint)
-        residual[changed] -= (w[changed] - self.paint[changed])[:, None] * x0[changed]
-        return x0, residual, changed
+            return None
+        return known, source
+
+
+def _placed(block: np.ndarray, known: list[int], source: list[int], shape: tuple[int, int]
+            ) -> np.ndarray:
+    """A zero block of ``shape`` with ``block``'s columns ``source`` at ``known``; columns
+    that stay in one run (a constraint added after the others) are copied as one slice,
+    without the temporary a fancy index makes."""
+    out = np.zeros(shape)
+    if not known:
+        return out
+    k = len(known)
+    if known == list(range(known[0], known[0] + k)) and \
+            source == list(range(source[0], source[0] + k)):
+        out[:, known[0]:known[0] + k] = block[:, source[0]:source[0] + k]
+    else:
+        out[:, known] = block[:, source]
+    return out
 
 
 def corrected_start(fine: sp.csr_matrix | CompiledOperator, levels: list[Level],
                     coarse_cycle: CoarseCycle, b: np.ndarray, x0: np.ndarray | None,
                     residual: np.ndarray | None = None, support: np.ndarray | None = None,
                     steps: int = COARSE_START_STEPS, smoothing: int = START_SWEEPS,
-                    omega: float = START_OMEGA) -> np.ndarray:
+                    omega: float = START_OMEGA, *, on_corrected: CorrectedHook | None = None,
+                    overwrite_x0: bool = False) -> np.ndarray:
     """A start corrected on level 1, then smoothed: ``x0 + P y`` with
     ``P^T A P y ~= P^T r0`` (``steps`` CG steps preconditioned by ``coarse_cycle``,
     the cycle below level 0), then ``smoothing`` damped Jacobi sweeps of weight
     ``omega`` on the fine level.
 
-    ``residual``: ``b - A x0`` if the caller has it. ``support``: rows outside
-    which it is negligible (the painted rows and those whose paint changed,
-    where b vanishes outside the paint): the coarse right-hand side then comes
-    from those rows of P instead of a pass over all of P. Returns a new block.
+    ``residual``: ``b - A x0`` if the caller has it, or only its ``support`` rows.
+    ``support``: rows outside which it is negligible (the painted rows and those
+    whose paint changed, where b vanishes outside the paint): the coarse
+    right-hand side then comes from those rows of P instead of a pass over all of
+    P. ``on_corrected(x)`` sees ``x0 + P y`` before the fine sweeps (a preview
+    that needs no fine-level product; it must not keep ``x``). ``overwrite_x0``:
+    accumulate in ``x0`` itself (a C-ordered float64 block the caller gives up).
+    Returns the corrected block.
     """
+    top = levels[0]
     if residual is None:
         residual = b if x0 is None else _residual(fine, x0, b)[0]
-    top = levels[0]
-    coarse_rhs = (block_product(top.r, residual) if support is None
-                  else np.ascontiguousarray(top.p[support].T @ residual[support]))
+    if support is None:
+        coarse_rhs = block_product(top.r, residual)
+    else:
+        at_support = residual if len(residual) == len(support) else residual[support]
+        coarse_rhs = np.ascontiguousarray(top.p[support].T @ at_support)
     y = _coarse_cg(levels[1].a, coarse_cycle, coarse_rhs, steps)
-    x = np.zeros(b.shape) if x0 is None else np.array(x0, dtype=np.float64, order="C")
+    if x0 is None:
+        x = np.zeros(b.shape)
+    elif overwrite_x0 and x0.dtype == np.float64 and x0.flags.c_contiguous \
+            and x0.flags.writeable:
+        x = x0
+    else:
+        x = np.array(x0, dtype=np.float64, order="C")
     block_product(top.p, y, out=x, accumulate=True)
+    if on_corrected is not None:
+        on_corrected(x)
     weight = top.scaled_inv_diag * (omega / top.omega)
     for _ in range(smoothing):
         x = (jacobi_sweep(fine.matrix, x, b, weight) if isinstance(fine, CompiledOperator)

@@ -127,13 +127,13 @@ def _norm(v: np.ndarray) -> float:
 @dataclass
 class _FineValues:
     """Values of ``L + diag(w)`` on L's index arrays, kept with the ``w`` they hold and
-    the coarse levels' Galerkin terms of that paint, so the next solve rewrites only
-    the diagonal entries whose paint changed and, when paint was only added, forms
-    the coarse terms of the added paint alone."""
+    the coarse levels' operators of that paint, so the next solve rewrites only the
+    diagonal entries whose paint changed and, when paint was only added, adds the
+    coarse Galerkin terms of the added paint alone to the kept operators."""
 
     data: np.ndarray
     paint: np.ndarray
-    shifts: list[sp.csr_matrix] | None = None  # P^T diag(paint) P per coarse level
+    coarse: list[tuple[sp.csr_matrix, np.ndarray]] | None = None  # (operator, l1) per level
 
 
 @dataclass
@@ -181,18 +181,35 @@ class _CoarseBase:
     def plus(self, shift: sp.csr_matrix) -> tuple[sp.csr_matrix, np.ndarray]:
         """``lap + shift`` and a bound of its l1 row sums: the sum of the terms' (a
         larger l1 diagonal still keeps rho(D_l1^-1 A) <= 1)."""
-        shift = sp.csr_matrix(shift)
-        shift.sum_duplicates()  # (a no-op on a product's result) so positions are unique
-        shift = shift.tocoo()
-        keys = shift.row.astype(np.int64) * self.matrix.shape[1] + shift.col
-        pos = np.minimum(np.searchsorted(self.keys, keys), len(self.keys) - 1)
-        l1 = self.l1 + np.bincount(shift.row, np.abs(shift.data), minlength=len(self.l1))
-        if not np.array_equal(self.keys[pos], keys):  # an entry outside L's pattern
-            return (self.matrix + shift).tocsr(), l1
-        data = self.matrix.data.copy()
-        data[pos] += shift.data
         m = self.matrix
-        return sp.csr_matrix((data, m.indices, m.indptr), shape=m.shape, copy=False), l1
+        data = m.data.copy()
+        matrix = sp.csr_matrix((data, m.indices, m.indptr), shape=m.shape, copy=False)
+        added = self.add_to(matrix, self.l1.copy(), shift)
+        return added if added is not None else ((m + shift).tocsr(), self._l1_with(shift))
+
+    def add_to(self, matrix: sp.csr_matrix, l1: np.ndarray, term: sp.csr_matrix
+               ) -> tuple[sp.csr_matrix, np.ndarray] | None:
+        """``matrix += term`` and ``l1`` += its row sums of ``|term|``, in place, for a
+        ``matrix`` on this Laplacian's index arrays: the work grows with the term's
+        entries, not with the level. ``None`` (nothing written) when ``matrix`` has
+        another pattern or the term has an entry outside this one."""
+        if matrix.nnz != self.matrix.nnz or \
+                not np.may_share_memory(matrix.indices, self.matrix.indices):
+            return None  # a sum of patterns (an entry outside L's): a new index array
+        term = sp.csr_matrix(term)
+        term.sum_duplicates()  # (a no-op on a product's result) so positions are unique
+        term = term.tocoo()
+        keys = term.row.astype(np.int64) * self.matrix.shape[1] + term.col
+        pos = np.minimum(np.searchsorted(self.keys, keys), len(self.keys) - 1)
+        if not np.array_equal(self.keys[pos], keys):
+            return None
+        matrix.data[pos] += term.data
+        l1 += np.bincount(term.row, np.abs(term.data), minlength=len(l1))
+        return matrix, l1
+
+    def _l1_with(self, shift: sp.csr_matrix) -> np.ndarray:
+        shift = sp.csr_matrix(shift).tocoo()
+        return self.l1 + np.bincount(shift.row, np.abs(shift.data), minlength=len(self.l1))
 
 
 def coarse_inverse(dense: np.ndarray) -> np.ndarray:
@@ -317,6 +334,7 @@ class LaplacianMultigrid:
         self.coarse_start = coarse_start
         self.start_steps, self.cold_start_steps = COARSE_START_STEPS, COLD_START_STEPS
         self.start_sweeps, self.start_omega = START_SWEEPS, START_OMEGA
+        self.early_preview = True  # preview the corrected start before its fine sweeps
         prog.report("multigrid set-up", 0.0, "compiling the solver kernels (once per machine)")
         compiled()
         prog.report("multigrid set-up", 0.05, "ordering the graph for locality")
@@ -379,7 +397,7 @@ class LaplacianMultigrid:
     def _operator(self, w: np.ndarray, values: _FineValues | None) -> sp.csr_matrix:
         base = self.laplacian
         if values is not None:
-            values.shifts = None  # they hold the paint written before, until recomputed
+            values.coarse = None  # they hold the paint written before, until recomputed
             changed = np.flatnonzero(w != values.paint)
             values.data[self._diag_pos[changed]] = self._lap_diag[changed] + w[changed]
             values.paint[changed] = w[changed]
@@ -406,27 +424,39 @@ class LaplacianMultigrid:
     def _prepare(self, w: np.ndarray, values: _FineValues | None,
                  painted: np.ndarray | None = None
                  ) -> tuple[sp.csr_matrix, list[Level], np.ndarray]:
-        kept = None
-        if values is not None and values.shifts is not None:
+        added = None
+        if values is not None and values.coarse is not None:
             changed = np.flatnonzero(w != values.paint)
             grown = w[changed] - values.paint[changed]
-            if np.all(grown > 0):  # paint only added: the kept terms plus the new ones
-                kept = (values.shifts, changed, grown)
+            if np.all(grown > 0):  # paint only added: the kept operators plus its terms
+                added = (values.coarse, changed, grown)
         fine = self._operator(w, values)
         omega = ADDITIVE_OMEGA if self.cycle == "hybrid" else JACOBI_OMEGA
         levels = [_fine_level(fine, self._lap_diag + w, omega)]
-        if kept is None:
+        coarse = None if added is None else self._added(*added)
+        if coarse is None:
             rows_ = np.flatnonzero(w) if painted is None else painted
-            shifts = self._galerkin_terms(rows_, w[rows_])
-        else:
-            shifts = [(old + new).tocsr() for old, new in
-                      zip(kept[0], self._galerkin_terms(*kept[1:]), strict=True)]
+            coarse = [base.plus(shift) for base, shift in
+                      zip(self._coarse, self._galerkin_terms(rows_, w[rows_]), strict=True)]
         if values is not None:
-            values.shifts = shifts
-        for i, shift in enumerate(shifts):
+            values.coarse = coarse
+        for i, (matrix, l1) in enumerate(coarse):
             levels[-1].p, levels[-1].r = self.prolongators[i], self._restrictors[i]
-            levels.append(_l1_level(*self._coarse[i].plus(shift)))
+            levels.append(_l1_level(matrix, l1))
         return fine, levels, coarse_inverse(levels[-1].a.toarray())
+
+    def _added(self, kept: list[tuple[sp.csr_matrix, np.ndarray]], rows_: np.ndarray,
+               weights: np.ndarray) -> list[tuple[sp.csr_matrix, np.ndarray]] | None:
+        """The kept coarse operators plus the Galerkin terms of paint ``weights`` added on
+        ``rows_``, written in place; ``None`` if one cannot be (then all are rebuilt)."""
+        terms = self._galerkin_terms(rows_, weights)
+        out = []
+        for base, (matrix, l1), term in zip(self._coarse, kept, terms, strict=True):
+            added = base.add_to(matrix, l1, term)
+            if added is None:
+                return None
+            out.append(added)
+        return out
 
     def _galerkin_terms(self, rows_: np.ndarray, weights: np.ndarray) -> list[sp.csr_matrix]:
         """``P^T diag(w) P`` on every coarse level for paint ``weights`` on fine ``rows_``
@@ -498,11 +528,22 @@ class LaplacianMultigrid:
         """
         with self._fine_values() as values:
             w, b = self._paint_and_rhs(paint, rhs, ordered)
-            start = residual = changed = None
-            if last is not None:
+            start = residual = changed = support = None
+            if last is not None and self._corrects():
+                # the corrected start reads the start's residual on the rows where it
+                # is not at the last solve's tolerance only: those rows alone are formed
+                start, changed = last.start(labels, w)
+                if start is not None:
+                    support = _new_residual_rows(last, labels, b, changed)
+                    residual = last.residual_rows(labels, w, b, start, support)
+            elif last is not None:
                 start, residual, changed = last.start_for(labels, w, b)
             return self._solve(values, w, b, start, residual, changed, tol, maxiter, preview,
-                               as_progress(progress), ordered, tuple(labels))
+                               as_progress(progress), ordered, tuple(labels), support)
+
+    def _corrects(self) -> bool:
+        """Whether solves start from ``interactive.corrected_start``."""
+        return self.coarse_start and self.levels > 1
 
     def _paint_and_rhs(self, paint, rhs, ordered: bool) -> tuple[np.ndarray, np.ndarray]:
         w = np.asarray(paint, dtype=np.float64)  # kept for the next warm start: a copy
@@ -511,13 +552,17 @@ class LaplacianMultigrid:
         return w, b if ordered else self.to_order(b)
 
     def _solve(self, values, w, b, start, residual, changed, tol, maxiter, preview, prog,
-               ordered, labels: tuple[str, ...] | None = None
+               ordered, labels: tuple[str, ...] | None = None,
+               support: np.ndarray | None = None
                ) -> tuple[SolveResult, LabelledSolution | None]:
         """The solve in the solver's order. ``changed``: rows whose paint changed since
         ``start`` was exact (``None``: an arbitrary start, whose residual can be anywhere).
+        ``support`` with ``residual``: the only rows where the start's residual is not
+        negligible, and the residual there (``solve_labelled``'s warm start).
         A cancel is honoured between the set-up's steps, not only between iterations.
-        The start is previewed (iteration 0) when it is the coarse-corrected one, which
-        already holds the coarse solution near new paint."""
+        The coarse-corrected start is previewed (iteration 0) before its fine sweeps
+        (``early_preview``, else after them), as it already holds the coarse solution
+        near new paint."""
         t0 = time.perf_counter()
         painted = np.flatnonzero(w)
         prog.check()
@@ -526,24 +571,28 @@ class LaplacianMultigrid:
         setup = time.perf_counter() - t0
         if start is None:
             support = painted  # b vanishes outside the paint
-        else:
-            support = None if changed is None else np.union1d(painted, changed)
+        elif support is None and changed is not None:
+            support = np.flatnonzero(_mask(len(w), painted) | _mask(len(w), changed))
         wrapped = preview
         if preview is not None and not ordered:
             def wrapped(it, x, res):
                 preview(it, self.from_order(x), res)
         precondition = self.preconditioner(levels, coarsest)
         corrected = self.coarse_start and len(levels) > 1
+        early = corrected and self.early_preview and wrapped is not None
         if corrected:  # a new block, which CG may iterate in
+            fresh = start is not None and start.flags.writeable  # not the kept solution
             start = corrected_start(
                 fine, levels, precondition.below_fine, b, start, residual, support,
                 self.cold_start_steps if start is None else self.start_steps,
-                self.start_sweeps, self.start_omega)
+                self.start_sweeps, self.start_omega, overwrite_x0=fresh,
+                on_corrected=_unmeasured_preview(wrapped, b.shape[1]) if early else None)
             residual = None
             prog.check()
         x, iterations = block_pcg(
             fine, b, precondition, tol, maxiter or default_maxiter(self.n),
-            start, wrapped, prog, residual, overwrite_x0=corrected, preview_start=corrected,
+            start, wrapped, prog, residual, overwrite_x0=corrected,
+            preview_start=corrected and not early,
         )
         product = fine @ x  # kept: the next warm start's residual comes from it
         res = relative_difference(b, product)
@@ -555,3 +604,29 @@ class LaplacianMultigrid:
         result = SolveResult(x if ordered else self.from_order(x), iterations, res,
                              bool(np.all(res <= tol * 10)), time.perf_counter() - t0, setup)
         return result, solved
+
+
+def _mask(n: int, index: np.ndarray) -> np.ndarray:
+    mask = np.zeros(n, dtype=bool)
+    mask[index] = True
+    return mask
+
+
+def _new_residual_rows(last: LabelledSolution, labels: Sequence[str], b: np.ndarray,
+                       changed: np.ndarray) -> np.ndarray:
+    """Rows where a warm start's residual exceeds the last solve's: those whose paint
+    changed and those a new column (a label ``last`` lacks, which starts at 0) paints.
+    Elsewhere it is ``b - A_last x_last``, the last solve's own residual."""
+    new = [c for c, name in enumerate(labels) if name not in last.labels]
+    if not new:
+        return changed
+    rows_ = _mask(len(b), changed)
+    rows_ |= (b[:, new] != 0).any(axis=1)
+    return np.flatnonzero(rows_)
+
+
+def _unmeasured_preview(preview: PreviewCallback, n_columns: int):
+    """``preview`` of iteration 0 for a block whose residual was not formed (NaN)."""
+    def on_corrected(x: np.ndarray) -> None:
+        preview(0, x, np.full(n_columns, np.nan))
+    return on_corrected
