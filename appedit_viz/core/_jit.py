@@ -246,6 +246,14 @@ def gather_rows_transposed(x, index, out):  # out[:, i] = x[index[i]]
             out[q, i] = x[j, q]
 
 
+@njit(cache=True, nogil=True)
+def mark_moved(values, shown, tolerance, moved):  # moved[i] |= any_q |v[q, i] - s[q, i]| > t
+    for q in range(values.shape[0]):
+        for i in range(values.shape[1]):
+            if abs(values[q, i] - shown[q, i]) > tolerance:
+                moved[i] = True
+
+
 @njit(cache=True, nogil=True)  # no contraction: v * f + o rounds twice, as numpy's steps do
 def scale_offset_clamp(old, factors, factor_of, offsets, offset_of, lows, highs, cols, out):
     # out[i, cols[t]] = old[i, t] * factors[i, factor_of[t]] + offsets[i, offset_of[t]]

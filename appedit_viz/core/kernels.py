@@ -69,6 +69,7 @@ def _warm_fused(_jit, eye: sp.csr_matrix, block: np.ndarray, column: np.ndarray)
     _jit.gather_rows(block, np.zeros(2, np.int64), block.copy())
     for out in (np.zeros((2, 2)), np.zeros((2, 4))[:, :2]):  # a whole block, a half's columns
         _jit.gather_rows_transposed(block, np.zeros(2, np.int64), out)
+        _jit.mark_moved(out, out, 0.0, np.zeros(2, dtype=np.bool_))
     _jit.spmm(ptr, idx, eye.data, block, block.copy(), True)
     _jit.spmm_jacobi_dot(ptr, idx, eye.data, block, block.copy(), block, block, column.copy())
 
@@ -218,6 +219,22 @@ def gather_rows_transposed(x: np.ndarray, index: np.ndarray) -> np.ndarray:
 
     _in_halves(_element_split(out.T), len(index), columns)
     return out
+
+
+def moved_columns(values: np.ndarray, shown: np.ndarray, tolerance: float) -> np.ndarray:
+    """Indices of the columns of two (C, N) float64 blocks that differ somewhere by more
+    than ``tolerance``, in one pass over two halves of the columns (a preview's moved
+    entries: numpy's differences, magnitudes and comparisons are four passes)."""
+    if values.dtype != np.float64 or shown.dtype != np.float64 or values.ndim != 2:
+        return np.flatnonzero((np.abs(values - shown) > tolerance).any(axis=0))
+    moved = np.zeros(values.shape[1], dtype=np.bool_)
+    kernel = jit().mark_moved
+
+    def columns(lo: int, hi: int) -> None:
+        kernel(values[:, lo:hi], shown[:, lo:hi], tolerance, moved[lo:hi])
+
+    _in_halves(_element_split(values.T), values.shape[1], columns)
+    return np.flatnonzero(moved)
 
 
 # Blocks below this many elements are updated by numpy: its passes over them cost

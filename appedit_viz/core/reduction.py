@@ -461,13 +461,14 @@ def build_reduced_system(graph: AppearanceGraph, reduction: Reduction,
         raise ValueError("at least one constraint is needed")
     samples = tuple(np.asarray(s, dtype=np.int64) for s in constraint_samples)
     check_disjoint_painted(samples, reduction.n_samples)
-    m = reduction.n_nodes
-    node_rhs = np.zeros((m, len(samples)))
-    for c, s in enumerate(samples):
-        node_rhs[:, c] = reduction.node_counts(s)
-    paint = node_rhs.sum(axis=1)
-    touched = np.unique(graph.components[paint > 0])
-    unconstrained = np.setdiff1d(np.arange(graph.n_components), touched)
+    m, n_c = reduction.n_nodes, len(samples)
+    # one bincount over (node, constraint) cells fills the (M, C) block in its own order
+    cells = np.concatenate([reduction.node_of[s].astype(np.int64) * n_c + c
+                            for c, s in enumerate(samples)])
+    node_rhs = np.bincount(cells, np.ones(len(cells)), minlength=m * n_c).reshape(m, n_c)
+    paint = np.bincount(cells // n_c, minlength=m).astype(np.float64)  # not a row sum
+    touched = np.bincount(graph.components[paint > 0], minlength=graph.n_components) > 0
+    unconstrained = np.flatnonzero(~touched)
     if len(unconstrained):
         kept_mask = ~np.isin(graph.components, unconstrained)
         kept = np.flatnonzero(kept_mask)

@@ -29,6 +29,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from appedit_viz.core.kernels import moved_columns
 from appedit_viz.core.progress import Progress
 from appedit_viz.core.propagation import Propagator
 from appedit_viz.core.reduction import Reduction
@@ -140,10 +141,15 @@ class PreviewDiff:
                 self.shown[c] = row
 
     def update(self, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(influences to show, the entries where they differ from the last ones)."""
-        moved = np.abs(values - self.shown) > PREVIEW_TOLERANCE
-        rows = np.flatnonzero(moved.any(axis=0))
-        self.shown[:, rows] = values[:, rows]
+        """(influences to show, the entries where they differ from the last ones);
+        ``values`` is the caller's no longer (it may be kept as what was shown)."""
+        rows = moved_columns(values, self.shown, PREVIEW_TOLERANCE)
+        whole = values.dtype == np.float64 and values.flags.c_contiguous \
+            and values.flags.writeable
+        if whole and len(rows) == self.shown.shape[1]:  # all moved: keep ``values``
+            self.shown = values
+        else:
+            self.shown[:, rows] = values[:, rows]
         return self.shown.copy(), rows
 
 

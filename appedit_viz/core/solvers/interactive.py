@@ -11,7 +11,11 @@ cycle's first CG step weighs its coarse and its (dab-local) Jacobi parts with
 one scalar, which uses the coarse part poorly when the residual sits on a new
 dab; solving for the coarse correction first does not. From 0 (a cold start)
 the coarse problem is the whole solve, so it gets more steps. The step counts
-and the weight below are the benchmark's best; its table compares them.
+and the weight below are the benchmark's best; its table compares them. From a
+warm start the coarse steps are preconditioned additively on level 1 (Jacobi
+plus the coarser correction, as the hybrid cycle does on level 0): a V-cycle
+there costs two level-1 products per step, whose dense Galerkin rows make
+them most of the start's cost, for the same start (benchmarks/first_preview.py).
 """
 
 from __future__ import annotations
@@ -29,7 +33,8 @@ from appedit_viz.core.solvers.pcg import residual as _residual
 if TYPE_CHECKING:
     from appedit_viz.core.solvers.multigrid import Level
 
-COARSE_START_STEPS = 2  # level-1 CG steps from a warm start
+COARSE_START_STEPS = 3  # level-1 CG steps from a warm start
+COARSE_START_CYCLE = "hybrid"  # their preconditioner (see LaplacianMultigrid.start_cycle)
 COLD_START_STEPS = 5  # and from 0, where the coarse problem is the whole solve
 START_OMEGA = 0.8  # Jacobi weight of the fine sweeps after the correction
 START_SWEEPS = 1  # fine sweeps after the correction
@@ -115,9 +120,10 @@ def _placed(block: np.ndarray, known: list[int], source: list[int], shape: tuple
     """A zero block of ``shape`` with ``block``'s columns ``source`` at ``known``; columns
     that stay in one run (a constraint added after the others) are copied as one slice,
     without the temporary a fancy index makes."""
-    out = np.zeros(shape)
     if not known:
-        return out
+        return np.zeros(shape)
+    out = np.empty(shape)
+    out[:, [c for c in range(shape[1]) if c not in known]] = 0.0  # the new columns
     k = len(known)
     if known == list(range(known[0], known[0] + k)) and \
             source == list(range(source[0], source[0] + k)):
@@ -142,8 +148,9 @@ def corrected_start(fine: sp.csr_matrix | CompiledOperator, levels: list[Level],
     ``support``: rows outside which it is negligible (the painted rows and those
     whose paint changed, where b vanishes outside the paint): the coarse
     right-hand side then comes from those rows of P instead of a pass over all of
-    P. ``on_corrected(x)`` sees ``x0 + P y`` before the fine sweeps (a preview
-    that needs no fine-level product; it must not keep ``x``). ``overwrite_x0``:
+    P. ``on_corrected(x)`` sees
+    the result before it is returned (a preview that need not wait for the
+    caller's residual; it must not keep ``x``). ``overwrite_x0``:
     accumulate in ``x0`` itself (a C-ordered float64 block the caller gives up).
     Returns the corrected block.
     """
@@ -164,12 +171,12 @@ def corrected_start(fine: sp.csr_matrix | CompiledOperator, levels: list[Level],
     else:
         x = np.array(x0, dtype=np.float64, order="C")
     block_product(top.p, y, out=x, accumulate=True)
-    if on_corrected is not None:
-        on_corrected(x)
     weight = top.scaled_inv_diag * (omega / top.omega)
     for _ in range(smoothing):
         x = (jacobi_sweep(fine.matrix, x, b, weight) if isinstance(fine, CompiledOperator)
              else x + (b - fine @ x) * weight)
+    if on_corrected is not None:
+        on_corrected(x)
     return x
 
 

@@ -37,6 +37,7 @@ from appedit_viz.core.kernels import (
 )
 from appedit_viz.core.progress import Progress, as_progress
 from appedit_viz.core.solvers.interactive import (
+    COARSE_START_CYCLE,
     COARSE_START_STEPS,
     COLD_START_STEPS,
     START_OMEGA,
@@ -302,6 +303,10 @@ class _Cycle:
         """The V-cycle on the levels below the finest (the corrected start's)."""
         return v_cycle(self.levels[1:], self.coarsest, r, self.sweeps)
 
+    def below_fine_additive(self, r: np.ndarray) -> np.ndarray:
+        """The hybrid cycle on the levels below the finest: no level-1 product."""
+        return hybrid_cycle(self.levels[1:], self.coarsest, r, self.sweeps)
+
 
 # -- the solver ---------------------------------------------------------------------------
 class LaplacianMultigrid:
@@ -314,7 +319,8 @@ class LaplacianMultigrid:
     only touches the aggregates near painted samples.
 
     The start's settings (``start_steps``, ``cold_start_steps``,
-    ``start_sweeps``, ``start_omega``, see ``interactive.corrected_start``)
+    ``start_sweeps``, ``start_omega``, see ``interactive.corrected_start``;
+    ``start_cycle``, the warm start's coarse preconditioner; ``early_preview``)
     and ``sweeps`` (of the coarse cycles) may be changed between solves.
     The object keeps no solution: ``solve_labelled`` returns the
     ``LabelledSolution`` the caller passes to the next one.
@@ -334,7 +340,8 @@ class LaplacianMultigrid:
         self.coarse_start = coarse_start
         self.start_steps, self.cold_start_steps = COARSE_START_STEPS, COLD_START_STEPS
         self.start_sweeps, self.start_omega = START_SWEEPS, START_OMEGA
-        self.early_preview = True  # preview the corrected start before its fine sweeps
+        self.start_cycle = COARSE_START_CYCLE  # "hybrid" or "v", from a warm start
+        self.early_preview = True  # preview the corrected start before CG's residual
         prog.report("multigrid set-up", 0.0, "compiling the solver kernels (once per machine)")
         compiled()
         prog.report("multigrid set-up", 0.05, "ordering the graph for locality")
@@ -541,6 +548,13 @@ class LaplacianMultigrid:
             return self._solve(values, w, b, start, residual, changed, tol, maxiter, preview,
                                as_progress(progress), ordered, tuple(labels), support)
 
+    def _start_cycle(self, precondition: _Cycle, cold: bool):
+        """The corrected start's coarse preconditioner: the V-cycle below the finest
+        level from 0 (where the coarse problem is the whole solve), else
+        ``start_cycle``'s ("hybrid": additive on level 1, no level-1 product)."""
+        return (precondition.below_fine_additive if self.start_cycle == "hybrid" and not cold
+                else precondition.below_fine)
+
     def _corrects(self) -> bool:
         """Whether solves start from ``interactive.corrected_start``."""
         return self.coarse_start and self.levels > 1
@@ -560,9 +574,9 @@ class LaplacianMultigrid:
         ``support`` with ``residual``: the only rows where the start's residual is not
         negligible, and the residual there (``solve_labelled``'s warm start).
         A cancel is honoured between the set-up's steps, not only between iterations.
-        The coarse-corrected start is previewed (iteration 0) before its fine sweeps
-        (``early_preview``, else after them), as it already holds the coarse solution
-        near new paint."""
+        The coarse-corrected start is previewed (iteration 0) as soon as it is made
+        (``early_preview``; else once CG formed its residual), as it already holds the
+        coarse solution near new paint."""
         t0 = time.perf_counter()
         painted = np.flatnonzero(w)
         prog.check()
@@ -583,7 +597,8 @@ class LaplacianMultigrid:
         if corrected:  # a new block, which CG may iterate in
             fresh = start is not None and start.flags.writeable  # not the kept solution
             start = corrected_start(
-                fine, levels, precondition.below_fine, b, start, residual, support,
+                fine, levels, self._start_cycle(precondition, start is None), b, start,
+                residual, support,
                 self.cold_start_steps if start is None else self.start_steps,
                 self.start_sweeps, self.start_omega, overwrite_x0=fresh,
                 on_corrected=_unmeasured_preview(wrapped, b.shape[1]) if early else None)
