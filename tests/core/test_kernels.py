@@ -70,3 +70,21 @@ def test_fused_kernels_match_numpy_in_one_call_and_in_halves(monkeypatch, column
     np.testing.assert_array_equal(transposed, x[index].T)
     np.testing.assert_allclose(kernels.column_dots(x, r), (x * r).sum(axis=0),
                                rtol=1e-10, atol=1e-10)
+
+
+def test_moved_columns_equal_numpy_whole_and_split(monkeypatch):
+    """The columns of two (C, N) blocks that differ by more than the tolerance anywhere:
+    the one-pass kernel equals numpy's four passes, in one call and over two halves."""
+    rng = np.random.default_rng(3)
+    shown = rng.random((5, 4001))
+    values = shown.copy()
+    moved = rng.choice(4001, 300, replace=False)
+    values[rng.integers(0, 5, 300), moved] += rng.choice([-1, 1], 300) * 0.01
+    values[:, :50] += 0.001  # below the tolerance: not moved
+    want = np.flatnonzero((np.abs(values - shown) > 0.002).any(axis=0))
+    np.testing.assert_array_equal(want, np.sort(moved))
+    for split in (10**9, 100):
+        monkeypatch.setattr(kernels, "SPLIT_ELEMENTS", split)
+        np.testing.assert_array_equal(kernels.moved_columns(values, shown, 0.002), want)
+    np.testing.assert_array_equal(kernels.moved_columns(values.astype(np.float32), shown,
+                                                        0.002), want)

@@ -103,3 +103,76 @@ def test_warm_start_by_label_derives_the_exact_residual_without_a_product(
     assert np.all(np.linalg.norm(x0[:, [0, 2]] - want, axis=0)
                   < 0.3 * np.linalg.norm(want, axis=0))
     assert solved.start_for(["other"], w, b) == (None, None, None)  # nothing in common: cold
+
+
+@pytest.mark.parametrize("new_constraint", [False, True])
+def test_first_preview_is_the_smoothed_start_sent_early_and_nearer_the_new_solution(
+        case, laplacian, strokes, new_constraint):
+    """A warm solve's first preview (iteration 0) is the coarse-corrected start, sent
+    before CG formed its residual (NaN residuals): the same block the previous way
+    sent after it, nearer the new direct solution than the old influences (max error
+    and A-norm). The additive level-1 steps and the previous V-cycle end at the same
+    solution as a direct solve, the additive in no more iterations than one extra."""
+    n = laplacian.shape[0]
+    mg = LaplacianMultigrid(laplacian, max_coarse=50)
+    if new_constraint:  # the bench's case: a stroke on a new constraint
+        before, after, labels = strokes[:2], strokes, ["a", "b", "new"]
+    else:  # a stroke added to constraint "a"
+        before = strokes
+        after = added_stroke(case, strokes, np.clip(direct(laplacian, strokes), 0, 1))
+        labels = ["a", "b", "c"]
+    paint0, rhs0 = paint_of(n, before)
+    _, last = mg.solve_labelled(paint0, rhs0, labels[:len(before)], tol=1e-10)
+    paint, rhs = paint_of(n, after)
+    exact = direct(laplacian, after).T
+    old = np.zeros_like(exact)
+    old[:, :len(before)] = direct(laplacian, before).T
+    fine = mg.operator(paint)
+
+    def energy(e):
+        return np.einsum("ij,ij->j", e, fine @ e)
+
+    firsts, results = {}, {}
+    for cycle, steps, early in (("hybrid", 3, True), ("v", 2, True), ("v", 2, False)):
+        mg.start_cycle, mg.start_steps, mg.early_preview = cycle, steps, early
+        seen = []
+
+        def preview(it, x, res, seen=seen):
+            if not seen:
+                seen.append((it, x.copy(), res.copy()))
+
+        result, _ = mg.solve_labelled(paint, rhs, labels, last, tol=1e-10, preview=preview)
+        it, first, res = seen[0]
+        assert it == 0
+        assert np.all(np.isnan(res)) == early and (early or np.all(res > 1e-10))
+        firsts[cycle, early], results[cycle, early] = first, result
+        np.testing.assert_allclose(result.solution, exact, atol=1e-7)
+        assert np.abs(first - exact).max() < 0.8 * np.abs(old - exact).max()
+        assert np.all(energy(first - exact) < 0.5 * energy(old - exact))
+    np.testing.assert_array_equal(firsts["v", True], firsts["v", False])  # sent earlier only
+    assert results["hybrid", True].iterations.max() <= \
+        results["v", True].iterations.max() + 1
+
+
+def test_residual_rows_equal_those_of_the_whole_residual(case, laplacian, strokes):
+    """The warm start's residual formed on some rows equals those rows of the whole one,
+    for matched, reordered and new columns."""
+    mg = LaplacianMultigrid(laplacian, max_coarse=50)
+    n = laplacian.shape[0]
+    paint, rhs = paint_of(n, strokes)
+    first, solved = mg.solve_labelled(paint, rhs, ["a", "b", "c"], tol=1e-10)
+    more = added_stroke(case, strokes, np.clip(first.solution.T, 0, 1))
+    for labels in (["a", "b", "c"], ["c", "new", "a"], ["a", "b", "c", "d"]):
+        chosen = [more[0], more[1], more[2], strokes[0][:3]][:len(labels)]
+        if labels[1] == "new":
+            chosen = [more[2], more[1], more[0]]
+        paint2, rhs2 = paint_of(n, [np.setdiff1d(s, strokes[0][:3]) if k < 3 else s
+                                    for k, s in enumerate(chosen)])
+        w, b = mg.to_order(paint2[:, None])[:, 0], mg.to_order(rhs2)
+        x0, whole, changed = solved.start_for(labels, w, b)
+        start, changed_too = solved.start(labels, w)
+        np.testing.assert_array_equal(start, x0)
+        np.testing.assert_array_equal(changed_too, changed)
+        at = np.union1d(changed, np.arange(0, n, 5))
+        np.testing.assert_allclose(solved.residual_rows(labels, w, b, x0, at), whole[at],
+                                   rtol=0, atol=1e-14)

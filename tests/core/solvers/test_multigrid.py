@@ -87,8 +87,8 @@ def test_reused_operator_equals_a_fresh_one_and_concurrent_solves_stay_correct(
 
 def test_levels_of_added_paint_equal_those_formed_from_scratch(laplacian, strokes):
     """A reused solve adds the coarse terms of the paint a stroke added to the kept
-    ones; after more paint, less paint (an erase) and the same paint again, every
-    level equals the one formed from all painted rows."""
+    ones in place; after more paint, less paint (an erase) and the same paint again,
+    every level equals the one formed from all painted rows."""
     mg = LaplacianMultigrid(laplacian, max_coarse=50)
     assert mg.levels >= 3
     n = laplacian.shape[0]
@@ -96,9 +96,13 @@ def test_levels_of_added_paint_equal_those_formed_from_scratch(laplacian, stroke
     grown[::7] += 0.5  # more paint on rows that had some, too
     paints = [paint_of(n, strokes[:1])[0], paint_of(n, strokes)[0], grown,
               paint_of(n, strokes[:2])[0], paint_of(n, strokes[:2])[0]]
-    for paint in paints:
+    before = None
+    for k, paint in enumerate(paints):
         _, reused, coarsest = mg.prepare(paint, reuse=True)
         _, fresh, fresh_coarsest = mg.prepare(paint)
+        if before is not None:  # added paint, or none, is written in the kept values
+            assert np.shares_memory(before.a.data, reused[1].a.data) == (k in (1, 2, 4))
+        before = reused[1]
         for a, b in zip(reused[1:], fresh[1:], strict=True):
             assert abs(a.a - b.a).max() <= 1e-12 * abs(b.a).max()
             np.testing.assert_allclose(a.scaled_inv_diag, b.scaled_inv_diag, rtol=1e-12)
