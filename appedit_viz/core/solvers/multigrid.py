@@ -595,7 +595,9 @@ class LaplacianMultigrid:
         corrected = self.coarse_start and len(levels) > 1
         early = corrected and self.early_preview and wrapped is not None
         if corrected:  # a new block, which CG may iterate in
-            fresh = start is not None and start.flags.writeable  # not the kept solution
+            # a labelled solve's start is the kept solution (read-only) or a new block;
+            # a start ``solve`` was given is the caller's and never written
+            fresh = labels is not None and start is not None and start.flags.writeable
             start = corrected_start(
                 fine, levels, self._start_cycle(precondition, start is None), b, start,
                 residual, support,

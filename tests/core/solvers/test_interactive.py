@@ -176,3 +176,13 @@ def test_residual_rows_equal_those_of_the_whole_residual(case, laplacian, stroke
         at = np.union1d(changed, np.arange(0, n, 5))
         np.testing.assert_allclose(solved.residual_rows(labels, w, b, x0, at), whole[at],
                                    rtol=0, atol=1e-14)
+
+
+def test_a_given_start_is_never_written(laplacian, strokes):
+    """``solve(x0=...)`` in the solver's order leaves the caller's block as it was."""
+    mg = LaplacianMultigrid(laplacian, max_coarse=50)
+    paint, rhs = paint_of(laplacian.shape[0], strokes)
+    w, b = mg.to_order(paint[:, None])[:, 0], mg.to_order(rhs)
+    x0 = np.full(b.shape, 0.25)
+    mg.solve(w, b, tol=1e-8, x0=x0, ordered=True)
+    np.testing.assert_array_equal(x0, 0.25)
