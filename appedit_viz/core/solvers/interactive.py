@@ -145,14 +145,14 @@ def corrected_start(fine: sp.csr_matrix | CompiledOperator, levels: list[Level],
     ``omega`` on the fine level.
 
     ``residual``: ``b - A x0`` if the caller has it, or only its ``support`` rows.
-    ``support``: rows outside which it is negligible (the painted rows and those
-    whose paint changed, where b vanishes outside the paint): the coarse
-    right-hand side then comes from those rows of P instead of a pass over all of
-    P. ``on_corrected(x)`` sees
+    ``support``: rows outside which it is negligible (from a warm start the rows
+    whose paint changed and a new column's paint; from 0 the painted rows, as b
+    vanishes outside the paint): the coarse right-hand side then comes from
+    those rows of P instead of a pass over all of P. ``on_corrected(x)`` sees
     the result before it is returned (a preview that need not wait for the
-    caller's residual; it must not keep ``x``). ``overwrite_x0``:
-    accumulate in ``x0`` itself (a C-ordered float64 block the caller gives up).
-    Returns the corrected block.
+    caller's residual; it must not keep ``x``). ``overwrite_x0``: accumulate in
+    ``x0`` itself (a C-ordered float64 block the caller gives up). Returns the
+    corrected block.
     """
     top = levels[0]
     if residual is None:
