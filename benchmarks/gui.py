@@ -338,6 +338,24 @@ def slices_between(first: str, last: str, top: int = 6) -> str:
     return "; ".join(f"{s.name} {s.seconds * 1000:.0f} ms" for s in slices[:top]) or "none traced"
 
 
+def slice_timeline(first: str, last: str) -> str:
+    """Every traced top-level GUI-thread slice between two marks of the last timed
+    release (``--trace``), as "+offset name ms" from the first mark, and the share of
+    the interval they cover (the rest is untraced work and waiting)."""
+    from appedit_viz.model.tracing import TRACE
+
+    marks = LAST_MARKS
+    if first not in marks or last not in marks:
+        return f"no {first} or {last} mark"
+    t0, t1 = marks[first], marks[last]
+    slices = [s for s in TRACE.during(t0, t1) if s.depth == 0]
+    busy = sum(s.seconds for s in slices)
+    rows = " ".join(f"+{(s.start - t0) * 1000:.0f} {s.name} {s.seconds * 1000:.0f}"
+                    f" (cpu {s.cpu * 1000:.0f});"
+                    for s in slices)
+    return f"{busy * 1000:.0f} of {(t1 - t0) * 1000:.0f} ms traced: {rows}"
+
+
 def timeline(marks: dict) -> dict:
     """Milliseconds of each step from release to the first preview frame (nan if a
     step did not happen): release -> job start -> preview emitted -> received ->
@@ -472,7 +490,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.trace:
         from appedit_viz.model.tracing import TRACE
 
-        TRACE.enable(0.0, record_from=0.005)
+        TRACE.enable(0.0, record_from=0.0005)
     full = not args.release_only
     gauge0 = speed_gauge()
     shown = [window_shown_seconds() for _ in range(args.repeats)] if full else []
@@ -500,7 +518,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"solve stall {stall * 1000:.0f} ms: {probe.culprits()}")
             print(f"  released -> job: {slices_between('released', 'job')}")
             print(f"  job -> emitted: {slices_between('job', 'emitted')}")
-            print(f"  preview applied -> frame: {slices_between('influence', 'frame')}")
+            print(f"  preview applied -> frame: {slice_timeline('influence', 'frame')}")
         if full:
             new, old = rebuild_stalls(app, win, probe,
                                       (0.05 * (2 * k + 1), 0.05 * (2 * k + 2)), k)

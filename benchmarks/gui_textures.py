@@ -48,9 +48,11 @@ if __package__ in (None, ""):  # run as a script: the repository root holds ``be
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.gui import (  # noqa: E402
+    LAST_MARKS,
     LatencyProbe,
     idle_cpu,
     rebuild_stalls,
+    slice_timeline,
     speed_gauge,
     spin,
     timed_release,
@@ -63,6 +65,7 @@ TARGETS = {1: (8.0, 0.15), 4: (15.0, 0.2), 17: (45.0, 0.3)}
 STALL_TARGET, IDLE_TARGET = 0.1, 0.02  # issue 18, on a 1K set
 STEPS = 60
 REBUILD_MAX_TEXELS = 1_100_000  # the rebuild stall is measured up to 1K sets
+TRACE_RELEASES = False  # --trace: print the GUI-thread slices from preview to frame
 
 
 def resolve_set(name: str, made: Path) -> Path:
@@ -198,6 +201,12 @@ def stroke_to_preview(app, win, path: np.ndarray, probe: LatencyProbe
     doc.add_constraint(edits=colour_edit(doc))
     marks = timed_release(app, win, path, probe,
                           shown=lambda token: getattr(win.view, "shown_token", token + 1) > token)
+    LAST_MARKS.clear()
+    LAST_MARKS.update(marks)
+    if TRACE_RELEASES:
+        print(f"  release -> first preview {(marks['frame'] - marks['released']) * 1000:.0f} ms;"
+              f" preview applied -> frame: {slice_timeline('influence', 'frame')}",
+              file=sys.stderr)
     after = view_image(win)
     h = before.shape[0]
     x, y = path[len(path) // 2]
@@ -319,7 +328,16 @@ def main(argv: list[str] | None = None) -> int:
                              "its own (ModelView.per_appearance = False), for the ratio")
     parser.add_argument("--screenshots", help="write window grabs after open and stroke here")
     parser.add_argument("--out", help="also write the table here")
+    parser.add_argument("--trace", action="store_true",
+                        help="print the traced GUI-thread slices between each stroke's first "
+                             "preview and its frame")
     args = parser.parse_args(argv)
+    if args.trace:
+        global TRACE_RELEASES
+        from appedit_viz.model.tracing import TRACE
+
+        TRACE.enable(0.0, record_from=0.0005)
+        TRACE_RELEASES = True
     shots = Path(args.screenshots) if args.screenshots else None
     if shots is not None:
         shots.mkdir(parents=True, exist_ok=True)

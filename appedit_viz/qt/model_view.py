@@ -36,10 +36,9 @@ from appedit_viz.render.picking import GridPicker, ScreenIndex, front_facing, pr
 from appedit_viz.render.shading import Shader, overlay
 from appedit_viz.render.texel_shading import (
     ShownEdits,
-    TexelGather,
     TexelShader,
     UnitColours,
-    rgba_words,
+    UnitPass,
     split_shader,
     texel_units,
     uses_texel_units,
@@ -52,12 +51,10 @@ MIN_ELEVATION = np.radians(5.0)  # the light stays this far above the horizon
 # and re-shaded in slices of about SHADE_SLICE_SECONDS, one per event-loop turn.
 SHADE_CHUNK_ROWS = 16384
 SHADE_SLICE_SECONDS = 0.012
-# A texture's preview: its changed units re-shaded, then its texels gathered from the
-# units' colours, in slices of about TEXEL_SLICE_SECONDS each (the first one at once),
-# starting at UNIT_BLOCK units and TEXEL_BLOCK texels a slice.
-TEXEL_SLICE_SECONDS = 0.025
-TEXEL_BLOCK = 1 << 21
-UNIT_BLOCK = 32768
+# A texture's pass (its changed units re-shaded, then every texel gathered from the
+# units' colours) runs at once up to these sizes (a few milliseconds), else in a worker.
+PASS_UNITS_AT_ONCE = 16384
+PASS_TEXELS_AT_ONCE = 1 << 21
 
 
 class ModelView(QWidget):
@@ -120,12 +117,9 @@ class ModelView(QWidget):
         self._shade_timer.setInterval(0)
         self._shade_timer.timeout.connect(traced("ModelView.shade_slice", self._shade_slice))
         self._slice_rows = SHADE_CHUNK_ROWS
-        self._texel_timer = QTimer(self)
-        self._texel_timer.setSingleShot(True)
-        self._texel_timer.setInterval(0)
-        self._texel_timer.timeout.connect(traced("ModelView.texel_slice", self._texel_slice))
-        self._texel_block = TEXEL_BLOCK
-        self._unit_block = UNIT_BLOCK
+        self._pass_worker: Worker | None = None  # the texture pass running, if any
+        self._pass_workers: list[Worker] = []  # started and maybe still running
+        self._generation = 0  # moves on with every full re-shade: older passes are stale
         self.shown_token = -1  # the document's influence_token whose colours are on screen
         self._last_render = 0.0
         self._frame_cost = 0.0  # seconds from render to the frame on screen, last frame
@@ -176,15 +170,17 @@ class ModelView(QWidget):
         # anything but the influences changed or the shader was replaced
         self._texels_of: TexelShader | None = None
         self._texels_token = -1
-        self._gather: TexelGather | None = None
         self._painted: np.ndarray | None = None  # displayed texels with a tint (cached)
-        self._unit_queue: np.ndarray | None = None  # units of _texels_of still to re-shade
-        # a pass (queued units re-shaded, then the texels gathered) shows _pass_token once
-        # complete; units that newer previews change meanwhile wait for the next pass, so
-        # a stream of previews cannot hold every frame back until the solve ends
+        self._painted_rows: list[np.ndarray] = []  # re-tinted since: merged into _painted
+        # units of _texels_of to re-shade in the next pass; a pass (queued units re-shaded,
+        # then the texels gathered) shows _pass_token once complete; units that newer
+        # previews change meanwhile wait for the next pass, so a stream of previews cannot
+        # hold every frame back until the solve ends
+        self._queue: np.ndarray | None = None
         self._pass_token = -1
-        self._later: np.ndarray | None = None
-        self._gather_due = False  # unit colours changed since the gather last restarted
+        self._gather_due = False  # the texels are due a gather even if no colour changes
+        self._generation += 1  # a pass of the previous scene is stale
+        self._pass_worker = None  # (still running: its result is dropped)
         self._split_job = self._split_shown = None  # the previous frame's split is not wanted
         if self.per_appearance and self.geometry.kind == "grid" and doc.propagator.reduced:
             units = texel_units(doc.dataset, doc.propagator.distinct().row_of,
@@ -332,7 +328,7 @@ class ModelView(QWidget):
             rows = np.flatnonzero(labels != self._shown_labels)
             new = labels[rows]
         if rows.size:
-            self._painted = None  # the tinted texels changed
+            self._painted_rows.append(rows)  # the tinted texels changed there
             colours = np.array([c.colour for c in doc.constraints]).reshape(-1, 3)
             self.actor.set_colours_rows(rows, overlay(self._base_rgb[rows], new, colours))
             self._shown_labels[rows] = new
@@ -404,8 +400,8 @@ class ModelView(QWidget):
             self.last_shade_seconds = time.perf_counter() - t0
             self.rendered.emit(self.last_shade_seconds)
             return
-        self._gather = self._texels_of = None  # the texels are written per sample below
-        self._texel_timer.stop()
+        self._texels_of = None  # the texels are written per sample below
+        self._generation += 1
         if doc.model.interactive:
             candidates, columns = self._changed_rows, self._changed_columns
             if candidates is not None:
@@ -436,109 +432,105 @@ class ModelView(QWidget):
         self.request_render()
         self.rendered.emit(self.last_shade_seconds)
 
-    # -- textures: units re-shaded, texels gathered in blocks ---------------------------
+    # -- textures: passes of units re-shaded, then every texel gathered ---------------
     def _refresh_texels(self, shader: TexelShader, shaded: bool = False) -> None:
         """Re-shade the units whose influences changed since the texels were last
-        gathered (all of them after any other change), then gather the texels from
-        the units' colours. A preview's units and the texels are done in slices of
-        about TEXEL_SLICE_SECONDS (the first at once, the rest in later event-loop
-        turns); a newer preview joins the queue and its colours win."""
+        gathered (all of them, at once, after any other change), then gather every
+        texel from the units' colours. A preview's pass runs in a worker when large
+        (the GUI thread only swaps the gathered buffer in); a newer preview's units
+        wait for the next pass, and its colours win."""
         doc = self.doc
         units = None
         red = doc.influence_reduction
-        if shader is self._texels_of and self._shown_labels is not None:
+        if shader is self._texels_of and self._shown_labels is not None and shader.current:
             # only influences changed since the last gather: those of some nodes, or of
-            # unknown extent (then every unit is queued: compared and re-shaded in slices)
+            # unknown extent (then every unit is queued: compared and re-shaded)
             nodes = None if red is None else doc.node_history.since(self._texels_token, red)
             units = (np.arange(shader.units.n_units) if nodes is None
                      else shader.units_of_nodes(nodes, red))
         self._texels_of, self._texels_token = shader, doc.influence_token
-        running = units is not None and self._pass_running()
-        if not running:
-            self._pass_token = doc.influence_token
+        if self._queue is None or len(self._queue) != shader.units.n_units:
+            self._queue = np.zeros(shader.units.n_units, dtype=bool)
         if units is None:  # everything may have changed: every unit, at once
-            self._unit_queue = self._later = None
+            self._generation += 1  # a pass still running is stale
+            self._queue[:] = False
             if not shaded:
                 shader.update(doc)
             self._gather_due = True
-            self._shown_labels = self._painted = None
+            self._shown_labels, self._painted, self._painted_rows = None, None, []
             if not doc.show_original:
                 labels = doc.labels()
                 self._shown_labels = labels if self._identity else labels[self.geometry.samples]
-        elif units.size:
-            queue = self._later if running else self._unit_queue
-            if queue is None:
-                queue = np.zeros(shader.units.n_units, dtype=bool)
-            queue[units] = True
-            if running:
-                self._later = queue
-            else:
-                self._unit_queue = queue
+        else:
+            self._queue[units] = True
         self._base_rgb = UnitColours(shader.unit_rgb, shader.units.unit_of)
-        if self._gather is None or self._gather.index is not shader.units.unit_of:
-            self._gather = TexelGather(shader.units.unit_of, self.actor.texel_words)
-        self._texel_timer.stop()
-        self._texel_slice()
+        self._start_pass()
 
-    def _texel_slice(self) -> None:
-        """One slice: queued units re-shaded, then a block of the texture's gather; the
-        last block re-tints the painted texels and hands the texture to the next frame."""
-        gather, shader = self._gather, self._texels_of
-        if gather is None or shader is None or self.doc is None:
+    def _start_pass(self) -> None:
+        """The queued units re-shaded and the texels gathered: at once when small, else
+        in a worker, one pass at a time (what is queued meanwhile is the next pass)."""
+        shader, queue = self._texels_of, self._queue
+        if self._pass_worker is not None or shader is None or queue is None:
             return
-        t0 = time.perf_counter()
-        queue = self._unit_queue
-        if queue is not None:
-            units = np.flatnonzero(queue)[:self._unit_block]
-            queue[units] = False
-            if shader.update(self.doc, units).size:
+        units = np.flatnonzero(queue)
+        if units.size == 0 and not self._gather_due:
+            return
+        queue[units] = False
+        gather, self._gather_due = self._gather_due, False
+        self._pass_token = self._texels_token
+        job = shader.begin_pass(units, ShownEdits.of(self.doc))
+        out, generation = self.actor.spare_words(), self._generation
+        if units.size <= PASS_UNITS_AT_ONCE and out.size <= PASS_TEXELS_AT_ONCE:
+            self._finish_pass(job.run(out, gather), generation)
+            return
+        worker = Worker(lambda _progress, _preview: job.run(out, gather), self)
+        worker.done.connect(traced("ModelView.pass_done",
+                                   lambda done: self._finish_pass(done, generation, worker)))
+        worker.failed.connect(lambda m: self._pass_failed(m, generation, worker))
+        self._pass_workers = [w for w in self._pass_workers if w.isRunning()] + [worker]
+        self._pass_worker = worker
+        worker.start()
+
+    def _finish_pass(self, done: UnitPass, generation: int, worker: Worker | None = None
+                     ) -> None:
+        """Swap a finished pass's texels in (re-tinted) and show it, unless it is stale
+        (a full re-shade or another shader since it began); then the next pass."""
+        if worker is not None and worker is not self._pass_worker:
+            return  # a pass of a previous scene
+        self._pass_worker = None
+        shader = self._texels_of
+        changed = (shader.apply_pass(done)
+                   if generation == self._generation and done.shader is shader else None)
+        if changed is None:
+            if generation == self._generation and done.shader is shader:
+                self._queue[done.units] = True  # the shader moved on: shaded again
                 self._gather_due = True
-            self._unit_block = _next_block(self._unit_block, units.size, t0, UNIT_BLOCK)
-            if queue.any():
-                self._texel_timer.start()
-                return
-            self._unit_queue = None
-            if (self._gather_due or gather.pending) and (
-                    time.perf_counter() - t0 > TEXEL_SLICE_SECONDS / 2):
-                self._texel_timer.start()  # the gather in the next turn
-                return
-            t0 = time.perf_counter()
-        if not self._gather_due and not gather.pending:
-            self._pass_done()  # the texels already show these colours
-            return
-        if self._gather_due:
-            gather.restart(rgba_words(shader.unit_rgb))
-            self._gather_due = False
-        done = gather.step(self._texel_block)
-        self._texel_block = _next_block(self._texel_block, self._texel_block, t0, TEXEL_BLOCK)
-        if not done:
-            self._texel_timer.start()
-            return
-        self._tint_texels()
-        self.actor.texels_modified()
-        self.request_render()
-        self._pass_done()
+        else:
+            if done.words is not None:
+                self.actor.show_words(done.words)
+                self._tint_texels()
+                self.request_render()
+            self.shown_token = self._pass_token
+        self._start_pass()
 
-    def _pass_running(self) -> bool:
-        gather = self._gather
-        return (self._unit_queue is not None or self._gather_due
-                or (gather is not None and gather.pending))
-
-    def _pass_done(self) -> None:
-        """The pass's influences are on screen (units it queued hold them or newer
-        ones); the units changed since start the next pass."""
-        self.shown_token = self._pass_token
-        later, self._later = self._later, None
-        if later is not None and later.any():
-            self._unit_queue, self._pass_token = later, self._texels_token
-            self._texel_timer.start()
+    def _pass_failed(self, message: str, generation: int, worker: Worker) -> None:
+        if worker is self._pass_worker:
+            self._pass_worker = None
+            self.message.emit(f"re-shading the texture failed: {message}")
+            self._texels_of = None  # the next refresh re-shades every unit at once
 
     def _tint_texels(self) -> None:
+        """Tint every painted texel of the shown buffer (the painted texels are kept and
+        merged with the rows re-tinted since, never found again among every texel)."""
         labels = self._shown_labels
         if labels is None or self.doc is None:
             return
         if self._painted is None:
             self._painted = np.flatnonzero(labels >= 0)
+        elif self._painted_rows:
+            rows = np.unique(np.concatenate([self._painted, *self._painted_rows]))
+            self._painted = rows[labels[rows] >= 0]
+        self._painted_rows = []
         painted = self._painted
         if painted.size:
             colours = np.array([c.colour for c in self.doc.constraints]).reshape(-1, 3)
@@ -558,9 +550,10 @@ class ModelView(QWidget):
             self._shade_timer.start()
 
     def shading_pending(self) -> bool:
-        """True while queued rows have still to be compared and re-shaded, or a refresh
-        waits for a new graph's split shader."""
-        return self._shade_timer.isActive() or self._split_job is not None
+        """True while queued rows have still to be compared and re-shaded (a texture's
+        pass included), or a refresh waits for a new graph's split shader."""
+        return (self._shade_timer.isActive() or self._split_job is not None
+                or self._pass_worker is not None)
 
     def _shade_slice(self) -> None:
         """One slice of the queued rows (about SHADE_SLICE_SECONDS of work), from a
@@ -861,17 +854,10 @@ class ModelView(QWidget):
                           f"elevation {elevation:.0f} deg above the surface")
 
     def close(self) -> bool:
-        for worker in self._split_workers:  # a short job: never left running on its own
+        for worker in self._split_workers + self._pass_workers:  # short jobs, waited for
             worker.wait()
         self.plotter.close()
         return super().close()
-
-
-def _next_block(block: int, done: int, t0: float, start: int) -> int:
-    """The next slice's length: ``done`` items took since ``t0``; aim at TEXEL_SLICE_SECONDS."""
-    seconds = max(time.perf_counter() - t0, 1e-6)
-    rate = max(done, 1) / seconds
-    return int(np.clip(rate * TEXEL_SLICE_SECONDS, start // 8, start * 8)) if done else block
 
 
 def above_horizon(light: np.ndarray, axis: np.ndarray, min_elevation: float) -> np.ndarray:

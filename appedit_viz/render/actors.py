@@ -44,15 +44,17 @@ class MaterialActor:
         # RGBA: one 4-byte word per texel, the unit a gather writes (alpha is 255; the
         # actor is forced opaque, so VTK never scans the alpha for translucency)
         self._texels = np.full((rows * cols, 4), 255, dtype=np.uint8)
-        arr = numpy_to_vtk(self._texels, deep=False)
-        arr.SetName("rgb")
-        self._image.GetPointData().SetScalars(arr)
+        self._spare: np.ndarray | None = None  # the other buffer, written off screen
+        self._show(self._texels)
         texture = vtk.vtkTexture()
         texture.SetInputData(self._image)
         texture.InterpolateOff()
         texture.SetColorModeToDirectScalars()
         self._plane = plane
-        actor = self.plotter.add_mesh(plane, texture=pv.Texture(texture), lighting=False,
+        shown = pv.Texture(texture)
+        # pyvista's texture holds its own image (sharing the scalars): the one to swap in
+        self._image = shown.GetInput()
+        actor = self.plotter.add_mesh(plane, texture=shown, lighting=False,
                                       name="material", pickable=False)
         actor.ForceOpaqueOn()
         return actor
@@ -91,6 +93,27 @@ class MaterialActor:
             self._mesh.point_data["rgb"][rows] = rgb
             self._mesh.point_data.GetArray("rgb").Modified()
             self._mesh.Modified()
+
+    def _show(self, texels: np.ndarray) -> None:
+        arr = numpy_to_vtk(texels, deep=False)  # shares the buffer (kept in _texels)
+        arr.SetName("rgb")
+        self._image.GetPointData().SetScalars(arr)
+
+    def spare_words(self) -> np.ndarray:
+        """A texture's second buffer of (n,) RGBA words, not shown: a worker may fill it
+        while the shown one is drawn and re-tinted, then ``show_words`` swaps them."""
+        if self._spare is None:
+            self._spare = np.full_like(self._texels, 255)
+        return self._spare.view(np.uint32).ravel()
+
+    def show_words(self, words: np.ndarray) -> None:
+        """Show the spare buffer ``words`` (from ``spare_words``, every texel written);
+        the shown one becomes the spare. Upload follows with the next render."""
+        if self._spare is None or not np.may_share_memory(words, self._spare):
+            raise ValueError("show_words takes the buffer spare_words gave")
+        self._spare, self._texels = self._texels, self._spare
+        self._show(self._texels)
+        self.texels_modified()
 
     @property
     def texel_words(self) -> np.ndarray:

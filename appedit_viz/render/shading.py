@@ -19,6 +19,7 @@ eye), where grouping would only cost.
 from __future__ import annotations
 
 import copy
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -96,8 +97,11 @@ class Shader:
     """Colours of a fixed set of samples under a movable light and eye."""
 
     def __init__(self, model: BRDFModel, positions: np.ndarray, normals: np.ndarray,
-                 intensity: float = 3.0, exposure: float = 1.0):
+                 intensity: float = 3.0, exposure: float = 1.0, group: bool = True):
         self.model = model
+        # False: rows are known to be distinct appearances (texel units), so grouping
+        # them again would only cost a sort
+        self.group = group
         self.positions = np.asarray(positions, dtype=np.float64)
         self.frames = tangent_frames(np.asarray(normals, dtype=np.float64))
         self.intensity = float(intensity)
@@ -129,7 +133,10 @@ class Shader:
         self._directions_known = False
 
     def _direction_labels(self) -> np.ndarray | None:
-        """Equal labels for rows with equal (wi, wo); None if nearly all differ."""
+        """Equal labels for rows with equal (wi, wo); None if nearly all differ (or the
+        rows are not grouped)."""
+        if not self.group:
+            return None
         if not self._directions_known:
             groups = distinct_rows(np.hstack([self._wi, self._wo]))
             few = groups.n_rows <= GROUPING_MAX_FRACTION * len(self._wi)
@@ -189,6 +196,20 @@ class Shader:
     def rgb(self) -> np.ndarray | None:
         """The colours of the last call (rewritten in place by the next), or None."""
         return self._rgb
+
+    def row_shading(self) -> RowShading:
+        """What shading rows takes under the current light and eye, captured now (the
+        direction arrays are replaced, never written, when either moves): a worker
+        shades from it while this shader moves on."""
+        if self._wi is None or self._wo is None:
+            raise RuntimeError("set_light and set_eye before shading")
+        return RowShading(self.model, self._wi, self._wo, self.intensity, self.exposure)
+
+    def store_rows(self, rows: np.ndarray, params_rows: np.ndarray, rgb: np.ndarray) -> None:
+        """Keep colours ``rgb`` shaded elsewhere (``row_shading``) from ``params_rows``
+        for ``rows``, as ``update_rows`` would have."""
+        self._params[rows] = params_rows
+        self._rgb[rows] = rgb
 
     def gathered(self, rows: np.ndarray) -> Shader:
         """A shader of this one's ``rows`` (repeats allowed) in the same light and eye,
@@ -259,6 +280,23 @@ class Shader:
                 self._params[:, run] = params[:, run]
             else:
                 self._params[rows, run] = params[rows, run]
+
+
+@dataclass(frozen=True)
+class RowShading:
+    """A shader's light and view directions per row, for shading off its thread."""
+
+    model: BRDFModel
+    wi: np.ndarray
+    wo: np.ndarray
+    intensity: float
+    exposure: float
+
+    def srgb(self, rows: np.ndarray, params_rows: np.ndarray) -> np.ndarray:
+        """sRGB uint8 of ``rows`` with parameters ``params_rows`` (every row evaluated)."""
+        lin = radiance(self.model, np.ascontiguousarray(params_rows, dtype=np.float64),
+                       self.wi[rows], self.wo[rows], self.intensity)
+        return srgb8(lin, self.exposure)
 
 
 def column_runs(columns: np.ndarray) -> list[slice]:

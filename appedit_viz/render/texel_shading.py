@@ -192,7 +192,9 @@ class TexelShader:
         self.model = model
         self.units = units
         self.base = np.ascontiguousarray(params[units.sample])  # (U, P) unedited
-        self.shader = Shader(model, np.zeros((units.n_units, 3)), units.normals, intensity)
+        # units are distinct appearances by construction: never grouped again
+        self.shader = Shader(model, np.zeros((units.n_units, 3)), units.normals, intensity,
+                             group=False)
         self.revision = 0
 
     @property
@@ -281,6 +283,39 @@ class TexelShader:
         self.revision += 1
         return units[(self.unit_rgb[units] != before).any(axis=1)]
 
+    @property
+    def current(self) -> bool:
+        """Whether colours of every unit are kept under the current light and view, so
+        that a pass may re-shade only some units (``begin_pass``)."""
+        return (getattr(self, "_params", None) is not None
+                and getattr(self, "unit_rgb", None) is not None
+                and self.shader.shaded_for(self.units.n_units))
+
+    def begin_pass(self, units: np.ndarray, shown: ShownEdits) -> UnitPass:
+        """A re-shade of ``units`` for the snapshot ``shown``, to run on any thread
+        (``UnitPass.run``) and be applied here with ``apply_pass``. Needs ``current``."""
+        if shown.influence_reduction is not None:
+            self.unit_nodes(shown.influence_reduction)  # cached now, read by the worker
+        return UnitPass(self, np.asarray(units, dtype=np.int64), shown, self.revision,
+                        self.shader.row_shading(), self.shader._params, self.unit_rgb.copy())
+
+    def apply_pass(self, done: UnitPass) -> np.ndarray | None:
+        """Keep what ``done`` shaded; the units whose colour changed, or None if this
+        shader changed since the pass began (light, view, a full update): then its
+        colours are stale and nothing is kept."""
+        if done.shader is not self or done.revision != self.revision or done.changed is None:
+            return None
+        every = len(done.moved) == self.units.n_units
+        units = slice(None) if len(done.units) == self.units.n_units else done.units
+        moved = slice(None) if every else done.moved
+        self._params[units] = done.params
+        rgb = done.table[moved]
+        self.shader.store_rows(moved, done.params if every else done.params[done.differs], rgb)
+        if self.unit_rgb is not self.shader.rgb:
+            self.unit_rgb[moved] = rgb
+        self.revision += 1
+        return done.changed
+
     def split(self, units: TexelUnits) -> TexelShader:
         """A shader of ``units`` refined from this one's (``units.parent``), starting from
         this one's colours: a new graph's split shades only the units whose displayed
@@ -301,6 +336,46 @@ class TexelShader:
     def texel_rgb(self) -> np.ndarray:
         """A new (n, 3) array of the last colours: cheaper than copying the last result."""
         return gather_rgb(self.unit_rgb, self.units.unit_of)
+
+
+class UnitPass:
+    """One re-shade of some units and the gather of every texel from the result, made
+    from snapshots (``TexelShader.begin_pass``) so that it may run in a worker: it
+    reads the shader's fixed arrays and the snapshot only, and writes its own."""
+
+    def __init__(self, shader: TexelShader, units: np.ndarray, shown: ShownEdits,
+                 revision: int, shading, kept: np.ndarray, table: np.ndarray):
+        self.shader, self.units, self.shown, self.revision = shader, units, shown, revision
+        self._shading, self._kept = shading, kept
+        self.table = table  # (U, 3) every unit's colour, this pass's units updated by ``run``
+        self.params: np.ndarray | None = None  # (k, P) displayed parameters of ``units``
+        self.differs: np.ndarray | None = None  # (k,) whose parameters changed
+        self.moved: np.ndarray | None = None  # those units
+        self.changed: np.ndarray | None = None  # units whose colour changed
+        self.words: np.ndarray | None = None  # the texels gathered, when asked for
+
+    def run(self, out: np.ndarray | None = None, gather: bool = False) -> UnitPass:
+        """Re-edit and re-shade the units whose parameters changed, then, if a colour
+        changed or ``gather`` asks for it, gather every texel from the colours into
+        ``out`` (the texture's (n,) RGBA words; ``words`` is left None otherwise)."""
+        units = self.units
+        every = units.size == self.shader.units.n_units  # ascending: then every unit
+        rows = slice(None) if every else units  # slices copy nothing
+        self.params = params = self.shader.unit_params(self.shown, None if every else units)
+        self.differs = (params != self._kept[rows]).any(axis=1)
+        if self.differs.all():
+            self.moved, moved, fresh = units, rows, params
+        else:
+            self.moved = moved = units[self.differs]
+            fresh = params[self.differs]
+        before = self.table[moved].copy()
+        if len(self.moved):
+            self.table[moved] = self._shading.srgb(moved, fresh)
+        self.changed = self.moved[(self.table[moved] != before).any(axis=1)]
+        if out is not None and (gather or self.changed.size):
+            np.take(rgba_words(self.table), self.shader.units.unit_of, out=out)
+            self.words = out
+        return self
 
 
 class UnitColours:

@@ -32,15 +32,15 @@ from appedit_viz.qt.analysis.context import AnalysisContext
 from appedit_viz.qt.analysis.overlay import SampleOverlay, highlight_all
 from appedit_viz.qt.analysis.visibility import deferred_while_hidden
 from appedit_viz.qt.analysis.widgets import ColourBar
+from appedit_viz.qt.workers import Worker
 from appedit_viz.render.actors import MULTI_SAMPLES, MaterialActor
 from appedit_viz.render.camera import home_camera
 from appedit_viz.render.geometry import SurfaceGeometry, geometry_for, up_axis
 from appedit_viz.render.picking import project
-from appedit_viz.render.texel_shading import TexelGather, rgba_words
+from appedit_viz.render.texel_shading import rgba_words
 
-SLICE_SECONDS = 0.025  # a texture's gather from per-node colours runs in blocks this long
 PREVIEW_SECONDS = 0.25  # a running solve's previews are drawn at most this often
-TEXEL_BLOCK = 1 << 20  # texels of the first block
+GATHER_AT_ONCE = 1 << 21  # a texture of more texels is gathered from node colours in a worker
 
 MIN_VIEW_SIZE = (220, 160)  # pixels
 CLICK_PIXELS = 4  # a press and release closer than this is a click, not a drag
@@ -61,19 +61,19 @@ class InfluenceView(QWidget):
         self.overlay = SampleOverlay(self.plotter, lambda: self.geometry, "influence")
         self._values: np.ndarray | tuple = np.zeros(0)  # shown scalars, or (per node, nodes)
         self.colours = np.zeros((0, 3), dtype=np.uint8)  # per displayed sample, if gathered
-        self._nodes: tuple | None = None  # (reduction, member per node, shown nodes, present)
+        # (reduction, node of each displayed sample, nodes shown or None: every node)
+        self._nodes: tuple | None = None
+        self._members: tuple | None = None  # (reduction, one sample of each node)
         # previews arrive faster than a large texture redraws: one redraw per loop turn
         self._refresh_timer = QTimer(self)
         self._refresh_timer.setSingleShot(True)
         self._refresh_timer.setInterval(0)
         self._refresh_timer.timeout.connect(traced("InfluenceView.refresh", self.refresh))
-        self._gather: TexelGather | None = None  # a texture's texels from per-node colours
-        self._gather_timer = QTimer(self)
-        self._gather_timer.setSingleShot(True)
-        self._gather_timer.setInterval(0)
-        self._gather_timer.timeout.connect(traced("InfluenceView.gather_slice",
-                                                  self._gather_slice))
-        self._block = TEXEL_BLOCK
+        # a texture's texels gathered from per-node colours in a worker, one at a time:
+        # (words table, node of each texel) due next, the running worker, all started
+        self._gather_due: tuple | None = None
+        self._gather_worker: Worker | None = None
+        self._gather_workers: list[Worker] = []
         self._last_refresh = -np.inf
         self._own_camera = vtk.vtkCamera()
         self._press = None
@@ -148,8 +148,11 @@ class InfluenceView(QWidget):
         self.overlay.clear()
         self.geometry = geometry_for(doc.dataset, doc.frame)
         self.actor = MaterialActor(self.plotter, self.geometry)
-        self._gather = None
-        self._gather_timer.stop()
+        self._gather_due = self._gather_worker = None  # a running one's result is dropped
+        self._nodes = None  # the shown samples' nodes are the new surface's
+        samples = self.geometry.samples
+        self._all_shown = samples.size == doc.n_samples and bool(
+            samples.size == 0 or (samples[0] == 0 and np.all(np.diff(samples) == 1)))
         for sig in (doc.events.active, doc.events.constraints):
             sig.connect(self._on_doc)
         doc.events.influence.connect(self._on_influence)
@@ -179,30 +182,38 @@ class InfluenceView(QWidget):
             self._values = per_node[nodes]
         return self._values
 
-    def _node_values(self, cid: int, member: np.ndarray) -> np.ndarray | None:
+    def _node_values(self, cid: int) -> np.ndarray | None:
         """(M,) influences of ``cid`` on the current graph's nodes: the document's node row
         when it keeps them on these nodes (no per-sample row is read), else gathered."""
-        doc = self.ctx.doc
-        if doc.influence_reduction is self._nodes[0]:
+        doc, red = self.ctx.doc, self._nodes[0]
+        if doc.influence_reduction is red:
             return doc.node_influence(cid)
         u = doc.influence_of(cid)
-        return None if u is None else np.asarray(u)[member]
+        if u is None:
+            return None
+        if self._members is None or self._members[0] is not red:
+            member = np.empty(red.n_nodes, dtype=np.int64)
+            member[red.node_of] = np.arange(red.n_samples)
+            self._members = (red, member)
+        return np.asarray(u)[self._members[1]]
 
     def _node_index(self) -> tuple | None:
-        """(one member per node, node of each displayed sample, nodes shown) of the current
-        graph's reduction, whose influences are one value per node; None without one."""
+        """(node of each displayed sample, the nodes shown or None for every node) of the
+        current graph's reduction, whose influences are one value per node; None without
+        one. Showing every sample (a texture), the reduction's own index is used."""
         doc = self.ctx.doc
         p = doc.propagator
         if not p.reduced or not p.has_graph(doc.graph_settings):
             return None
         red = p.reduction()  # cached with its graph
         if self._nodes is None or self._nodes[0] is not red:
-            member = np.empty(red.n_nodes, dtype=np.int64)
-            member[red.node_of] = np.arange(red.n_samples)
-            shown = red.node_of[self.geometry.samples]
-            present = np.zeros(red.n_nodes, dtype=bool)
-            present[shown] = True
-            self._nodes = (red, member, shown, np.flatnonzero(present))
+            if self._all_shown:  # every node holds a sample, and every sample is shown
+                self._nodes = (red, red.node_of, None)
+            else:
+                shown = red.node_of[self.geometry.samples]
+                present = np.zeros(red.n_nodes, dtype=bool)
+                present[shown] = True
+                self._nodes = (red, shown, np.flatnonzero(present))
         return self._nodes[1:]
 
     def _reset_camera(self) -> None:
@@ -249,13 +260,13 @@ class InfluenceView(QWidget):
             row = self.current_row()
             c = doc.active_constraint
             nodes = self._node_index() if c is not None else None
-            per_node = None if nodes is None else self._node_values(c.cid, nodes[0])
+            per_node = None if nodes is None else self._node_values(c.cid)
             if nodes is not None and per_node is None:  # not solved yet: 0 on every node
-                per_node = np.zeros(len(nodes[0]))
+                per_node = np.zeros(self._nodes[0].n_nodes)
             if per_node is not None:  # one colour per node, gathered to the samples
-                _, shown_nodes, present = nodes
+                shown_nodes, present = nodes
                 self._values = (per_node, shown_nodes)
-                lo_hi = per_node[present]
+                lo_hi = per_node if present is None else per_node[present]
                 what = f"influence of '{c.name}'" if row >= 0 else "no constraint"
                 self._show_node_colours(map_scalars(per_node, p.vmin, p.vmax, p.colormap),
                                         shown_nodes)
@@ -266,8 +277,7 @@ class InfluenceView(QWidget):
             self.colours = map_scalars(self._values, p.vmin, p.vmax, p.colormap)
             lo_hi = self._values
             what = f"influence of '{c.name}'" if c is not None and row >= 0 else "no constraint"
-        self._gather = None
-        self._gather_timer.stop()
+        self._gather_due = None
         self.actor.set_colours(self.colours)
         self._label(what, lo_hi)
 
@@ -275,41 +285,62 @@ class InfluenceView(QWidget):
         self.label.setText(f"{what}: min {lo_hi.min():.3f}, max {lo_hi.max():.3f}"
                            if lo_hi.size else what)
         # drawn now unless a texture's gather is still running (it draws when done)
-        self._overlays(render=self._gather is None or not self._gather.pending)
+        self._overlays(render=not self.drawing_pending())
 
     def _show_node_colours(self, per_node: np.ndarray, shown_nodes: np.ndarray) -> None:
-        """Per-node colours onto the surface: a texture's texels are gathered in blocks
-        (the first now, the rest in later event-loop turns, the newest colours winning),
-        other surfaces at once."""
+        """Per-node colours onto the surface: a large texture's texels are gathered in a
+        worker into the texture's spare buffer, swapped in and drawn when done (one at a
+        time, the newest colours winning); other surfaces at once."""
         if self.geometry.kind != "grid":
-            self._gather = None
+            self._gather_due = None
             self.colours = per_node[shown_nodes]
             self.actor.set_colours(self.colours)
             return
         self.colours = np.zeros((0, 3), dtype=np.uint8)  # not gathered per sample
-        if self._gather is None or self._gather.index is not shown_nodes:
-            self._gather = TexelGather(shown_nodes, self.actor.texel_words)
-        self._gather.restart(rgba_words(per_node))
-        self._gather_timer.start()  # the texels in the next event-loop turns
+        self._gather_due = (rgba_words(per_node), shown_nodes)
+        self._start_gather()
+
+    def _start_gather(self) -> None:
+        if self._gather_worker is not None or self._gather_due is None:
+            return
+        (table, index), self._gather_due = self._gather_due, None
+        out, actor = self.actor.spare_words(), self.actor
+
+        def gather(_progress=None, _preview=None) -> np.ndarray:
+            return np.take(table, index, out=out)
+
+        if out.size <= GATHER_AT_ONCE:
+            self._gathered(gather(), actor)
+            return
+        worker = Worker(gather, self)
+        worker.done.connect(traced("InfluenceView.gathered",
+                                   lambda words: self._gathered(words, actor, worker)))
+        worker.failed.connect(lambda m: self._gather_failed(m, worker))
+        self._gather_workers = [w for w in self._gather_workers if w.isRunning()] + [worker]
+        self._gather_worker = worker
+        worker.start()
+
+    def _gathered(self, words: np.ndarray, actor: MaterialActor,
+                  worker: Worker | None = None) -> None:
+        if worker is not None:
+            if worker is not self._gather_worker:
+                return  # of a previous surface
+            self._gather_worker = None
+        if actor is self.actor:
+            actor.show_words(words)
+            if self._gather_due is None:  # else newer colours follow at once
+                self.plotter.render()
+        self._start_gather()
+
+    def _gather_failed(self, message: str, worker: Worker) -> None:
+        if worker is self._gather_worker:
+            self._gather_worker = None
+            self.label.setText(f"drawing the influences failed: {message}")
+            self._start_gather()
 
     def drawing_pending(self) -> bool:
         """True while a texture's texels are still being gathered (drawn when done)."""
-        return self._gather is not None and self._gather.pending
-
-    def _gather_slice(self) -> None:
-        gather = self._gather
-        if gather is None:
-            return
-        t0 = time.perf_counter()
-        done = gather.step(self._block)
-        seconds = time.perf_counter() - t0
-        self._block = int(np.clip(self._block * SLICE_SECONDS / max(seconds, 1e-6),
-                                  TEXEL_BLOCK // 8, TEXEL_BLOCK * 8))
-        if not done:
-            self._gather_timer.start()
-            return
-        self.actor.texels_modified()
-        self.plotter.render()
+        return self._gather_worker is not None or self._gather_due is not None
 
     def highlight(self) -> None:
         self._overlays(render=True)
@@ -357,6 +388,8 @@ class InfluenceView(QWidget):
         return False
 
     def close(self) -> bool:
+        for worker in self._gather_workers:  # short jobs, waited for
+            worker.wait()
         self._camera_watch.watch(None)
         self.plotter.close()
         return super().close()
