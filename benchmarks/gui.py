@@ -421,7 +421,10 @@ def first_preview_pixels(app, win, path: np.ndarray) -> tuple[int, int]:
         QTest.mouseRelease(win.view.plotter.interactor, Qt.MouseButton.LeftButton,
                            Qt.KeyboardModifier.NoModifier, to_qt(win, path[-1]))
         wait_until(app, lambda: shown, timeout=60.0)
-        spin(app, 0.3)  # its re-shade and frame
+        spin(app, 0.05)
+        # its re-shade (sliced, or in a worker) and frame
+        wait_until(app, lambda: not win.view.shading_pending(), timeout=60.0)
+        spin(app, 0.1)
         first = view_pixels(win)
     finally:
         resume.set()

@@ -102,8 +102,8 @@ class MaterialActor:
     def spare_words(self) -> np.ndarray:
         """A texture's second buffer of (n,) RGBA words, not shown: a worker may fill it
         while the shown one is drawn and re-tinted, then ``show_words`` swaps them."""
-        if self._spare is None:
-            self._spare = np.full_like(self._texels, 255)
+        if self._spare is None:  # every word is written before it is shown: left unset
+            self._spare = np.empty_like(self._texels)
         return self._spare.view(np.uint32).ravel()
 
     def show_words(self, words: np.ndarray) -> None:

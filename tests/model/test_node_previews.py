@@ -139,3 +139,61 @@ def test_the_texel_shader_reshades_only_the_changed_nodes_units_as_a_full_pass_w
         assert blocks >= 7
         np.testing.assert_array_equal(words.view(np.uint8).reshape(-1, 4)[:, :3],
                                       shader.texel_rgb())
+
+
+def test_a_pass_made_off_the_shader_equals_a_full_reshade_and_a_stale_one_is_dropped():
+    """What a worker runs: begun from snapshots, the document moving on meanwhile; kept,
+    its unit colours and gathered texels equal a fresh shading of what it snapshot."""
+    from appedit_viz.render.texel_shading import ShownEdits
+
+    doc, cids = _textured_document(7)
+    red = doc.propagator.reduction()
+    m, n = red.n_nodes, doc.n_samples
+    units = texel_units(doc.dataset, doc.propagator.distinct().row_of, np.arange(n))
+    shader = lit(TexelShader(doc.model, doc.dataset.params, units, 3.0))
+    doc.set_influence(cids, _start(m, 3), reduction=red)
+    shader.update(doc)
+    assert shader.current
+    drawn = doc.influence_token
+    words = np.zeros(n, dtype=np.uint32)
+    steps = _node_steps(m, 4, 3)
+    for k, target in enumerate(steps[:3]):
+        base = doc.influence_token
+        doc.set_influence(cids, target, doc.mask_revision, final=False, reduction=red,
+                          rows=np.arange(k * m // 4, (k + 1) * m // 4), base=base)
+        touched = shader.units_of_nodes(doc.node_history.since(drawn, red), red)
+        drawn = doc.influence_token
+        shown = ShownEdits.of(doc)
+        job = shader.begin_pass(touched, shown)
+        expected = lit(TexelShader(doc.model, doc.dataset.params, units, 3.0))
+        expected.update(shown)
+        # the document moves on while the pass runs: the pass shows its snapshot
+        doc.set_influence(cids, steps[3], doc.mask_revision, final=False, reduction=red)
+        doc.set_influence(cids, target, doc.mask_revision, final=False, reduction=red)
+        drawn = doc.influence_token
+        before = shader.unit_rgb.copy()
+        job.run(words)
+        np.testing.assert_array_equal(shader.unit_rgb, before)  # nothing written yet
+        changed = shader.apply_pass(job)
+        np.testing.assert_array_equal(shader.unit_rgb, expected.unit_rgb)
+        np.testing.assert_array_equal(changed,
+                                      np.flatnonzero((expected.unit_rgb != before).any(axis=1)))
+        assert 0 < changed.size < units.n_units
+        np.testing.assert_array_equal(words.view(np.uint8).reshape(-1, 4)[:, :3],
+                                      expected.texel_rgb())
+        # and the next partial update starts from what the pass kept
+        np.testing.assert_array_equal(shader.unit_params(shown), expected.unit_params(shown))
+    # a pass of every unit (a preview of unknown extent), kept like one of some
+    doc.set_influence(cids, steps[3], doc.mask_revision, final=False, reduction=red)
+    job = shader.begin_pass(np.arange(units.n_units), ShownEdits.of(doc))
+    assert shader.apply_pass(job.run(words)) is not None
+    fresh = lit(TexelShader(doc.model, doc.dataset.params, units, 3.0))
+    fresh.update(doc)
+    np.testing.assert_array_equal(shader.unit_rgb, fresh.unit_rgb)
+    # a pass begun before the light moved holds colours of the old light: dropped
+    job = shader.begin_pass(np.arange(units.n_units), ShownEdits.of(doc))
+    shader.set_light(np.array([0.3, -0.2, 0.9]))
+    kept = shader.unit_rgb.copy()
+    assert shader.apply_pass(job.run(words)) is None
+    np.testing.assert_array_equal(shader.unit_rgb, kept)
+    assert not shader.current  # the view re-shades every unit at once instead

@@ -108,3 +108,56 @@ def test_a_stroke_changes_pixels_in_the_painted_region_only(qtbot, opened):
     far_left, right = display_of(win, [texel(450, 100), texel(450, 400)])
     assert (pixel(win, image0, far_left) - pixel(win, image1, far_left)).min() > 10
     assert np.abs(pixel(win, image0, right) - pixel(win, image1, right)).max() <= 1
+
+
+def test_passes_made_in_workers_end_as_one_full_shading_and_the_heatmap_as_its_nodes(
+        qtbot, tmp_path, texture_set, monkeypatch):
+    """Every texture pass in a worker (as on large sets): the GUI thread only swaps the
+    gathered buffer in. After a stroke's solve the view holds exactly a fresh shading with
+    the tint, the painted texels are those of the labels, and the influence view's
+    texels are its node colours, gathered in its own worker."""
+    from appedit_viz.analysis.influence import map_scalars
+    from appedit_viz.qt import model_view
+    from appedit_viz.qt.analysis import influence_view
+    from appedit_viz.render.shading import overlay
+
+    monkeypatch.setattr(model_view, "PASS_UNITS_AT_ONCE", -1)
+    monkeypatch.setattr(model_view, "PASS_TEXELS_AT_ONCE", -1)
+    monkeypatch.setattr(influence_view, "GATHER_AT_ONCE", -1)
+    win = open_in_window(qtbot, tmp_path, texture_set)
+    try:
+        view, doc = win.view, win.doc
+        qtbot.waitUntil(lambda: not view.shading_pending(), timeout=30000)
+        assert view._pass_workers  # the open's gather already ran in a worker
+        view.set_radius(8.0)
+        doc.add_constraint(edits={"kd": {"scale": [0.5, 0.5, 0.5]}})
+        ends = display_of(win, [texel(120, 60), texel(120, 180)])
+        solves = win.controller.solve_count
+        stroke(qtbot, win, [ends[0] + (ends[1] - ends[0]) * t for t in np.linspace(0, 1, 12)])
+        qtbot.waitUntil(lambda: win.controller.solve_count > solves and win.idle()
+                        and not view.shading_pending(), timeout=60000)
+        assert view.shown_token == doc.influence_token
+        kept = view.texel_shader.shader
+        normals = doc.dataset.extras["normals"]
+        fresh = Shader(doc.model, np.zeros((doc.n_samples, 3)), normals, kept.intensity)
+        fresh.set_light(kept.light)
+        fresh.set_eye(kept.eye)
+        base = fresh.colours(doc.displayed_params())
+        labels = doc.labels()
+        colours = np.array([c.colour for c in doc.constraints]).reshape(-1, 3)
+        np.testing.assert_array_equal(view.actor.texel_rgb(), overlay(base, labels, colours))
+        np.testing.assert_array_equal(view._painted, np.flatnonzero(labels >= 0))
+        edited = np.abs(base.astype(int) - fresh.colours(doc.dataset.params)).max(axis=1)
+        assert (edited > 10).mean() > 0.3  # the edit reached beyond the swath
+        # the influence view: one colour per node, gathered to every texel
+        iv = win.findChild(influence_view.InfluenceView)
+        iv.refresh()
+        qtbot.waitUntil(lambda: not iv.drawing_pending(), timeout=10000)
+        assert iv._gather_workers
+        red = doc.influence_reduction
+        u = doc.node_influence(doc.active_constraint.cid)
+        p = iv.params
+        np.testing.assert_array_equal(iv.actor.texel_rgb(),
+                                      map_scalars(u, p.vmin, p.vmax, p.colormap)[red.node_of])
+    finally:
+        close_window(win)

@@ -64,6 +64,7 @@ class InfluenceView(QWidget):
         # (reduction, node of each displayed sample, nodes shown or None: every node)
         self._nodes: tuple | None = None
         self._members: tuple | None = None  # (reduction, one sample of each node)
+        self._overlays_due = True  # a new surface: overlays placed with the next refresh
         # previews arrive faster than a large texture redraws: one redraw per loop turn
         self._refresh_timer = QTimer(self)
         self._refresh_timer.setSingleShot(True)
@@ -150,6 +151,7 @@ class InfluenceView(QWidget):
         self.actor = MaterialActor(self.plotter, self.geometry)
         self._gather_due = self._gather_worker = None  # a running one's result is dropped
         self._nodes = None  # the shown samples' nodes are the new surface's
+        self._overlays_due = True
         samples = self.geometry.samples
         self._all_shown = samples.size == doc.n_samples and bool(
             samples.size == 0 or (samples[0] == 0 and np.all(np.diff(samples) == 1)))
@@ -284,8 +286,15 @@ class InfluenceView(QWidget):
     def _label(self, what: str, lo_hi: np.ndarray) -> None:
         self.label.setText(f"{what}: min {lo_hi.min():.3f}, max {lo_hi.max():.3f}"
                            if lo_hi.size else what)
-        # drawn now unless a texture's gather is still running (it draws when done)
-        self._overlays(render=not self.drawing_pending())
+        # drawn now unless a texture's gather is still running (it draws when done); the
+        # overlays change with the selection and inspection only (``highlight``), so they
+        # are placed again only for a new surface
+        render = not self.drawing_pending()
+        if self._overlays_due:
+            self._overlays_due = False
+            self._overlays(render)
+        elif render:
+            self.plotter.render()
 
     def _show_node_colours(self, per_node: np.ndarray, shown_nodes: np.ndarray) -> None:
         """Per-node colours onto the surface: a large texture's texels are gathered in a
