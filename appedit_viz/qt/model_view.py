@@ -35,6 +35,7 @@ from appedit_viz.render.geometry import SurfaceGeometry, geometry_for, up_axis
 from appedit_viz.render.picking import GridPicker, ScreenIndex, front_facing, project
 from appedit_viz.render.shading import Shader, overlay
 from appedit_viz.render.texel_shading import (
+    PaintedTint,
     ShownEdits,
     TexelShader,
     UnitColours,
@@ -479,6 +480,11 @@ class ModelView(QWidget):
         gather, self._gather_due = self._gather_due, False
         self._pass_token = self._texels_token
         job = shader.begin_pass(units, ShownEdits.of(self.doc))
+        if self._shown_labels is not None:  # the painted texels tinted by the pass too
+            colours = np.array([c.colour for c in self.doc.constraints]).reshape(-1, 3)
+            job.tint = PaintedTint(self._painted, self._painted_rows, self._shown_labels,
+                                   colours)
+            self._painted_rows = []  # from now on: re-tinted once more at the swap
         out, generation = self.actor.spare_words(), self._generation
         if units.size <= PASS_UNITS_AT_ONCE and out.size <= PASS_TEXELS_AT_ONCE:
             self._finish_pass(job.run(out, gather), generation)
@@ -505,10 +511,14 @@ class ModelView(QWidget):
             if generation == self._generation and done.shader is shader:
                 self._queue[done.units] = True  # the shader moved on: shaded again
                 self._gather_due = True
+            if done.tint is not None and generation == self._generation:
+                self._painted_rows = done.tint.rows + self._painted_rows  # still to merge
         else:
+            if done.tint is not None:
+                self._painted = done.painted
             if done.words is not None:
                 self.actor.show_words(done.words)
-                self._tint_texels()
+                self._retint_since()
                 self.request_render()
             self.shown_token = self._pass_token
         self._start_pass()
@@ -519,23 +529,15 @@ class ModelView(QWidget):
             self.message.emit(f"re-shading the texture failed: {message}")
             self._texels_of = None  # the next refresh re-shades every unit at once
 
-    def _tint_texels(self) -> None:
-        """Tint every painted texel of the shown buffer (the painted texels are kept and
-        merged with the rows re-tinted since, never found again among every texel)."""
-        labels = self._shown_labels
-        if labels is None or self.doc is None:
+    def _retint_since(self) -> None:
+        """The texels re-tinted while a pass ran, tinted (or not) again in the buffer the
+        pass swapped in, and merged into the painted texels kept."""
+        labels, rows = self._shown_labels, self._painted_rows
+        if labels is None or not rows or self.doc is None:
             return
-        if self._painted is None:
-            self._painted = np.flatnonzero(labels >= 0)
-        elif self._painted_rows:
-            rows = np.unique(np.concatenate([self._painted, *self._painted_rows]))
-            self._painted = rows[labels[rows] >= 0]
-        self._painted_rows = []
-        painted = self._painted
-        if painted.size:
-            colours = np.array([c.colour for c in self.doc.constraints]).reshape(-1, 3)
-            self.actor.set_colours_rows(painted, overlay(self._base_rgb[painted],
-                                                         labels[painted], colours))
+        rows = np.unique(np.concatenate(rows))
+        colours = np.array([c.colour for c in self.doc.constraints]).reshape(-1, 3)
+        self.actor.set_colours_rows(rows, overlay(self._base_rgb[rows], labels[rows], colours))
 
     # -- shading spread over event-loop turns ------------------------------------------
     def _queue_shading(self, rows: np.ndarray, columns: np.ndarray | None) -> None:

@@ -31,7 +31,7 @@ from appedit_viz.core.brdf import BRDFModel
 from appedit_viz.core.dataset import MaterialDataset
 from appedit_viz.core.edits import Constraint, EditPlan, parse_edit
 from appedit_viz.core.reduction import distinct_rows
-from appedit_viz.render.shading import Shader
+from appedit_viz.render.shading import Shader, overlay
 
 DENSE_KEYS_PER_TEXEL = 4  # combine (row, normal) keys through a table up to this size
 
@@ -353,6 +353,8 @@ class UnitPass:
         self.moved: np.ndarray | None = None  # those units
         self.changed: np.ndarray | None = None  # units whose colour changed
         self.words: np.ndarray | None = None  # the texels gathered, when asked for
+        self.tint: PaintedTint | None = None  # painted texels to tint in ``words``
+        self.painted: np.ndarray | None = None  # the tinted texels, found by ``run``
 
     def run(self, out: np.ndarray | None = None, gather: bool = False) -> UnitPass:
         """Re-edit and re-shade the units whose parameters changed, then, if a colour
@@ -375,7 +377,36 @@ class UnitPass:
         if out is not None and (gather or self.changed.size):
             np.take(rgba_words(self.table), self.shader.units.unit_of, out=out)
             self.words = out
+        if self.tint is not None:
+            self.painted = self.tint.apply(self.table, self.shader.units.unit_of, self.words)
         return self
+
+
+@dataclass
+class PaintedTint:
+    """The constraint tint over painted texels, applied off the GUI thread: ``painted``
+    (ascending, or None: find them) as last known, ``rows`` re-tinted since, and the
+    view's live ``labels``. Rows the view re-tints while this runs may be read torn;
+    the view re-tints those once more when it swaps the buffer in."""
+
+    painted: np.ndarray | None
+    rows: list[np.ndarray]
+    labels: np.ndarray
+    colours: np.ndarray  # (C, 3) in [0, 1]
+
+    def apply(self, table: np.ndarray, unit_of: np.ndarray, words: np.ndarray | None
+              ) -> np.ndarray:
+        """The painted texels now; tinted in ``words`` (texel RGBA) if given."""
+        if self.painted is None:
+            painted = np.flatnonzero(self.labels >= 0)
+        else:
+            rows = (np.unique(np.concatenate([self.painted, *self.rows])) if self.rows
+                    else self.painted)
+            painted = rows[self.labels[rows] >= 0]
+        if words is not None and painted.size:
+            tinted = overlay(table[unit_of[painted]], self.labels[painted], self.colours)
+            words[painted] = rgba_words(tinted)
+        return painted
 
 
 class UnitColours:

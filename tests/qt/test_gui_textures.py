@@ -149,6 +149,32 @@ def test_passes_made_in_workers_end_as_one_full_shading_and_the_heatmap_as_its_n
         np.testing.assert_array_equal(view._painted, np.flatnonzero(labels >= 0))
         edited = np.abs(base.astype(int) - fresh.colours(doc.dataset.params)).max(axis=1)
         assert (edited > 10).mean() > 0.3  # the edit reached beyond the swath
+        # texels painted while a pass runs in its worker keep their tint when the pass's
+        # buffer is swapped in (the worker tinted the painted texels it knew of)
+        late = np.arange(texel(300, 300), texel(300, 340))
+        seen = []
+        finish = view._finish_pass
+
+        def paint_then_finish(done, generation, worker=None):
+            if seen or worker is None:
+                return finish(done, generation, worker)
+            doc.begin_stroke()
+            doc.stroke_paint(late)
+            finish(done, generation, worker)
+            seen.append((view.actor.texel_rgb()[late], view._base_rgb[late]))
+            doc.end_stroke()
+
+        view._finish_pass = paint_then_finish
+        node_rows = np.array([doc.node_influence(c.cid) for c in doc.constraints])
+        doc.set_influence([c.cid for c in doc.constraints], node_rows * 0.5, doc.mask_revision,
+                          final=False, reduction=doc.influence_reduction)
+        qtbot.waitUntil(lambda: bool(seen), timeout=30000)
+        shown, base = seen[0]
+        colours = np.array([c.colour for c in doc.constraints]).reshape(-1, 3)
+        active = doc.index_of(doc.active_constraint.cid)
+        np.testing.assert_array_equal(shown, overlay(base, np.full(late.size, active), colours))
+        assert (shown != base).any(axis=1).all()
+        qtbot.waitUntil(lambda: win.idle() and not view.shading_pending(), timeout=60000)
         # the influence view: one colour per node, gathered to every texel
         iv = win.findChild(influence_view.InfluenceView)
         iv.refresh()
