@@ -400,8 +400,15 @@ class PaintedTint:
         if self.painted is None:
             painted = np.flatnonzero(self.labels >= 0)
         else:
-            rows = (np.unique(np.concatenate([self.painted, *self.rows])) if self.rows
-                    else self.painted)
+            rows = self.painted
+            if self.rows:
+                rows = np.concatenate([rows, *self.rows])
+                if len(rows) * 16 < len(self.labels):  # few: a sort of them
+                    rows = np.unique(rows)
+                else:  # many (a large texture's strokes): a mask, no sort
+                    mask = np.zeros(len(self.labels), dtype=bool)
+                    mask[rows] = True
+                    rows = np.flatnonzero(mask)
             painted = rows[self.labels[rows] >= 0]
         if words is not None and painted.size:
             tinted = overlay(table[unit_of[painted]], self.labels[painted], self.colours)
