@@ -21,6 +21,7 @@ import time
 
 import numpy as np
 import vtk
+from PyQt6 import sip
 from PyQt6.QtCore import QEvent, QObject, Qt, QTimer, pyqtSignal
 from PyQt6.QtWidgets import QVBoxLayout, QWidget
 from pyvistaqt import QtInteractor
@@ -501,8 +502,8 @@ class ModelView(QWidget):
                      ) -> None:
         """Swap a finished pass's texels in (re-tinted) and show it, unless it is stale
         (a full re-shade or another shader since it began); then the next pass."""
-        if worker is not None and worker is not self._pass_worker:
-            return  # a pass of a previous scene
+        if worker is not None and (sip.isdeleted(self) or worker is not self._pass_worker):
+            return  # a pass of a previous scene, or of a view already closed
         self._pass_worker = None
         shader = self._texels_of
         changed = (shader.apply_pass(done)
@@ -856,6 +857,7 @@ class ModelView(QWidget):
                           f"elevation {elevation:.0f} deg above the surface")
 
     def close(self) -> bool:
+        self._pass_worker = None  # a pass finishing now is not shown
         for worker in self._split_workers + self._pass_workers:  # short jobs, waited for
             worker.wait()
         self.plotter.close()

@@ -13,6 +13,7 @@ import time
 
 import numpy as np
 import vtk
+from PyQt6 import sip
 from PyQt6.QtCore import QEvent, QObject, Qt, QTimer
 from PyQt6.QtWidgets import (
     QCheckBox,
@@ -332,8 +333,8 @@ class InfluenceView(QWidget):
     def _gathered(self, words: np.ndarray, actor: MaterialActor,
                   worker: Worker | None = None) -> None:
         if worker is not None:
-            if worker is not self._gather_worker:
-                return  # of a previous surface
+            if sip.isdeleted(self) or worker is not self._gather_worker:
+                return  # of a previous surface, or of a view already closed
             self._gather_worker = None
         if actor is self.actor:
             actor.show_words(words)
@@ -397,6 +398,7 @@ class InfluenceView(QWidget):
         return False
 
     def close(self) -> bool:
+        self._gather_worker = None  # a gather finishing now is not shown
         for worker in self._gather_workers:  # short jobs, waited for
             worker.wait()
         self._camera_watch.watch(None)
