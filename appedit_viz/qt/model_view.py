@@ -472,7 +472,8 @@ class ModelView(QWidget):
         """The queued units re-shaded and the texels gathered: at once when small, else
         in a worker, one pass at a time (what is queued meanwhile is the next pass)."""
         shader, queue = self._texels_of, self._queue
-        if self._pass_worker is not None or shader is None or queue is None:
+        if (self._pass_worker is not None or shader is None or queue is None
+                or not shader.current):  # (a light or view change: a full refresh follows)
             return
         units = np.flatnonzero(queue)
         if units.size == 0 and not self._gather_due:
@@ -512,6 +513,9 @@ class ModelView(QWidget):
             if generation == self._generation and done.shader is shader:
                 self._queue[done.units] = True  # the shader moved on: shaded again
                 self._gather_due = True
+                if not shader.current:  # its light or view moved: every unit again
+                    self._texels_of = None
+                    self._influence_timer.start()
             if done.tint is not None and generation == self._generation:
                 self._painted_rows = done.tint.rows + self._painted_rows  # still to merge
         else:
