@@ -495,7 +495,8 @@ class ModelView(QWidget):
         worker.done.connect(traced("ModelView.pass_done",
                                    lambda done: self._finish_pass(done, generation, worker)))
         worker.failed.connect(lambda m: self._pass_failed(m, generation, worker))
-        self._pass_workers = [w for w in self._pass_workers if w.isRunning()] + [worker]
+        worker.finished.connect(worker.deleteLater)  # one thread object per pass
+        self._pass_workers = _running(self._pass_workers) + [worker]
         self._pass_worker = worker
         worker.start()
 
@@ -862,10 +863,15 @@ class ModelView(QWidget):
 
     def close(self) -> bool:
         self._pass_worker = None  # a pass finishing now is not shown
-        for worker in self._split_workers + self._pass_workers:  # short jobs, waited for
+        for worker in self._split_workers + _running(self._pass_workers):  # short jobs
             worker.wait()
         self.plotter.close()
         return super().close()
+
+
+def _running(workers: list[Worker]) -> list[Worker]:
+    """Those of ``workers`` not yet finished (finished ones may be deleted already)."""
+    return [w for w in workers if not sip.isdeleted(w) and w.isRunning()]
 
 
 def above_horizon(light: np.ndarray, axis: np.ndarray, min_elevation: float) -> np.ndarray:

@@ -326,7 +326,9 @@ class InfluenceView(QWidget):
         worker.done.connect(traced("InfluenceView.gathered",
                                    lambda words: self._gathered(words, actor, worker)))
         worker.failed.connect(lambda m: self._gather_failed(m, worker))
-        self._gather_workers = [w for w in self._gather_workers if w.isRunning()] + [worker]
+        worker.finished.connect(worker.deleteLater)  # one thread object per gather
+        self._gather_workers = [w for w in self._gather_workers
+                                if not sip.isdeleted(w) and w.isRunning()] + [worker]
         self._gather_worker = worker
         worker.start()
 
@@ -400,7 +402,8 @@ class InfluenceView(QWidget):
     def close(self) -> bool:
         self._gather_worker = None  # a gather finishing now is not shown
         for worker in self._gather_workers:  # short jobs, waited for
-            worker.wait()
+            if not sip.isdeleted(worker):
+                worker.wait()
         self._camera_watch.watch(None)
         self.plotter.close()
         return super().close()
