@@ -29,7 +29,7 @@ from vtkmodules.util.numpy_support import vtk_to_numpy
 
 from appedit_viz.model.document import Document, ParamsChange, union_indices
 from appedit_viz.model.tracing import traced
-from appedit_viz.qt.workers import Worker
+from appedit_viz.qt.workers import Worker, start_detached
 from appedit_viz.render.actors import MULTI_SAMPLES, BrushCursor, LightGizmo, MaterialActor
 from appedit_viz.render.camera import home_camera
 from appedit_viz.render.geometry import SurfaceGeometry, geometry_for, up_axis
@@ -120,6 +120,7 @@ class ModelView(QWidget):
         self._shade_timer.timeout.connect(traced("ModelView.shade_slice", self._shade_slice))
         self._slice_rows = SHADE_CHUNK_ROWS
         self._pass_worker: Worker | None = None  # the texture pass running, if any
+        self._closed = False
         self._pass_workers: list[Worker] = []  # started and maybe still running
         self._generation = 0  # moves on with every full re-shade: older passes are stale
         self.shown_token = -1  # the document's influence_token whose colours are on screen
@@ -259,19 +260,19 @@ class ModelView(QWidget):
         def job(_progress, _preview):
             return split_shader(parent, red.node_of, samples, shown)
 
-        worker = Worker(job, self)
+        worker = Worker(job)
         token = (red, parent, parent.revision, shown)
         worker.done.connect(traced("ModelView.split_done",
                                    lambda child: self._split_done(token, child)))
         worker.failed.connect(lambda m: self._split_failed(token, m))
-        self._split_workers = [w for w in self._split_workers if w.isRunning()] + [worker]
+        self._split_workers = _running(self._split_workers) + [worker]
         self._split_job = token
-        worker.start()
+        start_detached(worker)  # never a child of the view: it may close while this runs
 
     def _split_done(self, token: tuple, child: TexelShader) -> None:
         red, parent, revision, shown = token
-        if token is not self._split_job:
-            return  # a newer graph's split is on its way
+        if sip.isdeleted(self) or token is not self._split_job:
+            return  # a newer graph's split is on its way, or the view is gone
         self._split_job = None
         if parent is self.texel_shader and parent.revision == revision:
             self._refined = (red, child)  # light and view as the parent's, colours kept
@@ -472,8 +473,9 @@ class ModelView(QWidget):
         """The queued units re-shaded and the texels gathered: at once when small, else
         in a worker, one pass at a time (what is queued meanwhile is the next pass)."""
         shader, queue = self._texels_of, self._queue
+        # (not current: its light or view moved, and a full refresh follows)
         if (self._pass_worker is not None or shader is None or queue is None
-                or not shader.current):  # (a light or view change: a full refresh follows)
+                or self._closed or not shader.current):
             return
         units = np.flatnonzero(queue)
         if units.size == 0 and not self._gather_due:
@@ -491,14 +493,13 @@ class ModelView(QWidget):
         if units.size <= PASS_UNITS_AT_ONCE and out.size <= PASS_TEXELS_AT_ONCE:
             self._finish_pass(job.run(out, gather), generation)
             return
-        worker = Worker(lambda _progress, _preview: job.run(out, gather), self)
+        worker = Worker(lambda _progress, _preview: job.run(out, gather))
         worker.done.connect(traced("ModelView.pass_done",
                                    lambda done: self._finish_pass(done, generation, worker)))
         worker.failed.connect(lambda m: self._pass_failed(m, generation, worker))
-        worker.finished.connect(worker.deleteLater)  # one thread object per pass
         self._pass_workers = _running(self._pass_workers) + [worker]
         self._pass_worker = worker
-        worker.start()
+        start_detached(worker)  # never a child of the view: it may close while this runs
 
     def _finish_pass(self, done: UnitPass, generation: int, worker: Worker | None = None
                      ) -> None:
@@ -862,8 +863,9 @@ class ModelView(QWidget):
                           f"elevation {elevation:.0f} deg above the surface")
 
     def close(self) -> bool:
+        self._closed = True  # no pass starts from now on
         self._pass_worker = None  # a pass finishing now is not shown
-        for worker in self._split_workers + _running(self._pass_workers):  # short jobs
+        for worker in _running(self._split_workers + self._pass_workers):  # short jobs
             worker.wait()
         self.plotter.close()
         return super().close()

@@ -13,6 +13,7 @@ from __future__ import annotations
 import traceback
 from collections.abc import Callable
 
+from PyQt6 import sip
 from PyQt6.QtCore import QObject, QThread, QTimer, pyqtSignal
 
 from appedit_viz.core.errors import Cancelled
@@ -52,6 +53,18 @@ class Worker(QThread):
 
     def is_running(self) -> bool:
         return self.isRunning()
+
+
+_DETACHED: list[Worker] = []  # started by start_detached and not yet deleted
+
+
+def start_detached(worker: Worker) -> None:
+    """Start ``worker`` (made without a parent) and keep it until it has finished, then
+    delete it: closing or deleting whatever started it never destroys a running thread
+    (Qt aborts the process then), and finished threads do not pile up as children."""
+    _DETACHED[:] = [w for w in _DETACHED if not sip.isdeleted(w)] + [worker]
+    worker.finished.connect(worker.deleteLater)  # queued: runs once the thread ended
+    worker.start()
 
 
 class _QtTimer:

@@ -33,7 +33,7 @@ from appedit_viz.qt.analysis.context import AnalysisContext
 from appedit_viz.qt.analysis.overlay import SampleOverlay, highlight_all
 from appedit_viz.qt.analysis.visibility import deferred_while_hidden
 from appedit_viz.qt.analysis.widgets import ColourBar
-from appedit_viz.qt.workers import Worker
+from appedit_viz.qt.workers import Worker, start_detached
 from appedit_viz.render.actors import MULTI_SAMPLES, MaterialActor
 from appedit_viz.render.camera import home_camera
 from appedit_viz.render.geometry import SurfaceGeometry, geometry_for, up_axis
@@ -76,6 +76,7 @@ class InfluenceView(QWidget):
         self._gather_due: tuple | None = None
         self._gather_worker: Worker | None = None
         self._gather_workers: list[Worker] = []
+        self._closed = False
         self._last_refresh = -np.inf
         self._own_camera = vtk.vtkCamera()
         self._press = None
@@ -311,7 +312,7 @@ class InfluenceView(QWidget):
         self._start_gather()
 
     def _start_gather(self) -> None:
-        if self._gather_worker is not None or self._gather_due is None:
+        if self._gather_worker is not None or self._gather_due is None or self._closed:
             return
         (table, index), self._gather_due = self._gather_due, None
         out, actor = self.actor.spare_words(), self.actor
@@ -322,15 +323,14 @@ class InfluenceView(QWidget):
         if out.size <= GATHER_AT_ONCE:
             self._gathered(gather(), actor)
             return
-        worker = Worker(gather, self)
+        worker = Worker(gather)
         worker.done.connect(traced("InfluenceView.gathered",
                                    lambda words: self._gathered(words, actor, worker)))
         worker.failed.connect(lambda m: self._gather_failed(m, worker))
-        worker.finished.connect(worker.deleteLater)  # one thread object per gather
         self._gather_workers = [w for w in self._gather_workers
                                 if not sip.isdeleted(w) and w.isRunning()] + [worker]
         self._gather_worker = worker
-        worker.start()
+        start_detached(worker)  # never a child of the view: it may close while this runs
 
     def _gathered(self, words: np.ndarray, actor: MaterialActor,
                   worker: Worker | None = None) -> None:
@@ -400,6 +400,7 @@ class InfluenceView(QWidget):
         return False
 
     def close(self) -> bool:
+        self._closed = True  # no gather starts from now on
         self._gather_worker = None  # a gather finishing now is not shown
         for worker in self._gather_workers:  # short jobs, waited for
             if not sip.isdeleted(worker):
