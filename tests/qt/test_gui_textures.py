@@ -187,3 +187,50 @@ def test_passes_made_in_workers_end_as_one_full_shading_and_the_heatmap_as_its_n
                                       map_scalars(u, p.vmin, p.vmax, p.colormap)[red.node_of])
     finally:
         close_window(win)
+
+
+def test_a_window_deleted_while_a_pass_runs_in_its_worker_goes_quietly(
+        qtbot, tmp_path, texture_set, monkeypatch):
+    """The pass's thread is not the view's child: deleting the window while it runs
+    neither destroys a running thread (Qt would abort) nor shows the pass anywhere."""
+    import threading
+
+    from PyQt6 import sip
+    from PyQt6.QtCore import QSettings
+
+    from appedit_viz.model.autosave import Autosave
+    from appedit_viz.qt import model_view
+    from appedit_viz.qt.app import MainWindow
+    from appedit_viz.render.texel_shading import UnitPass
+
+    monkeypatch.setattr(model_view, "PASS_UNITS_AT_ONCE", -1)
+    monkeypatch.setattr(model_view, "PASS_TEXELS_AT_ONCE", -1)
+    # not handed to qtbot, which would close it again after it was deleted
+    settings = QSettings(str(tmp_path / "settings.ini"), QSettings.Format.IniFormat)
+    win = MainWindow(settings=settings, autosave=Autosave(tmp_path / "autosave"))
+    win.resize(1200, 800)
+    win.show()
+    qtbot.waitExposed(win)
+    win.open_in_background(texture_set, remember=False)
+    qtbot.waitUntil(lambda: win.doc is not None and win.idle(), timeout=120000)
+    view = win.view
+    qtbot.waitUntil(lambda: not view.shading_pending(), timeout=30000)
+    hold, entered = threading.Event(), threading.Event()
+    run = UnitPass.run
+
+    def held(self, *args):
+        entered.set()
+        hold.wait(30)
+        return run(self, *args)
+
+    monkeypatch.setattr(UnitPass, "run", held)
+    win.doc.set_light(np.array([0.4, 0.1, 0.9]))  # every unit re-shaded, then a gather pass
+    assert entered.wait(30)
+    worker = view._pass_worker
+    assert worker is not None and worker.isRunning()
+    close_window(win)
+    win.deleteLater()
+    qtbot.wait(100)
+    assert sip.isdeleted(view)
+    hold.set()
+    qtbot.waitUntil(lambda: sip.isdeleted(worker), timeout=30000)  # finished, then deleted
