@@ -48,6 +48,8 @@ import numpy as np
 STEPS = 60
 FEED_MS = 10  # one synthetic mouse move per 10 ms: a 100 Hz mouse
 PROBE_MS = 10
+LONG_STALL = 0.030  # stalls at least this long are named one by one with ``--trace``
+SAMPLER = None  # a StackSampler on the GUI thread with ``--trace``
 RELEASE_STEPS: list[dict] = []  # ``timeline`` of each timed release
 LAST_MARKS: dict = {}  # the last timed release's marks
 
@@ -77,10 +79,12 @@ class LatencyProbe:
         self.timer.timeout.connect(self._tick)
         self.lateness: list[float] = []
         self.worst: tuple[float, float] = (0.0, 0.0)  # (start, end) of the longest stall
+        self.long: list[tuple[float, float]] = []  # (start, end) of each stall >= LONG_STALL
         self._last = None
 
     def start(self) -> None:
         self.lateness.clear()
+        self.long.clear()
         self._last = time.perf_counter()
         self.timer.start()
 
@@ -89,6 +93,8 @@ class LatencyProbe:
         late = max(now - self._last - PROBE_MS / 1000, 0.0)
         if late > max(self.lateness, default=0.0):
             self.worst = (self._last, now)
+        if late >= LONG_STALL:
+            self.long.append((self._last, now))
         self.lateness.append(late)
         self._last = now
 
@@ -100,9 +106,34 @@ class LatencyProbe:
         return "; ".join(f"{s.name} {s.seconds * 1000:.0f} ms (cpu {s.cpu * 1000:.0f})"
                          for s in slices) or "none traced"
 
+    def long_stalls(self, top: int = 4) -> str:
+        """Each stall >= LONG_STALL (``--trace``), one line each: its traced slices and the
+        GUI thread's sampled stacks in it (which also name untraced work: paint events,
+        timers, Qt's own)."""
+        from appedit_viz.model.tracing import TRACE
+
+        lines = []
+        for start, end in self.long:
+            traced = sorted(TRACE.during(start, end), key=lambda s: -s.seconds)[:top]
+            names = "; ".join(f"{s.name} {s.seconds * 1000:.0f} ms (cpu {s.cpu * 1000:.0f})"
+                              for s in traced) or "none traced"
+            gap = "" if SAMPLER is None else (
+                f" [GIL held up to {SAMPLER.longest_gap(start, end) * 1000:.0f} ms]")
+            lines.append(f"    {(end - start - PROBE_MS / 1000) * 1000:.0f} ms: {names}{gap}")
+            if SAMPLER is not None:
+                for seconds, cpu, stack in SAMPLER.hot_stacks(start, end, top=3, depth=5,
+                                                              keep=_not_the_benchmark):
+                    lines.append(f"      sampled {seconds * 1000:.0f} ms (cpu {cpu * 1000:.0f})"
+                                 f" in {stack}")
+        return "\n".join(lines) or "    none"
+
     def stop(self) -> float:
         self.timer.stop()
         return max(self.lateness, default=0.0)
+
+
+def _not_the_benchmark(path: str) -> bool:
+    return not path.endswith("gui.py") and not path.startswith("threading")
 
 
 def wait_until(app, condition, timeout: float = 600.0) -> None:
@@ -298,6 +329,9 @@ def rebuild_stalls(app, win, probe: LatencyProbe, alphas: tuple[float, float], k
     order that alternates with ``k`` so that neither way always gets the larger alpha."""
     first, second = alphas if k % 2 == 0 else alphas[::-1]
     new = rebuild_stall(app, win, probe, first)
+    if SAMPLER is not None:
+        print(f"rebuild stall {new * 1000:.0f} ms (split in a worker): {probe.culprits()}")
+        print(probe.long_stalls())
     with split_on_gui_thread(win):
         old = rebuild_stall(app, win, probe, second)
     return new, old
@@ -430,7 +464,8 @@ def rebuild_stall(app, win, probe: LatencyProbe, alpha: float) -> float:
     probe.start()
     ctx.set_graph(alpha, g.neighbors, g.transfer)
     spin(app, 0.05)
-    wait_until(app, win.idle)
+    # the view's re-shade and gather of the new graph's units, in slices, count too
+    wait_until(app, lambda: win.idle() and not win.view.shading_pending())
     return probe.stop()
 
 
@@ -473,6 +508,11 @@ def main(argv: list[str] | None = None) -> int:
         from appedit_viz.model.tracing import TRACE
 
         TRACE.enable(0.0, record_from=0.005)
+        global SAMPLER
+        from appedit_viz.model.tracing import StackSampler
+
+        SAMPLER = StackSampler()
+        SAMPLER.start()
     full = not args.release_only
     gauge0 = speed_gauge()
     shown = [window_shown_seconds() for _ in range(args.repeats)] if full else []
@@ -498,6 +538,7 @@ def main(argv: list[str] | None = None) -> int:
             steps = ", ".join(f"{k_} {v:.0f}" for k_, v in RELEASE_STEPS[-1].items())
             print(f"release -> first preview {preview * 1000:.0f} ms ({steps} ms)")
             print(f"solve stall {stall * 1000:.0f} ms: {probe.culprits()}")
+            print(probe.long_stalls())
             print(f"  released -> job: {slices_between('released', 'job')}")
             print(f"  job -> emitted: {slices_between('job', 'emitted')}")
             print(f"  preview applied -> frame: {slices_between('influence', 'frame')}")

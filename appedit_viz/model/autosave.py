@@ -1,8 +1,10 @@
 """Autosave and crash recovery, without Qt.
 
 Each running instance writes ``autosave-<pid>.json`` (a session) into a
-per-user folder, atomically, whenever the GUI asks (debounced there). A clean
-exit deletes it. A file whose process is gone was left by a crash: the next
+per-user folder, atomically, whenever the GUI asks (debounced there). The
+session is copied on the caller's thread and encoded and written on a writer
+thread, in order, so a large painting never stalls the window. A clean exit
+waits for the writes and deletes it. A file whose process is gone was left by a crash: the next
 start offers every such file, newest first, and deletes one only once it was
 recovered or the user discarded it, so a failed recovery (the dataset moved) or
 a second crashed instance never throws work away.
@@ -11,15 +13,19 @@ a second crashed instance never throws work away.
 from __future__ import annotations
 
 import contextlib
+import copy
 import enum
 import json
 import os
 import time
 from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
+from appedit_viz.core.atomic import write_text_atomic
+from appedit_viz.core.errors import InputError
 from appedit_viz.model.document import Document
-from appedit_viz.model.session import save_session
+from appedit_viz.model.session import to_dict
 
 
 def default_dir() -> Path:
@@ -40,6 +46,12 @@ def pid_alive(pid: int) -> bool:
     except PermissionError:
         return True
     return True
+
+
+def _write_compact(path: Path, data: dict) -> None:
+    """One line of JSON (the C encoder: an indented one is pure Python and several
+    times slower); a session file reads the same either way."""
+    write_text_atomic(path, json.dumps(data, separators=(",", ":")) + "\n")
 
 
 class Choice(enum.Enum):
@@ -70,12 +82,37 @@ class Autosave:
         self.pid = os.getpid() if pid is None else pid
         self.path = self.folder / f"autosave-{self.pid}.json"
 
-    def write(self, doc: Document, view: dict | None = None) -> None:
+    _writer: ThreadPoolExecutor | None = None
+    _last: Future | None = None
+
+    def write(self, doc: Document, view: dict | None = None, wait: bool = True) -> None:
+        """Write ``doc``'s session; with ``wait`` False return once it is copied (the
+        writer thread encodes and writes it; ``flush`` waits, ``failure`` tells)."""
         if doc.source is None:
             return  # nothing to reopen from
-        save_session(self.path, doc, view)
+        data = copy.deepcopy(to_dict(doc, view))  # what the document holds now
+        if self._writer is None:
+            self._writer = ThreadPoolExecutor(1, thread_name_prefix="autosave")
+        self._last = self._writer.submit(_write_compact, self.path, data)
+        if wait:
+            self._last.result()
+
+    def flush(self) -> None:
+        """Wait until every write asked for is on disk (or failed)."""
+        if self._last is not None:
+            with contextlib.suppress(OSError, InputError):
+                self._last.result()
+
+    def failure(self) -> Exception | None:
+        """Why the last write failed (OSError, InputError), if it is done and did."""
+        last = self._last
+        if last is None or not last.done():
+            return None
+        err = last.exception()
+        return err if isinstance(err, OSError | InputError) else None
 
     def discard(self) -> None:
+        self.flush()
         with contextlib.suppress(FileNotFoundError):
             self.path.unlink()
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import os
 import sys
+import threading
 import time
 from collections import deque
 from collections.abc import Callable
@@ -81,6 +82,98 @@ class SlowTrace:
     def during(self, start: float, end: float) -> list[Slice]:
         """Kept slices that overlap [start, end] (perf_counter seconds), oldest first."""
         return [s for s in self.recent if s.start < end and s.start + s.seconds > start]
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One look at a thread's Python stack: when, and its frames innermost first."""
+
+    time: float
+    frames: tuple[tuple[str, str, int], ...]  # (folder/file.py, function, line), innermost first
+    cpu: float  # the thread's CPU seconds so far
+
+
+def _short_path(filename: str) -> str:
+    head, name = os.path.split(filename)
+    return f"{os.path.basename(head)}/{name}"
+
+
+class StackSampler:
+    """Looks at one thread's Python stack every ``interval`` seconds from a daemon thread.
+
+    Traced calls name only the handlers wrapped in ``TRACE.call``; a sample names
+    whatever the thread runs, Qt paint events and untraced slots included. A call
+    into C that holds the GIL keeps the sampler out until it returns: the sample
+    after such a gap is charged the gap's time, so the frame that made the call
+    (still on the stack, or just returned to) carries it.
+    """
+
+    def __init__(self, thread_id: int | None = None, interval: float = 0.003,
+                 keep: int = 40_000) -> None:
+        self.thread_id = threading.main_thread().ident if thread_id is None else thread_id
+        self.interval = interval
+        self.samples: deque[Sample] = deque(maxlen=keep)
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def start(self) -> None:
+        if self._thread is None:
+            self._stop.clear()
+            self._thread = threading.Thread(target=self._run, name="stack-sampler",
+                                            daemon=True)
+            self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()
+            self._thread = None
+
+    def _run(self) -> None:
+        clock = time.pthread_getcpuclockid(self.thread_id)
+        while not self._stop.wait(self.interval):
+            frame = sys._current_frames().get(self.thread_id)
+            frames = []
+            while frame is not None and len(frames) < 60:
+                frames.append((_short_path(frame.f_code.co_filename), frame.f_code.co_name,
+                               frame.f_lineno))
+                frame = frame.f_back
+            self.samples.append(Sample(time.perf_counter(), tuple(frames),
+                                       time.clock_gettime(clock)))
+
+    def hot_stacks(self, start: float, end: float, top: int = 4, depth: int = 4,
+                   keep: Callable[[str], bool] | None = None) -> list[tuple[float, str]]:
+        """Where the thread spent [start, end]: up to ``top`` (seconds, cpu seconds,
+        "outer > inner"), most time first, each the ``depth`` innermost frames whose path
+        ``keep`` accepts (all by default), the innermost with its line. Time outside
+        any kept frame is "(no Python frame)": C++ work of the event loop (layout,
+        painting, compositing the window) when its CPU time is close to its wall time,
+        waiting (for the GIL, the display) when it is not."""
+        weights: dict[str, list[float]] = {}
+        last, last_cpu = start, None
+        for sample in list(self.samples):
+            if sample.time <= start:
+                last_cpu = sample.cpu
+                continue
+            frames = [f for f in sample.frames if keep is None or keep(f[0])][:depth]
+            names = [f"{path}:{fn}" for path, fn, _ in frames]
+            if frames:
+                names[0] += f":{frames[0][2]}"
+            key = " > ".join(reversed(names)) or "(no Python frame)"
+            w = weights.setdefault(key, [0.0, 0.0])
+            w[0] += min(sample.time, end) - last
+            w[1] += 0.0 if last_cpu is None else sample.cpu - last_cpu
+            last, last_cpu = sample.time, sample.cpu
+            if sample.time >= end:
+                break
+        ranked = sorted(((w, c, k) for k, (w, c) in weights.items()), reverse=True)
+        return ranked[:top]
+
+    def longest_gap(self, start: float, end: float) -> float:
+        """The longest time in [start, end] between two samples: the sampler waits for
+        the GIL, so a gap far above ``interval`` means some thread held it that long."""
+        times = [start, *(s.time for s in list(self.samples) if start < s.time < end), end]
+        return max(b - a for a, b in zip(times, times[1:], strict=False))
 
 
 def callable_name(fn: Callable[..., Any]) -> str:

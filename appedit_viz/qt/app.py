@@ -520,12 +520,18 @@ class MainWindow(QMainWindow):
         return (self._loading is None and self.controller.ready
                 and not self.controller.busy_now())
 
-    def write_autosave(self) -> None:
-        if self.doc is not None:
-            try:
-                self.autosave.write(self.doc, self.view_state())
-            except OSError as err:
-                self.show_status(f"autosave failed: {err}")
+    def write_autosave(self, wait: bool = False) -> None:
+        """Autosave the session: copied here, encoded and written on the autosave's
+        writer thread unless ``wait`` (the window goes on at once)."""
+        if self.doc is None:
+            return
+        err = self.autosave.failure()  # the previous write's, told once
+        try:
+            self.autosave.write(self.doc, self.view_state(), wait=wait)
+        except (OSError, InputError) as failed:
+            err = failed
+        if err is not None:
+            self.show_status(f"autosave failed: {err}")
 
     def offer_recovery(self) -> bool:
         """Offer every autosave left by a crashed instance, newest first; True if recovered.
@@ -559,7 +565,7 @@ class MainWindow(QMainWindow):
             if not self.open_path(path, remember=False):
                 return False
             self.session_path = None  # save asks for a real place, never the autosave
-            self.write_autosave()  # the work is ours now, before the orphan goes
+            self.write_autosave(wait=True)  # the work is ours now, before the orphan goes
             return True
 
         return self.autosave.recover(ask, reopen) is not None

@@ -397,9 +397,10 @@ class ModelView(QWidget):
         fresh, self._split_shown = self._split_shown, None
         if unit_shader is not None:
             # the worker shaded what the document shows: only the texels are due
-            shaded = (fresh is not None and fresh[0] is unit_shader
-                      and fresh[1] == unit_shader.revision and fresh[2].shows(doc))
-            self._refresh_texels(unit_shader, shaded)
+            swapped = (fresh is not None and fresh[0] is unit_shader
+                       and fresh[1] == unit_shader.revision)
+            shaded = swapped and fresh[2].shows(doc)
+            self._refresh_texels(unit_shader, shaded, stale=swapped and not shaded)
             self._changed_rows = self._changed_columns = None  # the sample shader is stale
             self.last_shade_seconds = time.perf_counter() - t0
             self.rendered.emit(self.last_shade_seconds)
@@ -437,12 +438,16 @@ class ModelView(QWidget):
         self.rendered.emit(self.last_shade_seconds)
 
     # -- textures: units re-shaded, texels gathered in blocks ---------------------------
-    def _refresh_texels(self, shader: TexelShader, shaded: bool = False) -> None:
+    def _refresh_texels(self, shader: TexelShader, shaded: bool = False,
+                        stale: bool = False) -> None:
         """Re-shade the units whose influences changed since the texels were last
         gathered (all of them after any other change), then gather the texels from
         the units' colours. A preview's units and the texels are done in slices of
         about TEXEL_SLICE_SECONDS (the first at once, the rest in later event-loop
-        turns); a newer preview joins the queue and its colours win."""
+        turns); a newer preview joins the queue and its colours win. ``stale``: a
+        split shader just swapped in, shaded for edits the document no longer shows
+        (a solve's previews came meanwhile): only influences differ, so its units
+        are re-shaded in slices too, never all at once on the GUI thread."""
         doc = self.doc
         units = None
         red = doc.influence_reduction
@@ -458,7 +463,9 @@ class ModelView(QWidget):
             self._pass_token = doc.influence_token
         if units is None:  # everything may have changed: every unit, at once
             self._unit_queue = self._later = None
-            if not shaded:
+            if stale:
+                self._unit_queue = np.ones(shader.units.n_units, dtype=bool)
+            elif not shaded:
                 shader.update(doc)
             self._gather_due = True
             self._shown_labels = self._painted = None
@@ -558,9 +565,10 @@ class ModelView(QWidget):
             self._shade_timer.start()
 
     def shading_pending(self) -> bool:
-        """True while queued rows have still to be compared and re-shaded, or a refresh
-        waits for a new graph's split shader."""
-        return self._shade_timer.isActive() or self._split_job is not None
+        """True while queued rows (a texture's units, texels) have still to be compared,
+        re-shaded or gathered, or a refresh waits for a new graph's split shader."""
+        return (self._shade_timer.isActive() or self._texel_timer.isActive()
+                or self._split_job is not None)
 
     def _shade_slice(self) -> None:
         """One slice of the queued rows (about SHADE_SLICE_SECONDS of work), from a

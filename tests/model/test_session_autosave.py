@@ -172,6 +172,38 @@ def test_clean_exit_and_live_processes_leave_nothing_to_recover(tmp_path, doc, m
     Autosave(folder).write(doc)  # demo source without a file: still a session
 
 
+def test_a_background_autosave_holds_the_document_as_it_was_when_asked(tmp_path, material):
+    """The writer thread encodes a copy: paint and edits made after the call stay out."""
+    d = open_source(str(material))
+    d.add_constraint("early", {"kd": {"scale": 0.5}})
+    d.begin_stroke()
+    d.stroke_paint(np.arange(5))
+    d.end_stroke()
+    saver = Autosave(tmp_path / "bg")
+    saver.write(d, wait=False)
+    d.begin_stroke()
+    d.stroke_paint(np.arange(5, 50))
+    d.end_stroke()
+    d.set_edit(d.constraints[0].cid, "kd", "scale", 3.0)
+    saver.flush()
+    assert saver.failure() is None
+    back, _ = load_session(saver.path)
+    assert back.constraints[0].samples.tolist() == list(range(5))
+    assert back.constraints[0].edits == {"kd": {"scale": 0.5}}
+
+
+def test_a_failed_background_autosave_is_reported(tmp_path, material):
+    d = open_source(str(material))
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    saver = Autosave(blocker)  # its folder is a file: the write fails on the thread
+    saver.write(d, wait=False)
+    saver.flush()
+    assert isinstance(saver.failure(), OSError | InputError)
+    with pytest.raises((OSError, InputError)):
+        saver.write(d)
+
+
 # -- every field of a session is checked (issue 4) ------------------------------------------
 
 def good_session(material) -> dict:

@@ -282,7 +282,8 @@ def test_autosave_is_offered_for_recovery(qtbot, window, tmp_path, monkeypatch, 
     from appedit_viz.model.session import save_session
 
     paint_edit_and_keep(qtbot, window)
-    window.write_autosave()
+    window.write_autosave()  # copied here, written on the autosave's thread
+    window.autosave.flush()
     assert window.autosave.path.exists()
     dead = subprocess.Popen([sys.executable, "-c", "pass"])
     dead.wait()

@@ -40,7 +40,7 @@ from appedit_viz.core.solvers import SOLVERS
 from appedit_viz.qt.analysis.context import AnalysisContext
 from appedit_viz.qt.analysis.visibility import deferred_while_hidden
 from appedit_viz.qt.analysis.widgets import Histogram
-from appedit_viz.qt.progress_text import show_progress
+from appedit_viz.qt.progress_text import set_bar_value, show_progress
 
 ALPHA_STEPS = 100  # slider resolution: alpha = value / ALPHA_STEPS
 MAX_LISTED = 200  # components listed at most (largest first)
@@ -140,7 +140,7 @@ class GraphPanel(QWidget):
                                     self.transfer.currentText())
         self.last_switch_cached = cached
         if cached:
-            self.progress.setValue(100)
+            set_bar_value(self.progress, 100)
             self.progress.setFormat("graph from cache")
         return cached
 
@@ -161,7 +161,7 @@ class GraphPanel(QWidget):
         if fraction >= 0:
             show_progress(self.progress, stage, fraction)
         else:
-            self.progress.setValue(100)
+            set_bar_value(self.progress, 100)
             self.progress.setFormat("ready")
 
     def refresh(self) -> None:
