@@ -465,7 +465,8 @@ def rebuild_stall(app, win, probe: LatencyProbe, alpha: float) -> float:
     ctx.set_graph(alpha, g.neighbors, g.transfer)
     spin(app, 0.05)
     # the view's re-shade and gather of the new graph's units, in slices, count too
-    wait_until(app, lambda: win.idle() and not win.view.shading_pending())
+    wait_until(app, lambda: win.idle() and not win.view.shading_pending()
+               and not win.view._texel_timer.isActive())
     return probe.stop()
 
 

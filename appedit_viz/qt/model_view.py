@@ -53,9 +53,10 @@ MIN_ELEVATION = np.radians(5.0)  # the light stays this far above the horizon
 SHADE_CHUNK_ROWS = 16384
 SHADE_SLICE_SECONDS = 0.012
 # A texture's preview: its changed units re-shaded, then its texels gathered from the
-# units' colours, in slices of about TEXEL_SLICE_SECONDS each (the first one at once),
+# units' colours, in slices of about TEXEL_SLICE_SECONDS each (in event-loop turns),
 # starting at UNIT_BLOCK units and TEXEL_BLOCK texels a slice.
 TEXEL_SLICE_SECONDS = 0.025
+INLINE_TEXELS = 1 << 16  # up to this many texels the first slice runs in the refresh itself
 TEXEL_BLOCK = 1 << 21
 UNIT_BLOCK = 32768
 
@@ -443,8 +444,8 @@ class ModelView(QWidget):
         """Re-shade the units whose influences changed since the texels were last
         gathered (all of them after any other change), then gather the texels from
         the units' colours. A preview's units and the texels are done in slices of
-        about TEXEL_SLICE_SECONDS (the first at once, the rest in later event-loop
-        turns); a newer preview joins the queue and its colours win. ``stale``: a
+        about TEXEL_SLICE_SECONDS in later event-loop turns (a small texture's first
+        at once); a newer preview joins the queue and its colours win. ``stale``: a
         split shader just swapped in, shaded for edits the document no longer shows
         (a solve's previews came meanwhile): only influences differ, so its units
         are re-shaded in slices too, never all at once on the GUI thread."""
@@ -485,7 +486,10 @@ class ModelView(QWidget):
         if self._gather is None or self._gather.index is not shader.units.unit_of:
             self._gather = TexelGather(shader.units.unit_of, self.actor.texel_words)
         self._texel_timer.stop()
-        self._texel_slice()
+        if len(shader.units.unit_of) <= INLINE_TEXELS:
+            self._texel_slice()  # a small texture's whole pass: shown at once
+        else:  # input and the other views get a turn between this refresh and its slice
+            self._texel_timer.start()
 
     def _texel_slice(self) -> None:
         """One slice: queued units re-shaded, then a block of the texture's gather; the

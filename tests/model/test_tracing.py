@@ -78,3 +78,43 @@ def test_the_environment_variable_switches_it_on():
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
                          text=True, check=True)
     assert out.stdout.strip() == "None" and "not a number" in out.stderr
+
+
+def _busy_python(seconds: float) -> int:
+    end, n = time.perf_counter() + seconds, 0
+    while time.perf_counter() < end:
+        n += 1
+    return n
+
+
+def _asleep(seconds: float) -> None:
+    time.sleep(seconds)
+
+
+def test_the_stack_sampler_names_what_the_thread_ran_with_its_cpu_time():
+    """Untraced work is named: a 150 ms Python loop, then a 150 ms sleep, each found with
+    most of its time; the loop is charged CPU time (its share of a loaded machine's
+    cores), the sleep almost none."""
+    from appedit_viz.model.tracing import StackSampler
+
+    sampler = StackSampler(interval=0.002)
+    sampler.start()
+    try:
+        t0 = time.perf_counter()
+        _busy_python(0.15)
+        t1 = time.perf_counter()
+        _asleep(0.15)
+        t2 = time.perf_counter()
+    finally:
+        sampler.stop()
+    def here(path: str) -> bool:
+        return path.endswith("test_tracing.py")
+
+    busy = sampler.hot_stacks(t0, t1, top=1, depth=1, keep=here)
+    sleep = sampler.hot_stacks(t1, t2, top=1, depth=1, keep=here)
+    (busy_s, busy_cpu, busy_name), = busy
+    (sleep_s, sleep_cpu, sleep_name), = sleep
+    assert "_busy_python" in busy_name and busy_s > 0.8 * (t1 - t0)
+    assert "_asleep" in sleep_name and sleep_s > 0.8 * (t2 - t1)
+    assert busy_cpu > 0.005 and busy_cpu > 5 * sleep_cpu and sleep_cpu < 0.1 * sleep_s
+    assert sampler.longest_gap(t1, t2) < 0.1  # nothing held the GIL while it slept

@@ -156,24 +156,88 @@ def test_an_alpha_change_on_a_1k_texture_set_leaves_the_event_loop_answering(
         bound = 0.1 * max(1.0, machine_gauge() / 0.003)
         assert max(late) < bound, f"event loop stalled {max(late) * 1000:.0f} ms (bound " \
             f"{bound * 1000:.0f} ms)"
-        # the split shader is in use, and no unit spans two of the new graph's nodes
-        shader = view._unit_shader()
-        assert shader is not view.texel_shader and shader.units.n_units > \
-            view.texel_shader.units.n_units
-        node_of = doc.propagator.reduction().node_of[view.geometry.samples]
-        first = np.full(shader.units.n_units, -1)
-        first[shader.units.unit_of] = node_of
-        np.testing.assert_array_equal(first[shader.units.unit_of], node_of)
-        # what is shown is a fresh shading of the displayed parameters, tint on top
-        kept = shader.shader
-        normals = shader.units.normals[shader.units.unit_of]
-        fresh = Shader(doc.model, np.zeros_like(normals), normals, kept.intensity, kept.exposure)
-        fresh.set_light(kept.light)
-        fresh.set_eye(kept.eye)
-        samples = view.geometry.samples
-        expected = fresh.colours(doc.displayed_params()[samples])
-        colours = np.array([c.colour for c in doc.constraints])
-        np.testing.assert_array_equal(view.actor.texel_rgb(),
-                                      overlay(expected, doc.labels()[samples], colours))
+        _assert_split_and_freshly_shaded(win)
     finally:
+        close_window(win)
+
+
+def _assert_split_and_freshly_shaded(win, more_units: bool = True) -> None:
+    """The split shader is in use (with more units than before, when ``more_units``), no
+    unit spans two of the new graph's nodes, and the window shows a fresh shading of
+    the displayed parameters, tint on top."""
+    doc, view = win.doc, win.view
+    shader = view._unit_shader()
+    assert shader is not view.texel_shader
+    assert shader.units.n_units > view.texel_shader.units.n_units or not more_units
+    node_of = doc.propagator.reduction().node_of[view.geometry.samples]
+    first = np.full(shader.units.n_units, -1)
+    first[shader.units.unit_of] = node_of
+    np.testing.assert_array_equal(first[shader.units.unit_of], node_of)
+    kept = shader.shader
+    normals = shader.units.normals[shader.units.unit_of]
+    fresh = Shader(doc.model, np.zeros_like(normals), normals, kept.intensity, kept.exposure)
+    fresh.set_light(kept.light)
+    fresh.set_eye(kept.eye)
+    samples = view.geometry.samples
+    expected = fresh.colours(doc.displayed_params()[samples])
+    colours = np.array([c.colour for c in doc.constraints])
+    np.testing.assert_array_equal(view.actor.texel_rgb(),
+                                  overlay(expected, doc.labels()[samples], colours))
+
+
+def test_a_split_shaded_for_edits_no_longer_shown_is_reshaded_in_slices(
+        qtbot, tmp_path, monkeypatch):
+    """The new graph's split is held in its worker while the edit changes: the shading
+    it brings is stale, and its units are then re-shaded a slice at a time (never all
+    of them in one GUI-thread call), ending equal to a fresh shading."""
+    import threading
+
+    from appedit_builtins.demos.patches import make_patches
+    from appedit_viz.qt.analysis.docks import analysis_context
+    from appedit_viz.render.texel_shading import TexelShader
+
+    path = tmp_path / "patches.npz"
+    write_npz(path, make_patches(size=300, seed=3, count=8))  # 90,000 texels
+    win = bound_window(qtbot, tmp_path, path, timeout_ms=120000)
+    release = threading.Event()
+    split = model_view.split_shader
+    monkeypatch.setattr(model_view, "split_shader",
+                        lambda *a: (release.wait(60), split(*a))[1])
+    calls: list[tuple[int, float]] = []  # (units re-shaded, CPU seconds) per update
+    update = TexelShader.update
+
+    def timed_update(shader, doc, units=None):
+        c0 = time.thread_time()
+        try:
+            return update(shader, doc, units)
+        finally:
+            if threading.current_thread() is threading.main_thread():
+                calls.append((shader.units.n_units if units is None else len(units),
+                              time.thread_time() - c0))
+
+    monkeypatch.setattr(TexelShader, "update", timed_update)
+    try:
+        doc, view = win.doc, win.view
+        c = paint(doc, np.arange(0, 90_000, 37), {"kd": {"scale": [0.3, 0.6, 1.0]}})
+        qtbot.waitUntil(lambda: _settled(win) and win.controller.solve_count > 0,
+                        timeout=120000)
+        ctx, timer, late, last = analysis_context(win), *_probe()
+        g = ctx.params.graph
+        ctx.set_graph(0.05, g.neighbors, g.transfer)
+        qtbot.waitUntil(lambda: view._split_job is not None, timeout=60000)
+        doc.set_edit(c.cid, "kd", "scale", [0.3, 1.5, 0.6])  # the held split's snapshot is old
+        calls.clear()
+        last[0] = time.perf_counter()
+        timer.start()
+        release.set()
+        qtbot.waitUntil(lambda: _settled(win) and view._split_job is None, timeout=120000)
+        timer.stop()
+        n_units = view._unit_shader().units.n_units
+        assert calls and max(n for n, _ in calls) < n_units / 2, calls
+        bound = 0.1 * max(1.0, machine_gauge() / 0.003)
+        assert max(late) < bound, f"event loop stalled {max(late) * 1000:.0f} ms (bound " \
+            f"{bound * 1000:.0f} ms)"
+        _assert_split_and_freshly_shaded(win, more_units=False)  # a texel a unit already
+    finally:
+        release.set()
         close_window(win)
