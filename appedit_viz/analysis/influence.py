@@ -38,10 +38,31 @@ def normalise(values: np.ndarray, vmin: float, vmax: float) -> np.ndarray:
 
 
 def map_scalars(values: np.ndarray, vmin: float, vmax: float, cmap: str) -> np.ndarray:
-    """(N,) scalars -> (N, 3) uint8 through colour map ``cmap``."""
-    lut = colormap_lut(cmap)
-    t = normalise(values, vmin, vmax)
-    return lut[np.rint(t * (len(lut) - 1)).astype(np.int64)]
+    """(N,) scalars -> (N, 3) uint8 through colour map ``cmap``: ``normalise``, then the
+    nearest of the table's entries. The steps work in place on one float64 copy and the
+    table is read as one 4-byte word per value (a 3-byte row gather is several times
+    slower): a preview of the influence view maps every node on the GUI thread."""
+    if not vmax > vmin:
+        raise ValueError(f"colour limits need vmax > vmin, got [{vmin}, {vmax}]")
+    words = _lut_words(cmap)
+    t = np.asarray(values, dtype=np.float64) - vmin  # a new array: the steps below own it
+    t /= vmax - vmin
+    np.clip(t, 0.0, 1.0, out=t)
+    t *= len(words) - 1
+    np.rint(t, out=t)
+    picked = np.take(words, t.astype(np.intp))
+    return np.ascontiguousarray(picked.view(np.uint8).reshape(-1, 4)[:, :3])
+
+
+@lru_cache(maxsize=16)
+def _lut_words(name: str) -> np.ndarray:
+    """``colormap_lut(name)`` as one little-endian RGBA word per entry (alpha 0)."""
+    lut = colormap_lut(name)
+    packed = np.zeros((len(lut), 4), dtype=np.uint8)
+    packed[:, :3] = lut
+    words = packed.view(np.uint32).ravel()
+    words.setflags(write=False)
+    return words
 
 
 def dominant(influence: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -14,6 +14,7 @@ from appedit_viz.analysis.influence import (
     dominant,
     dominant_colours,
     map_scalars,
+    normalise,
 )
 from appedit_viz.analysis.params import AnalysisParams
 from appedit_viz.analysis.timeline import Timeline, frame_mask
@@ -36,6 +37,20 @@ def test_map_scalars_honours_limits():
         map_scalars(np.zeros(2), 1.0, 1.0, "magma")
     with pytest.raises(ValueError, match="unknown colour map"):
         colormap_lut("jet")
+
+
+def test_map_scalars_picks_the_nearest_table_entry_of_the_normalised_value():
+    """The in-place, word-gather mapping equals the definition: the table row nearest to
+    ``normalise(v) * (entries - 1)``, for float32 and float64 input and any limits."""
+    rng = np.random.default_rng(5)
+    lut = colormap_lut("viridis")
+    for dtype in (np.float32, np.float64):
+        v = rng.normal(0.4, 0.5, 50_000).astype(dtype)
+        for lo, hi in ((0.0, 1.0), (0.2, 0.7), (-1.0, 3.0), (0.0, 1e-3)):
+            expected = lut[np.rint(normalise(v, lo, hi) * (len(lut) - 1)).astype(np.int64)]
+            out = map_scalars(v, lo, hi, "viridis")
+            assert out.shape == (len(v), 3) and out.flags.c_contiguous
+            np.testing.assert_array_equal(out, expected)
 
 
 def test_dominant_picks_the_largest_influence_and_marks_unreached():
