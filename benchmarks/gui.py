@@ -26,7 +26,11 @@ times (medians reported):
   when its first window (the splash) is on screen.
 
 ``--release-only`` skips the launch, rebuild and idle measurements (quick A/Bs
-of the release; the drags, and so the solves, are the full run's). The
+of the release; the drags, and so the solves, are the full run's). The GUI
+thread's CPU time in the longest stall is printed next to it: on a loaded
+machine a stall with little of it is the thread waiting for a core, not work.
+``--trace`` names, for each stall of at least 30 ms, the traced slices in it and
+where a stack sampler found the GUI thread (untraced work included). The
 machine-speed gauge is the median of a fixed numpy workload, so numbers
 from a loaded machine can be read against it.
 """
@@ -50,6 +54,7 @@ FEED_MS = 10  # one synthetic mouse move per 10 ms: a 100 Hz mouse
 PROBE_MS = 10
 LONG_STALL = 0.030  # stalls at least this long are named one by one with ``--trace``
 SAMPLER = None  # a StackSampler on the GUI thread with ``--trace``
+CPU_OF_STALLS: dict[str, list[tuple[float, float]]] = {}  # kind -> (in the longest, most)
 RELEASE_STEPS: list[dict] = []  # ``timeline`` of each timed release
 LAST_MARKS: dict = {}  # the last timed release's marks
 
@@ -77,26 +82,34 @@ class LatencyProbe:
         self.timer = QTimer()
         self.timer.setInterval(PROBE_MS)
         self.timer.timeout.connect(self._tick)
+        self.kind = ""  # what the next measurement is: "solve", "rebuild", ...
         self.lateness: list[float] = []
         self.worst: tuple[float, float] = (0.0, 0.0)  # (start, end) of the longest stall
         self.long: list[tuple[float, float]] = []  # (start, end) of each stall >= LONG_STALL
-        self._last = None
+        # the GUI thread's CPU seconds between consecutive ticks, and in the longest stall:
+        # a stall with little of it was the machine's load (the thread waited), not work
+        self.cpu: list[float] = []
+        self.worst_cpu = 0.0
+        self._last = self._last_cpu = None
 
     def start(self) -> None:
         self.lateness.clear()
         self.long.clear()
-        self._last = time.perf_counter()
+        self.cpu.clear()
+        self._last, self._last_cpu = time.perf_counter(), time.thread_time()
         self.timer.start()
 
     def _tick(self) -> None:
-        now = time.perf_counter()
+        now, cpu = time.perf_counter(), time.thread_time()
         late = max(now - self._last - PROBE_MS / 1000, 0.0)
         if late > max(self.lateness, default=0.0):
             self.worst = (self._last, now)
+            self.worst_cpu = cpu - self._last_cpu
         if late >= LONG_STALL:
             self.long.append((self._last, now))
         self.lateness.append(late)
-        self._last = now
+        self.cpu.append(cpu - self._last_cpu)
+        self._last, self._last_cpu = now, cpu
 
     def culprits(self, top: int = 6) -> str:
         """The traced GUI-thread slices (``--trace``) that ran during the longest stall."""
@@ -129,6 +142,7 @@ class LatencyProbe:
 
     def stop(self) -> float:
         self.timer.stop()
+        CPU_OF_STALLS.setdefault(self.kind, []).append((self.worst_cpu, max(self.cpu, default=0.0)))
         return max(self.lateness, default=0.0)
 
 
@@ -279,6 +293,7 @@ def timed_release(app, win, path: np.ndarray, probe: LatencyProbe,
     solves = win.controller.solve_count
     runner = win.controller.scheduler.runner
     runner.start = _marking_start(runner.start, marks)  # solves started after the release
+    probe.kind = "solve"
     probe.start()
     marks["released"] = time.perf_counter()
     try:
@@ -328,10 +343,12 @@ def rebuild_stalls(app, win, probe: LatencyProbe, alphas: tuple[float, float], k
     """Rebuild stalls (the worker's split, the previous way) at two new alphas, in an
     order that alternates with ``k`` so that neither way always gets the larger alpha."""
     first, second = alphas if k % 2 == 0 else alphas[::-1]
+    probe.kind = "rebuild"
     new = rebuild_stall(app, win, probe, first)
     if SAMPLER is not None:
         print(f"rebuild stall {new * 1000:.0f} ms (split in a worker): {probe.culprits()}")
         print(probe.long_stalls())
+    probe.kind = "rebuild, split on the GUI thread"
     with split_on_gui_thread(win):
         old = rebuild_stall(app, win, probe, second)
     return new, old
@@ -583,6 +600,12 @@ def main(argv: list[str] | None = None) -> int:
              f"< 2 %; with auto-render {med(idle_auto) * 100:.1f} %"),
             ("window shown after launch", f"{med(shown):.2f} s", "< 1 s"),
         ]
+    for kind in ("solve", "rebuild"):
+        if kind in CPU_OF_STALLS:
+            worst, most = zip(*CPU_OF_STALLS[kind], strict=True)
+            rows.append((f"GUI-thread CPU in the longest {kind} stall",
+                         f"{med(worst) * 1000:.0f} ms",
+                         f"most between two probe ticks {med(most) * 1000:.0f} ms"))
     rows.append(("view pixels a stroke's first preview changed", f"{first_px}",
                  f"> 0; the finished solve {final_px}"))
     rows.append(("machine gauge (numpy workload, start / end)",
