@@ -188,8 +188,9 @@ def _assert_split_and_freshly_shaded(win, more_units: bool = True) -> None:
 def test_a_split_shaded_for_edits_no_longer_shown_is_reshaded_in_slices(
         qtbot, tmp_path, monkeypatch):
     """The new graph's split is held in its worker while the edit changes: the shading
-    it brings is stale, and its units are then re-shaded a slice at a time (never all
-    of them in one GUI-thread call), ending equal to a fresh shading."""
+    it brings is stale, and its units are then re-shaded a slice at a time (no
+    GUI-thread call covers a third of them; main re-shades all in one), ending equal to
+    a fresh shading."""
     import threading
 
     from appedit_builtins.demos.patches import make_patches
@@ -198,6 +199,9 @@ def test_a_split_shaded_for_edits_no_longer_shown_is_reshaded_in_slices(
 
     path = tmp_path / "patches.npz"
     write_npz(path, make_patches(size=300, seed=3, count=8))  # 90,000 texels
+    # slices of about 5 ms: a few thousand units each, far from all 90,000 at once
+    monkeypatch.setattr(model_view, "TEXEL_SLICE_SECONDS", 0.005)
+    monkeypatch.setattr(model_view, "UNIT_BLOCK", 4096)
     win = bound_window(qtbot, tmp_path, path, timeout_ms=120000)
     release = threading.Event()
     split = model_view.split_shader
@@ -233,7 +237,7 @@ def test_a_split_shaded_for_edits_no_longer_shown_is_reshaded_in_slices(
         qtbot.waitUntil(lambda: _settled(win) and view._split_job is None, timeout=120000)
         timer.stop()
         n_units = view._unit_shader().units.n_units
-        assert calls and max(n for n, _ in calls) < n_units / 2, calls
+        assert len(calls) > 3 and max(n for n, _ in calls) < n_units / 3, calls
         bound = 0.1 * max(1.0, machine_gauge() / 0.003)
         assert max(late) < bound, f"event loop stalled {max(late) * 1000:.0f} ms (bound " \
             f"{bound * 1000:.0f} ms)"
