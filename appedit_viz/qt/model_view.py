@@ -396,9 +396,10 @@ class ModelView(QWidget):
         fresh, self._split_shown = self._split_shown, None
         if unit_shader is not None:
             # the worker shaded what the document shows: only the texels are due
-            shaded = (fresh is not None and fresh[0] is unit_shader
-                      and fresh[1] == unit_shader.revision and fresh[2].shows(doc))
-            self._refresh_texels(unit_shader, shaded)
+            swapped = (fresh is not None and fresh[0] is unit_shader
+                       and fresh[1] == unit_shader.revision)
+            shaded = swapped and fresh[2].shows(doc)
+            self._refresh_texels(unit_shader, shaded, stale=swapped and not shaded)
             self._changed_rows = self._changed_columns = None  # the sample shader is stale
             self.last_shade_seconds = time.perf_counter() - t0
             self.rendered.emit(self.last_shade_seconds)
@@ -436,12 +437,16 @@ class ModelView(QWidget):
         self.rendered.emit(self.last_shade_seconds)
 
     # -- textures: passes of units re-shaded, then every texel gathered ---------------
-    def _refresh_texels(self, shader: TexelShader, shaded: bool = False) -> None:
+    def _refresh_texels(self, shader: TexelShader, shaded: bool = False,
+                        stale: bool = False) -> None:
         """Re-shade the units whose influences changed since the texels were last
         gathered (all of them, at once, after any other change), then gather every
         texel from the units' colours. A preview's pass runs in a worker when large
         (the GUI thread only swaps the gathered buffer in); a newer preview's units
-        wait for the next pass, and its colours win."""
+        wait for the next pass, and its colours win. ``stale``: a split shader just
+        swapped in, shaded for edits the document no longer shows (a solve's previews
+        came meanwhile): only influences differ, so every unit goes to a pass, never
+        re-shaded all at once on the GUI thread."""
         doc = self.doc
         units = None
         red = doc.influence_reduction
@@ -456,8 +461,8 @@ class ModelView(QWidget):
             self._queue = np.zeros(shader.units.n_units, dtype=bool)
         if units is None:  # everything may have changed: every unit, at once
             self._generation += 1  # a pass still running is stale
-            self._queue[:] = False
-            if not shaded:
+            self._queue[:] = stale
+            if not (shaded or stale):
                 shader.update(doc)
             self._gather_due = True
             self._shown_labels, self._painted, self._painted_rows = None, None, []
