@@ -508,13 +508,21 @@ def rebuild_stall(app, win, probe: LatencyProbe, alpha: float) -> float:
 
 
 def idle_cpu(app, seconds: float = 2.0) -> float:
-    spin(app, 0.3)
-    c0, t0 = time.process_time(), time.perf_counter()
-    end = t0 + seconds
-    while time.perf_counter() < end:  # the event loop, sleeping between events
-        app.processEvents()
-        time.sleep(0.02)
-    return (time.process_time() - c0) / (time.perf_counter() - t0)
+    """The process's CPU share while the event loop idles (``--trace``'s stack sampler
+    is paused meanwhile: it is the benchmark's cost, not the application's)."""
+    if SAMPLER is not None:
+        SAMPLER.stop()
+    try:
+        spin(app, 0.3)
+        c0, t0 = time.process_time(), time.perf_counter()
+        end = t0 + seconds
+        while time.perf_counter() < end:  # the event loop, sleeping between events
+            app.processEvents()
+            time.sleep(0.02)
+        return (time.process_time() - c0) / (time.perf_counter() - t0)
+    finally:
+        if SAMPLER is not None:
+            SAMPLER.start()
 
 
 def window_shown_seconds() -> float:

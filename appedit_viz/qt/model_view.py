@@ -504,7 +504,7 @@ class ModelView(QWidget):
         worker.failed.connect(lambda m: self._pass_failed(m, generation, worker))
         self._pass_workers = _running(self._pass_workers) + [worker]
         self._pass_worker = worker
-        start_detached(worker)  # never a child of the view: it may close while this runs
+        start_detached(worker, lane="texels")  # never the view's child: it may close first
 
     def _finish_pass(self, done: UnitPass, generation: int, worker: Worker | None = None
                      ) -> None:

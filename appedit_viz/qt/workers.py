@@ -11,6 +11,7 @@ gives it a QTimer and QThread workers and re-emits its events as Qt signals.
 from __future__ import annotations
 
 import traceback
+from collections import deque
 from collections.abc import Callable
 
 from PyQt6 import sip
@@ -56,15 +57,37 @@ class Worker(QThread):
 
 
 _DETACHED: list[Worker] = []  # started by start_detached and not yet deleted
+_LANES: dict[str, deque[Worker]] = {}  # per lane: the running worker, then those waiting
 
 
-def start_detached(worker: Worker) -> None:
+def start_detached(worker: Worker, lane: str | None = None) -> None:
     """Start ``worker`` (made without a parent) and keep it until it has finished, then
     delete it: closing or deleting whatever started it never destroys a running thread
-    (Qt aborts the process then), and finished threads do not pile up as children."""
+    (Qt aborts the process then), and finished threads do not pile up as children.
+
+    Workers of one ``lane`` run one at a time, in the order given: the views' texture
+    passes and gathers then take turns beside the solve instead of splitting two cores
+    further, so the first one asked for (a stroke's first preview) is drawn first."""
     _DETACHED[:] = [w for w in _DETACHED if not sip.isdeleted(w)] + [worker]
     worker.finished.connect(worker.deleteLater)  # queued: runs once the thread ended
-    worker.start()
+    if lane is None:
+        worker.start()
+        return
+    queue = _LANES.setdefault(lane, deque())
+    queue.append(worker)
+    worker.finished.connect(lambda: _start_next(lane))
+    if len(queue) == 1:
+        worker.start()
+
+
+def _start_next(lane: str) -> None:
+    """The lane's running worker finished: start the next one waiting."""
+    queue = _LANES[lane]
+    queue.popleft()
+    while queue and sip.isdeleted(queue[0]):
+        queue.popleft()
+    if queue:
+        queue[0].start()
 
 
 class _QtTimer:

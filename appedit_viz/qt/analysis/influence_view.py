@@ -330,7 +330,7 @@ class InfluenceView(QWidget):
         self._gather_workers = [w for w in self._gather_workers
                                 if not sip.isdeleted(w) and w.isRunning()] + [worker]
         self._gather_worker = worker
-        start_detached(worker)  # never a child of the view: it may close while this runs
+        start_detached(worker, lane="texels")  # never the view's child: it may close first
 
     def _gathered(self, words: np.ndarray, actor: MaterialActor,
                   worker: Worker | None = None) -> None:
