@@ -437,44 +437,6 @@ def rgba_words(rgb: np.ndarray) -> np.ndarray:
     return packed.view(np.uint32).ravel()
 
 
-class TexelGather:
-    """Texels written from a per-unit (or per-node) colour table, a block at a time.
-
-    ``restart`` takes the newest table; ``step`` writes the next block of texels
-    from it, from a cursor that goes round the texture, and says when every
-    texel holds the newest table's colour. A newer table arriving mid-way wins:
-    the pass then runs a full round from where it stands. So the GUI thread
-    never gathers millions of texels at once, and never shows a table that
-    was replaced before it was drawn.
-    """
-
-    def __init__(self, index: np.ndarray, out: np.ndarray):
-        self.index, self.out = index, out  # (n,) table row of each texel; (n,) uint32 words
-        self.words: np.ndarray | None = None
-        self.cursor = 0
-        self.left = 0
-
-    @property
-    def pending(self) -> bool:
-        return self.left > 0
-
-    def restart(self, words: np.ndarray) -> None:
-        self.words = words
-        self.left = len(self.index)
-
-    def step(self, block: int) -> bool:
-        """Write up to ``block`` texels; True once the pass is complete."""
-        if self.left <= 0:
-            return True
-        n = len(self.index)
-        a = self.cursor
-        b = min(a + max(int(block), 1), n, a + self.left)
-        np.take(self.words, self.index[a:b], out=self.out[a:b])
-        self.left -= b - a
-        self.cursor = b % n
-        return self.left <= 0
-
-
 def split_shader(parent: TexelShader, node_of: np.ndarray, samples: np.ndarray,
                  shown: ShownEdits | None) -> TexelShader:
     """``parent`` split so that no unit spans two graph nodes (``node_of``: the node of

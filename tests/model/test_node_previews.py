@@ -4,8 +4,8 @@ With the appearance reduction a solve gives one value per node. The worker
 compares previews on the nodes (``PreviewDiff``), the document keeps node
 rows and says which nodes each preview changed (``node_history``), the texel
 shader re-edits and re-shades only the units of those nodes, and the texels
-are gathered from the units' colours in blocks (``TexelGather``). Every step
-is checked bit for bit against a full application of the same influences.
+are gathered from the units' colours. Every step is checked bit for bit
+against a full application of the same influences.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from test_texel_shading import lit, texture
 from appedit_builtins.brdf.cook_torrance import CookTorranceModel
 from appedit_viz.model.document import Document
 from appedit_viz.model.painting import PreviewDiff
-from appedit_viz.render.texel_shading import TexelGather, TexelShader, rgba_words, texel_units
+from appedit_viz.render.texel_shading import TexelShader, texel_units
 
 
 def _textured_document(seed: int) -> tuple[Document, list[int]]:
@@ -108,8 +108,6 @@ def test_the_texel_shader_reshades_only_the_changed_nodes_units_as_a_full_pass_w
     shader.update(doc)
     drawn = doc.influence_token
     diff = PreviewDiff([doc.node_influence(c) for c in cids], m)
-    words = np.zeros(n, dtype=np.uint32)
-    gather = TexelGather(units.unit_of, words)
     for target in _node_steps(m, 3, 2):
         shown, nodes = diff.update(target)
         before = shader.unit_rgb.copy()
@@ -129,16 +127,6 @@ def test_the_texel_shader_reshades_only_the_changed_nodes_units_as_a_full_pass_w
         per_sample = _fresh(doc, cids, red.scatter(shown))
         other = lit(TexelShader(doc.model, doc.dataset.params, units, 3.0))
         np.testing.assert_array_equal(other.colours(per_sample), shader.texel_rgb())
-        # texels gathered a block at a time, a newer table winning mid-way
-        gather.restart(rgba_words(before))
-        gather.step(n // 3)
-        gather.restart(rgba_words(shader.unit_rgb))
-        blocks = 1
-        while not gather.step(n // 7):
-            blocks += 1
-        assert blocks >= 7
-        np.testing.assert_array_equal(words.view(np.uint8).reshape(-1, 4)[:, :3],
-                                      shader.texel_rgb())
 
 
 def test_a_pass_made_off_the_shader_equals_a_full_reshade_and_a_stale_one_is_dropped():
