@@ -81,16 +81,49 @@ def distinct_rows(params: np.ndarray) -> DistinctRows:
 
     Rows are grouped by a 64-bit hash, then every row is compared with its
     group's first row; the rows of a group that differ from its first (a hash
-    collision) are grouped again among themselves, exactly.
+    collision) are grouped again among themselves, exactly. Wide rows are first
+    screened by a hash of their leading ``SCREEN_WORDS`` columns: a row alone
+    there equals no other row (equal rows agree in every column), so only the
+    rows that share a screen hash are hashed and compared in full, and data
+    without copies (a measured continuum) costs a fraction of one full pass.
     """
     params = np.ascontiguousarray(params)
     if params.ndim == 1:
         params = params[:, None]
+    if params.dtype.itemsize == 8 and params.shape[1] > 2 * SCREEN_WORDS:
+        return _screened_rows(params)
+    return _full_rows(params)
+
+
+SCREEN_WORDS = 8  # leading columns hashed first by ``distinct_rows`` on wide rows
+
+
+def _full_rows(params: np.ndarray) -> DistinctRows:
     first, group = _group(row_hashes(params), exact=False)
     bad = _differing(params, first, group)
     if bad.size:
         first, group = _regroup(params, first, group, bad)
     return _first_occurrence_order(first, group)
+
+
+def _screened_rows(params: np.ndarray) -> DistinctRows:
+    """``distinct_rows`` of rows wider than twice ``SCREEN_WORDS`` (see there)."""
+    n = len(params)
+    _, group = _group(row_hashes(params, SCREEN_WORDS), exact=False)
+    shared = np.flatnonzero(np.bincount(group)[group] > 1)
+    if shared.size == 0:  # every row is alone: all distinct, in their order
+        every = np.arange(n, dtype=np.int64)
+        return DistinctRows(first=every, row_of=every.copy(), counts=np.ones(n, np.int64))
+    among = _full_rows(params[shared])
+    # each sample's group named by its first member: itself, or the first of its copies
+    leader = np.arange(n, dtype=np.int64)
+    leader[shared] = shared[among.first[among.row_of]]
+    first = np.flatnonzero(leader == np.arange(n))
+    rank = np.empty(n, dtype=np.int64)
+    rank[first] = np.arange(len(first))
+    row_of = rank[leader]
+    return DistinctRows(first=first, row_of=row_of,
+                        counts=np.bincount(row_of, minlength=len(first)).astype(np.int64))
 
 
 def _differing(params: np.ndarray, first: np.ndarray, group: np.ndarray) -> np.ndarray:
@@ -179,10 +212,11 @@ HASH_CHUNK = 1 << 14  # rows verified at a time (a block that stays in cache)
 HASH_MULTIPLIER = np.uint64(0x9E3779B97F4A7C15)  # odd: multiplication is a bijection mod 2^64
 
 
-def row_hashes(rows: np.ndarray) -> np.ndarray:
+def row_hashes(rows: np.ndarray, columns: int | None = None) -> np.ndarray:
     """A 64-bit hash of each row's bytes, one column of 8-byte words at a time
     (xor, multiply, xor-shift: elementwise passes, no (N, words) temporary), over
-    blocks of rows small enough that the passes read from cache."""
+    blocks of rows small enough that the passes read from cache. ``columns``: of
+    the leading columns only (8-byte rows; others hash in full)."""
     rows = np.ascontiguousarray(rows)
     if rows.dtype.itemsize != 8 or rows.ndim != 2:
         return _row_hashes(rows)
@@ -193,7 +227,7 @@ def row_hashes(rows: np.ndarray) -> np.ndarray:
     with np.errstate(over="ignore"):
         for start in range(0, len(rows), step):
             block, out = words[start:start + step], h[start:start + step]
-            for j in range(words.shape[1]):
+            for j in range(min(words.shape[1], columns or words.shape[1])):
                 out ^= block[:, j]
                 out *= HASH_MULTIPLIER
                 out ^= out >> shift

@@ -72,13 +72,45 @@ def test_distinct_rows_resolve_hash_collisions_exactly(monkeypatch):
     rng = np.random.default_rng(4)
     params = rng.integers(0, 4, (3000, 3)).astype(np.float64)
     monkeypatch.setattr(reduction, "row_hashes",
-                        lambda rows: np.full(len(rows), 12345, dtype=np.uint64))
+                        lambda rows, columns=None: np.full(len(rows), 12345, dtype=np.uint64))
     rows = distinct_rows(params)
     first, row_of = _reference_rows(params)
     assert rows.n_rows == 64
     assert rows.first.tolist() == first.tolist()
     assert np.array_equal(rows.row_of, row_of)
     assert rows.counts.sum() == len(params)
+
+
+@pytest.mark.parametrize("collide", [False, True])
+def test_wide_rows_screened_by_their_leading_columns_match_np_unique(monkeypatch, collide):
+    """Rows wider than twice the screen: copies, rows equal in the screened columns but
+    not after them, and rows alone there all get np.unique's exact groups (also when
+    every full hash collides)."""
+    import appedit_viz.core.reduction as reduction
+
+    rng = np.random.default_rng(9)
+    width = 2 * reduction.SCREEN_WORDS + 5
+    base = rng.random((400, width))
+    base[100:200, : reduction.SCREEN_WORDS] = base[100, : reduction.SCREEN_WORDS]  # same screen
+    params = base[rng.integers(0, len(base), 3000)]  # copies of some, in random order
+    params = np.vstack([params, rng.random((50, width))])  # rows alone in the screen
+    if collide:
+        real = reduction.row_hashes
+        monkeypatch.setattr(reduction, "row_hashes", lambda rows, columns=None: (
+            real(rows, columns) if columns else np.full(len(rows), 7, dtype=np.uint64)))
+    rows = distinct_rows(params)
+    first, row_of = _reference_rows(params)
+    assert rows.first.tolist() == first.tolist()
+    assert np.array_equal(rows.row_of, row_of)
+    assert np.array_equal(rows.counts, np.bincount(row_of))
+
+
+def test_wide_rows_without_copies_are_every_row_in_order():
+    params = np.random.default_rng(2).random((1000, 40))
+    rows = distinct_rows(params)
+    assert np.array_equal(rows.first, np.arange(1000))
+    assert np.array_equal(rows.row_of, np.arange(1000))
+    assert np.all(rows.counts == 1)
 
 
 def test_without_copies_the_reduced_pipeline_is_the_per_sample_one():
