@@ -517,6 +517,8 @@ def _gui_available() -> bool:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The ``appedit-viz`` command. Without ``argv`` (the process's own command line)
+    it is the process's last step: see ``_before_exit``."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
@@ -533,6 +535,20 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("appedit-viz: interrupted; no output was written", file=sys.stderr)
         return 130
+    finally:
+        if argv is None:
+            _before_exit()
+
+
+def _before_exit() -> None:
+    """Spare the exiting interpreter its last garbage collection over every object the
+    imports made (numba's and scipy's are most of them; about 0.2 s of a one-shot
+    run): frozen objects are not collected, and the process's memory goes back to
+    the system with it. Only for the process's own command: callers that go on
+    (tests, a script calling ``main(argv)``) keep their collector as it was."""
+    import gc
+
+    gc.freeze()
 
 
 if __name__ == "__main__":

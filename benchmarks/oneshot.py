@@ -27,7 +27,8 @@ from benchmarks.data import load_case, make_strokes
 from benchmarks.memory import run_process
 from benchmarks.runs import _children_cpu, param_difference, write_inputs
 
-OURS = "from appedit_viz.cli import main\nsys.exit(main(sys.argv[1:]))\n"
+# As the ``appedit-viz`` script runs it: ``main()`` reads the process's own command line.
+OURS = "from appedit_viz.cli import main\nsys.argv[0] = 'appedit-viz'\nsys.exit(main())\n"
 BASE = ("import json\n"
         "from benchmarks.baseline import propagate\n"
         "timings = {}\n"

@@ -211,7 +211,7 @@ def run_end_to_end(s: Samples, material: Path, edits: Path, folder: Path) -> Non
     one-shot solver ``auto``) against the baseline's, each in a fresh process: wall
     seconds, the child's CPU seconds and its peak memory."""
     ours_out, base_out = folder / "ours_out.npz", folder / "base_out.npz"
-    cli = "from appedit_viz.cli import main; sys.exit(main(sys.argv[1:]))"
+    cli = "from appedit_viz.cli import main; sys.argv[0] = 'appedit-viz'; sys.exit(main())"
     base = "from benchmarks.baseline import propagate; sys.exit(propagate(*sys.argv[1:]))"
     runs = (("ours.e2e", cli, ["-q", "propagate", str(material), "--edits", str(edits),
                                "--out", str(ours_out)]),

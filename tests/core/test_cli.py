@@ -264,3 +264,22 @@ def test_solvers_by_name_old_names_still_work_and_an_unknown_flag_is_one_line(
     assert r.returncode == 2 and r.stderr.strip().splitlines() == [
         "appedit-viz: error: --solver: unknown solver 'gauss' (choose multigrid, pyamg, jacobi, "
         "direct, auto)"], r.stderr
+
+
+def test_only_the_process_command_line_freezes_the_collector_before_exit(monkeypatch, capsys):
+    """``main()`` (the script's call) spares the exiting interpreter its last collection;
+    ``main(argv)`` from a caller that goes on leaves the collector alone."""
+    import gc
+
+    from appedit_viz.cli import main
+
+    gc.unfreeze()
+    try:
+        assert main(["plugins"]) == 0
+        assert gc.get_freeze_count() == 0
+        monkeypatch.setattr(sys, "argv", ["appedit-viz", "plugins"])
+        assert main() == 0
+        assert gc.get_freeze_count() > 0
+    finally:
+        gc.unfreeze()
+    assert "npz" in capsys.readouterr().out

@@ -30,7 +30,6 @@ import contextlib
 import dataclasses
 import json
 import os
-import xml.etree.ElementTree as ET
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -468,6 +467,8 @@ def _pvd_text(entries: list[str], ds: MaterialDataset) -> str:
 
 
 def _pvd_entries(path: Path) -> list[tuple[float, Path]]:
+    import xml.etree.ElementTree as ET  # here: every command loads this plugin, few read .pvd
+
     try:
         root = ET.parse(path).getroot()
     except ET.ParseError as err:
