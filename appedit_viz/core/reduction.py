@@ -238,13 +238,25 @@ HASH_BLOCK_BYTES = 1 << 19
 
 
 def _first_occurrence_order(first: np.ndarray, inverse: np.ndarray) -> DistinctRows:
-    """Renumber groups by their first member, so data without copies keeps its order."""
-    order = np.argsort(first, kind="stable")
-    rank = np.empty_like(order)
-    rank[order] = np.arange(len(order))
+    """Renumber groups by their first member, so data without copies keeps its order.
+
+    The firsts are distinct sample indices: with many groups they are ranked by a
+    pass over a mark per sample (no sort); with few, by sorting them."""
+    first = np.asarray(first, dtype=np.int64)
+    n = len(inverse)
+    if 16 * len(first) >= n:
+        marked = np.zeros(n, dtype=bool)
+        marked[first] = True
+        rank = (np.cumsum(marked, dtype=np.int64) - 1)[first]
+        ordered = np.flatnonzero(marked)
+    else:
+        order = np.argsort(first, kind="stable")
+        rank = np.empty_like(order)
+        rank[order] = np.arange(len(order))
+        ordered = first[order]
     row_of = rank[inverse].astype(np.int64)
-    counts = np.bincount(row_of, minlength=len(order)).astype(np.int64)
-    return DistinctRows(np.asarray(first)[order].astype(np.int64), row_of, counts)
+    counts = np.bincount(row_of, minlength=len(ordered)).astype(np.int64)
+    return DistinctRows(ordered, row_of, counts)
 
 
 @dataclass
