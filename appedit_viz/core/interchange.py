@@ -166,28 +166,4 @@ def _write_zip(fh, arrays: dict[str, np.ndarray], compressed: bool | None) -> No
             # ZipFile.open(name, "w") takes the entry's method from these attributes.
             zf.compression = zipfile.ZIP_DEFLATED if deflate else zipfile.ZIP_STORED
             with zf.open(name + ".npy", "w", force_zip64=True) as out:  # as np.savez
-                if deflate or not _write_stored(out, value):
-                    np.lib.format.write_array(out, value)
-
-
-STORE_CHUNK = 1 << 22  # bytes of an array handed to the zip entry per write
-
-
-def _write_stored(out, value: np.ndarray) -> bool:
-    """``np.lib.format.write_array`` for a plain contiguous array, written from its own
-    memory in slices: numpy's writer copies every 16 MB of it to a new bytes object
-    first (a stored entry's zip stream is no real file), whose fresh pages cost about
-    as much as the checksum and the write together. False (nothing written) for an
-    array this does not cover."""
-    data = value.T if value.flags.f_contiguous and not value.flags.c_contiguous else value
-    if value.dtype.hasobject or not type(value.dtype)._legacy or not data.flags.c_contiguous:
-        return False
-    header = np.lib.format.header_data_from_array_1_0(value)
-    try:
-        np.lib.format.write_array_header_1_0(out, header)
-    except ValueError:  # a header too long for format 1.0
-        np.lib.format.write_array_header_2_0(out, header)
-    raw = memoryview(data.reshape(-1).view(np.uint8))
-    for start in range(0, len(raw), STORE_CHUNK):
-        out.write(raw[start:start + STORE_CHUNK])
-    return True
+                np.lib.format.write_array(out, value)

@@ -127,34 +127,3 @@ def test_influence_files_round_trip_compressed(tmp_path):
     with np.load(tmp_path / "i.npz", allow_pickle=False) as data:
         assert np.array_equal(data["influence"], values) and list(data["names"]) == ["a", "b"]
     assert _methods(tmp_path / "i.npz")["influence"] == zipfile.ZIP_DEFLATED
-
-
-def test_stored_arrays_are_byte_for_byte_what_np_save_writes(tmp_path):
-    """Stored entries are written from the arrays' own memory: each equals np.save's
-    bytes, for C and Fortran order, other dtypes, a strided view and an empty array."""
-    import io
-
-    rng = np.random.default_rng(3)
-    arrays = {"c": rng.random((300, 7)), "fortran": np.asfortranarray(rng.random((50, 9))),
-              "flags": rng.random(1000) > 0.5, "ints": rng.integers(0, 9, (20, 3, 4)),
-              "single": rng.random(77).astype(np.float32), "strided": rng.random((40, 6))[::3],
-              "empty": np.zeros((0, 4))}
-    from appedit_viz.core import interchange
-
-    with open(tmp_path / "s.npz", "wb") as fh:
-        interchange._write_zip(fh, arrays, False)  # every entry stored
-    with zipfile.ZipFile(tmp_path / "s.npz") as zf:
-        assert {i.compress_type for i in zf.infolist()} == {zipfile.ZIP_STORED}
-        for name, value in arrays.items():
-            expected = io.BytesIO()
-            np.save(expected, value)
-            assert zf.read(name + ".npy") == expected.getvalue(), name
-    interchange_store = interchange.STORE_CHUNK
-    try:  # an array spanning many slices
-        interchange.STORE_CHUNK = 1000
-        with open(tmp_path / "t.npz", "wb") as fh:
-            interchange._write_zip(fh, {"big": arrays["c"]}, False)
-    finally:
-        interchange.STORE_CHUNK = interchange_store
-    with np.load(tmp_path / "t.npz") as data:
-        assert data["big"].tobytes() == arrays["c"].tobytes()
