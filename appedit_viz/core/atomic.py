@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import contextlib
 import os
+import stat
 import tempfile
+import threading
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -33,11 +35,37 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
     os.chmod(tmp_path, 0o666 & ~_umask())  # mkstemp makes 0600; outputs get the usual mode
     try:
         yield tmp_path
-        os.replace(tmp_path, target)
+        _replace(tmp_path, target)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             tmp_path.unlink()
         raise
+
+
+RELEASE_BYTES = 1 << 24  # a replaced file this large is released by a helper thread
+
+
+def _replace(tmp: Path, target: Path) -> None:
+    """``os.replace``, with a large replaced file's release left to a helper thread.
+
+    The last close of a replaced file frees its pages and blocks in the calling
+    thread (about 0.1 s per 200 MB here); the old file is held open across the
+    rename, so that cost moves to the helper's close, beside the caller's next
+    steps. POSIX only (elsewhere an open file cannot be replaced).
+    """
+    old = None
+    if os.name == "posix":
+        with contextlib.suppress(OSError):
+            old = os.open(target, os.O_RDONLY | os.O_NONBLOCK)
+            info = os.fstat(old)
+            if not stat.S_ISREG(info.st_mode) or info.st_size < RELEASE_BYTES:
+                os.close(old)
+                old = None
+    try:
+        os.replace(tmp, target)
+    finally:
+        if old is not None:
+            threading.Thread(target=os.close, args=(old,), name="release-replaced").start()
 
 
 def check_writable(path: str | os.PathLike, folder_ok: bool = False) -> None:
