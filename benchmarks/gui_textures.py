@@ -207,6 +207,7 @@ def stroke_to_preview(app, win, path: np.ndarray, probe: LatencyProbe
         print(f"  release -> first preview {(marks['frame'] - marks['released']) * 1000:.0f} ms;"
               f" preview applied -> frame: {slice_timeline('influence', 'frame')}",
               file=sys.stderr)
+        print(f"  texture passes: {pass_timeline(win, marks)}", file=sys.stderr)
     after = view_image(win)
     h = before.shape[0]
     x, y = path[len(path) // 2]
@@ -216,6 +217,23 @@ def stroke_to_preview(app, win, path: np.ndarray, probe: LatencyProbe
     change = float(np.abs(after[block].astype(float) - before[block].astype(float)).mean())
     released = marks["released"]
     return marks["frame"] - released, marks["influence"] - released, marks["stall"], change
+
+
+def pass_timeline(win, marks: dict) -> str:
+    """The model view's texture passes finished between the release and the first
+    preview's frame: when (ms after the release), units queued / changed, texels
+    written and each stage's ms in the worker."""
+    t0, t1 = marks["released"], marks.get("frame", float("inf"))
+    rows = []
+    for at, units, done in win.view.pass_log:
+        if t0 <= at <= t1 + 0.001:
+            changed = np.empty(0, dtype=np.int64) if done.changed is None else done.changed
+            sizes = np.bincount(done.shader.units.unit_of, minlength=done.shader.units.n_units)
+            stages = " ".join(f"{k} {v * 1000:.0f}" for k, v in done.stages.items())
+            rows.append(f"+{(at - t0) * 1000:.0f} units {units:,} changed {len(changed):,}"
+                        f" ({int(sizes[changed].sum()):,} texels) written"
+                        f" {done.written:,} ({stages} ms)")
+    return "; ".join(rows) or "none"
 
 
 def bench_set(name: str, repeats: int, made: Path, shots: Path | None,

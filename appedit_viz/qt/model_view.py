@@ -18,6 +18,7 @@ the view swaps the split shader in and refreshes when it is done.
 from __future__ import annotations
 
 import time
+from collections import deque
 
 import numpy as np
 import vtk
@@ -36,7 +37,6 @@ from appedit_viz.render.geometry import SurfaceGeometry, geometry_for, up_axis
 from appedit_viz.render.picking import GridPicker, ScreenIndex, front_facing, project
 from appedit_viz.render.shading import Shader, overlay
 from appedit_viz.render.texel_shading import (
-    PaintedTint,
     ShownEdits,
     TexelShader,
     UnitColours,
@@ -53,10 +53,9 @@ MIN_ELEVATION = np.radians(5.0)  # the light stays this far above the horizon
 # and re-shaded in slices of about SHADE_SLICE_SECONDS, one per event-loop turn.
 SHADE_CHUNK_ROWS = 16384
 SHADE_SLICE_SECONDS = 0.012
-# A texture's pass (its changed units re-shaded, then every texel gathered from the
-# units' colours) runs at once up to these sizes (a few milliseconds), else in a worker.
+# A texture's pass (its changed units re-shaded into the palette it is drawn through)
+# runs at once up to this many units (a few milliseconds), else in a worker.
 PASS_UNITS_AT_ONCE = 16384
-PASS_TEXELS_AT_ONCE = 1 << 21
 
 
 class ModelView(QWidget):
@@ -120,6 +119,8 @@ class ModelView(QWidget):
         self._shade_timer.timeout.connect(traced("ModelView.shade_slice", self._shade_slice))
         self._slice_rows = SHADE_CHUNK_ROWS
         self._pass_worker: Worker | None = None  # the texture pass running, if any
+        # (finished at, units, the pass) of the last texture passes, for benchmarks' traces
+        self.pass_log: deque[tuple[float, int, UnitPass]] = deque(maxlen=16)
         self._closed = False
         self._pass_workers: list[Worker] = []  # started and maybe still running
         self._generation = 0  # moves on with every full re-shade: older passes are stale
@@ -173,15 +174,12 @@ class ModelView(QWidget):
         # anything but the influences changed or the shader was replaced
         self._texels_of: TexelShader | None = None
         self._texels_token = -1
-        self._painted: np.ndarray | None = None  # displayed texels with a tint (cached)
-        self._painted_rows: list[np.ndarray] = []  # re-tinted since: merged into _painted
         # units of _texels_of to re-shade in the next pass; a pass (queued units re-shaded,
-        # then the texels gathered) shows _pass_token once complete; units that newer
+        # then shown in the palette) shows _pass_token once complete; units that newer
         # previews change meanwhile wait for the next pass, so a stream of previews cannot
         # hold every frame back until the solve ends
         self._queue: np.ndarray | None = None
         self._pass_token = -1
-        self._gather_due = False  # the texels are due a gather even if no colour changes
         self._generation += 1  # a pass of the previous scene is stale
         self._pass_worker = None  # (still running: its result is dropped)
         self._split_job = self._split_shown = None  # the previous frame's split is not wanted
@@ -331,9 +329,11 @@ class ModelView(QWidget):
             rows = np.flatnonzero(labels != self._shown_labels)
             new = labels[rows]
         if rows.size:
-            self._painted_rows.append(rows)  # the tinted texels changed there
-            colours = np.array([c.colour for c in doc.constraints]).reshape(-1, 3)
-            self.actor.set_colours_rows(rows, overlay(self._base_rgb[rows], new, colours))
+            colours = self._constraint_colours()
+            if self.actor.shows_units:  # the tint is drawn from the labels
+                self.actor.set_labels_rows(rows, new, colours)
+            else:
+                self.actor.set_colours_rows(rows, overlay(self._base_rgb[rows], new, colours))
             self._shown_labels[rows] = new
             self.request_render()
         return True
@@ -436,22 +436,23 @@ class ModelView(QWidget):
         self.request_render()
         self.rendered.emit(self.last_shade_seconds)
 
-    # -- textures: passes of units re-shaded, then every texel gathered ---------------
+    # -- textures: passes of units re-shaded, drawn through the units ------------------
     def _refresh_texels(self, shader: TexelShader, shaded: bool = False,
                         stale: bool = False) -> None:
-        """Re-shade the units whose influences changed since the texels were last
-        gathered (all of them, at once, after any other change), then gather every
-        texel from the units' colours. A preview's pass runs in a worker when large
-        (the GUI thread only swaps the gathered buffer in); a newer preview's units
-        wait for the next pass, and its colours win. ``stale``: a split shader just
-        swapped in, shaded for edits the document no longer shows (a solve's previews
-        came meanwhile): only influences differ, so every unit goes to a pass, never
-        re-shaded all at once on the GUI thread."""
+        """Re-shade the units whose influences changed since the texture was last shown
+        (all of them, at once, after any other change). The texture is drawn through its
+        units (``MaterialActor.show_units``): a pass changes the palette, one word per
+        unit, and no texel is gathered. A preview's pass runs in a worker when large; a
+        newer preview's units wait for the next pass, and its colours win. ``stale``: a
+        split shader just swapped in, shaded for edits the document no longer shows (a
+        solve's previews came meanwhile): only influences differ, so every unit goes to
+        a pass, never re-shaded all at once on the GUI thread."""
         doc = self.doc
         units = None
         red = doc.influence_reduction
-        if shader is self._texels_of and self._shown_labels is not None and shader.current:
-            # only influences changed since the last gather: those of some nodes, or of
+        if (shader is self._texels_of and self._shown_labels is not None
+                and self.actor.shows_units and shader.current):
+            # only influences changed since the last pass: those of some nodes, or of
             # unknown extent (then every unit is queued: compared and re-shaded)
             nodes = None if red is None else doc.node_history.since(self._texels_token, red)
             units = (np.arange(shader.units.n_units) if nodes is None
@@ -464,41 +465,43 @@ class ModelView(QWidget):
             self._queue[:] = stale
             if not (shaded or stale):
                 shader.update(doc)
-            self._gather_due = True
-            self._shown_labels, self._painted, self._painted_rows = None, None, []
+            self._base_rgb = UnitColours(shader.unit_rgb, shader.units.unit_of)
+            self._shown_labels = None
             if not doc.show_original:
                 labels = doc.labels()
                 self._shown_labels = labels if self._identity else labels[self.geometry.samples]
+            self.actor.show_units(shader.units.index_words(), shader.unit_rgb,
+                                  self._shown_labels, self._constraint_colours())
+            if not stale:
+                self.shown_token = doc.influence_token
+            self.request_render()
         else:
             self._queue[units] = True
-        self._base_rgb = UnitColours(shader.unit_rgb, shader.units.unit_of)
+            self._base_rgb = UnitColours(shader.unit_rgb, shader.units.unit_of)
         self._start_pass()
 
+    def _constraint_colours(self) -> np.ndarray:
+        return np.array([c.colour for c in self.doc.constraints]).reshape(-1, 3)
+
     def _start_pass(self) -> None:
-        """The queued units re-shaded and the texels gathered: at once when small, else
-        in a worker, one pass at a time (what is queued meanwhile is the next pass)."""
+        """The queued units re-shaded: at once when few, else in a worker, one pass at a
+        time (what is queued meanwhile is the next pass)."""
         shader, queue = self._texels_of, self._queue
         # (not current: its light or view moved, and a full refresh follows)
         if (self._pass_worker is not None or shader is None or queue is None
                 or self._closed or not shader.current):
             return
         units = np.flatnonzero(queue)
-        if units.size == 0 and not self._gather_due:
+        if units.size == 0:
             return
         queue[units] = False
-        gather, self._gather_due = self._gather_due, False
         self._pass_token = self._texels_token
         job = shader.begin_pass(units, ShownEdits.of(self.doc))
-        if self._shown_labels is not None:  # the painted texels tinted by the pass too
-            colours = np.array([c.colour for c in self.doc.constraints]).reshape(-1, 3)
-            job.tint = PaintedTint(self._painted, self._painted_rows, self._shown_labels,
-                                   colours)
-            self._painted_rows = []  # from now on: re-tinted once more at the swap
-        out, generation = self.actor.spare_words(), self._generation
-        if units.size <= PASS_UNITS_AT_ONCE and out.size <= PASS_TEXELS_AT_ONCE:
-            self._finish_pass(job.run(out, gather), generation)
+        generation = self._generation
+        if units.size <= PASS_UNITS_AT_ONCE:
+            self._finish_pass(job.run(), generation)
             return
-        worker = Worker(lambda _progress, _preview: job.run(out, gather))
+        worker = Worker(lambda _progress, _preview: job.run())
         worker.done.connect(traced("ModelView.pass_done",
                                    lambda done: self._finish_pass(done, generation, worker)))
         worker.failed.connect(lambda m: self._pass_failed(m, generation, worker))
@@ -508,29 +511,25 @@ class ModelView(QWidget):
 
     def _finish_pass(self, done: UnitPass, generation: int, worker: Worker | None = None
                      ) -> None:
-        """Swap a finished pass's texels in (re-tinted) and show it, unless it is stale
+        """Keep a finished pass's colours and show them (the palette), unless it is stale
         (a full re-shade or another shader since it began); then the next pass."""
         if worker is not None and (sip.isdeleted(self) or worker is not self._pass_worker):
             return  # a pass of a previous scene, or of a view already closed
         self._pass_worker = None
+        self.pass_log.append((time.perf_counter(), len(done.units), done))
         shader = self._texels_of
         changed = (shader.apply_pass(done)
                    if generation == self._generation and done.shader is shader else None)
         if changed is None:
             if generation == self._generation and done.shader is shader:
                 self._queue[done.units] = True  # the shader moved on: shaded again
-                self._gather_due = True
                 if not shader.current:  # its light or view moved: every unit again
                     self._texels_of = None
                     self._influence_timer.start()
-            if done.tint is not None and generation == self._generation:
-                self._painted_rows = done.tint.rows + self._painted_rows  # still to merge
         else:
-            if done.tint is not None:
-                self._painted = done.painted
-            if done.words is not None:
-                self.actor.show_words(done.words)
-                self._retint_since()
+            if changed.size:
+                self._base_rgb = UnitColours(shader.unit_rgb, shader.units.unit_of)
+                self.actor.set_unit_colours(shader.unit_rgb)
                 self.request_render()
             self.shown_token = self._pass_token
         self._start_pass()
@@ -540,16 +539,6 @@ class ModelView(QWidget):
             self._pass_worker = None
             self.message.emit(f"re-shading the texture failed: {message}")
             self._texels_of = None  # the next refresh re-shades every unit at once
-
-    def _retint_since(self) -> None:
-        """The texels re-tinted while a pass ran, tinted (or not) again in the buffer the
-        pass swapped in, and merged into the painted texels kept."""
-        labels, rows = self._shown_labels, self._painted_rows
-        if labels is None or not rows or self.doc is None:
-            return
-        rows = np.unique(np.concatenate(rows))
-        colours = np.array([c.colour for c in self.doc.constraints]).reshape(-1, 3)
-        self.actor.set_colours_rows(rows, overlay(self._base_rgb[rows], labels[rows], colours))
 
     # -- shading spread over event-loop turns ------------------------------------------
     def _queue_shading(self, rows: np.ndarray, columns: np.ndarray | None) -> None:

@@ -22,6 +22,7 @@ changed meanwhile, so that a stale split is thrown away).
 from __future__ import annotations
 
 import copy
+import time
 import weakref
 from dataclasses import dataclass, field
 
@@ -31,7 +32,7 @@ from appedit_viz.core.brdf import BRDFModel
 from appedit_viz.core.dataset import MaterialDataset
 from appedit_viz.core.edits import Constraint, EditPlan, parse_edit
 from appedit_viz.core.reduction import distinct_rows
-from appedit_viz.render.shading import Shader, overlay
+from appedit_viz.render.shading import Shader
 
 DENSE_KEYS_PER_TEXEL = 4  # combine (row, normal) keys through a table up to this size
 
@@ -48,6 +49,19 @@ class TexelUnits:
     @property
     def n_units(self) -> int:
         return len(self.sample)
+
+    def index_words(self) -> np.ndarray:
+        """(n,) uint32 per texel: its unit in the low 24 bits (RGB bytes), alpha 255: the
+        index texture a view draws the units' colours through (cached; make it in a
+        worker, it is one word per texel)."""
+        words = getattr(self, "_index_words", None)
+        if words is None:
+            if self.n_units > 1 << 24:
+                raise ValueError("more than 2^24 texel units")
+            words = self.unit_of.astype(np.uint32)
+            words |= np.uint32(0xFF000000)
+            self._index_words = words
+        return words
 
 
 _CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
@@ -119,7 +133,8 @@ def prepare_texels(doc) -> None:
     the worker that read the file, so the window binds the document at once)."""
     ds = doc.dataset
     if ds.grid_shape is not None and doc.propagator.reduced:
-        texel_units(ds, doc.propagator.distinct().row_of, ds.frame_samples(doc.frame))
+        texel_units(ds, doc.propagator.distinct().row_of,
+                    ds.frame_samples(doc.frame)).index_words()
 
 
 def uses_texel_units(doc, kind: str) -> bool:
@@ -339,8 +354,8 @@ class TexelShader:
 
 
 class UnitPass:
-    """One re-shade of some units and the gather of every texel from the result, made
-    from snapshots (``TexelShader.begin_pass``) so that it may run in a worker: it
+    """One re-shade of some units (and, if asked, the gather of every texel from the
+    result: a view that draws through the units needs none), made from snapshots (``TexelShader.begin_pass``) so that it may run in a worker: it
     reads the shader's fixed arrays and the snapshot only, and writes its own."""
 
     def __init__(self, shader: TexelShader, units: np.ndarray, shown: ShownEdits,
@@ -353,13 +368,14 @@ class UnitPass:
         self.moved: np.ndarray | None = None  # those units
         self.changed: np.ndarray | None = None  # units whose colour changed
         self.words: np.ndarray | None = None  # the texels gathered, when asked for
-        self.tint: PaintedTint | None = None  # painted texels to tint in ``words``
-        self.painted: np.ndarray | None = None  # the tinted texels, found by ``run``
+        self.written = 0  # texels ``run`` wrote into the buffer
+        self.stages: dict[str, float] = {}  # perf_counter seconds of each stage of ``run``
 
     def run(self, out: np.ndarray | None = None, gather: bool = False) -> UnitPass:
         """Re-edit and re-shade the units whose parameters changed, then, if a colour
         changed or ``gather`` asks for it, gather every texel from the colours into
         ``out`` (the texture's (n,) RGBA words; ``words`` is left None otherwise)."""
+        t0 = time.perf_counter()
         units = self.units
         every = units.size == self.shader.units.n_units  # ascending: then every unit
         rows = slice(None) if every else units  # slices copy nothing
@@ -374,46 +390,12 @@ class UnitPass:
         if len(self.moved):
             self.table[moved] = self._shading.srgb(moved, fresh)
         self.changed = self.moved[(self.table[moved] != before).any(axis=1)]
+        t1 = time.perf_counter()
         if out is not None and (gather or self.changed.size):
             np.take(rgba_words(self.table), self.shader.units.unit_of, out=out)
-            self.words = out
-        if self.tint is not None:
-            self.painted = self.tint.apply(self.table, self.shader.units.unit_of, self.words)
+            self.words, self.written = out, len(out)
+        self.stages = {"shade": t1 - t0, "gather": time.perf_counter() - t1}
         return self
-
-
-@dataclass
-class PaintedTint:
-    """The constraint tint over painted texels, applied off the GUI thread: ``painted``
-    (ascending, or None: find them) as last known, ``rows`` re-tinted since, and the
-    view's live ``labels``. Rows the view re-tints while this runs may be read torn;
-    the view re-tints those once more when it swaps the buffer in."""
-
-    painted: np.ndarray | None
-    rows: list[np.ndarray]
-    labels: np.ndarray
-    colours: np.ndarray  # (C, 3) in [0, 1]
-
-    def apply(self, table: np.ndarray, unit_of: np.ndarray, words: np.ndarray | None
-              ) -> np.ndarray:
-        """The painted texels now; tinted in ``words`` (texel RGBA) if given."""
-        if self.painted is None:
-            painted = np.flatnonzero(self.labels >= 0)
-        else:
-            rows = self.painted
-            if self.rows:
-                rows = np.concatenate([rows, *self.rows])
-                if len(rows) * 16 < len(self.labels):  # few: a sort of them
-                    rows = np.unique(rows)
-                else:  # many (a large texture's strokes): a mask, no sort
-                    mask = np.zeros(len(self.labels), dtype=bool)
-                    mask[rows] = True
-                    rows = np.flatnonzero(mask)
-            painted = rows[self.labels[rows] >= 0]
-        if words is not None and painted.size:
-            tinted = overlay(table[unit_of[painted]], self.labels[painted], self.colours)
-            words[painted] = rgba_words(tinted)
-        return painted
 
 
 class UnitColours:
@@ -443,6 +425,7 @@ def split_shader(parent: TexelShader, node_of: np.ndarray, samples: np.ndarray,
     every sample) and shaded for ``shown``: a new graph's whole re-shade, for a worker
     (it only reads ``parent``; compare its ``revision`` before and after)."""
     child = parent.split(refine_units(parent.units, node_of[samples], samples))
+    child.units.index_words()  # the view's index texture, made here rather than at its swap
     if shown is not None:
         child.colours(shown)
     return child

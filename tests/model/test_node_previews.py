@@ -185,32 +185,3 @@ def test_a_pass_made_off_the_shader_equals_a_full_reshade_and_a_stale_one_is_dro
     assert shader.apply_pass(job.run(words)) is None
     np.testing.assert_array_equal(shader.unit_rgb, kept)
     assert not shader.current  # the view re-shades every unit at once instead
-
-
-def test_the_painted_tint_finds_and_tints_exactly_the_labelled_texels():
-    """Merged from the last painted texels and the rows re-tinted since (by a sort when
-    they are few, by a mask when many), the texels tinted are those labelled >= 0."""
-    from appedit_viz.render.shading import overlay
-    from appedit_viz.render.texel_shading import PaintedTint
-
-    rng = np.random.default_rng(11)
-    n, n_units = 20_000, 300
-    unit_of = rng.integers(0, n_units, n)
-    table = rng.integers(0, 256, (n_units, 3)).astype(np.uint8)
-    colours = np.array([[1.0, 0.0, 0.0], [0.0, 0.5, 1.0]])
-    for changed in (50, 5000):  # few rows re-tinted since, then many
-        labels = np.full(n, -1, dtype=np.int64)
-        labels[rng.choice(n, 3000, replace=False)] = rng.integers(0, 2, 3000)
-        painted = np.flatnonzero(labels >= 0)
-        rows = rng.choice(n, changed, replace=False)
-        labels[rows] = rng.integers(-1, 2, changed)  # painted, erased or repainted
-        words = np.zeros(n, dtype=np.uint32)
-        tint = PaintedTint(painted, [rows[: changed // 2], rows[changed // 2:]], labels,
-                           colours)
-        found = tint.apply(table, unit_of, words)
-        np.testing.assert_array_equal(found, np.flatnonzero(labels >= 0))
-        rgb = words.view(np.uint8).reshape(-1, 4)[:, :3]
-        np.testing.assert_array_equal(rgb[found], overlay(table[unit_of[found]],
-                                                          labels[found], colours))
-        assert not rgb[labels < 0].any()  # only the painted texels are written
-    assert PaintedTint(None, [], labels, colours).apply(table, unit_of, None).size == found.size

@@ -399,8 +399,7 @@ def test_influence_view_shows_the_values_the_core_computed(qtbot, analysis, patc
     iv = docks["influenceDock"].widget()
     np.testing.assert_allclose(iv.values, ref[0], atol=1e-5)
 
-    def drawn():  # a texture's texels are gathered over the next event-loop turns
-        qtbot.waitUntil(lambda: not iv.drawing_pending(), timeout=10000)
+    def drawn():  # a texture is drawn through its texels' nodes, at once
         return iv.actor.texel_rgb()
 
     np.testing.assert_array_equal(drawn(), map_scalars(iv.values, 0, 1, "viridis"))

@@ -112,23 +112,21 @@ def test_a_stroke_changes_pixels_in_the_painted_region_only(qtbot, opened):
 
 def test_passes_made_in_workers_end_as_one_full_shading_and_the_heatmap_as_its_nodes(
         qtbot, tmp_path, texture_set, monkeypatch):
-    """Every texture pass in a worker (as on large sets): the GUI thread only swaps the
-    gathered buffer in. After a stroke's solve the view holds exactly a fresh shading with
-    the tint, the painted texels are those of the labels, and the influence view's
-    texels are its node colours, gathered in its own worker."""
+    """Every texture pass in a worker (as on large sets): the GUI thread only puts the
+    units' colours in the palette the texture is drawn through. After a stroke's solve
+    the view shows exactly a fresh shading with the tint, and the influence view's
+    texels are its node colours, drawn through the texels' nodes."""
     from appedit_viz.analysis.influence import map_scalars
     from appedit_viz.qt import model_view
     from appedit_viz.qt.analysis import influence_view
     from appedit_viz.render.shading import overlay
 
     monkeypatch.setattr(model_view, "PASS_UNITS_AT_ONCE", -1)
-    monkeypatch.setattr(model_view, "PASS_TEXELS_AT_ONCE", -1)
-    monkeypatch.setattr(influence_view, "GATHER_AT_ONCE", -1)
     win = open_in_window(qtbot, tmp_path, texture_set)
     try:
         view, doc = win.view, win.doc
         qtbot.waitUntil(lambda: not view.shading_pending(), timeout=30000)
-        assert view._pass_workers  # the open's gather already ran in a worker
+        assert view.actor.shows_units  # drawn through its units: no texel gathered
         view.set_radius(8.0)
         doc.add_constraint(edits={"kd": {"scale": [0.5, 0.5, 0.5]}})
         ends = display_of(win, [texel(120, 60), texel(120, 180)])
@@ -146,7 +144,6 @@ def test_passes_made_in_workers_end_as_one_full_shading_and_the_heatmap_as_its_n
         labels = doc.labels()
         colours = np.array([c.colour for c in doc.constraints]).reshape(-1, 3)
         np.testing.assert_array_equal(view.actor.texel_rgb(), overlay(base, labels, colours))
-        np.testing.assert_array_equal(view._painted, np.flatnonzero(labels >= 0))
         edited = np.abs(base.astype(int) - fresh.colours(doc.dataset.params)).max(axis=1)
         assert (edited > 10).mean() > 0.3  # the edit reached beyond the swath
         # texels painted while a pass runs in its worker keep their tint when the pass's
@@ -178,8 +175,7 @@ def test_passes_made_in_workers_end_as_one_full_shading_and_the_heatmap_as_its_n
         # the influence view: one colour per node, gathered to every texel
         iv = win.findChild(influence_view.InfluenceView)
         iv.refresh()
-        qtbot.waitUntil(lambda: not iv.drawing_pending(), timeout=10000)
-        assert iv._gather_workers
+        assert iv.actor.shows_units
         red = doc.influence_reduction
         u = doc.node_influence(doc.active_constraint.cid)
         p = iv.params
@@ -204,7 +200,6 @@ def test_a_window_deleted_while_a_pass_runs_in_its_worker_goes_quietly(
     from appedit_viz.render.texel_shading import UnitPass
 
     monkeypatch.setattr(model_view, "PASS_UNITS_AT_ONCE", -1)
-    monkeypatch.setattr(model_view, "PASS_TEXELS_AT_ONCE", -1)
     # not handed to qtbot, which would close it again after it was deleted
     settings = QSettings(str(tmp_path / "settings.ini"), QSettings.Format.IniFormat)
     win = MainWindow(settings=settings, autosave=Autosave(tmp_path / "autosave"))
@@ -224,8 +219,13 @@ def test_a_window_deleted_while_a_pass_runs_in_its_worker_goes_quietly(
         return run(self, *args)
 
     monkeypatch.setattr(UnitPass, "run", held)
-    win.doc.set_light(np.array([0.4, 0.1, 0.9]))  # every unit re-shaded, then a gather pass
-    assert entered.wait(30)
+    doc = win.doc
+    cid = doc.add_constraint(edits={"kd": {"scale": [0.5, 0.5, 0.5]}}).cid
+    qtbot.waitUntil(lambda: not view.shading_pending(), timeout=30000)
+    red = doc.propagator.reduction()
+    rows = np.linspace(0.0, 1.0, red.n_nodes)[None]
+    doc.set_influence([cid], rows, doc.mask_revision, final=False, reduction=red)
+    qtbot.waitUntil(entered.is_set, timeout=30000)
     worker = view._pass_worker
     assert worker is not None and worker.isRunning()
     close_window(win)

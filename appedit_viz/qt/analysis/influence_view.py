@@ -13,7 +13,6 @@ import time
 
 import numpy as np
 import vtk
-from PyQt6 import sip
 from PyQt6.QtCore import QEvent, QObject, Qt, QTimer
 from PyQt6.QtWidgets import (
     QCheckBox,
@@ -33,15 +32,12 @@ from appedit_viz.qt.analysis.context import AnalysisContext
 from appedit_viz.qt.analysis.overlay import SampleOverlay, highlight_all
 from appedit_viz.qt.analysis.visibility import deferred_while_hidden
 from appedit_viz.qt.analysis.widgets import ColourBar
-from appedit_viz.qt.workers import Worker, start_detached
 from appedit_viz.render.actors import MULTI_SAMPLES, MaterialActor
 from appedit_viz.render.camera import home_camera
 from appedit_viz.render.geometry import SurfaceGeometry, geometry_for, up_axis
 from appedit_viz.render.picking import project
-from appedit_viz.render.texel_shading import rgba_words
 
 PREVIEW_SECONDS = 0.25  # a running solve's previews are drawn at most this often
-GATHER_AT_ONCE = 1 << 21  # a texture of more texels is gathered from node colours in a worker
 
 MIN_VIEW_SIZE = (220, 160)  # pixels
 CLICK_PIXELS = 4  # a press and release closer than this is a click, not a drag
@@ -71,12 +67,8 @@ class InfluenceView(QWidget):
         self._refresh_timer.setSingleShot(True)
         self._refresh_timer.setInterval(0)
         self._refresh_timer.timeout.connect(traced("InfluenceView.refresh", self.refresh))
-        # a texture's texels gathered from per-node colours in a worker, one at a time:
-        # (words table, node of each texel) due next, the running worker, all started
-        self._gather_due: tuple | None = None
-        self._gather_worker: Worker | None = None
-        self._gather_workers: list[Worker] = []
-        self._closed = False
+        # (node of each displayed texel, as index words) of the texture drawn per node
+        self._node_words: tuple | None = None
         self._last_refresh = -np.inf
         self._own_camera = vtk.vtkCamera()
         self._press = None
@@ -151,7 +143,7 @@ class InfluenceView(QWidget):
         self.overlay.clear()
         self.geometry = geometry_for(doc.dataset, doc.frame)
         self.actor = MaterialActor(self.plotter, self.geometry)
-        self._gather_due = self._gather_worker = None  # a running one's result is dropped
+        self._node_words = None
         self._nodes = None  # the shown samples' nodes are the new surface's
         self._overlays_due = True
         samples = self.geometry.samples
@@ -281,78 +273,34 @@ class InfluenceView(QWidget):
             self.colours = map_scalars(self._values, p.vmin, p.vmax, p.colormap)
             lo_hi = self._values
             what = f"influence of '{c.name}'" if c is not None and row >= 0 else "no constraint"
-        self._gather_due = None
         self.actor.set_colours(self.colours)
         self._label(what, lo_hi)
 
     def _label(self, what: str, lo_hi: np.ndarray) -> None:
         self.label.setText(f"{what}: min {lo_hi.min():.3f}, max {lo_hi.max():.3f}"
                            if lo_hi.size else what)
-        # drawn now unless a texture's gather is still running (it draws when done); the
-        # overlays change with the selection and inspection only (``highlight``), so they
-        # are placed again only for a new surface
-        render = not self.drawing_pending()
+        # the overlays change with the selection and inspection only (``highlight``), so
+        # they are placed again only for a new surface
         if self._overlays_due:
             self._overlays_due = False
-            self._overlays(render)
-        elif render:
+            self._overlays(True)
+        else:
             self.plotter.render()
 
     def _show_node_colours(self, per_node: np.ndarray, shown_nodes: np.ndarray) -> None:
-        """Per-node colours onto the surface: a large texture's texels are gathered in a
-        worker into the texture's spare buffer, swapped in and drawn when done (one at a
-        time, the newest colours winning); other surfaces at once."""
-        if self.geometry.kind != "grid":
-            self._gather_due = None
+        """Per-node colours onto the surface: a texture is drawn through its texels' nodes
+        (``MaterialActor.show_units``: the node colours are its palette, no texel is
+        gathered); other surfaces get a colour per sample."""
+        if self.geometry.kind != "grid" or len(per_node) > 1 << 24:
             self.colours = per_node[shown_nodes]
             self.actor.set_colours(self.colours)
             return
         self.colours = np.zeros((0, 3), dtype=np.uint8)  # not gathered per sample
-        self._gather_due = (rgba_words(per_node), shown_nodes)
-        self._start_gather()
-
-    def _start_gather(self) -> None:
-        if self._gather_worker is not None or self._gather_due is None or self._closed:
-            return
-        (table, index), self._gather_due = self._gather_due, None
-        out, actor = self.actor.spare_words(), self.actor
-
-        def gather(_progress=None, _preview=None) -> np.ndarray:
-            return np.take(table, index, out=out)
-
-        if out.size <= GATHER_AT_ONCE:
-            self._gathered(gather(), actor)
-            return
-        worker = Worker(gather)
-        worker.done.connect(traced("InfluenceView.gathered",
-                                   lambda words: self._gathered(words, actor, worker)))
-        worker.failed.connect(lambda m: self._gather_failed(m, worker))
-        self._gather_workers = [w for w in self._gather_workers
-                                if not sip.isdeleted(w) and w.isRunning()] + [worker]
-        self._gather_worker = worker
-        start_detached(worker, lane="texels")  # never the view's child: it may close first
-
-    def _gathered(self, words: np.ndarray, actor: MaterialActor,
-                  worker: Worker | None = None) -> None:
-        if worker is not None:
-            if sip.isdeleted(self) or worker is not self._gather_worker:
-                return  # of a previous surface, or of a view already closed
-            self._gather_worker = None
-        if actor is self.actor:
-            actor.show_words(words)
-            if self._gather_due is None:  # else newer colours follow at once
-                self.plotter.render()
-        self._start_gather()
-
-    def _gather_failed(self, message: str, worker: Worker) -> None:
-        if worker is self._gather_worker:
-            self._gather_worker = None
-            self.label.setText(f"drawing the influences failed: {message}")
-            self._start_gather()
-
-    def drawing_pending(self) -> bool:
-        """True while a texture's texels are still being gathered (drawn when done)."""
-        return self._gather_worker is not None or self._gather_due is not None
+        if self._node_words is None or self._node_words[0] is not shown_nodes:
+            words = shown_nodes.astype(np.uint32)  # once per graph: the index texture
+            words |= np.uint32(0xFF000000)
+            self._node_words = (shown_nodes, words)
+        self.actor.show_units(self._node_words[1], per_node, None, np.zeros((0, 3)))
 
     def highlight(self) -> None:
         self._overlays(render=True)
@@ -400,11 +348,6 @@ class InfluenceView(QWidget):
         return False
 
     def close(self) -> bool:
-        self._closed = True  # no gather starts from now on
-        self._gather_worker = None  # a gather finishing now is not shown
-        for worker in self._gather_workers:  # short jobs, waited for
-            if not sip.isdeleted(worker):
-                worker.wait()
         self._camera_watch.watch(None)
         self.plotter.close()
         return super().close()
