@@ -219,6 +219,33 @@ def stroke_to_preview(app, win, path: np.ndarray, probe: LatencyProbe
     return marks["frame"] - released, marks["influence"] - released, marks["stall"], change
 
 
+def light_drag(app, win, probe: LatencyProbe, steps: int = 30) -> tuple[float, float]:
+    """Shift + drag the light across the view, moves fed at 100 Hz, until the view is idle
+    again: (the longest GUI-thread stall s, the GUI thread's CPU s in it)."""
+    from PyQt6.QtCore import QPoint, Qt, QTimer
+    from PyQt6.QtTest import QTest
+
+    w = win.view.plotter.interactor
+    x0, y0 = w.width() // 2, w.height() // 2
+    pending = [QPoint(x0 + 4 * i, y0 + 2 * i) for i in range(1, steps + 1)]
+    feeder = QTimer()
+    feeder.setInterval(10)
+    feeder.timeout.connect(lambda: pending and QTest.mouseMove(w, pending.pop(0)))
+    probe.kind = "light"
+    probe.start()
+    QTest.mousePress(w, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.ShiftModifier,
+                     QPoint(x0, y0))
+    feeder.start()
+    wait_until(app, lambda: not pending)
+    feeder.stop()
+    QTest.mouseRelease(w, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.ShiftModifier,
+                       QPoint(x0 + 4 * steps, y0 + 2 * steps))
+    wait_until(app, lambda: win.idle() and not win.view.shading_pending())
+    spin(app, 0.2)
+    stall = probe.stop()
+    return stall, probe.worst_cpu
+
+
 def pass_timeline(win, marks: dict) -> str:
     """The model view's texture passes finished between the release and the first
     preview's frame: when (ms after the release), units queued / changed, texels
@@ -247,7 +274,7 @@ def bench_set(name: str, repeats: int, made: Path, shots: Path | None,
     probe = LatencyProbe()
     opens, previews, solve_stalls, rebuilds, changes, spreads = [], [], [], [], [], []
     old_rebuilds = []
-    first_influences = []
+    first_influences, lights = [], []
     for k in range(repeats):
         opens.append(open_set(app, win, folder, probe))
         spreads.append(shows_texture(win))
@@ -263,6 +290,7 @@ def bench_set(name: str, repeats: int, made: Path, shots: Path | None,
         changes.append(change)
         if shots is not None and k == 0:
             win.screenshot(shots / f"{folder.name}{tag}-stroke.png")
+        lights.append(light_drag(app, win, probe))
         if win.doc.n_samples <= REBUILD_MAX_TEXELS:  # issue 18's stall targets are at 1K
             new, old = rebuild_stalls(app, win, probe, (0.05, 0.1), k)
             rebuilds.append(new)
@@ -276,6 +304,7 @@ def bench_set(name: str, repeats: int, made: Path, shots: Path | None,
         "opens": opens, "previews": previews, "influences": first_influences,
         "solve_stalls": solve_stalls,
         "rebuild_stalls": rebuilds, "old_rebuild_stalls": old_rebuilds, "idle": idle,
+        "light_stalls": lights,
         "pixel_spread": spreads,
         "stroke_change": changes,
     }
@@ -296,8 +325,9 @@ def table(results: list[dict], repeats: int, gauges: tuple[float, float],
         "",
         "| set | texels | units | nodes | open -> shown s | open -> paintable s | open cpu s "
         "| target s | stroke -> first preview s (of it solve) | target s | stall solve ms "
-        "| stall rebuild ms | stall open ms | idle CPU % | texture std | stroke change |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| stall rebuild ms | stall light drag ms (its cpu) | stall open ms | idle CPU % "
+        "| texture std | stroke change |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in results:
         opens = r["opens"]
@@ -312,6 +342,8 @@ def table(results: list[dict], repeats: int, gauges: tuple[float, float],
             f"| {med(o.cpu for o in opens):.1f} | <= {target[0]:g} "
             f"| {med(r['previews']):.3f} ({med(r['influences']):.3f}) | < {target[1]:g} "
             f"| {med(r['solve_stalls']) * 1000:.0f} | {rebuild} "
+            f"| {med(t for t, _ in r['light_stalls']) * 1000:.0f}"
+            f" ({med(c for _, c in r['light_stalls']) * 1000:.0f}) "
             f"| {med(o.stall for o in opens) * 1000:.0f} "
             f"| {med(r['idle']) * 100:.2f} | {med(r['pixel_spread']):.1f} "
             f"| {med(r['stroke_change']):.1f} |")

@@ -37,6 +37,7 @@ from appedit_viz.render.geometry import SurfaceGeometry, geometry_for, up_axis
 from appedit_viz.render.picking import GridPicker, ScreenIndex, front_facing, project
 from appedit_viz.render.shading import Shader, overlay
 from appedit_viz.render.texel_shading import (
+    FullPass,
     ShownEdits,
     TexelShader,
     UnitColours,
@@ -119,6 +120,7 @@ class ModelView(QWidget):
         self._shade_timer.timeout.connect(traced("ModelView.shade_slice", self._shade_slice))
         self._slice_rows = SHADE_CHUNK_ROWS
         self._pass_worker: Worker | None = None  # the texture pass running, if any
+        self._full_worker: Worker | None = None  # a texture's full re-shade running, if any
         # (finished at, units, the pass) of the last texture passes, for benchmarks' traces
         self.pass_log: deque[tuple[float, int, UnitPass]] = deque(maxlen=16)
         self._closed = False
@@ -181,7 +183,9 @@ class ModelView(QWidget):
         self._queue: np.ndarray | None = None
         self._pass_token = -1
         self._generation += 1  # a pass of the previous scene is stale
-        self._pass_worker = None  # (still running: its result is dropped)
+        self._pass_worker = self._full_worker = None  # (still running: result dropped)
+        self._units_shown: TexelShader | None = None  # whose units the texture is drawn by
+        self._labels_due = True  # the painted labels are read again at the next full refresh
         self._split_job = self._split_shown = None  # the previous frame's split is not wanted
         if self.per_appearance and self.geometry.kind == "grid" and doc.propagator.reduced:
             units = texel_units(doc.dataset, doc.propagator.distinct().row_of,
@@ -300,11 +304,13 @@ class ModelView(QWidget):
 
     def _on_change(self, *_args) -> None:
         self._texels_of = None  # edits, display, constraints, settings: re-shade every unit
+        self._labels_due = True
         self.refresh()
 
     def _on_samples(self, *_args) -> None:
         """Painted masks changed: re-tint only the samples whose constraint changed."""
         if not self._retint():
+            self._labels_due = True
             self.refresh()
 
     def _retint(self) -> bool:
@@ -404,7 +410,8 @@ class ModelView(QWidget):
             self.last_shade_seconds = time.perf_counter() - t0
             self.rendered.emit(self.last_shade_seconds)
             return
-        self._texels_of = None  # the texels are written per sample below
+        self._texels_of = self._units_shown = None  # the texels are written per sample below
+        self._labels_due = True
         self._generation += 1
         if doc.model.interactive:
             candidates, columns = self._changed_rows, self._changed_columns
@@ -450,8 +457,12 @@ class ModelView(QWidget):
         doc = self.doc
         units = None
         red = doc.influence_reduction
+        # a full re-shade running in a worker: influences that change meanwhile go to
+        # the passes that follow it, as if it were done
+        current = shader.current or (self._full_worker is not None
+                                     and self._units_shown is shader)
         if (shader is self._texels_of and self._shown_labels is not None
-                and self.actor.shows_units and shader.current):
+                and self.actor.shows_units and current):
             # only influences changed since the last pass: those of some nodes, or of
             # unknown extent (then every unit is queued: compared and re-shaded)
             nodes = None if red is None else doc.node_history.since(self._texels_token, red)
@@ -460,25 +471,67 @@ class ModelView(QWidget):
         self._texels_of, self._texels_token = shader, doc.influence_token
         if self._queue is None or len(self._queue) != shader.units.n_units:
             self._queue = np.zeros(shader.units.n_units, dtype=bool)
-        if units is None:  # everything may have changed: every unit, at once
-            self._generation += 1  # a pass still running is stale
-            self._queue[:] = stale
-            if not (shaded or stale):
-                shader.update(doc)
+        if units is not None:
+            self._queue[units] = True
             self._base_rgb = UnitColours(shader.unit_rgb, shader.units.unit_of)
+            self._start_pass()
+            return
+        # everything may have changed: every unit, at once or in a worker
+        self._generation += 1  # a pass still running is stale
+        self._queue[:] = stale
+        if self._labels_due or (self._shown_labels is None and not doc.show_original):
+            self._labels_due = False
             self._shown_labels = None
             if not doc.show_original:
                 labels = doc.labels()
                 self._shown_labels = labels if self._identity else labels[self.geometry.samples]
-            self.actor.show_units(shader.units.index_words(), shader.unit_rgb,
-                                  self._shown_labels, self._constraint_colours())
-            if not stale:
-                self.shown_token = doc.influence_token
-            self.request_render()
-        else:
-            self._queue[units] = True
-            self._base_rgb = UnitColours(shader.unit_rgb, shader.units.unit_of)
+        if not (shaded or stale):
+            if shader.units.n_units > PASS_UNITS_AT_ONCE and self._units_shown is shader:
+                self._show_units(shader)  # the labels now, the colours once shaded
+                self._start_full(shader)
+                return
+            shader.update(doc)
+        self._show_units(shader)
+        if not stale:
+            self.shown_token = doc.influence_token
         self._start_pass()
+
+    def _show_units(self, shader: TexelShader) -> None:
+        self._base_rgb = UnitColours(shader.unit_rgb, shader.units.unit_of)
+        self.actor.show_units(shader.units.index_words(), shader.unit_rgb,
+                              self._shown_labels, self._constraint_colours())
+        self._units_shown = shader
+        self.request_render()
+
+    def _start_full(self, shader: TexelShader) -> None:
+        """Every unit re-shaded in a worker (a light or camera move, an edit's value): the
+        latest request wins, one runs at a time, and a stale one's colours are dropped."""
+        if self._full_worker is not None:
+            return  # the running one is stale now (generation): it starts the next
+        job, generation = shader.begin_full(ShownEdits.of(self.doc)), self._generation
+        token = self.doc.influence_token
+        worker = Worker(lambda _progress, _preview: job.run())
+        worker.done.connect(traced("ModelView.full_done", lambda done: self._finish_full(
+            done, generation, token, worker)))
+        worker.failed.connect(lambda m: self._pass_failed(m, generation, worker))
+        self._pass_workers = _running(self._pass_workers) + [worker]
+        self._full_worker = worker
+        start_detached(worker, lane="texels")  # never the view's child: it may close first
+
+    def _finish_full(self, done: FullPass, generation: int, token: int, worker: Worker
+                     ) -> None:
+        if sip.isdeleted(self) or worker is not self._full_worker:
+            return  # of a previous scene, or of a view already closed
+        self._full_worker = None
+        shader = self._texels_of
+        if (shader is done.shader and generation == self._generation
+                and shader.apply_full(done)):
+            self._show_units(shader)
+            self.shown_token = token
+            self._start_pass()  # the previews' units queued meanwhile
+        elif self.doc is not None and not self._closed:
+            self._texels_of = None  # newer light, view or edits: every unit again
+            self._influence_timer.start()
 
     def _constraint_colours(self) -> np.ndarray:
         return np.array([c.colour for c in self.doc.constraints]).reshape(-1, 3)
@@ -535,8 +588,8 @@ class ModelView(QWidget):
         self._start_pass()
 
     def _pass_failed(self, message: str, generation: int, worker: Worker) -> None:
-        if worker is self._pass_worker:
-            self._pass_worker = None
+        if worker is self._pass_worker or worker is self._full_worker:
+            self._pass_worker = self._full_worker = None
             self.message.emit(f"re-shading the texture failed: {message}")
             self._texels_of = None  # the next refresh re-shades every unit at once
 
@@ -556,7 +609,7 @@ class ModelView(QWidget):
         """True while queued rows have still to be compared and re-shaded (a texture's
         pass included), or a refresh waits for a new graph's split shader."""
         return (self._shade_timer.isActive() or self._split_job is not None
-                or self._pass_worker is not None)
+                or self._pass_worker is not None or self._full_worker is not None)
 
     def _shade_slice(self) -> None:
         """One slice of the queued rows (about SHADE_SLICE_SECONDS of work), from a
@@ -858,7 +911,7 @@ class ModelView(QWidget):
 
     def close(self) -> bool:
         self._closed = True  # no pass starts from now on
-        self._pass_worker = None  # a pass finishing now is not shown
+        self._pass_worker = self._full_worker = None  # one finishing now is not shown
         for worker in _running(self._split_workers + self._pass_workers):  # short jobs
             worker.wait()
         self.plotter.close()

@@ -221,6 +221,8 @@ class _UnitTextures:
         self._tints = _Image(np.zeros((MAX_UNIT_LABELS, 4), dtype=np.uint8), MAX_UNIT_LABELS, 1)
         self._colours = np.zeros((0, 3))
         self._actor: vtk.vtkActor | None = None
+        self._labels_of: np.ndarray | None = None  # the labels last set (see set_labels)
+        self._labels_set = False
 
     def attach(self, actor: vtk.vtkActor) -> None:
         prop = actor.GetProperty()
@@ -260,10 +262,16 @@ class _UnitTextures:
         image.modified()
 
     def set_labels(self, labels: np.ndarray | None) -> None:
+        """Every texel's label (None: none painted); the same array as last time is taken
+        as unchanged (its changes came through ``set_labels_rows``): nothing is copied
+        or uploaded again."""
+        if labels is self._labels_of and self._labels_set:
+            return
         if labels is None:
             self._labels.array[:] = 0
         else:
             np.add(labels, 1, out=self._labels.array, casting="unsafe")
+        self._labels_of, self._labels_set = labels, True
         self._labels.modified()
 
     def set_labels_rows(self, rows: np.ndarray, labels: np.ndarray) -> None:

@@ -211,6 +211,12 @@ class Shader:
         self._params[rows] = params_rows
         self._rgb[rows] = rgb
 
+    def store_all(self, params: np.ndarray, rgb: np.ndarray) -> None:
+        """Keep colours ``rgb`` of every row shaded elsewhere (``row_shading``) from
+        ``params``, as a full ``colours`` call would have."""
+        self._params = np.array(params, dtype=np.float64)
+        self._rgb = np.asarray(rgb, dtype=np.uint8)
+
     def gathered(self, rows: np.ndarray) -> Shader:
         """A shader of this one's ``rows`` (repeats allowed) in the same light and eye,
         with their kept parameters and colours: every per-row array is a gather, so

@@ -306,6 +306,25 @@ class TexelShader:
                 and getattr(self, "unit_rgb", None) is not None
                 and self.shader.shaded_for(self.units.n_units))
 
+    def begin_full(self, shown: ShownEdits) -> FullPass:
+        """A re-shade of every unit for ``shown`` under the current light and view, to run
+        on any thread (``FullPass.run``) and be kept with ``apply_full``: a light or
+        camera move re-shades every unit, too long for the GUI thread on large sets."""
+        if shown.influence_reduction is not None:
+            self.unit_nodes(shown.influence_reduction)  # cached now, read by the worker
+        return FullPass(self, shown, self.revision, self.shader.row_shading())
+
+    def apply_full(self, done: FullPass) -> bool:
+        """Keep what ``done`` shaded; False (nothing kept) if this shader changed since it
+        began (light, view, another update): its colours are then stale."""
+        if done.shader is not self or done.revision != self.revision or done.rgb is None:
+            return False
+        self.shader.store_all(done.params, done.rgb)
+        self.unit_rgb = self.shader.rgb
+        self._params = np.array(done.params)
+        self.revision += 1
+        return True
+
     def begin_pass(self, units: np.ndarray, shown: ShownEdits) -> UnitPass:
         """A re-shade of ``units`` for the snapshot ``shown``, to run on any thread
         (``UnitPass.run``) and be applied here with ``apply_pass``. Needs ``current``."""
@@ -353,10 +372,26 @@ class TexelShader:
         return gather_rgb(self.unit_rgb, self.units.unit_of)
 
 
+class FullPass:
+    """Every unit re-edited and re-shaded from snapshots (``TexelShader.begin_full``),
+    for a worker: it reads the shader's fixed arrays and the snapshot only."""
+
+    def __init__(self, shader: TexelShader, shown: ShownEdits, revision: int, shading):
+        self.shader, self.shown, self.revision, self._shading = shader, shown, revision, shading
+        self.params: np.ndarray | None = None  # (U, P) displayed parameters
+        self.rgb: np.ndarray | None = None  # (U, 3) their colours
+
+    def run(self) -> FullPass:
+        self.params = self.shader.unit_params(self.shown)
+        self.rgb = self._shading.srgb(slice(None), self.params)
+        return self
+
+
 class UnitPass:
     """One re-shade of some units (and, if asked, the gather of every texel from the
-    result: a view that draws through the units needs none), made from snapshots (``TexelShader.begin_pass``) so that it may run in a worker: it
-    reads the shader's fixed arrays and the snapshot only, and writes its own."""
+    result: a view drawing through the units needs none), made from snapshots
+    (``TexelShader.begin_pass``) so that it may run in a worker: it reads the shader's
+    fixed arrays and the snapshot only, and writes its own."""
 
     def __init__(self, shader: TexelShader, units: np.ndarray, shown: ShownEdits,
                  revision: int, shading, kept: np.ndarray, table: np.ndarray):

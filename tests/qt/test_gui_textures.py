@@ -234,3 +234,59 @@ def test_a_window_deleted_while_a_pass_runs_in_its_worker_goes_quietly(
     assert sip.isdeleted(view)
     hold.set()
     qtbot.waitUntil(lambda: sip.isdeleted(worker), timeout=30000)  # finished, then deleted
+
+
+def test_light_moves_re_shade_every_unit_in_a_worker_and_the_latest_light_wins(
+        qtbot, tmp_path, texture_set, monkeypatch):
+    """On a large set a light move re-shades every unit in a worker; moves made while one
+    runs make it stale (its colours are dropped) and the next one shades the latest
+    light, so the view ends exactly as a fresh shading under it, tint included."""
+    import threading
+
+    from appedit_viz.qt import model_view
+    from appedit_viz.render.shading import overlay
+    from appedit_viz.render.texel_shading import FullPass
+
+    monkeypatch.setattr(model_view, "PASS_UNITS_AT_ONCE", -1)
+    win = open_in_window(qtbot, tmp_path, texture_set)
+    try:
+        view, doc = win.view, win.doc
+        qtbot.waitUntil(lambda: not view.shading_pending(), timeout=30000)
+        doc.add_constraint()
+        doc.begin_stroke()
+        doc.stroke_paint(np.arange(texel(100, 100), texel(100, 200)))
+        doc.end_stroke()
+        qtbot.waitUntil(lambda: win.idle() and not view.shading_pending(), timeout=60000)
+        before = view.actor.texel_rgb()
+        hold, entered, runs = threading.Event(), threading.Event(), []
+        run = FullPass.run
+
+        def held(self):
+            runs.append(self)
+            entered.set()
+            hold.wait(30)
+            return run(self)
+
+        monkeypatch.setattr(FullPass, "run", held)
+        doc.set_light(np.array([0.6, 0.2, 0.7]))
+        qtbot.waitUntil(entered.is_set, timeout=30000)
+        assert view.shading_pending()
+        np.testing.assert_array_equal(view.actor.texel_rgb(), before)  # not yet re-shaded
+        doc.set_light(np.array([-0.5, 0.3, 0.8]))  # while the first runs: it is stale
+        hold.set()
+        qtbot.waitUntil(lambda: not view.shading_pending(), timeout=30000)
+        assert len(runs) == 2  # the stale one and the latest, nothing in between
+        kept = view.texel_shader.shader
+        np.testing.assert_allclose(kept.light, np.array([-0.5, 0.3, 0.8]) / np.linalg.norm(
+            [-0.5, 0.3, 0.8]))
+        fresh = Shader(doc.model, np.zeros((doc.n_samples, 3)), doc.dataset.extras["normals"],
+                       kept.intensity)
+        fresh.set_light(kept.light)
+        fresh.set_eye(kept.eye)
+        colours = np.array([c.colour for c in doc.constraints]).reshape(-1, 3)
+        expected = overlay(fresh.colours(doc.displayed_params()), doc.labels(), colours)
+        after = view.actor.texel_rgb()
+        np.testing.assert_array_equal(after, expected)
+        assert (np.abs(after.astype(int) - before).max(axis=1) > 3).mean() > 0.9
+    finally:
+        close_window(win)
