@@ -12,7 +12,10 @@ that is rebuilt only when the camera moves; painting re-tints only the
 samples whose constraint changed. A new graph with alpha > 0 splits a
 texture's shading units by node: the split and its first shading run in a
 worker while the view keeps showing what it showed (latest graph wins), and
-the view swaps the split shader in and refreshes when it is done.
+the view swaps the split shader in and refreshes when it is done. A texture is
+drawn through its shading units (one palette word per unit): a preview's pass
+re-shades the changed units in the texel lane, and on large sets so does a
+full re-shade (light, camera, an edit's value), the latest request winning.
 """
 
 from __future__ import annotations

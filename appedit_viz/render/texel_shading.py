@@ -1,4 +1,4 @@
-"""Texture sets shaded per appearance, then scattered to their texels.
+"""Texture sets shaded per appearance; the views draw the texels through their units.
 
 A texel's colour is a function of its parameter row, its normal (the
 normal map, tangent space = the plane's frame), the light, the view and the
@@ -6,9 +6,11 @@ edits. The edits act through the influences, which with the appearance
 reduction at alpha = 0 are one value per graph node, and every distinct
 parameter row lies in one node. So texels that share a distinct row and a
 normal (a *unit*) always share their colour: the view edits and shades the
-units (thousands to a few hundred thousand for real 1K-4K sets) and gathers
-the colours to the millions of texels. It shades with a distant viewer (the
-camera's axis), as material previews do, so directions repeat per normal.
+units (thousands to a few hundred thousand for real 1K-4K sets); the window
+draws each texel as its unit's colour on the GPU (``TexelUnits.index_words``,
+``render.actors.MaterialActor.show_units``), so a re-shade never touches the
+millions of texels. It shades with a distant viewer (the camera's axis), as
+material previews do, so directions repeat per normal.
 
 Units are found once per dataset and frame (``texel_units``: the distinct
 rows come from the propagator's cache, which the graph job reuses) and may be
