@@ -25,6 +25,8 @@ drop, the command line) and measures:
 - the longest stall while the graph is rebuilt (a new alpha) and re-solved (sets up
   to 1.1 M texels: issue 18's targets are at 1K), with the split texel units made
   in a worker and, in brackets, on the GUI thread (the in-process baseline);
+- the longest stall while the light is dragged (Shift + drag, 30 moves at 100 Hz)
+  until the view is idle again, with the GUI thread's CPU in it;
 - idle CPU over 2 s once everything is done.
 
 Medians over the repeats (the first open, which also pays one-off imports and
@@ -240,7 +242,10 @@ def light_drag(app, win, probe: LatencyProbe, steps: int = 30) -> tuple[float, f
     feeder.stop()
     QTest.mouseRelease(w, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.ShiftModifier,
                        QPoint(x0 + 4 * steps, y0 + 2 * steps))
-    wait_until(app, lambda: win.idle() and not win.view.shading_pending())
+    try:
+        wait_until(app, lambda: win.idle() and not win.view.shading_pending(), timeout=30.0)
+    except TimeoutError:  # still busy: the stall so far is reported
+        print("light drag: the view was still busy after 30 s", file=sys.stderr)
     spin(app, 0.2)
     stall = probe.stop()
     return stall, probe.worst_cpu

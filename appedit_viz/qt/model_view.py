@@ -140,8 +140,9 @@ class ModelView(QWidget):
         self.doc = doc
         self._build_scene()
         self.home_camera(self.plotter)
-        for sig in (doc.events.edits, doc.events.display, doc.events.constraints):
+        for sig in (doc.events.display, doc.events.constraints):
             sig.connect(self._on_change)
+        doc.events.edits.connect(self._on_edits)
         # previews queue up while the view is busy: only the latest is shown, once
         doc.events.influence.connect(lambda *_: self._influence_timer.start())
         doc.events.samples.connect(self._on_samples)
@@ -304,6 +305,11 @@ class ModelView(QWidget):
             self._changed_rows = union_indices(self._changed_rows, change.rows,
                                                self.doc.n_samples)
             self._changed_columns = np.union1d(self._changed_columns, change.columns)
+
+    def _on_edits(self, *_args) -> None:
+        """An edit's values: every unit re-shaded, the painted labels kept as they are."""
+        self._texels_of = None
+        self.refresh()
 
     def _on_change(self, *_args) -> None:
         self._texels_of = None  # edits, display, constraints, settings: re-shade every unit
