@@ -34,7 +34,13 @@ from vtkmodules.util.numpy_support import vtk_to_numpy
 from appedit_viz.model.document import Document, ParamsChange, union_indices
 from appedit_viz.model.tracing import traced
 from appedit_viz.qt.workers import Worker, start_detached
-from appedit_viz.render.actors import MULTI_SAMPLES, BrushCursor, LightGizmo, MaterialActor
+from appedit_viz.render.actors import (
+    MAX_UNIT_LABELS,
+    MULTI_SAMPLES,
+    BrushCursor,
+    LightGizmo,
+    MaterialActor,
+)
 from appedit_viz.render.camera import home_camera
 from appedit_viz.render.geometry import SurfaceGeometry, geometry_for, up_axis
 from appedit_viz.render.picking import GridPicker, ScreenIndex, front_facing, project
@@ -226,7 +232,8 @@ class ModelView(QWidget):
         (``_awaiting_split``); until it is swapped in, this is the previous shader.
         """
         doc = self.doc
-        if self.texel_shader is None or not uses_texel_units(doc, self.geometry.kind):
+        if (self.texel_shader is None or not uses_texel_units(doc, self.geometry.kind)
+                or len(doc.constraints) > MAX_UNIT_LABELS):  # its labels are bytes
             return None
         if doc.propagator.has_graph(doc.graph_settings):
             red = doc.propagator.reduction()  # cached with its graph
