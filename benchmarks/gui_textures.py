@@ -25,6 +25,8 @@ drop, the command line) and measures:
 - the longest stall while the graph is rebuilt (a new alpha) and re-solved (sets up
   to 1.1 M texels: issue 18's targets are at 1K), with the split texel units made
   in a worker and, in brackets, on the GUI thread (the in-process baseline);
+- the longest stall while the light is dragged (Shift + drag, 30 moves at 100 Hz)
+  until the view is idle again, with the GUI thread's CPU in it;
 - idle CPU over 2 s once everything is done.
 
 Medians over the repeats (the first open, which also pays one-off imports and
@@ -207,6 +209,7 @@ def stroke_to_preview(app, win, path: np.ndarray, probe: LatencyProbe
         print(f"  release -> first preview {(marks['frame'] - marks['released']) * 1000:.0f} ms;"
               f" preview applied -> frame: {slice_timeline('influence', 'frame')}",
               file=sys.stderr)
+        print(f"  texture passes: {pass_timeline(win, marks)}", file=sys.stderr)
     after = view_image(win)
     h = before.shape[0]
     x, y = path[len(path) // 2]
@@ -216,6 +219,53 @@ def stroke_to_preview(app, win, path: np.ndarray, probe: LatencyProbe
     change = float(np.abs(after[block].astype(float) - before[block].astype(float)).mean())
     released = marks["released"]
     return marks["frame"] - released, marks["influence"] - released, marks["stall"], change
+
+
+def light_drag(app, win, probe: LatencyProbe, steps: int = 30) -> tuple[float, float]:
+    """Shift + drag the light across the view, moves fed at 100 Hz, until the view is idle
+    again: (the longest GUI-thread stall s, the GUI thread's CPU s in it)."""
+    from PyQt6.QtCore import QPoint, Qt, QTimer
+    from PyQt6.QtTest import QTest
+
+    w = win.view.plotter.interactor
+    x0, y0 = w.width() // 2, w.height() // 2
+    pending = [QPoint(x0 + 4 * i, y0 + 2 * i) for i in range(1, steps + 1)]
+    feeder = QTimer()
+    feeder.setInterval(10)
+    feeder.timeout.connect(lambda: pending and QTest.mouseMove(w, pending.pop(0)))
+    probe.kind = "light"
+    probe.start()
+    QTest.mousePress(w, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.ShiftModifier,
+                     QPoint(x0, y0))
+    feeder.start()
+    wait_until(app, lambda: not pending)
+    feeder.stop()
+    QTest.mouseRelease(w, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.ShiftModifier,
+                       QPoint(x0 + 4 * steps, y0 + 2 * steps))
+    try:
+        wait_until(app, lambda: win.idle() and not win.view.shading_pending(), timeout=30.0)
+    except TimeoutError:  # still busy: the stall so far is reported
+        print("light drag: the view was still busy after 30 s", file=sys.stderr)
+    spin(app, 0.2)
+    stall = probe.stop()
+    return stall, probe.worst_cpu
+
+
+def pass_timeline(win, marks: dict) -> str:
+    """The model view's texture passes finished between the release and the first
+    preview's frame: when (ms after the release), units queued / changed, texels
+    written and each stage's ms in the worker."""
+    t0, t1 = marks["released"], marks.get("frame", float("inf"))
+    rows = []
+    for at, units, done in win.view.pass_log:
+        if t0 <= at <= t1 + 0.001:
+            changed = np.empty(0, dtype=np.int64) if done.changed is None else done.changed
+            sizes = np.bincount(done.shader.units.unit_of, minlength=done.shader.units.n_units)
+            stages = " ".join(f"{k} {v * 1000:.0f}" for k, v in done.stages.items())
+            rows.append(f"+{(at - t0) * 1000:.0f} units {units:,} changed {len(changed):,}"
+                        f" ({int(sizes[changed].sum()):,} texels) written"
+                        f" {done.written:,} ({stages} ms)")
+    return "; ".join(rows) or "none"
 
 
 def bench_set(name: str, repeats: int, made: Path, shots: Path | None,
@@ -229,7 +279,7 @@ def bench_set(name: str, repeats: int, made: Path, shots: Path | None,
     probe = LatencyProbe()
     opens, previews, solve_stalls, rebuilds, changes, spreads = [], [], [], [], [], []
     old_rebuilds = []
-    first_influences = []
+    first_influences, lights = [], []
     for k in range(repeats):
         opens.append(open_set(app, win, folder, probe))
         spreads.append(shows_texture(win))
@@ -245,6 +295,7 @@ def bench_set(name: str, repeats: int, made: Path, shots: Path | None,
         changes.append(change)
         if shots is not None and k == 0:
             win.screenshot(shots / f"{folder.name}{tag}-stroke.png")
+        lights.append(light_drag(app, win, probe))
         if win.doc.n_samples <= REBUILD_MAX_TEXELS:  # issue 18's stall targets are at 1K
             new, old = rebuild_stalls(app, win, probe, (0.05, 0.1), k)
             rebuilds.append(new)
@@ -258,6 +309,7 @@ def bench_set(name: str, repeats: int, made: Path, shots: Path | None,
         "opens": opens, "previews": previews, "influences": first_influences,
         "solve_stalls": solve_stalls,
         "rebuild_stalls": rebuilds, "old_rebuild_stalls": old_rebuilds, "idle": idle,
+        "light_stalls": lights,
         "pixel_spread": spreads,
         "stroke_change": changes,
     }
@@ -278,8 +330,9 @@ def table(results: list[dict], repeats: int, gauges: tuple[float, float],
         "",
         "| set | texels | units | nodes | open -> shown s | open -> paintable s | open cpu s "
         "| target s | stroke -> first preview s (of it solve) | target s | stall solve ms "
-        "| stall rebuild ms | stall open ms | idle CPU % | texture std | stroke change |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| stall rebuild ms | stall light drag ms (its cpu) | stall open ms | idle CPU % "
+        "| texture std | stroke change |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in results:
         opens = r["opens"]
@@ -294,6 +347,8 @@ def table(results: list[dict], repeats: int, gauges: tuple[float, float],
             f"| {med(o.cpu for o in opens):.1f} | <= {target[0]:g} "
             f"| {med(r['previews']):.3f} ({med(r['influences']):.3f}) | < {target[1]:g} "
             f"| {med(r['solve_stalls']) * 1000:.0f} | {rebuild} "
+            f"| {med(t for t, _ in r['light_stalls']) * 1000:.0f}"
+            f" ({med(c for _, c in r['light_stalls']) * 1000:.0f}) "
             f"| {med(o.stall for o in opens) * 1000:.0f} "
             f"| {med(r['idle']) * 100:.2f} | {med(r['pixel_spread']):.1f} "
             f"| {med(r['stroke_change']):.1f} |")

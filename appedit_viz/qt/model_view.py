@@ -12,12 +12,16 @@ that is rebuilt only when the camera moves; painting re-tints only the
 samples whose constraint changed. A new graph with alpha > 0 splits a
 texture's shading units by node: the split and its first shading run in a
 worker while the view keeps showing what it showed (latest graph wins), and
-the view swaps the split shader in and refreshes when it is done.
+the view swaps the split shader in and refreshes when it is done. A texture is
+drawn through its shading units (one palette word per unit): a preview's pass
+re-shades the changed units in the texel lane, and on large sets so does a
+full re-shade (light, camera, an edit's value), the latest request winning.
 """
 
 from __future__ import annotations
 
 import time
+from collections import deque
 
 import numpy as np
 import vtk
@@ -30,13 +34,19 @@ from vtkmodules.util.numpy_support import vtk_to_numpy
 from appedit_viz.model.document import Document, ParamsChange, union_indices
 from appedit_viz.model.tracing import traced
 from appedit_viz.qt.workers import Worker, start_detached
-from appedit_viz.render.actors import MULTI_SAMPLES, BrushCursor, LightGizmo, MaterialActor
+from appedit_viz.render.actors import (
+    MAX_UNIT_LABELS,
+    MULTI_SAMPLES,
+    BrushCursor,
+    LightGizmo,
+    MaterialActor,
+)
 from appedit_viz.render.camera import home_camera
 from appedit_viz.render.geometry import SurfaceGeometry, geometry_for, up_axis
 from appedit_viz.render.picking import GridPicker, ScreenIndex, front_facing, project
 from appedit_viz.render.shading import Shader, overlay
 from appedit_viz.render.texel_shading import (
-    PaintedTint,
+    FullPass,
     ShownEdits,
     TexelShader,
     UnitColours,
@@ -53,10 +63,9 @@ MIN_ELEVATION = np.radians(5.0)  # the light stays this far above the horizon
 # and re-shaded in slices of about SHADE_SLICE_SECONDS, one per event-loop turn.
 SHADE_CHUNK_ROWS = 16384
 SHADE_SLICE_SECONDS = 0.012
-# A texture's pass (its changed units re-shaded, then every texel gathered from the
-# units' colours) runs at once up to these sizes (a few milliseconds), else in a worker.
+# A texture's pass (its changed units re-shaded into the palette it is drawn through)
+# runs at once up to this many units (a few milliseconds), else in a worker.
 PASS_UNITS_AT_ONCE = 16384
-PASS_TEXELS_AT_ONCE = 1 << 21
 
 
 class ModelView(QWidget):
@@ -120,6 +129,9 @@ class ModelView(QWidget):
         self._shade_timer.timeout.connect(traced("ModelView.shade_slice", self._shade_slice))
         self._slice_rows = SHADE_CHUNK_ROWS
         self._pass_worker: Worker | None = None  # the texture pass running, if any
+        self._full_worker: Worker | None = None  # a texture's full re-shade running, if any
+        # (finished at, units, the pass) of the last texture passes, for benchmarks' traces
+        self.pass_log: deque[tuple[float, int, UnitPass]] = deque(maxlen=16)
         self._closed = False
         self._pass_workers: list[Worker] = []  # started and maybe still running
         self._generation = 0  # moves on with every full re-shade: older passes are stale
@@ -134,8 +146,9 @@ class ModelView(QWidget):
         self.doc = doc
         self._build_scene()
         self.home_camera(self.plotter)
-        for sig in (doc.events.edits, doc.events.display, doc.events.constraints):
+        for sig in (doc.events.display, doc.events.constraints):
             sig.connect(self._on_change)
+        doc.events.edits.connect(self._on_edits)
         # previews queue up while the view is busy: only the latest is shown, once
         doc.events.influence.connect(lambda *_: self._influence_timer.start())
         doc.events.samples.connect(self._on_samples)
@@ -173,17 +186,16 @@ class ModelView(QWidget):
         # anything but the influences changed or the shader was replaced
         self._texels_of: TexelShader | None = None
         self._texels_token = -1
-        self._painted: np.ndarray | None = None  # displayed texels with a tint (cached)
-        self._painted_rows: list[np.ndarray] = []  # re-tinted since: merged into _painted
         # units of _texels_of to re-shade in the next pass; a pass (queued units re-shaded,
-        # then the texels gathered) shows _pass_token once complete; units that newer
+        # then shown in the palette) shows _pass_token once complete; units that newer
         # previews change meanwhile wait for the next pass, so a stream of previews cannot
         # hold every frame back until the solve ends
         self._queue: np.ndarray | None = None
         self._pass_token = -1
-        self._gather_due = False  # the texels are due a gather even if no colour changes
         self._generation += 1  # a pass of the previous scene is stale
-        self._pass_worker = None  # (still running: its result is dropped)
+        self._pass_worker = self._full_worker = None  # (still running: result dropped)
+        self._units_shown: TexelShader | None = None  # whose units the texture is drawn by
+        self._labels_due = True  # the painted labels are read again at the next full refresh
         self._split_job = self._split_shown = None  # the previous frame's split is not wanted
         if self.per_appearance and self.geometry.kind == "grid" and doc.propagator.reduced:
             units = texel_units(doc.dataset, doc.propagator.distinct().row_of,
@@ -220,7 +232,8 @@ class ModelView(QWidget):
         (``_awaiting_split``); until it is swapped in, this is the previous shader.
         """
         doc = self.doc
-        if self.texel_shader is None or not uses_texel_units(doc, self.geometry.kind):
+        if (self.texel_shader is None or not uses_texel_units(doc, self.geometry.kind)
+                or len(doc.constraints) > MAX_UNIT_LABELS):  # its labels are bytes
             return None
         if doc.propagator.has_graph(doc.graph_settings):
             red = doc.propagator.reduction()  # cached with its graph
@@ -300,13 +313,20 @@ class ModelView(QWidget):
                                                self.doc.n_samples)
             self._changed_columns = np.union1d(self._changed_columns, change.columns)
 
+    def _on_edits(self, *_args) -> None:
+        """An edit's values: every unit re-shaded, the painted labels kept as they are."""
+        self._texels_of = None
+        self.refresh()
+
     def _on_change(self, *_args) -> None:
         self._texels_of = None  # edits, display, constraints, settings: re-shade every unit
+        self._labels_due = True
         self.refresh()
 
     def _on_samples(self, *_args) -> None:
         """Painted masks changed: re-tint only the samples whose constraint changed."""
         if not self._retint():
+            self._labels_due = True
             self.refresh()
 
     def _retint(self) -> bool:
@@ -331,9 +351,11 @@ class ModelView(QWidget):
             rows = np.flatnonzero(labels != self._shown_labels)
             new = labels[rows]
         if rows.size:
-            self._painted_rows.append(rows)  # the tinted texels changed there
-            colours = np.array([c.colour for c in doc.constraints]).reshape(-1, 3)
-            self.actor.set_colours_rows(rows, overlay(self._base_rgb[rows], new, colours))
+            colours = self._constraint_colours()
+            if self.actor.shows_units:  # the tint is drawn from the labels
+                self.actor.set_labels_rows(rows, new, colours)
+            else:
+                self.actor.set_colours_rows(rows, overlay(self._base_rgb[rows], new, colours))
             self._shown_labels[rows] = new
             self.request_render()
         return True
@@ -404,7 +426,8 @@ class ModelView(QWidget):
             self.last_shade_seconds = time.perf_counter() - t0
             self.rendered.emit(self.last_shade_seconds)
             return
-        self._texels_of = None  # the texels are written per sample below
+        self._texels_of = self._units_shown = None  # the texels are written per sample below
+        self._labels_due = True
         self._generation += 1
         if doc.model.interactive:
             candidates, columns = self._changed_rows, self._changed_columns
@@ -436,22 +459,27 @@ class ModelView(QWidget):
         self.request_render()
         self.rendered.emit(self.last_shade_seconds)
 
-    # -- textures: passes of units re-shaded, then every texel gathered ---------------
+    # -- textures: passes of units re-shaded, drawn through the units ------------------
     def _refresh_texels(self, shader: TexelShader, shaded: bool = False,
                         stale: bool = False) -> None:
-        """Re-shade the units whose influences changed since the texels were last
-        gathered (all of them, at once, after any other change), then gather every
-        texel from the units' colours. A preview's pass runs in a worker when large
-        (the GUI thread only swaps the gathered buffer in); a newer preview's units
-        wait for the next pass, and its colours win. ``stale``: a split shader just
-        swapped in, shaded for edits the document no longer shows (a solve's previews
-        came meanwhile): only influences differ, so every unit goes to a pass, never
-        re-shaded all at once on the GUI thread."""
+        """Re-shade the units whose influences changed since the texture was last shown
+        (all of them, at once, after any other change). The texture is drawn through its
+        units (``MaterialActor.show_units``): a pass changes the palette, one word per
+        unit, and no texel is gathered. A preview's pass runs in a worker when large; a
+        newer preview's units wait for the next pass, and its colours win. ``stale``: a
+        split shader just swapped in, shaded for edits the document no longer shows (a
+        solve's previews came meanwhile): only influences differ, so every unit goes to
+        a pass, never re-shaded all at once on the GUI thread."""
         doc = self.doc
         units = None
         red = doc.influence_reduction
-        if shader is self._texels_of and self._shown_labels is not None and shader.current:
-            # only influences changed since the last gather: those of some nodes, or of
+        # a full re-shade running in a worker: influences that change meanwhile go to
+        # the passes that follow it, as if it were done
+        current = shader.current or (self._full_worker is not None
+                                     and self._units_shown is shader)
+        if (shader is self._texels_of and self._shown_labels is not None
+                and self.actor.shows_units and current):
+            # only influences changed since the last pass: those of some nodes, or of
             # unknown extent (then every unit is queued: compared and re-shaded)
             nodes = None if red is None else doc.node_history.since(self._texels_token, red)
             units = (np.arange(shader.units.n_units) if nodes is None
@@ -459,46 +487,90 @@ class ModelView(QWidget):
         self._texels_of, self._texels_token = shader, doc.influence_token
         if self._queue is None or len(self._queue) != shader.units.n_units:
             self._queue = np.zeros(shader.units.n_units, dtype=bool)
-        if units is None:  # everything may have changed: every unit, at once
-            self._generation += 1  # a pass still running is stale
-            self._queue[:] = stale
-            if not (shaded or stale):
-                shader.update(doc)
-            self._gather_due = True
-            self._shown_labels, self._painted, self._painted_rows = None, None, []
+        if units is not None:
+            self._queue[units] = True
+            self._base_rgb = UnitColours(shader.unit_rgb, shader.units.unit_of)
+            self._start_pass()
+            return
+        # everything may have changed: every unit, at once or in a worker
+        self._generation += 1  # a pass still running is stale
+        self._queue[:] = stale
+        if self._labels_due or (self._shown_labels is None and not doc.show_original):
+            self._labels_due = False
+            self._shown_labels = None
             if not doc.show_original:
                 labels = doc.labels()
                 self._shown_labels = labels if self._identity else labels[self.geometry.samples]
-        else:
-            self._queue[units] = True
-        self._base_rgb = UnitColours(shader.unit_rgb, shader.units.unit_of)
+        if not (shaded or stale):
+            if shader.units.n_units > PASS_UNITS_AT_ONCE and self._units_shown is shader:
+                self._show_units(shader)  # the labels now, the colours once shaded
+                self._start_full(shader)
+                return
+            shader.update(doc)
+        self._show_units(shader)
+        if not stale:
+            self.shown_token = doc.influence_token
         self._start_pass()
 
+    def _show_units(self, shader: TexelShader) -> None:
+        self._base_rgb = UnitColours(shader.unit_rgb, shader.units.unit_of)
+        self.actor.show_units(shader.units.index_words(), shader.unit_rgb,
+                              self._shown_labels, self._constraint_colours())
+        self._units_shown = shader
+        self.request_render()
+
+    def _start_full(self, shader: TexelShader) -> None:
+        """Every unit re-shaded in a worker (a light or camera move, an edit's value): the
+        latest request wins, one runs at a time, and a stale one's colours are dropped."""
+        if self._full_worker is not None:
+            return  # the running one is stale now (generation): it starts the next
+        job, generation = shader.begin_full(ShownEdits.of(self.doc)), self._generation
+        token = self.doc.influence_token
+        worker = Worker(lambda _progress, _preview: job.run())
+        worker.done.connect(traced("ModelView.full_done", lambda done: self._finish_full(
+            done, generation, token, worker)))
+        worker.failed.connect(lambda m: self._pass_failed(m, generation, worker))
+        self._pass_workers = _running(self._pass_workers) + [worker]
+        self._full_worker = worker
+        start_detached(worker, lane="texels")  # never the view's child: it may close first
+
+    def _finish_full(self, done: FullPass, generation: int, token: int, worker: Worker
+                     ) -> None:
+        if sip.isdeleted(self) or worker is not self._full_worker:
+            return  # of a previous scene, or of a view already closed
+        self._full_worker = None
+        shader = self._texels_of
+        if (shader is done.shader and generation == self._generation
+                and shader.apply_full(done)):
+            self._show_units(shader)
+            self.shown_token = token
+            self._start_pass()  # the previews' units queued meanwhile
+        elif self.doc is not None and not self._closed:
+            self._texels_of = None  # newer light, view or edits: every unit again
+            self._influence_timer.start()
+
+    def _constraint_colours(self) -> np.ndarray:
+        return np.array([c.colour for c in self.doc.constraints]).reshape(-1, 3)
+
     def _start_pass(self) -> None:
-        """The queued units re-shaded and the texels gathered: at once when small, else
-        in a worker, one pass at a time (what is queued meanwhile is the next pass)."""
+        """The queued units re-shaded: at once when few, else in a worker, one pass at a
+        time (what is queued meanwhile is the next pass)."""
         shader, queue = self._texels_of, self._queue
         # (not current: its light or view moved, and a full refresh follows)
         if (self._pass_worker is not None or shader is None or queue is None
                 or self._closed or not shader.current):
             return
         units = np.flatnonzero(queue)
-        if units.size == 0 and not self._gather_due:
+        if units.size == 0:
             return
         queue[units] = False
-        gather, self._gather_due = self._gather_due, False
         self._pass_token = self._texels_token
         job = shader.begin_pass(units, ShownEdits.of(self.doc))
-        if self._shown_labels is not None:  # the painted texels tinted by the pass too
-            colours = np.array([c.colour for c in self.doc.constraints]).reshape(-1, 3)
-            job.tint = PaintedTint(self._painted, self._painted_rows, self._shown_labels,
-                                   colours)
-            self._painted_rows = []  # from now on: re-tinted once more at the swap
-        out, generation = self.actor.spare_words(), self._generation
-        if units.size <= PASS_UNITS_AT_ONCE and out.size <= PASS_TEXELS_AT_ONCE:
-            self._finish_pass(job.run(out, gather), generation)
+        generation = self._generation
+        if units.size <= PASS_UNITS_AT_ONCE:
+            self._finish_pass(job.run(), generation)
             return
-        worker = Worker(lambda _progress, _preview: job.run(out, gather))
+        worker = Worker(lambda _progress, _preview: job.run())
         worker.done.connect(traced("ModelView.pass_done",
                                    lambda done: self._finish_pass(done, generation, worker)))
         worker.failed.connect(lambda m: self._pass_failed(m, generation, worker))
@@ -508,48 +580,34 @@ class ModelView(QWidget):
 
     def _finish_pass(self, done: UnitPass, generation: int, worker: Worker | None = None
                      ) -> None:
-        """Swap a finished pass's texels in (re-tinted) and show it, unless it is stale
+        """Keep a finished pass's colours and show them (the palette), unless it is stale
         (a full re-shade or another shader since it began); then the next pass."""
         if worker is not None and (sip.isdeleted(self) or worker is not self._pass_worker):
             return  # a pass of a previous scene, or of a view already closed
         self._pass_worker = None
+        self.pass_log.append((time.perf_counter(), len(done.units), done))
         shader = self._texels_of
         changed = (shader.apply_pass(done)
                    if generation == self._generation and done.shader is shader else None)
         if changed is None:
             if generation == self._generation and done.shader is shader:
                 self._queue[done.units] = True  # the shader moved on: shaded again
-                self._gather_due = True
                 if not shader.current:  # its light or view moved: every unit again
                     self._texels_of = None
                     self._influence_timer.start()
-            if done.tint is not None and generation == self._generation:
-                self._painted_rows = done.tint.rows + self._painted_rows  # still to merge
         else:
-            if done.tint is not None:
-                self._painted = done.painted
-            if done.words is not None:
-                self.actor.show_words(done.words)
-                self._retint_since()
+            if changed.size:
+                self._base_rgb = UnitColours(shader.unit_rgb, shader.units.unit_of)
+                self.actor.set_unit_colours(shader.unit_rgb)
                 self.request_render()
             self.shown_token = self._pass_token
         self._start_pass()
 
     def _pass_failed(self, message: str, generation: int, worker: Worker) -> None:
-        if worker is self._pass_worker:
-            self._pass_worker = None
+        if worker is self._pass_worker or worker is self._full_worker:
+            self._pass_worker = self._full_worker = None
             self.message.emit(f"re-shading the texture failed: {message}")
             self._texels_of = None  # the next refresh re-shades every unit at once
-
-    def _retint_since(self) -> None:
-        """The texels re-tinted while a pass ran, tinted (or not) again in the buffer the
-        pass swapped in, and merged into the painted texels kept."""
-        labels, rows = self._shown_labels, self._painted_rows
-        if labels is None or not rows or self.doc is None:
-            return
-        rows = np.unique(np.concatenate(rows))
-        colours = np.array([c.colour for c in self.doc.constraints]).reshape(-1, 3)
-        self.actor.set_colours_rows(rows, overlay(self._base_rgb[rows], labels[rows], colours))
 
     # -- shading spread over event-loop turns ------------------------------------------
     def _queue_shading(self, rows: np.ndarray, columns: np.ndarray | None) -> None:
@@ -567,7 +625,7 @@ class ModelView(QWidget):
         """True while queued rows have still to be compared and re-shaded (a texture's
         pass included), or a refresh waits for a new graph's split shader."""
         return (self._shade_timer.isActive() or self._split_job is not None
-                or self._pass_worker is not None)
+                or self._pass_worker is not None or self._full_worker is not None)
 
     def _shade_slice(self) -> None:
         """One slice of the queued rows (about SHADE_SLICE_SECONDS of work), from a
@@ -869,7 +927,7 @@ class ModelView(QWidget):
 
     def close(self) -> bool:
         self._closed = True  # no pass starts from now on
-        self._pass_worker = None  # a pass finishing now is not shown
+        self._pass_worker = self._full_worker = None  # one finishing now is not shown
         for worker in _running(self._split_workers + self._pass_workers):  # short jobs
             worker.wait()
         self.plotter.close()

@@ -1,4 +1,4 @@
-"""Texture sets shaded per appearance, then scattered to their texels.
+"""Texture sets shaded per appearance; the views draw the texels through their units.
 
 A texel's colour is a function of its parameter row, its normal (the
 normal map, tangent space = the plane's frame), the light, the view and the
@@ -6,9 +6,11 @@ edits. The edits act through the influences, which with the appearance
 reduction at alpha = 0 are one value per graph node, and every distinct
 parameter row lies in one node. So texels that share a distinct row and a
 normal (a *unit*) always share their colour: the view edits and shades the
-units (thousands to a few hundred thousand for real 1K-4K sets) and gathers
-the colours to the millions of texels. It shades with a distant viewer (the
-camera's axis), as material previews do, so directions repeat per normal.
+units (thousands to a few hundred thousand for real 1K-4K sets); the window
+draws each texel as its unit's colour on the GPU (``TexelUnits.index_words``,
+``render.actors.MaterialActor.show_units``), so a re-shade never touches the
+millions of texels. It shades with a distant viewer (the camera's axis), as
+material previews do, so directions repeat per normal.
 
 Units are found once per dataset and frame (``texel_units``: the distinct
 rows come from the propagator's cache, which the graph job reuses) and may be
@@ -22,6 +24,7 @@ changed meanwhile, so that a stale split is thrown away).
 from __future__ import annotations
 
 import copy
+import time
 import weakref
 from dataclasses import dataclass, field
 
@@ -31,7 +34,7 @@ from appedit_viz.core.brdf import BRDFModel
 from appedit_viz.core.dataset import MaterialDataset
 from appedit_viz.core.edits import Constraint, EditPlan, parse_edit
 from appedit_viz.core.reduction import distinct_rows
-from appedit_viz.render.shading import Shader, overlay
+from appedit_viz.render.shading import Shader
 
 DENSE_KEYS_PER_TEXEL = 4  # combine (row, normal) keys through a table up to this size
 
@@ -48,6 +51,19 @@ class TexelUnits:
     @property
     def n_units(self) -> int:
         return len(self.sample)
+
+    def index_words(self) -> np.ndarray:
+        """(n,) uint32 per texel: its unit in the low 24 bits (RGB bytes), alpha 255: the
+        index texture a view draws the units' colours through (cached; make it in a
+        worker, it is one word per texel)."""
+        words = getattr(self, "_index_words", None)
+        if words is None:
+            if self.n_units > 1 << 24:
+                raise ValueError("more than 2^24 texel units")
+            words = self.unit_of.astype(np.uint32)
+            words |= np.uint32(0xFF000000)
+            self._index_words = words
+        return words
 
 
 _CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
@@ -119,7 +135,8 @@ def prepare_texels(doc) -> None:
     the worker that read the file, so the window binds the document at once)."""
     ds = doc.dataset
     if ds.grid_shape is not None and doc.propagator.reduced:
-        texel_units(ds, doc.propagator.distinct().row_of, ds.frame_samples(doc.frame))
+        texel_units(ds, doc.propagator.distinct().row_of,
+                    ds.frame_samples(doc.frame)).index_words()
 
 
 def uses_texel_units(doc, kind: str) -> bool:
@@ -291,6 +308,25 @@ class TexelShader:
                 and getattr(self, "unit_rgb", None) is not None
                 and self.shader.shaded_for(self.units.n_units))
 
+    def begin_full(self, shown: ShownEdits) -> FullPass:
+        """A re-shade of every unit for ``shown`` under the current light and view, to run
+        on any thread (``FullPass.run``) and be kept with ``apply_full``: a light or
+        camera move re-shades every unit, too long for the GUI thread on large sets."""
+        if shown.influence_reduction is not None:
+            self.unit_nodes(shown.influence_reduction)  # cached now, read by the worker
+        return FullPass(self, shown, self.revision, self.shader.row_shading())
+
+    def apply_full(self, done: FullPass) -> bool:
+        """Keep what ``done`` shaded; False (nothing kept) if this shader changed since it
+        began (light, view, another update): its colours are then stale."""
+        if done.shader is not self or done.revision != self.revision or done.rgb is None:
+            return False
+        self.shader.store_all(done.params, done.rgb)
+        self.unit_rgb = self.shader.rgb
+        self._params = np.array(done.params)
+        self.revision += 1
+        return True
+
     def begin_pass(self, units: np.ndarray, shown: ShownEdits) -> UnitPass:
         """A re-shade of ``units`` for the snapshot ``shown``, to run on any thread
         (``UnitPass.run``) and be applied here with ``apply_pass``. Needs ``current``."""
@@ -338,10 +374,26 @@ class TexelShader:
         return gather_rgb(self.unit_rgb, self.units.unit_of)
 
 
+class FullPass:
+    """Every unit re-edited and re-shaded from snapshots (``TexelShader.begin_full``),
+    for a worker: it reads the shader's fixed arrays and the snapshot only."""
+
+    def __init__(self, shader: TexelShader, shown: ShownEdits, revision: int, shading):
+        self.shader, self.shown, self.revision, self._shading = shader, shown, revision, shading
+        self.params: np.ndarray | None = None  # (U, P) displayed parameters
+        self.rgb: np.ndarray | None = None  # (U, 3) their colours
+
+    def run(self) -> FullPass:
+        self.params = self.shader.unit_params(self.shown)
+        self.rgb = self._shading.srgb(slice(None), self.params)
+        return self
+
+
 class UnitPass:
-    """One re-shade of some units and the gather of every texel from the result, made
-    from snapshots (``TexelShader.begin_pass``) so that it may run in a worker: it
-    reads the shader's fixed arrays and the snapshot only, and writes its own."""
+    """One re-shade of some units (and, if asked, the gather of every texel from the
+    result: a view drawing through the units needs none), made from snapshots
+    (``TexelShader.begin_pass``) so that it may run in a worker: it reads the shader's
+    fixed arrays and the snapshot only, and writes its own."""
 
     def __init__(self, shader: TexelShader, units: np.ndarray, shown: ShownEdits,
                  revision: int, shading, kept: np.ndarray, table: np.ndarray):
@@ -353,13 +405,14 @@ class UnitPass:
         self.moved: np.ndarray | None = None  # those units
         self.changed: np.ndarray | None = None  # units whose colour changed
         self.words: np.ndarray | None = None  # the texels gathered, when asked for
-        self.tint: PaintedTint | None = None  # painted texels to tint in ``words``
-        self.painted: np.ndarray | None = None  # the tinted texels, found by ``run``
+        self.written = 0  # texels ``run`` wrote into the buffer
+        self.stages: dict[str, float] = {}  # perf_counter seconds of each stage of ``run``
 
     def run(self, out: np.ndarray | None = None, gather: bool = False) -> UnitPass:
         """Re-edit and re-shade the units whose parameters changed, then, if a colour
         changed or ``gather`` asks for it, gather every texel from the colours into
         ``out`` (the texture's (n,) RGBA words; ``words`` is left None otherwise)."""
+        t0 = time.perf_counter()
         units = self.units
         every = units.size == self.shader.units.n_units  # ascending: then every unit
         rows = slice(None) if every else units  # slices copy nothing
@@ -374,46 +427,12 @@ class UnitPass:
         if len(self.moved):
             self.table[moved] = self._shading.srgb(moved, fresh)
         self.changed = self.moved[(self.table[moved] != before).any(axis=1)]
+        t1 = time.perf_counter()
         if out is not None and (gather or self.changed.size):
             np.take(rgba_words(self.table), self.shader.units.unit_of, out=out)
-            self.words = out
-        if self.tint is not None:
-            self.painted = self.tint.apply(self.table, self.shader.units.unit_of, self.words)
+            self.words, self.written = out, len(out)
+        self.stages = {"shade": t1 - t0, "gather": time.perf_counter() - t1}
         return self
-
-
-@dataclass
-class PaintedTint:
-    """The constraint tint over painted texels, applied off the GUI thread: ``painted``
-    (ascending, or None: find them) as last known, ``rows`` re-tinted since, and the
-    view's live ``labels``. Rows the view re-tints while this runs may be read torn;
-    the view re-tints those once more when it swaps the buffer in."""
-
-    painted: np.ndarray | None
-    rows: list[np.ndarray]
-    labels: np.ndarray
-    colours: np.ndarray  # (C, 3) in [0, 1]
-
-    def apply(self, table: np.ndarray, unit_of: np.ndarray, words: np.ndarray | None
-              ) -> np.ndarray:
-        """The painted texels now; tinted in ``words`` (texel RGBA) if given."""
-        if self.painted is None:
-            painted = np.flatnonzero(self.labels >= 0)
-        else:
-            rows = self.painted
-            if self.rows:
-                rows = np.concatenate([rows, *self.rows])
-                if len(rows) * 16 < len(self.labels):  # few: a sort of them
-                    rows = np.unique(rows)
-                else:  # many (a large texture's strokes): a mask, no sort
-                    mask = np.zeros(len(self.labels), dtype=bool)
-                    mask[rows] = True
-                    rows = np.flatnonzero(mask)
-            painted = rows[self.labels[rows] >= 0]
-        if words is not None and painted.size:
-            tinted = overlay(table[unit_of[painted]], self.labels[painted], self.colours)
-            words[painted] = rgba_words(tinted)
-        return painted
 
 
 class UnitColours:
@@ -443,6 +462,7 @@ def split_shader(parent: TexelShader, node_of: np.ndarray, samples: np.ndarray,
     every sample) and shaded for ``shown``: a new graph's whole re-shade, for a worker
     (it only reads ``parent``; compare its ``revision`` before and after)."""
     child = parent.split(refine_units(parent.units, node_of[samples], samples))
+    child.units.index_words()  # the view's index texture, made here rather than at its swap
     if shown is not None:
         child.colours(shown)
     return child
