@@ -691,6 +691,7 @@ class _DocumentEvents:
         self.samples = Signal("samples")  # painted masks changed (cids)
         self.edits = Signal("edits")  # an edit value changed (cid)
         self.influence = Signal("influence")  # new influences (final: bool)
+        self.drawn = Signal("drawn")  # a view drew the influences of influence_token (int)
         self.active = Signal("active")  # active constraint index
         self.light = Signal("light")
         self.display = Signal("display")  # before/after, frame

@@ -12,7 +12,10 @@ refuses it, see ``Document.set_influence``). A change of the graph
 or solver settings stops every job first and then switches to a cached graph
 (and re-solves) or builds the new one. A running solve sends its next
 preview only once the last one was handled, so previews never queue up
-behind a busy GUI thread.
+behind a busy GUI thread. A stroke's solve gives the cores to the views once
+it has sent its first preview: it waits until a view reports that preview drawn
+(``Document.events.drawn``), at most FRAME_WAIT_SECONDS, so the texture pass and
+frame that show it do not share two cores with the solve's threads.
 
 The timer and the job runner are injected, so this runs the same under the
 GUI (``qt/workers.py`` passes QTimer and QThread adapters) and in tests (a
@@ -23,6 +26,7 @@ Slicer modules.
 from __future__ import annotations
 
 import threading
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -39,6 +43,8 @@ from appedit_viz.model.events import Signal
 DEBOUNCE_SECONDS = 0.03  # requests other than a stroke's end closer than this make one solve
 PREVIEW_SECONDS = 0.1  # at most one preview of a running solve per interval
 PREVIEW_TOLERANCE = 1 / 512  # a preview re-sends a sample whose influence moved more
+FRAME_WAIT_SECONDS = 0.2  # a solve waits at most this long for its first preview's frame
+CANCEL_POLL_SECONDS = 0.005  # how often that wait looks for a cancel
 
 JobFunction = Callable[[Progress, Callable[[Any], None]], Any]  # (progress, emit_preview)
 
@@ -165,6 +171,21 @@ def preview_start(doc: Document, cids: list[int], reduction: Reduction | None
     return [doc.node_influence(cid) for cid in cids], reduction.n_nodes
 
 
+def wait_until_drawn(drawn: threading.Event, progress: Progress,
+                     seconds: float | None = None) -> bool:
+    """Block the solve's thread until ``drawn`` is set, ``progress`` is cancelled or
+    ``seconds`` (None: FRAME_WAIT_SECONDS) passed; whether it was drawn. The solve's
+    kernels are idle meanwhile, so the cores go to the texture pass and the frame."""
+    deadline = time.perf_counter() + (FRAME_WAIT_SECONDS if seconds is None else seconds)
+    while not progress.cancelled:
+        left = deadline - time.perf_counter()
+        if left <= 0:
+            break
+        if drawn.wait(min(left, CANCEL_POLL_SECONDS)):
+            return True
+    return drawn.is_set()
+
+
 class SchedulerEvents:
     def __init__(self) -> None:
         self.status = Signal("status")  # one line for the status bar
@@ -191,6 +212,8 @@ class PaintScheduler:
         self._open: list[Job] = []  # started, outcome not yet handled here
         self._counts: tuple = ()
         self._debounce = make_timer(debounce, self.solve_now)
+        self.views_report_frames = False  # a view reported a frame drawn (events.drawn)
+        self._awaited: tuple[int, threading.Event] | None = None  # token a solve waits for
 
     # -- document ------------------------------------------------------------------------
     def set_document(self, doc: Document) -> None:
@@ -206,7 +229,7 @@ class PaintScheduler:
     def _connect(self, doc: Document, on: bool) -> None:
         ev = doc.events
         for sig, slot in ((ev.samples, self._on_samples), (ev.constraints, self._on_constraints),
-                          (ev.stroke, self._on_stroke),
+                          (ev.stroke, self._on_stroke), (ev.drawn, self._on_drawn),
                           (ev.settings_changing, self._on_settings_changing),
                           (ev.settings, self._on_settings)):
             sig.connect(slot) if on else sig.disconnect(slot)
@@ -342,9 +365,13 @@ class PaintScheduler:
 
         free = threading.Event()  # no preview is on its way: the next one may be sent
         free.set()
+        drawn = threading.Event()  # the first preview is on screen (or no view will say)
+        wait_for_frame = self.views_report_frames
         reduction = solve_reduction(doc.propagator)
         start, width = preview_start(doc, request.cids, reduction)  # never written in place
         base = [doc.influence_token]  # what the next preview's rows are relative to
+
+        first = [wait_for_frame]  # the first preview is still to be sent (and waited for)
 
         def job(progress, emit_preview):
             shown = PreviewDiff(start, width)
@@ -353,6 +380,9 @@ class PaintScheduler:
                 if free.is_set():  # one in flight at most: a busy GUI thread gets no backlog
                     free.clear()
                     emit_preview((it, *shown.update(values)))
+                    if first[0]:
+                        first[0] = False
+                        wait_until_drawn(drawn, progress)
             return run_solve(doc.propagator, request, progress, preview=preview)
 
         def show(payload) -> None:
@@ -362,6 +392,14 @@ class PaintScheduler:
                 base[0] = doc.influence_token if applied else None
             finally:
                 free.set()
+                if not drawn.is_set():
+                    if applied_and_current(base[0]):
+                        self._awaited = (base[0], drawn)  # a view's frame sets it
+                    else:
+                        drawn.set()
+
+        def applied_and_current(token: int | None) -> bool:
+            return token is not None and self.solve_job is handle
 
         handle = self._start(job, JobHandlers(
             progress=lambda s, f, m: self._solve_progress(handle, s, f, m),
@@ -393,6 +431,19 @@ class PaintScheduler:
         self._open.append(job)
         return job
 
+    def _on_drawn(self, token: int) -> None:
+        """A view drew the influences of ``token``: a solve waiting for its first
+        preview's frame goes on."""
+        self.views_report_frames = True
+        if self._awaited is not None and token >= self._awaited[0]:
+            self._awaited[1].set()
+            self._awaited = None
+
+    def _release_awaited(self) -> None:
+        if self._awaited is not None:
+            self._awaited[1].set()
+            self._awaited = None
+
     def _solve_progress(self, job: Job, stage: str, fraction: float, message: str) -> None:
         """The running solve's iteration and residual (``ConvergenceReport``)."""
         if job is self.solve_job:
@@ -423,6 +474,7 @@ class PaintScheduler:
             self._stopped("solve cancelled: strokes kept, previous result shown")
 
     def _cancel_solve(self) -> None:
+        self._release_awaited()
         job = self.solve_job
         if job is not None and job.is_running():
             job.cancel()
@@ -433,6 +485,7 @@ class PaintScheduler:
         """Stop whatever runs and forget a solve that was about to start (Cancel button)."""
         self._debounce.stop()
         self._pending = self._stopped_by_stroke = False
+        self._release_awaited()
         for job in (self.graph_job, self.solve_job):
             if job is not None and job.is_running():
                 job.cancel()

@@ -124,6 +124,7 @@ class ModelView(QWidget):
         self._pass_workers: list[Worker] = []  # started and maybe still running
         self._generation = 0  # moves on with every full re-shade: older passes are stale
         self.shown_token = -1  # the document's influence_token whose colours are on screen
+        self._drawn: tuple[object, int] = (None, -1)  # (document, shown_token) last reported
         self._last_render = 0.0
         self._frame_cost = 0.0  # seconds from render to the frame on screen, last frame
         self.plotter.interactor.installEventFilter(self)
@@ -358,6 +359,15 @@ class ModelView(QWidget):
         self.plotter.render()  # drawn and swapped: on screen, so the frame's cost is known
         self._last_render = t0
         self._frame_cost = time.perf_counter() - t0
+        self._report_drawn()
+
+    def _report_drawn(self) -> None:
+        """Tell the document that the influences of ``shown_token`` are on screen (a
+        solve waiting for its first preview's frame then goes on)."""
+        doc = self.doc
+        if doc is not None and (self._drawn[0] is not doc or self.shown_token > self._drawn[1]):
+            self._drawn = (doc, self.shown_token)
+            doc.events.drawn.emit(self.shown_token)
 
     def _on_light(self) -> None:
         if self._shader is not None:
@@ -528,11 +538,13 @@ class ModelView(QWidget):
         else:
             if done.tint is not None:
                 self._painted = done.painted
+            self.shown_token = self._pass_token
             if done.words is not None:
                 self.actor.show_words(done.words)
                 self._retint_since()
                 self.request_render()
-            self.shown_token = self._pass_token
+            else:  # no colour changed: the screen shows these influences already
+                self._report_drawn()
         self._start_pass()
 
     def _pass_failed(self, message: str, generation: int, worker: Worker) -> None:

@@ -436,3 +436,77 @@ def test_the_first_preview_is_the_corrected_start_sent_before_the_first_iteratio
     assert error < 0.25 * np.abs(final[2]).mean()  # the start (0) is off by all of it
     job.deliver()
     np.testing.assert_allclose(doc.influence_matrix(), direct_influence(doc), atol=1e-4)
+
+
+def stroke_solve_waiting_for_its_frame(scheduler, runner, doc):
+    """A finished solve, a view that reports frames, then a new stroke whose solve runs in
+    a thread: returns (job, thread, seconds when its first preview was handled)."""
+    import threading
+    import time
+
+    opened(scheduler, runner, doc)
+    paint_two_constraints(doc, np.arange(0, 20), np.arange(700, 720))
+    finish_all(runner)
+    doc.events.drawn.emit(doc.influence_token)  # what a view does after each frame
+    assert scheduler.views_report_frames
+    paint(doc, np.arange(400, 430))
+    job = runner.jobs[-1]
+    thread = threading.Thread(target=job.run)
+    thread.start()
+    deadline = time.perf_counter() + 30.0
+    while not job.previews and thread.is_alive() and time.perf_counter() < deadline:
+        time.sleep(0.001)
+    assert len(job.previews) == 1
+    job.handlers.preview(job.previews[0])  # the GUI thread applies it
+    return job, thread, time.perf_counter()
+
+
+def test_a_stroke_solve_waits_until_its_first_preview_is_drawn_then_converges(
+        scheduler, runner, doc):
+    """After its first preview a stroke's solve leaves the cores to the view: it neither
+    iterates nor sends another preview until the view drew that preview; it then
+    finishes with the direct solve's influences."""
+    import time
+
+    job, thread, shown = stroke_solve_waiting_for_its_frame(scheduler, runner, doc)
+    time.sleep(0.06)
+    assert thread.is_alive() and job.outcome is None and len(job.previews) == 1
+    doc.events.drawn.emit(doc.influence_token - 1)  # an older frame: still waiting
+    time.sleep(0.03)
+    assert thread.is_alive() and len(job.previews) == 1
+    doc.events.drawn.emit(doc.influence_token)
+    thread.join(30.0)
+    assert job.outcome[0] == "done"
+    job.handlers.done(job.outcome[1])
+    np.testing.assert_allclose(doc.influence_matrix(), direct_influence(doc), atol=1e-4)
+
+
+def test_the_wait_for_a_frame_is_bounded_and_a_stroke_ends_it(scheduler, runner, doc,
+                                                             monkeypatch):
+    """A frame that never comes holds the solve FRAME_WAIT_SECONDS at most; a new stroke
+    (which cancels the solve) ends the wait at once."""
+    import threading
+    import time
+
+    from appedit_viz.model import painting
+
+    monkeypatch.setattr(painting, "FRAME_WAIT_SECONDS", 0.25)
+    job, thread, shown = stroke_solve_waiting_for_its_frame(scheduler, runner, doc)
+    thread.join(30.0)
+    assert job.outcome[0] == "done"
+    assert time.perf_counter() - shown >= 0.2  # it waited (less what it took to hand over)
+    job.handlers.done(job.outcome[1])
+    np.testing.assert_allclose(doc.influence_matrix(), direct_influence(doc), atol=1e-4)
+
+    paint(doc, np.arange(500, 520))
+    job = runner.jobs[-1]
+    thread = threading.Thread(target=job.run)
+    t0 = time.perf_counter()
+    thread.start()
+    while not job.previews and thread.is_alive():
+        time.sleep(0.001)
+    job.handlers.preview(job.previews[0])
+    doc.begin_stroke()  # stops the solve: its wait ends
+    thread.join(30.0)
+    assert job.outcome == ("cancelled",)
+    assert time.perf_counter() - t0 < 0.25
