@@ -404,7 +404,27 @@ def cmd_warm_up(args) -> int:
     t0 = time.perf_counter()
     solver_kernels()
     print(f"solver kernels ready ({time.perf_counter() - t0:.1f} s)")
+    t0 = time.perf_counter()
+    shaded = _warm_shading()
+    print(f"fused shading of {', '.join(shaded) or 'no model'} ready "
+          f"({time.perf_counter() - t0:.1f} s)")
     return 0
+
+
+def _warm_shading() -> list[str]:
+    """Compile the BRDF models' fused shading passes (``srgb8_rows``); their names."""
+    import numpy as np
+
+    from appedit_viz.plugins import REGISTRY, brdf_model
+
+    ready = []
+    for name in REGISTRY.names("brdf"):
+        model = brdf_model(name)
+        if hasattr(model, "srgb8_rows"):
+            one = np.zeros((1, 3))
+            model.srgb8_rows(model.defaults[None, :], one, one, 1.0, 1.0)
+            ready.append(name)
+    return ready
 
 
 def cmd_headless_demo(args) -> int:

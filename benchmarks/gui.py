@@ -17,7 +17,10 @@ times (medians reported):
   re-colour and a synchronous render), as the in-process baseline;
 - stroke release to the first rendered frame that shows a solve's preview,
   split at the solve job's start on its thread, its first preview sent, that
-  preview handled and applied on the GUI thread (``timeline``);
+  preview handled and applied on the GUI thread (``timeline``), and to the
+  solve finished; each repeat also releases a stroke the previous way (the
+  solve iterates on beside its first preview's texture pass, which shades in
+  numpy: ``previous_release``), in alternating order, as the baseline;
 - idle CPU over 2 s (process CPU time / wall time), and the same with
   pyvistaqt's default 5 Hz auto-render switched back on, as the baseline;
 - that the first preview is visible: the view's pixels it changed (the solve
@@ -56,6 +59,7 @@ LONG_STALL = 0.030  # stalls at least this long are named one by one with ``--tr
 SAMPLER = None  # a StackSampler on the GUI thread with ``--trace``
 CPU_OF_STALLS: dict[str, list[tuple[float, float]]] = {}  # kind -> (in the longest, most)
 RELEASE_STEPS: list[dict] = []  # ``timeline`` of each timed release
+OLD_RELEASE_STEPS: list[dict] = []  # and of each release the previous way (the baseline)
 LAST_MARKS: dict = {}  # the last timed release's marks
 
 
@@ -256,15 +260,41 @@ def old_way_of_painting(win):
     return patched()
 
 
-def release_to_preview(app, win, path: np.ndarray, probe: LatencyProbe) -> tuple[float, float]:
+def previous_release(win):
+    """Context manager: a stroke's solve the previous way, as the in-process baseline of
+    the release: it iterates on while its first preview's texture pass runs (no wait for
+    the frame) and the pass shades in numpy (no fused shading)."""
+    import contextlib
+
+    from appedit_viz.model import painting
+    from appedit_viz.render import shading
+
+    @contextlib.contextmanager
+    def patched():
+        saved = painting.FRAME_WAIT_SECONDS, shading.radiance_srgb8
+        painting.FRAME_WAIT_SECONDS = 0.0
+        shading.radiance_srgb8 = lambda model, params, wi, wo, intensity=1.0, exposure=1.0: (
+            shading.srgb8(shading.radiance(model, params, wi, wo, intensity), exposure))
+        try:
+            yield
+        finally:
+            painting.FRAME_WAIT_SECONDS, shading.radiance_srgb8 = saved
+
+    return patched()
+
+
+def release_to_preview(app, win, path: np.ndarray, probe: LatencyProbe,
+                       steps: list[dict] | None = None) -> tuple[float, float, float]:
     """Seconds from a stroke's release to the first frame rendered with a solve's result,
-    and the longest stall while that solve ran."""
+    the longest stall while that solve ran, and seconds from the release to the solve
+    finished (and the window idle). ``steps`` gets the ``timeline``."""
     marks = timed_release(app, win, path, probe,
                           shown=lambda token: getattr(win.view, "shown_token", token + 1) > token)
-    RELEASE_STEPS.append(timeline(marks))
+    (RELEASE_STEPS if steps is None else steps).append(timeline(marks))
     LAST_MARKS.clear()
     LAST_MARKS.update(marks)
-    return marks.get("frame", float("nan")) - marks["released"], marks["stall"]
+    return (marks.get("frame", float("nan")) - marks["released"], marks["stall"],
+            marks["solved"] - marks["released"])
 
 
 def timed_release(app, win, path: np.ndarray, probe: LatencyProbe,
@@ -300,6 +330,7 @@ def timed_release(app, win, path: np.ndarray, probe: LatencyProbe,
         QTest.mouseRelease(w, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier,
                            to_qt(win, path[-1]))
         wait_until(app, lambda: win.controller.solve_count > solves and win.idle())
+        marks["solved"] = time.perf_counter()
     finally:
         del runner.start  # the class's own again
     marks["stall"] = probe.stop()
@@ -540,6 +571,18 @@ def window_shown_seconds() -> float:
     raise RuntimeError(f"no window reported: {proc.stderr[-500:]}")
 
 
+def print_release_trace(label: str, preview: float, stall: float, steps: dict,
+                        probe: LatencyProbe) -> None:
+    """The last release's steps, its solve's stalls and the traced slices between steps."""
+    text = ", ".join(f"{name} {ms:.0f}" for name, ms in steps.items())
+    print(f"{label}release -> first preview {preview * 1000:.0f} ms ({text} ms)")
+    print(f"solve stall {stall * 1000:.0f} ms: {probe.culprits()}")
+    print(probe.long_stalls())
+    print(f"  released -> job: {slices_between('released', 'job')}")
+    print(f"  job -> emitted: {slices_between('job', 'emitted')}")
+    print(f"  preview applied -> frame: {slice_timeline('influence', 'frame')}")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--size", type=int, default=490, help="texels a side (490: 240k)")
@@ -568,6 +611,7 @@ def main(argv: list[str] | None = None) -> int:
     path = drag_path(win)
     win.view.set_radius(12.0)
     rates, old_rates, previews, solve_stalls, rebuilds, old_rebuilds = [], [], [], [], [], []
+    old_previews, old_solved, new_solved = [], [], []
     for k in range(args.repeats):
         win.doc.add_constraint()
         rates.append(fed_drag(app, win, path + [0, 4 * k]))
@@ -576,18 +620,25 @@ def main(argv: list[str] | None = None) -> int:
             win.doc.add_constraint()
             old_rates.append(fed_drag(app, win, path + [0, 4 * k + 2]))
         wait_until(app, win.idle)
-        win.doc.add_constraint(edits=COLOUR_EDIT)  # a preview that changes what is seen
-        preview, stall = release_to_preview(app, win, path - [0, 4 * k + 6], probe)
-        previews.append(preview)
-        solve_stalls.append(stall)
-        if args.trace:
-            steps = ", ".join(f"{k_} {v:.0f}" for k_, v in RELEASE_STEPS[-1].items())
-            print(f"release -> first preview {preview * 1000:.0f} ms ({steps} ms)")
-            print(f"solve stall {stall * 1000:.0f} ms: {probe.culprits()}")
-            print(probe.long_stalls())
-            print(f"  released -> job: {slices_between('released', 'job')}")
-            print(f"  job -> emitted: {slices_between('job', 'emitted')}")
-            print(f"  preview applied -> frame: {slice_timeline('influence', 'frame')}")
+        for baseline in (k % 2 == 1, k % 2 == 0):  # alternating which goes first
+            win.doc.add_constraint(edits=COLOUR_EDIT)  # a preview that changes what is seen
+            if baseline:
+                with previous_release(win):
+                    preview, stall, solved = release_to_preview(
+                        app, win, path - [0, 4 * k + 6], probe, OLD_RELEASE_STEPS)
+                old_previews.append(preview)
+                old_solved.append(solved)
+            else:
+                preview, stall, solved = release_to_preview(app, win, path - [0, 4 * k + 6],
+                                                            probe)
+                previews.append(preview)
+                solve_stalls.append(stall)
+                new_solved.append(solved)
+            if args.trace:
+                print_release_trace("previous way: " if baseline else "", preview, stall,
+                                    (OLD_RELEASE_STEPS if baseline else RELEASE_STEPS)[-1],
+                                    probe)
+            wait_until(app, win.idle)
         if full:
             new, old = rebuild_stalls(app, win, probe,
                                       (0.05 * (2 * k + 1), 0.05 * (2 * k + 2)), k)
@@ -611,11 +662,18 @@ def main(argv: list[str] | None = None) -> int:
     gauge1 = speed_gauge()
     med = statistics.median
     steps = {name: med(t[name] for t in RELEASE_STEPS) for name in RELEASE_STEPS[0]}
+    old_steps = {name: med(t[name] for t in OLD_RELEASE_STEPS) for name in steps}
     rows = [
         ("samples", f"{n}", ""),
         ("longest stall during a solve", f"{med(solve_stalls) * 1000:.0f} ms", "< 100 ms"),
-        ("stroke release to first preview frame", f"{med(previews) * 1000:.0f} ms", "< 300 ms"),
-        *[(f"  {name}", f"{ms:.0f} ms", "") for name, ms in steps.items()],
+        ("stroke release to first preview frame", f"{med(previews) * 1000:.0f} ms",
+         f"< 300 ms; previous way {med(old_previews) * 1000:.0f} ms "
+         f"({med(previews) / med(old_previews):.2f} x)"),
+        *[(f"  {name}", f"{ms:.0f} ms", f"previous way {old_steps[name]:.0f} ms")
+          for name, ms in steps.items()],
+        ("stroke release to solve finished (window idle)", f"{med(new_solved) * 1000:.0f} ms",
+         f"previous way {med(old_solved) * 1000:.0f} ms "
+         f"({med(new_solved) / med(old_solved):.2f} x)"),
     ]
     rows[2:2] = [("paint events handled per second (100 Hz feed)", f"{med(rates):.1f}",
                   f">= 20; old way {med(old_rates):.1f} ({med(rates) / med(old_rates):.1f} x)")]

@@ -73,6 +73,16 @@ def radiance_once(model: BRDFModel, params: np.ndarray, wi: np.ndarray, wo: np.n
     return lin[groups.row_of], groups.n_rows
 
 
+def radiance_srgb8(model: BRDFModel, params: np.ndarray, wi: np.ndarray, wo: np.ndarray,
+                   intensity: float = 1.0, exposure: float = 1.0) -> np.ndarray:
+    """``srgb8(radiance(...))``, through the model's fused ``srgb8_rows`` if it has one
+    (a compiled pass without temporaries that releases the GIL), else in numpy."""
+    fused = getattr(model, "srgb8_rows", None)
+    if fused is not None:
+        return fused(params, wi, wo, intensity, exposure)
+    return srgb8(radiance(model, params, wi, wo, intensity), exposure)
+
+
 def srgb8(linear: np.ndarray, exposure: float = 1.0) -> np.ndarray:
     """Clip to [0, 1] after exposure, apply the sRGB transfer curve, quantise."""
     x = np.clip(np.asarray(linear, dtype=np.float32) * np.float32(exposure), 0.0, 1.0)
@@ -145,8 +155,17 @@ class Shader:
         return self._directions
 
     def _shade(self, params: np.ndarray, rows: np.ndarray | None) -> np.ndarray:
-        """Linear colours of ``rows`` (all if None), once per distinct appearance."""
-        return self._shade_rows(params if rows is None else params[rows], rows)
+        """sRGB colours of ``rows`` (all if None), once per distinct appearance."""
+        return self._srgb_rows(params if rows is None else params[rows], rows)
+
+    def _srgb_rows(self, p: np.ndarray, rows: np.ndarray | None) -> np.ndarray:
+        """sRGB colours of ``rows`` (all if None) whose parameters are ``p``: the model's
+        fused pass when rows are not grouped, else ``_shade_rows`` tone mapped."""
+        if self._direction_labels() is None:
+            self.last_evaluated = len(p)
+            wi, wo = (self._wi, self._wo) if rows is None else (self._wi[rows], self._wo[rows])
+            return radiance_srgb8(self.model, p, wi, wo, self.intensity, self.exposure)
+        return srgb8(self._shade_rows(p, rows), self.exposure)
 
     def _shade_rows(self, p: np.ndarray, rows: np.ndarray | None) -> np.ndarray:
         """Linear colours of ``rows`` (all if None) whose parameters are ``p``."""
@@ -183,10 +202,10 @@ class Shader:
             rows = self._changed_rows(params, candidates, columns)
         if rows.size > len(params) // 2:  # most rows: shade all, no fancy-index copies
             self._keep(params, None, columns)
-            self._rgb[:] = srgb8(self._shade(params, None), self.exposure)
+            self._rgb[:] = self._shade(params, None)
         elif rows.size:
             self._keep(params, rows, columns)
-            self._rgb[rows] = srgb8(self._shade(params, rows), self.exposure)
+            self._rgb[rows] = self._shade(params, rows)
         else:
             self.last_evaluated = 0
         self.last_shaded = int(rows.size)
@@ -248,7 +267,7 @@ class Shader:
         if changed.size:
             p = np.ascontiguousarray(params_rows[differs], dtype=np.float64)
             self._params[changed] = p
-            self._rgb[changed] = srgb8(self._shade_rows(p, changed), self.exposure)
+            self._rgb[changed] = self._srgb_rows(p, changed)
         self.last_shaded = int(changed.size)
         return changed
 
@@ -294,9 +313,8 @@ class RowShading:
 
     def srgb(self, rows: np.ndarray, params_rows: np.ndarray) -> np.ndarray:
         """sRGB uint8 of ``rows`` with parameters ``params_rows`` (every row evaluated)."""
-        lin = radiance(self.model, np.ascontiguousarray(params_rows, dtype=np.float64),
-                       self.wi[rows], self.wo[rows], self.intensity)
-        return srgb8(lin, self.exposure)
+        return radiance_srgb8(self.model, np.ascontiguousarray(params_rows, dtype=np.float64),
+                              self.wi[rows], self.wo[rows], self.intensity, self.exposure)
 
 
 def column_runs(columns: np.ndarray) -> list[slice]:

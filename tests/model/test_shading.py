@@ -14,6 +14,7 @@ from appedit_viz.render.shading import (
     column_runs,
     overlay,
     radiance,
+    radiance_srgb8,
     srgb8,
     tangent_frames,
     to_local,
@@ -31,6 +32,34 @@ def test_radiance_is_rho_times_cosine_times_intensity():
                                rtol=1e-6)
     below = wi * [1, 1, -1]
     assert np.all(radiance(model, params, below, wo) == 0)
+
+
+def test_wards_fused_srgb_pass_equals_the_numpy_shading_exactly():
+    """``WardModel.srgb8_rows`` (compiled, fused) gives the bytes of
+    ``srgb8(radiance(...))`` on every row: lit from above and below, grazing, bright
+    enough to clip, at several exposures, and through ``radiance_srgb8``."""
+    model = brdf_model("ward")
+    rng = np.random.default_rng(5)
+    n = 20_000
+    params = model.sample_valid(rng, n)
+    params[:50, 6] = 0.005  # the sharpest lobe: specular peaks that clip
+    wi, wo = (rng.normal(size=(n, 3)) for _ in range(2))
+    wi[: n // 2, 2] = np.abs(wi[: n // 2, 2])  # half lit, the rest from either side
+    wo[: n // 2, 2] = np.abs(wo[: n // 2, 2])
+    wo[:50] = wi[:50] * [-1, -1, 1]  # the mirror direction: on the lobe's peak
+    wi[50:60, 2] = 1e-9  # grazing
+    wi /= np.linalg.norm(wi, axis=1, keepdims=True)
+    wo /= np.linalg.norm(wo, axis=1, keepdims=True)
+    for intensity, exposure in ((3.0, 1.0), (1.0, 0.25), (7.5, 2.0)):
+        lin = radiance(model, params, wi, wo, intensity)
+        expected = srgb8(lin, exposure)
+        fused = model.srgb8_rows(params, wi, wo, intensity, exposure)
+        assert fused.dtype == np.uint8 and fused.shape == (n, 3)
+        np.testing.assert_array_equal(fused, expected)
+        np.testing.assert_array_equal(
+            radiance_srgb8(model, params, wi, wo, intensity, exposure), expected)
+        assert 0.3 < (expected > 0).any(axis=1).mean() < 0.9  # lit and unlit rows
+        assert (expected == 255).any() and (expected[:50] == 255).any()
 
 
 def test_srgb_curve_known_values():

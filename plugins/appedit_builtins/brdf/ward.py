@@ -48,6 +48,18 @@ class WardModel(BRDFModel):
         rho = kd / np.pi + ks * lobe[..., None]
         return np.where(above[..., None], rho, 0.0)
 
+    def srgb8_rows(self, params, wi, wo, intensity: float, exposure: float) -> np.ndarray:
+        """``shading.srgb8(shading.radiance(...))`` of rows of local directions (N, 3),
+        compiled and fused (``_ward_jit``): what a texture pass shades."""
+        from appedit_builtins.brdf._ward_jit import ward_srgb8
+
+        out = np.empty((len(params), 3), dtype=np.uint8)
+        ward_srgb8(np.ascontiguousarray(params, dtype=np.float64),
+                   np.ascontiguousarray(wi, dtype=np.float64),
+                   np.ascontiguousarray(wo, dtype=np.float64), float(intensity),
+                   np.float32(exposure), out)
+        return out
+
     def edit_operations(self):
         """glossiness divides alpha; colour and specular edits on kd and ks."""
         return (glossiness_by_power("alpha", -1.0), *albedo_operations())
