@@ -310,7 +310,8 @@ def _entry_split(matrix: sp.csr_matrix) -> int:
     """Row at which a product splits into halves of equal entries; 0: no split."""
     if matrix.nnz < SPLIT_NNZ or _cores() < 2:
         return 0
-    return int(np.searchsorted(matrix.indptr, matrix.nnz // 2))
+    ptr = matrix.indptr  # the half in its own type: a Python int would convert all of ptr
+    return int(np.searchsorted(ptr, ptr.dtype.type(matrix.nnz // 2)))
 
 
 def _element_split(block: np.ndarray) -> int:

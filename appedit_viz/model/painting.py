@@ -145,18 +145,25 @@ class PreviewDiff:
         for c, row in enumerate(start):
             if row is not None:
                 self.shown[c] = row
+        self._sent = False  # ``shown`` itself was sent: the next update writes a copy
 
     def update(self, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(influences to show, the entries where they differ from the last ones);
-        ``values`` is the caller's no longer (it may be kept as what was shown)."""
+        ``values`` is the caller's no longer (it may be kept as what was shown).
+        What is returned is never written here afterwards: the block is sent itself
+        and copied before the next update writes it, so a stroke's first preview,
+        which every entry moved in, is sent without a copy."""
         rows = moved_columns(values, self.shown, PREVIEW_TOLERANCE)
         whole = values.dtype == np.float64 and values.flags.c_contiguous \
             and values.flags.writeable
         if whole and len(rows) == self.shown.shape[1]:  # all moved: keep ``values``
             self.shown = values
         else:
+            if self._sent:
+                self.shown = self.shown.copy()
             self.shown[:, rows] = values[:, rows]
-        return self.shown.copy(), rows
+        self._sent = True
+        return self.shown, rows
 
 
 def preview_start(doc: Document, cids: list[int], reduction: Reduction | None

@@ -88,3 +88,21 @@ def test_moved_columns_equal_numpy_whole_and_split(monkeypatch):
         np.testing.assert_array_equal(kernels.moved_columns(values, shown, 0.002), want)
     np.testing.assert_array_equal(kernels.moved_columns(values.astype(np.float32), shown,
                                                         0.002), want)
+
+
+def test_a_products_split_row_halves_its_entries_for_either_index_type():
+    """The split row is the first whose entries reach half of them, with 32- and 64-bit
+    index arrays alike (the half is looked up in the index's own type)."""
+    rng = np.random.default_rng(2)
+    m = sp.random(12000, 4000, density=0.006, format="csr", random_state=3)
+    for dtype in (np.int32, np.int64):
+        big = m.copy()
+        big.indptr, big.indices = big.indptr.astype(dtype), big.indices.astype(dtype)
+        assert big.indptr.dtype == dtype and big.nnz >= kernels.SPLIT_NNZ
+        mid = kernels._entry_split(big)
+        if kernels._cores() < 2:
+            assert mid == 0
+            continue
+        assert big.indptr[mid] >= big.nnz // 2 > big.indptr[mid - 1]
+        x = rng.random((4000, 3))
+        np.testing.assert_allclose(block_product(big, x), big @ x, rtol=1e-12)

@@ -510,3 +510,25 @@ def test_the_wait_for_a_frame_is_bounded_and_a_stroke_ends_it(scheduler, runner,
     thread.join(30.0)
     assert job.outcome == ("cancelled",)
     assert time.perf_counter() - t0 < 0.25
+
+
+def test_a_preview_is_sent_without_a_copy_and_never_written_after():
+    """When every entry moved the solver's block is sent itself; a later preview that
+    moved some entries writes a copy, so what the GUI thread holds never changes."""
+    from appedit_viz.model.painting import PREVIEW_TOLERANCE, PreviewDiff
+
+    diff = PreviewDiff([np.zeros(10), None], 10)
+    first = np.full((2, 10), 0.5)
+    sent, rows = diff.update(first)
+    assert sent is first and rows.tolist() == list(range(10))
+    second = first.copy()
+    second[:, 3] = 0.9
+    second[:, 6] += PREVIEW_TOLERANCE / 2  # too little to be sent
+    later, rows = diff.update(second)
+    assert rows.tolist() == [3] and later is not first
+    np.testing.assert_array_equal(first, 0.5)  # the first preview as it was sent
+    assert later[0, 3] == 0.9 and later[0, 6] == 0.5
+    third = second.copy()
+    third[:, 4] = 0.1
+    last, rows = diff.update(third)
+    assert rows.tolist() == [4] and later[0, 4] == 0.5 and last[0, 4] == 0.1
