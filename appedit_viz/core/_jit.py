@@ -270,3 +270,36 @@ def scale_offset_clamp(old, factors, factor_of, offsets, offset_of, lows, highs,
             if v != w:
                 v = min(max(v, lows[t]), highs[t])
             out[i, cols[t]] = v
+
+
+@njit(cache=True, nogil=True)
+def pattern_positions(indptr, indices, t_indptr, t_indices, pos):
+    # pos[k] = where in the pattern (indptr, indices: sorted rows) the term's entry k lies,
+    # by bisection in its row; False (pos partly written) if one lies outside it
+    for r in range(t_indptr.shape[0] - 1):
+        first, end = indptr[r], indptr[r + 1]
+        for k in range(t_indptr[r], t_indptr[r + 1]):
+            c = t_indices[k]
+            lo, hi = first, end
+            while lo < hi:
+                mid = (lo + hi) >> 1
+                if indices[mid] < c:
+                    lo = mid + 1
+                else:
+                    hi = mid
+            if lo == end or indices[lo] != c:
+                return False
+            pos[k] = lo
+    return True
+
+
+@njit(cache=True, nogil=True)
+def add_at_positions(data, l1, t_indptr, t_data, pos):
+    # data[pos[k]] += t_data[k]; l1[r] += sum over row r of |t_data| (summed first)
+    for r in range(t_indptr.shape[0] - 1):
+        total = 0.0
+        for k in range(t_indptr[r], t_indptr[r + 1]):
+            data[pos[k]] += t_data[k]
+            total += abs(t_data[k])
+        if t_indptr[r + 1] > t_indptr[r]:
+            l1[r] += total

@@ -72,6 +72,21 @@ def _warm_fused(_jit, eye: sp.csr_matrix, block: np.ndarray, column: np.ndarray)
         _jit.mark_moved(out, out, 0.0, np.zeros(2, dtype=np.bool_))
     _jit.spmm(ptr, idx, eye.data, block, block.copy(), True)
     _jit.spmm_jacobi_dot(ptr, idx, eye.data, block, block.copy(), block, block, column.copy())
+    add_in_pattern(eye.copy(), column.copy(), eye)  # a stroke's coarse terms (32-bit pattern)
+
+
+def add_in_pattern(matrix: sp.csr_matrix, l1: np.ndarray, term: sp.csr_matrix) -> bool:
+    """``matrix.data += term`` and ``l1 += term``'s row sums of ``|entries|``, in place, if
+    every entry of ``term`` (CSR, no duplicates) is in ``matrix``'s pattern (sorted
+    rows); False, nothing written, otherwise. Each entry is found by bisection in
+    its row: no key array of the whole pattern is searched, nor one of the term made."""
+    kernels = jit()
+    t_ptr, t_idx = term.indptr.astype(np.int64), term.indices.astype(np.int64)
+    pos = np.empty(term.nnz, dtype=np.int64)
+    if not kernels.pattern_positions(matrix.indptr, matrix.indices, t_ptr, t_idx, pos):
+        return False
+    kernels.add_at_positions(matrix.data, l1, t_ptr, np.asarray(term.data, np.float64), pos)
+    return True
 
 
 SPLIT_NNZ = 200_000  # products with more entries run over two row halves, one in a helper

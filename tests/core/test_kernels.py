@@ -106,3 +106,32 @@ def test_a_products_split_row_halves_its_entries_for_either_index_type():
         assert big.indptr[mid] >= big.nnz // 2 > big.indptr[mid - 1]
         x = rng.random((4000, 3))
         np.testing.assert_allclose(block_product(big, x), big @ x, rtol=1e-12)
+
+
+def test_a_term_is_added_in_a_patterns_place_exactly_or_not_at_all():
+    """``add_in_pattern`` writes ``matrix + term`` (the very sum scipy forms) and the
+    l1 bound raised by the term's |entries| per row; a term with an entry outside the
+    pattern leaves both as they were."""
+    rng = np.random.default_rng(4)
+    base = sp.random(3000, 3000, density=0.004, format="csr", random_state=5)
+    base = (base + base.T + sp.identity(3000)).tocsr()
+    base.sort_indices()
+    rows = np.zeros(3000)
+    rows[rng.choice(3000, 400, replace=False)] = 1.0  # some rows, as paint's terms are
+    term = (sp.diags(rows) @ base).tocsr()
+    term.data = rng.normal(size=term.nnz) * (rng.random(term.nnz) < 0.7)
+    term.eliminate_zeros()
+    assert term.nnz > 1000
+    l1 = np.asarray(abs(base).sum(axis=1)).ravel()
+    matrix, bound = base.copy(), l1.copy()
+    assert kernels.add_in_pattern(matrix, bound, term)
+    np.testing.assert_array_equal(matrix.toarray(), (base + term).toarray())
+    np.testing.assert_array_equal(matrix.indices, base.indices)  # the pattern untouched
+    np.testing.assert_allclose(bound, l1 + np.asarray(abs(term).sum(axis=1)).ravel(),
+                               rtol=1e-15)
+    outside = term.tolil()
+    outside[10, int(np.setdiff1d(np.arange(3000), base[10].indices)[0])] = 1.0
+    before, before_l1 = matrix.data.copy(), bound.copy()
+    assert not kernels.add_in_pattern(matrix, bound, outside.tocsr())
+    np.testing.assert_array_equal(matrix.data, before)
+    np.testing.assert_array_equal(bound, before_l1)

@@ -30,6 +30,7 @@ from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from appedit_viz.core.kernels import (
     CompiledOperator,
+    add_in_pattern,
     block_product,
     compiled,
     gather_rows_transposed,
@@ -166,18 +167,16 @@ def _l1_level(a: sp.csr_matrix, l1: np.ndarray) -> Level:
 
 
 class _CoarseBase:
-    """A coarse Laplacian ``P^T L P`` kept with its sorted positions and l1 row sums,
-    so that a stroke's ``P^T L P + S`` (S: the paint's Galerkin term, a few
-    aggregates) is a copy of the values plus S written at its positions, instead
-    of a sparse sum and a format conversion."""
+    """A coarse Laplacian ``P^T L P`` kept with sorted rows and its l1 row sums, so
+    that a stroke's ``P^T L P + S`` (S: the paint's Galerkin term, a few
+    aggregates) is a copy of the values plus S written at its positions
+    (``kernels.add_in_pattern``), instead of a sparse sum and a format conversion."""
 
     def __init__(self, lap: sp.csr_matrix):
         lap = lap.tocsr()
         lap.sort_indices()
         self.matrix = lap
         self.l1 = np.asarray(abs(lap).sum(axis=1)).ravel()  # sum_j |a_ij| per row
-        rows_ = np.repeat(np.arange(lap.shape[0], dtype=np.int64), np.diff(lap.indptr))
-        self.keys = rows_ * lap.shape[1] + lap.indices  # sorted: rows, then sorted columns
 
     def plus(self, shift: sp.csr_matrix) -> tuple[sp.csr_matrix, np.ndarray]:
         """``lap + shift`` and a bound of its l1 row sums: the sum of the terms' (a
@@ -199,13 +198,9 @@ class _CoarseBase:
             return None  # a sum of patterns (an entry outside L's): a new index array
         term = sp.csr_matrix(term)
         term.sum_duplicates()  # (a no-op on a product's result) so positions are unique
-        term = term.tocoo()
-        keys = term.row.astype(np.int64) * self.matrix.shape[1] + term.col
-        pos = np.minimum(np.searchsorted(self.keys, keys), len(self.keys) - 1)
-        if not np.array_equal(self.keys[pos], keys):
+        if matrix.data.dtype != np.float64 or l1.dtype != np.float64 or \
+                not add_in_pattern(matrix, l1, term):
             return None
-        matrix.data[pos] += term.data
-        l1 += np.bincount(term.row, np.abs(term.data), minlength=len(l1))
         return matrix, l1
 
     def _l1_with(self, shift: sp.csr_matrix) -> np.ndarray:
