@@ -14,6 +14,8 @@ worker. It prints, per size, the medians of the GUI thread's CPU seconds and
 of the whole pass's, and their ratio. The patches demo (noisy parameters) has
 one unit per texel, so ``--size 490`` is the 240k window demo's pass; the
 influences are per sample (no graph is built), which is the same work per unit.
+The last columns compare the worker's pass with the model's fused shading
+(``WardModel.srgb8_rows``) and with numpy's (``numpy_shading``), alternating.
 """
 
 from __future__ import annotations
@@ -80,6 +82,26 @@ def new_way(doc, shader, words) -> tuple[float, float]:
     return (time.thread_time() - c2) + (c1 - c0), c2 - c1
 
 
+def numpy_shading():
+    """Context manager: passes shade in numpy (``srgb8(radiance(...))``), not through the
+    model's fused ``srgb8_rows``: the in-process baseline of the worker's shading."""
+    import contextlib
+
+    from appedit_viz.render import shading
+
+    @contextlib.contextmanager
+    def patched():
+        fused = shading.radiance_srgb8
+        shading.radiance_srgb8 = lambda model, params, wi, wo, intensity=1.0, exposure=1.0: (
+            shading.srgb8(shading.radiance(model, params, wi, wo, intensity), exposure))
+        try:
+            yield
+        finally:
+            shading.radiance_srgb8 = fused
+
+    return patched()
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[490])
@@ -88,14 +110,14 @@ def main(argv: list[str] | None = None) -> int:
     gauge0 = speed_gauge()
     rng = np.random.default_rng(0)
     print("| texels (= units) | GUI thread, old way ms | GUI thread, new way ms | ratio "
-          "| whole pass old / new ms |")
-    print("|---|---|---|---|---|")
+          "| whole pass old / new ms | worker, numpy / fused shading ms | ratio |")
+    print("|---|---|---|---|---|---|---|")
     for size in args.sizes:
         doc, cids, shader = setup(size)
         new_influences(doc, cids, rng)
         shader.update(doc)
         words = np.zeros(doc.n_samples, dtype=np.uint32)
-        old, gui, worker = [], [], []
+        old, gui, worker, numpy_worker = [], [], [], []
         for _ in range(args.repeats):  # alternating, so that load falls on both alike
             new_influences(doc, cids, rng)
             old.append(old_way(doc, shader, words))
@@ -103,10 +125,14 @@ def main(argv: list[str] | None = None) -> int:
             g, w = new_way(doc, shader, words)
             gui.append(g)
             worker.append(w)
+            new_influences(doc, cids, rng)
+            with numpy_shading():
+                numpy_worker.append(new_way(doc, shader, words)[1])
         med = statistics.median
         print(f"| {doc.n_samples:,} | {med(old) * 1000:.1f} | {med(gui) * 1000:.1f} "
               f"| {med(gui) / med(old):.3f} x | {med(old) * 1000:.0f} / "
-              f"{(med(gui) + med(worker)) * 1000:.0f} |")
+              f"{(med(gui) + med(worker)) * 1000:.0f} | {med(numpy_worker) * 1000:.1f} / "
+              f"{med(worker) * 1000:.1f} | {med(worker) / med(numpy_worker):.2f} x |")
     print(f"\nmachine gauge {gauge0 * 1000:.1f} / {speed_gauge() * 1000:.1f} ms (start / end)")
     return 0
 

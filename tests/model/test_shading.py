@@ -34,13 +34,16 @@ def test_radiance_is_rho_times_cosine_times_intensity():
     assert np.all(radiance(model, params, below, wo) == 0)
 
 
-def test_wards_fused_srgb_pass_equals_the_numpy_shading_exactly():
+def test_wards_fused_srgb_pass_equals_the_numpy_shading_to_its_rounding():
     """``WardModel.srgb8_rows`` (compiled, fused) gives the bytes of
-    ``srgb8(radiance(...))`` on every row: lit from above and below, grazing, bright
-    enough to clip, at several exposures, and through ``radiance_srgb8``."""
+    ``srgb8(radiance(...))``: lit from above and below, grazing, bright enough to
+    clip, at several exposures, and through ``radiance_srgb8``. Its exp and power are
+    libm's, numpy's may be its own vector ones (within an ulp), so a byte may differ
+    by one where the colour lies within 1e-6 of a step between two bytes, nowhere
+    else (and on at most 1 in 10^4 channels)."""
     model = brdf_model("ward")
     rng = np.random.default_rng(5)
-    n = 20_000
+    n = 120_000  # more than SPLIT_ROWS: two halves at once
     params = model.sample_valid(rng, n)
     params[:50, 6] = 0.005  # the sharpest lobe: specular peaks that clip
     wi, wo = (rng.normal(size=(n, 3)) for _ in range(2))
@@ -55,9 +58,13 @@ def test_wards_fused_srgb_pass_equals_the_numpy_shading_exactly():
         expected = srgb8(lin, exposure)
         fused = model.srgb8_rows(params, wi, wo, intensity, exposure)
         assert fused.dtype == np.uint8 and fused.shape == (n, 3)
-        np.testing.assert_array_equal(fused, expected)
+        differs = fused != expected
+        assert differs.mean() <= 1e-4
+        low = srgb8(lin[differs] * np.float32(1 - 1e-6), exposure)
+        high = srgb8(lin[differs] * np.float32(1 + 1e-6), exposure)
+        assert np.all((low <= fused[differs]) & (fused[differs] <= high) & (high - low <= 1))
         np.testing.assert_array_equal(
-            radiance_srgb8(model, params, wi, wo, intensity, exposure), expected)
+            radiance_srgb8(model, params, wi, wo, intensity, exposure), fused)
         assert 0.3 < (expected > 0).any(axis=1).mean() < 0.9  # lit and unlit rows
         assert (expected == 255).any() and (expected[:50] == 255).any()
 

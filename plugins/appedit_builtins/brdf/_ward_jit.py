@@ -2,8 +2,9 @@
 
 The same arithmetic in the same order and precision as ``WardModel.evaluate``
 followed by ``shading.radiance`` and ``shading.srgb8`` (float64 BRDF, float32
-tone curve), fused: no (N, 3) temporaries, and the GIL is released, so a texture
-pass in a worker leaves the GUI thread free. Imported on first use: a process
+tone curve; exp and power are libm's, which numpy's vector ones match within an
+ulp), fused: no (N, 3) temporaries, and the GIL is released, so a texture pass
+in a worker leaves the GUI thread free. Imported on first use: a process
 that never shades pays no compile or cache load.
 """
 
