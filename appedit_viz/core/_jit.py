@@ -274,22 +274,23 @@ def scale_offset_clamp(old, factors, factor_of, offsets, offset_of, lows, highs,
 
 @njit(cache=True, nogil=True)
 def pattern_positions(indptr, indices, t_indptr, t_indices, pos):
-    # pos[k] = where in the pattern (indptr, indices: sorted rows) the term's entry k lies,
-    # by bisection in its row; False (pos partly written) if one lies outside it
+    # pos[k] = where in the pattern (indptr, indices: sorted rows) the term's entry k lies:
+    # one walk along each row for the term's columns in ascending order (a canonical
+    # term's are; a column below the last one starts the walk again); False (pos
+    # partly written) if one lies outside the pattern
     for r in range(t_indptr.shape[0] - 1):
         first, end = indptr[r], indptr[r + 1]
+        j, last = first, -1
         for k in range(t_indptr[r], t_indptr[r + 1]):
             c = t_indices[k]
-            lo, hi = first, end
-            while lo < hi:
-                mid = (lo + hi) >> 1
-                if indices[mid] < c:
-                    lo = mid + 1
-                else:
-                    hi = mid
-            if lo == end or indices[lo] != c:
+            if c < last:
+                j = first
+            last = c
+            while j < end and indices[j] < c:
+                j += 1
+            if j == end or indices[j] != c:
                 return False
-            pos[k] = lo
+            pos[k] = j
     return True
 
 

@@ -78,8 +78,9 @@ def _warm_fused(_jit, eye: sp.csr_matrix, block: np.ndarray, column: np.ndarray)
 def add_in_pattern(matrix: sp.csr_matrix, l1: np.ndarray, term: sp.csr_matrix) -> bool:
     """``matrix.data += term`` and ``l1 += term``'s row sums of ``|entries|``, in place, if
     every entry of ``term`` (CSR, no duplicates) is in ``matrix``'s pattern (sorted
-    rows); False, nothing written, otherwise. Each entry is found by bisection in
-    its row: no key array of the whole pattern is searched, nor one of the term made."""
+    rows); False, nothing written, otherwise. Entries are found by one walk along
+    each row (for a term with sorted rows): no key array of the whole pattern is
+    searched, nor one of the term made."""
     kernels = jit()
     t_ptr, t_idx = term.indptr.astype(np.int64), term.indices.astype(np.int64)
     pos = np.empty(term.nnz, dtype=np.int64)

@@ -129,6 +129,14 @@ def test_a_term_is_added_in_a_patterns_place_exactly_or_not_at_all():
     np.testing.assert_array_equal(matrix.indices, base.indices)  # the pattern untouched
     np.testing.assert_allclose(bound, l1 + np.asarray(abs(term).sum(axis=1)).ravel(),
                                rtol=1e-15)
+    shuffled = term.copy()  # columns in any order within a row: the same sum
+    for r in range(3000):
+        lo, hi = shuffled.indptr[r], shuffled.indptr[r + 1]
+        order = lo + rng.permutation(hi - lo)
+        shuffled.indices[lo:hi], shuffled.data[lo:hi] = term.indices[order], term.data[order]
+    again, again_l1 = base.copy(), l1.copy()
+    assert kernels.add_in_pattern(again, again_l1, shuffled)
+    np.testing.assert_array_equal(again.data, matrix.data)
     outside = term.tolil()
     outside[10, int(np.setdiff1d(np.arange(3000), base[10].indices)[0])] = 1.0
     before, before_l1 = matrix.data.copy(), bound.copy()

@@ -197,7 +197,7 @@ class _CoarseBase:
                 not np.may_share_memory(matrix.indices, self.matrix.indices):
             return None  # a sum of patterns (an entry outside L's): a new index array
         term = sp.csr_matrix(term)
-        term.sum_duplicates()  # (a no-op on a product's result) so positions are unique
+        term.sum_duplicates()  # positions unique and rows sorted (no-op when canonical)
         if matrix.data.dtype != np.float64 or l1.dtype != np.float64 or \
                 not add_in_pattern(matrix, l1, term):
             return None
