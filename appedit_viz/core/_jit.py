@@ -304,3 +304,11 @@ def add_at_positions(data, l1, t_indptr, t_data, pos):
             total += abs(t_data[k])
         if t_indptr[r + 1] > t_indptr[r]:
             l1[r] += total
+
+
+@njit(cache=True, nogil=True)
+def copy_columns(values, shown, columns):  # shown[:, columns] = values[:, columns]
+    for q in range(values.shape[0]):
+        for k in range(columns.shape[0]):
+            i = columns[k]
+            shown[q, i] = values[q, i]

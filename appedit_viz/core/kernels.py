@@ -70,6 +70,7 @@ def _warm_fused(_jit, eye: sp.csr_matrix, block: np.ndarray, column: np.ndarray)
     for out in (np.zeros((2, 2)), np.zeros((2, 4))[:, :2]):  # a whole block, a half's columns
         _jit.gather_rows_transposed(block, np.zeros(2, np.int64), out)
         _jit.mark_moved(out, out, 0.0, np.zeros(2, dtype=np.bool_))
+        _jit.copy_columns(out, out.copy(), np.zeros(1, dtype=np.int64))
     _jit.spmm(ptr, idx, eye.data, block, block.copy(), True)
     _jit.spmm_jacobi_dot(ptr, idx, eye.data, block, block.copy(), block, block, column.copy())
     add_in_pattern(eye.copy(), column.copy(), eye)  # a stroke's coarse terms (32-bit pattern)
@@ -251,6 +252,16 @@ def moved_columns(values: np.ndarray, shown: np.ndarray, tolerance: float) -> np
 
     _in_halves(_element_split(values.T), values.shape[1], columns)
     return np.flatnonzero(moved)
+
+
+def copy_columns(values: np.ndarray, shown: np.ndarray, columns: np.ndarray) -> None:
+    """``shown[:, columns] = values[:, columns]`` for two (C, N) blocks, in one compiled
+    pass (numpy gathers the (C, k) columns into a new array, then scatters it)."""
+    if values.dtype != np.float64 or shown.dtype != np.float64 or values.ndim != 2 \
+            or columns.dtype != np.int64:
+        shown[:, columns] = values[:, columns]
+        return
+    jit().copy_columns(values, shown, columns)
 
 
 # Blocks below this many elements are updated by numpy: its passes over them cost

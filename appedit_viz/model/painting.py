@@ -33,7 +33,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from appedit_viz.core.kernels import moved_columns
+from appedit_viz.core.kernels import copy_columns, moved_columns
 from appedit_viz.core.progress import Progress
 from appedit_viz.core.propagation import Propagator
 from appedit_viz.core.reduction import Reduction
@@ -159,9 +159,9 @@ class PreviewDiff:
         if whole and len(rows) == self.shown.shape[1]:  # all moved: keep ``values``
             self.shown = values
         else:
-            if self._sent:
+            if self._sent:  # what was sent is the GUI thread's: write a copy
                 self.shown = self.shown.copy()
-            self.shown[:, rows] = values[:, rows]
+            copy_columns(values, self.shown, rows)
         self._sent = True
         return self.shown, rows
 

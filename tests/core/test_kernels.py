@@ -143,3 +143,13 @@ def test_a_term_is_added_in_a_patterns_place_exactly_or_not_at_all():
     assert not kernels.add_in_pattern(matrix, bound, outside.tocsr())
     np.testing.assert_array_equal(matrix.data, before)
     np.testing.assert_array_equal(bound, before_l1)
+
+
+def test_columns_copied_in_place_equal_numpys_fancy_assignment():
+    rng = np.random.default_rng(6)
+    values, shown = rng.random((5, 50_000)), rng.random((5, 50_000))
+    columns = np.flatnonzero(rng.random(50_000) < 0.6)
+    expected = shown.copy()
+    expected[:, columns] = values[:, columns]
+    kernels.copy_columns(values, shown, columns)
+    np.testing.assert_array_equal(shown, expected)
