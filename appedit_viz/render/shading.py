@@ -55,10 +55,16 @@ def radiance(model: BRDFModel, params: np.ndarray, wi: np.ndarray, wo: np.ndarra
 
 def radiance_once(model: BRDFModel, params: np.ndarray, wi: np.ndarray, wo: np.ndarray,
                   intensity: float = 1.0, directions: np.ndarray | None = None,
-                  ) -> tuple[np.ndarray, int]:
+                  exposure: float | None = None) -> tuple[np.ndarray, int]:
     """``radiance`` evaluated once per distinct (parameters, wi, wo) row, and the
     number of rows evaluated. ``directions``: a label per row with equal labels for
-    equal (wi, wo) (or None: group by the directions themselves)."""
+    equal (wi, wo) (or None: group by the directions themselves). ``exposure``:
+    the rows' sRGB bytes instead (``radiance_srgb8``)."""
+    def shade(p: np.ndarray, i: np.ndarray, o: np.ndarray) -> np.ndarray:
+        if exposure is None:
+            return radiance(model, p, i, o, intensity)
+        return radiance_srgb8(model, p, i, o, intensity, exposure)
+
     params = np.ascontiguousarray(params, dtype=np.float64)
     n = len(params)
     if directions is None:
@@ -67,10 +73,9 @@ def radiance_once(model: BRDFModel, params: np.ndarray, wi: np.ndarray, wo: np.n
         key = np.hstack([params, directions[:, None].astype(np.float64)])
     groups = distinct_rows(key)
     if groups.n_rows > GROUPING_MAX_FRACTION * n:
-        return radiance(model, params, wi, wo, intensity), n
+        return shade(params, wi, wo), n
     first = groups.first
-    lin = radiance(model, params[first], wi[first], wo[first], intensity)
-    return lin[groups.row_of], groups.n_rows
+    return shade(params[first], wi[first], wo[first])[groups.row_of], groups.n_rows
 
 
 def radiance_srgb8(model: BRDFModel, params: np.ndarray, wi: np.ndarray, wo: np.ndarray,
@@ -159,24 +164,18 @@ class Shader:
         return self._srgb_rows(params if rows is None else params[rows], rows)
 
     def _srgb_rows(self, p: np.ndarray, rows: np.ndarray | None) -> np.ndarray:
-        """sRGB colours of ``rows`` (all if None) whose parameters are ``p``: the model's
-        fused pass when rows are not grouped, else ``_shade_rows`` tone mapped."""
-        if self._direction_labels() is None:
-            self.last_evaluated = len(p)
-            wi, wo = (self._wi, self._wo) if rows is None else (self._wi[rows], self._wo[rows])
-            return radiance_srgb8(self.model, p, wi, wo, self.intensity, self.exposure)
-        return srgb8(self._shade_rows(p, rows), self.exposure)
-
-    def _shade_rows(self, p: np.ndarray, rows: np.ndarray | None) -> np.ndarray:
-        """Linear colours of ``rows`` (all if None) whose parameters are ``p``."""
+        """sRGB colours of ``rows`` (all if None) whose parameters are ``p``, once per
+        distinct appearance, through ``radiance_srgb8`` on every path (so a texture's
+        pass and any other shading of the same rows give the same bytes)."""
         labels = self._direction_labels()
         wi, wo = (self._wi, self._wo) if rows is None else (self._wi[rows], self._wo[rows])
         if labels is None:
             self.last_evaluated = len(p)
-            return radiance(self.model, p, wi, wo, self.intensity)
-        lin, self.last_evaluated = radiance_once(
-            self.model, p, wi, wo, self.intensity, labels if rows is None else labels[rows])
-        return lin
+            return radiance_srgb8(self.model, p, wi, wo, self.intensity, self.exposure)
+        rgb, self.last_evaluated = radiance_once(
+            self.model, p, wi, wo, self.intensity, labels if rows is None else labels[rows],
+            self.exposure)
+        return rgb
 
     def colours(self, params: np.ndarray, candidates: np.ndarray | None = None,
                 columns: np.ndarray | None = None) -> np.ndarray:
