@@ -399,7 +399,7 @@ class PaintScheduler:
                 base[0] = doc.influence_token if applied else None
             finally:
                 free.set()
-                if not drawn.is_set():
+                if wait_for_frame and not drawn.is_set():
                     if applied_and_current(base[0]):
                         self._awaited = (base[0], drawn)  # a view's frame sets it
                     else:
