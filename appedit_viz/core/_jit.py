@@ -270,3 +270,45 @@ def scale_offset_clamp(old, factors, factor_of, offsets, offset_of, lows, highs,
             if v != w:
                 v = min(max(v, lows[t]), highs[t])
             out[i, cols[t]] = v
+
+
+@njit(cache=True, nogil=True)
+def pattern_positions(indptr, indices, t_indptr, t_indices, pos):
+    # pos[k] = where in the pattern (indptr, indices: sorted rows) the term's entry k lies:
+    # one walk along each row for the term's columns in ascending order (a canonical
+    # term's are; a column below the last one starts the walk again); False (pos
+    # partly written) if one lies outside the pattern
+    for r in range(t_indptr.shape[0] - 1):
+        first, end = indptr[r], indptr[r + 1]
+        j, last = first, -1
+        for k in range(t_indptr[r], t_indptr[r + 1]):
+            c = t_indices[k]
+            if c < last:
+                j = first
+            last = c
+            while j < end and indices[j] < c:
+                j += 1
+            if j == end or indices[j] != c:
+                return False
+            pos[k] = j
+    return True
+
+
+@njit(cache=True, nogil=True)
+def add_at_positions(data, l1, t_indptr, t_data, pos):
+    # data[pos[k]] += t_data[k]; l1[r] += sum over row r of |t_data| (summed first)
+    for r in range(t_indptr.shape[0] - 1):
+        total = 0.0
+        for k in range(t_indptr[r], t_indptr[r + 1]):
+            data[pos[k]] += t_data[k]
+            total += abs(t_data[k])
+        if t_indptr[r + 1] > t_indptr[r]:
+            l1[r] += total
+
+
+@njit(cache=True, nogil=True)
+def copy_columns(values, shown, columns):  # shown[:, columns] = values[:, columns]
+    for q in range(values.shape[0]):
+        for k in range(columns.shape[0]):
+            i = columns[k]
+            shown[q, i] = values[q, i]

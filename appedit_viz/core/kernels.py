@@ -70,8 +70,25 @@ def _warm_fused(_jit, eye: sp.csr_matrix, block: np.ndarray, column: np.ndarray)
     for out in (np.zeros((2, 2)), np.zeros((2, 4))[:, :2]):  # a whole block, a half's columns
         _jit.gather_rows_transposed(block, np.zeros(2, np.int64), out)
         _jit.mark_moved(out, out, 0.0, np.zeros(2, dtype=np.bool_))
+        _jit.copy_columns(out, out.copy(), np.zeros(1, dtype=np.int64))
     _jit.spmm(ptr, idx, eye.data, block, block.copy(), True)
     _jit.spmm_jacobi_dot(ptr, idx, eye.data, block, block.copy(), block, block, column.copy())
+    add_in_pattern(eye.copy(), column.copy(), eye)  # a stroke's coarse terms (32-bit pattern)
+
+
+def add_in_pattern(matrix: sp.csr_matrix, l1: np.ndarray, term: sp.csr_matrix) -> bool:
+    """``matrix.data += term`` and ``l1 += term``'s row sums of ``|entries|``, in place, if
+    every entry of ``term`` (CSR, no duplicates) is in ``matrix``'s pattern (sorted
+    rows); False, nothing written, otherwise. Entries are found by one walk along
+    each row (for a term with sorted rows): no key array of the whole pattern is
+    searched, nor one of the term made."""
+    kernels = jit()
+    t_ptr, t_idx = term.indptr.astype(np.int64), term.indices.astype(np.int64)
+    pos = np.empty(term.nnz, dtype=np.int64)
+    if not kernels.pattern_positions(matrix.indptr, matrix.indices, t_ptr, t_idx, pos):
+        return False
+    kernels.add_at_positions(matrix.data, l1, t_ptr, np.asarray(term.data, np.float64), pos)
+    return True
 
 
 SPLIT_NNZ = 200_000  # products with more entries run over two row halves, one in a helper
@@ -237,6 +254,16 @@ def moved_columns(values: np.ndarray, shown: np.ndarray, tolerance: float) -> np
     return np.flatnonzero(moved)
 
 
+def copy_columns(values: np.ndarray, shown: np.ndarray, columns: np.ndarray) -> None:
+    """``shown[:, columns] = values[:, columns]`` for two (C, N) blocks, in one compiled
+    pass (numpy gathers the (C, k) columns into a new array, then scatters it)."""
+    if values.dtype != np.float64 or shown.dtype != np.float64 or values.ndim != 2 \
+            or columns.dtype != np.int64:
+        shown[:, columns] = values[:, columns]
+        return
+    jit().copy_columns(values, shown, columns)
+
+
 # Blocks below this many elements are updated by numpy: its passes over them cost
 # microseconds, less than loading a kernel from the cache in a short-lived process.
 SMALL_BLOCK = 30_000
@@ -310,7 +337,8 @@ def _entry_split(matrix: sp.csr_matrix) -> int:
     """Row at which a product splits into halves of equal entries; 0: no split."""
     if matrix.nnz < SPLIT_NNZ or _cores() < 2:
         return 0
-    return int(np.searchsorted(matrix.indptr, matrix.nnz // 2))
+    ptr = matrix.indptr  # the half in its own type: a Python int would convert all of ptr
+    return int(np.searchsorted(ptr, ptr.dtype.type(matrix.nnz // 2)))
 
 
 def _element_split(block: np.ndarray) -> int:

@@ -136,6 +136,7 @@ class ModelView(QWidget):
         self._pass_workers: list[Worker] = []  # started and maybe still running
         self._generation = 0  # moves on with every full re-shade: older passes are stale
         self.shown_token = -1  # the document's influence_token whose colours are on screen
+        self._drawn: tuple[object, int] = (None, -1)  # (document, shown_token) last reported
         self._last_render = 0.0
         self._frame_cost = 0.0  # seconds from render to the frame on screen, last frame
         self.plotter.interactor.installEventFilter(self)
@@ -380,6 +381,15 @@ class ModelView(QWidget):
         self.plotter.render()  # drawn and swapped: on screen, so the frame's cost is known
         self._last_render = t0
         self._frame_cost = time.perf_counter() - t0
+        self._report_drawn()
+
+    def _report_drawn(self) -> None:
+        """Tell the document that the influences of ``shown_token`` are on screen (a
+        solve waiting for its first preview's frame then goes on)."""
+        doc = self.doc
+        if doc is not None and (self._drawn[0] is not doc or self.shown_token > self._drawn[1]):
+            self._drawn = (doc, self.shown_token)
+            doc.events.drawn.emit(self.shown_token)
 
     def _on_light(self) -> None:
         if self._shader is not None:
@@ -596,11 +606,13 @@ class ModelView(QWidget):
                     self._texels_of = None
                     self._influence_timer.start()
         else:
+            self.shown_token = self._pass_token
             if changed.size:
                 self._base_rgb = UnitColours(shader.unit_rgb, shader.units.unit_of)
                 self.actor.set_unit_colours(shader.unit_rgb)
                 self.request_render()
-            self.shown_token = self._pass_token
+            else:  # no colour changed: the screen shows these influences already
+                self._report_drawn()
         self._start_pass()
 
     def _pass_failed(self, message: str, generation: int, worker: Worker) -> None:

@@ -55,10 +55,16 @@ def radiance(model: BRDFModel, params: np.ndarray, wi: np.ndarray, wo: np.ndarra
 
 def radiance_once(model: BRDFModel, params: np.ndarray, wi: np.ndarray, wo: np.ndarray,
                   intensity: float = 1.0, directions: np.ndarray | None = None,
-                  ) -> tuple[np.ndarray, int]:
+                  exposure: float | None = None) -> tuple[np.ndarray, int]:
     """``radiance`` evaluated once per distinct (parameters, wi, wo) row, and the
     number of rows evaluated. ``directions``: a label per row with equal labels for
-    equal (wi, wo) (or None: group by the directions themselves)."""
+    equal (wi, wo) (or None: group by the directions themselves). ``exposure``:
+    the rows' sRGB bytes instead (``radiance_srgb8``)."""
+    def shade(p: np.ndarray, i: np.ndarray, o: np.ndarray) -> np.ndarray:
+        if exposure is None:
+            return radiance(model, p, i, o, intensity)
+        return radiance_srgb8(model, p, i, o, intensity, exposure)
+
     params = np.ascontiguousarray(params, dtype=np.float64)
     n = len(params)
     if directions is None:
@@ -67,10 +73,19 @@ def radiance_once(model: BRDFModel, params: np.ndarray, wi: np.ndarray, wo: np.n
         key = np.hstack([params, directions[:, None].astype(np.float64)])
     groups = distinct_rows(key)
     if groups.n_rows > GROUPING_MAX_FRACTION * n:
-        return radiance(model, params, wi, wo, intensity), n
+        return shade(params, wi, wo), n
     first = groups.first
-    lin = radiance(model, params[first], wi[first], wo[first], intensity)
-    return lin[groups.row_of], groups.n_rows
+    return shade(params[first], wi[first], wo[first])[groups.row_of], groups.n_rows
+
+
+def radiance_srgb8(model: BRDFModel, params: np.ndarray, wi: np.ndarray, wo: np.ndarray,
+                   intensity: float = 1.0, exposure: float = 1.0) -> np.ndarray:
+    """``srgb8(radiance(...))``, through the model's fused ``srgb8_rows`` if it has one
+    (a compiled pass without temporaries that releases the GIL), else in numpy."""
+    fused = getattr(model, "srgb8_rows", None)
+    if fused is not None:
+        return fused(params, wi, wo, intensity, exposure)
+    return srgb8(radiance(model, params, wi, wo, intensity), exposure)
 
 
 def srgb8(linear: np.ndarray, exposure: float = 1.0) -> np.ndarray:
@@ -145,19 +160,22 @@ class Shader:
         return self._directions
 
     def _shade(self, params: np.ndarray, rows: np.ndarray | None) -> np.ndarray:
-        """Linear colours of ``rows`` (all if None), once per distinct appearance."""
-        return self._shade_rows(params if rows is None else params[rows], rows)
+        """sRGB colours of ``rows`` (all if None), once per distinct appearance."""
+        return self._srgb_rows(params if rows is None else params[rows], rows)
 
-    def _shade_rows(self, p: np.ndarray, rows: np.ndarray | None) -> np.ndarray:
-        """Linear colours of ``rows`` (all if None) whose parameters are ``p``."""
+    def _srgb_rows(self, p: np.ndarray, rows: np.ndarray | None) -> np.ndarray:
+        """sRGB colours of ``rows`` (all if None) whose parameters are ``p``, once per
+        distinct appearance, through ``radiance_srgb8`` on every path (so a texture's
+        pass and any other shading of the same rows give the same bytes)."""
         labels = self._direction_labels()
         wi, wo = (self._wi, self._wo) if rows is None else (self._wi[rows], self._wo[rows])
         if labels is None:
             self.last_evaluated = len(p)
-            return radiance(self.model, p, wi, wo, self.intensity)
-        lin, self.last_evaluated = radiance_once(
-            self.model, p, wi, wo, self.intensity, labels if rows is None else labels[rows])
-        return lin
+            return radiance_srgb8(self.model, p, wi, wo, self.intensity, self.exposure)
+        rgb, self.last_evaluated = radiance_once(
+            self.model, p, wi, wo, self.intensity, labels if rows is None else labels[rows],
+            self.exposure)
+        return rgb
 
     def colours(self, params: np.ndarray, candidates: np.ndarray | None = None,
                 columns: np.ndarray | None = None) -> np.ndarray:
@@ -183,10 +201,10 @@ class Shader:
             rows = self._changed_rows(params, candidates, columns)
         if rows.size > len(params) // 2:  # most rows: shade all, no fancy-index copies
             self._keep(params, None, columns)
-            self._rgb[:] = srgb8(self._shade(params, None), self.exposure)
+            self._rgb[:] = self._shade(params, None)
         elif rows.size:
             self._keep(params, rows, columns)
-            self._rgb[rows] = srgb8(self._shade(params, rows), self.exposure)
+            self._rgb[rows] = self._shade(params, rows)
         else:
             self.last_evaluated = 0
         self.last_shaded = int(rows.size)
@@ -254,7 +272,7 @@ class Shader:
         if changed.size:
             p = np.ascontiguousarray(params_rows[differs], dtype=np.float64)
             self._params[changed] = p
-            self._rgb[changed] = srgb8(self._shade_rows(p, changed), self.exposure)
+            self._rgb[changed] = self._srgb_rows(p, changed)
         self.last_shaded = int(changed.size)
         return changed
 
@@ -300,9 +318,8 @@ class RowShading:
 
     def srgb(self, rows: np.ndarray, params_rows: np.ndarray) -> np.ndarray:
         """sRGB uint8 of ``rows`` with parameters ``params_rows`` (every row evaluated)."""
-        lin = radiance(self.model, np.ascontiguousarray(params_rows, dtype=np.float64),
-                       self.wi[rows], self.wo[rows], self.intensity)
-        return srgb8(lin, self.exposure)
+        return radiance_srgb8(self.model, np.ascontiguousarray(params_rows, dtype=np.float64),
+                              self.wi[rows], self.wo[rows], self.intensity, self.exposure)
 
 
 def column_runs(columns: np.ndarray) -> list[slice]:
