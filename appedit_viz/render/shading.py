@@ -231,8 +231,9 @@ class Shader:
 
     def store_all(self, params: np.ndarray, rgb: np.ndarray) -> None:
         """Keep colours ``rgb`` of every row shaded elsewhere (``row_shading``) from
-        ``params``, as a full ``colours`` call would have."""
-        self._params = np.array(params, dtype=np.float64)
+        ``params``, as a full ``colours`` call would have. Both are kept, not copied:
+        the caller hands them over."""
+        self._params = np.asarray(params, dtype=np.float64)  # the caller's to give away
         self._rgb = np.asarray(rgb, dtype=np.uint8)
 
     def gathered(self, rows: np.ndarray) -> Shader:

@@ -321,7 +321,7 @@ class TexelShader:
         began (light, view, another update): its colours are then stale."""
         if done.shader is not self or done.revision != self.revision or done.rgb is None:
             return False
-        self.shader.store_all(done.params, done.rgb)
+        self.shader.store_all(np.array(done.params), done.rgb)  # params may be ``base``
         self.unit_rgb = self.shader.rgb
         self._params = np.array(done.params)
         self.revision += 1
@@ -333,7 +333,8 @@ class TexelShader:
         if shown.influence_reduction is not None:
             self.unit_nodes(shown.influence_reduction)  # cached now, read by the worker
         return UnitPass(self, np.asarray(units, dtype=np.int64), shown, self.revision,
-                        self.shader.row_shading(), self.shader._params, self.unit_rgb.copy())
+                        self.shader.row_shading(), self.shader._params, self.unit_rgb.copy(),
+                        self._params)
 
     def apply_pass(self, done: UnitPass) -> np.ndarray | None:
         """Keep what ``done`` shaded; the units whose colour changed, or None if this
@@ -341,6 +342,12 @@ class TexelShader:
         colours are stale and nothing is kept."""
         if done.shader is not self or done.revision != self.revision or done.changed is None:
             return None
+        if done.displayed is not None:  # a large pass: its arrays replace these whole
+            self._params = done.displayed
+            self.shader.store_all(done.shaded, done.table)
+            self.unit_rgb = self.shader.rgb
+            self.revision += 1
+            return done.changed
         every = len(done.moved) == self.units.n_units
         units = slice(None) if len(done.units) == self.units.n_units else done.units
         moved = slice(None) if every else done.moved
@@ -389,6 +396,20 @@ class FullPass:
         return self
 
 
+# A pass over at least 1/REPLACED_SHARE of the units builds whole new parameter arrays
+# in its worker; smaller ones are written into the kept arrays row by row.
+REPLACED_SHARE = 4
+
+
+def _with_rows(base: np.ndarray, rows: np.ndarray | slice, values: np.ndarray) -> np.ndarray:
+    """A new array equal to ``base`` with ``rows`` set to ``values`` (``base`` is kept)."""
+    if isinstance(rows, slice):
+        return np.array(values, dtype=base.dtype)
+    out = base.copy()
+    out[rows] = values
+    return out
+
+
 class UnitPass:
     """One re-shade of some units (and, if asked, the gather of every texel from the
     result: a view drawing through the units needs none), made from snapshots
@@ -396,10 +417,15 @@ class UnitPass:
     fixed arrays and the snapshot only, and writes its own."""
 
     def __init__(self, shader: TexelShader, units: np.ndarray, shown: ShownEdits,
-                 revision: int, shading, kept: np.ndarray, table: np.ndarray):
+                 revision: int, shading, kept: np.ndarray, table: np.ndarray,
+                 displayed: np.ndarray):
         self.shader, self.units, self.shown, self.revision = shader, units, shown, revision
-        self._shading, self._kept = shading, kept
+        self._shading, self._kept, self._displayed = shading, kept, displayed
         self.table = table  # (U, 3) every unit's colour, this pass's units updated by ``run``
+        # A large pass's replacements of the shader's displayed and shaded (U, P)
+        # parameters, built here so that keeping them costs the GUI thread no row writes.
+        self.displayed: np.ndarray | None = None
+        self.shaded: np.ndarray | None = None
         self.params: np.ndarray | None = None  # (k, P) displayed parameters of ``units``
         self.differs: np.ndarray | None = None  # (k,) whose parameters changed
         self.moved: np.ndarray | None = None  # those units
@@ -427,6 +453,9 @@ class UnitPass:
         if len(self.moved):
             self.table[moved] = self._shading.srgb(moved, fresh)
         self.changed = self.moved[(self.table[moved] != before).any(axis=1)]
+        if units.size * REPLACED_SHARE >= self.shader.units.n_units:
+            self.displayed = _with_rows(self._displayed, rows, params)
+            self.shaded = _with_rows(self._kept, moved, fresh)
         t1 = time.perf_counter()
         if out is not None and (gather or self.changed.size):
             np.take(rgba_words(self.table), self.shader.units.unit_of, out=out)

@@ -185,3 +185,46 @@ def test_a_pass_made_off_the_shader_equals_a_full_reshade_and_a_stale_one_is_dro
     assert shader.apply_pass(job.run(words)) is None
     np.testing.assert_array_equal(shader.unit_rgb, kept)
     assert not shader.current  # the view re-shades every unit at once instead
+
+
+def test_a_large_pass_hands_over_whole_arrays_that_later_updates_write_safely(monkeypatch):
+    """A pass over many units replaces the shader's parameter arrays with ones built in
+    its worker; kept that way or row by row, the shader then answers every later
+    update (a pass, a partial re-shade in place) exactly as a fresh shading does."""
+    import appedit_viz.render.texel_shading as texel_shading
+    from appedit_viz.render.texel_shading import ShownEdits
+
+    results = {}
+    for share in (0, 10**9):  # never replaced, always replaced
+        monkeypatch.setattr(texel_shading, "REPLACED_SHARE", share)
+        doc, cids = _textured_document(11)
+        red = doc.propagator.reduction()
+        m, n = red.n_nodes, doc.n_samples
+        units = texel_units(doc.dataset, doc.propagator.distinct().row_of, np.arange(n))
+        shader = lit(TexelShader(doc.model, doc.dataset.params, units, 3.0))
+        base = shader.base.copy()
+        doc.set_influence(cids, _start(m, 5), reduction=red)
+        shader.update(doc)
+        steps = _node_steps(m, 3, 5)
+        doc.set_influence(cids, steps[0], doc.mask_revision, final=False, reduction=red)
+        job = shader.begin_pass(np.arange(units.n_units), ShownEdits.of(doc))
+        assert shader.apply_pass(job.run()) is not None
+        assert (job.displayed is not None) == (share > 0)
+        assert not np.shares_memory(shader._params, shader.shader._params)
+        after_pass = shader.unit_rgb.copy()
+        # a partial re-shade in place, then a pass of some units, from what was kept
+        some = np.arange(0, units.n_units, 3)
+        for step, by_pass in ((steps[1], False), (steps[2], True)):
+            doc.set_influence(cids, step, doc.mask_revision, final=False, reduction=red)
+            if by_pass:
+                assert shader.apply_pass(
+                    shader.begin_pass(some, ShownEdits.of(doc)).run()) is not None
+            else:
+                shader.update(doc, some)
+            expected = lit(TexelShader(doc.model, doc.dataset.params, units, 3.0))
+            expected.update(doc)
+            np.testing.assert_array_equal(shader.unit_rgb[some], expected.unit_rgb[some])
+        assert (shader.unit_rgb[some] != after_pass[some]).any()
+        np.testing.assert_array_equal(shader.base, base)  # the base is never written
+        results[share] = shader.unit_rgb.copy()
+    np.testing.assert_array_equal(results[0], results[10**9])
