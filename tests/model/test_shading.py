@@ -34,18 +34,21 @@ def test_radiance_is_rho_times_cosine_times_intensity():
     assert np.all(radiance(model, params, below, wo) == 0)
 
 
-def test_wards_fused_srgb_pass_equals_the_numpy_shading_to_its_rounding():
-    """``WardModel.srgb8_rows`` (compiled, fused) gives the bytes of
+@pytest.mark.parametrize("name, sharpness, sharpest", [("ward", 6, 0.005),
+                                                     ("metallic_roughness", 4, 0.05)])
+def test_a_fused_srgb_pass_equals_the_numpy_shading_to_its_rounding(name, sharpness,
+                                                                     sharpest):
+    """A model's ``srgb8_rows`` (compiled, fused) gives the bytes of
     ``srgb8(radiance(...))``: lit from above and below, grazing, bright enough to
     clip, at several exposures, and through ``radiance_srgb8``. Its exp and power are
     libm's, numpy's may be its own vector ones (within an ulp), so a byte may differ
     by one where the colour lies within 1e-6 of a step between two bytes, nowhere
     else (and on at most 1 in 10^4 channels)."""
-    model = brdf_model("ward")
+    model = brdf_model(name)
     rng = np.random.default_rng(5)
     n = 120_000  # more than SPLIT_ROWS: two halves at once
     params = model.sample_valid(rng, n)
-    params[:50, 6] = 0.005  # the sharpest lobe: specular peaks that clip
+    params[:50, sharpness] = sharpest  # the sharpest lobe: specular peaks that clip
     wi, wo = (rng.normal(size=(n, 3)) for _ in range(2))
     wi[: n // 2, 2] = np.abs(wi[: n // 2, 2])  # half lit, the rest from either side
     wo[: n // 2, 2] = np.abs(wo[: n // 2, 2])

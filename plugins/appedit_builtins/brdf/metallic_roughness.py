@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from appedit_builtins.brdf._fused import srgb8_rows
 from appedit_builtins.brdf.colour_edits import albedo_operations, glossiness_by_power
 from appedit_viz.core.brdf import BRDFModel, ParamSpec, local_cosines
 
@@ -85,6 +86,14 @@ class MetallicRoughnessModel(BRDFModel):
         diffuse = (1.0 - schlick(ci_, f0)) * (1.0 - schlick(co_, f0)) * c_diff / np.pi
         rho = diffuse + schlick(cos_d, f0) * spec
         return np.where(above[..., None], rho, 0.0)
+
+    def srgb8_rows(self, params, wi, wo, intensity: float, exposure: float) -> np.ndarray:
+        """``shading.srgb8(shading.radiance(...))`` of rows of local directions (N, 3),
+        compiled and fused (``_metallic_roughness_jit``, run by ``_fused``): what a
+        texture pass shades."""
+        from appedit_builtins.brdf._metallic_roughness_jit import metallic_roughness_srgb8
+
+        return srgb8_rows(metallic_roughness_srgb8, params, wi, wo, intensity, exposure)
 
     def edit_operations(self):
         return (glossiness_by_power("roughness", -0.5), *albedo_operations())

@@ -12,11 +12,9 @@ rho = kd / pi + ks * exp(-tan^2(theta_h) / alpha^2)
 
 from __future__ import annotations
 
-import os
-from concurrent.futures import ThreadPoolExecutor
-
 import numpy as np
 
+from appedit_builtins.brdf._fused import srgb8_rows
 from appedit_builtins.brdf.colour_edits import (
     albedo_operations,
     glossiness_by_power,
@@ -29,18 +27,6 @@ PARAMETERS = (
     *rgb_parameters("ks", "ks", 0.0, 1.0, 0.05, "specular"),
     ParamSpec("alpha", "alpha", 0.005, 1.0, 0.15, "slope", "RMS slope: lobe width"),
 )
-
-
-SPLIT_ROWS = 50_000  # shading more rows than this runs over two halves at once
-_HELPER: ThreadPoolExecutor | None = None
-
-
-def _helper() -> ThreadPoolExecutor:
-    """The one thread that shades second halves (started on first use)."""
-    global _HELPER
-    if _HELPER is None:
-        _HELPER = ThreadPoolExecutor(1, thread_name_prefix="ward-shade")
-    return _HELPER
 
 
 class WardModel(BRDFModel):
@@ -65,31 +51,11 @@ class WardModel(BRDFModel):
 
     def srgb8_rows(self, params, wi, wo, intensity: float, exposure: float) -> np.ndarray:
         """``shading.srgb8(shading.radiance(...))`` of rows of local directions (N, 3),
-        compiled and fused (``_ward_jit``): what a texture pass shades. Many rows are
-        shaded in two halves at once, the second in a helper thread (the kernel
-        releases the GIL)."""
+        compiled and fused (``_ward_jit``, run by ``_fused``): what a texture pass
+        shades."""
         from appedit_builtins.brdf._ward_jit import ward_srgb8
 
-        params = np.ascontiguousarray(params, dtype=np.float64)
-        wi = np.ascontiguousarray(wi, dtype=np.float64)
-        wo = np.ascontiguousarray(wo, dtype=np.float64)
-        out = np.empty((len(params), 3), dtype=np.uint8)
-        exposed = np.float32(exposure)
-
-        def rows(lo: int, hi: int) -> None:
-            ward_srgb8(params[lo:hi], wi[lo:hi], wo[lo:hi], float(intensity), exposed,
-                       out[lo:hi])
-
-        n = len(params)
-        if n < SPLIT_ROWS or (os.cpu_count() or 1) < 2:
-            rows(0, n)
-            return out
-        half = _helper().submit(rows, n // 2, n)
-        try:
-            rows(0, n // 2)
-        finally:
-            half.result()
-        return out
+        return srgb8_rows(ward_srgb8, params, wi, wo, intensity, exposure)
 
     def edit_operations(self):
         """glossiness divides alpha; colour and specular edits on kd and ks."""
