@@ -172,7 +172,7 @@ def test_warm_up_compiles_the_neighbour_search_once():
     r = run("warm-up")
     assert r.returncode == 0, r.stderr
     assert "compiled" in r.stdout and "solver kernels ready" in r.stdout
-    assert "fused shading of metallic_roughness, ward ready" in r.stdout
+    assert "fused shading of cook_torrance, metallic_roughness, ward ready" in r.stdout
     from appedit_viz.core.knn import descent_compiled
 
     assert descent_compiled()

@@ -35,7 +35,8 @@ def test_radiance_is_rho_times_cosine_times_intensity():
 
 
 @pytest.mark.parametrize("name, sharpness, sharpest", [("ward", 6, 0.005),
-                                                     ("metallic_roughness", 4, 0.05)])
+                                                     ("metallic_roughness", 4, 0.05),
+                                                     ("cook_torrance", 6, 0.01)])
 def test_a_fused_srgb_pass_equals_the_numpy_shading_to_its_rounding(name, sharpness,
                                                                      sharpest):
     """A model's ``srgb8_rows`` (compiled, fused) gives the bytes of

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from appedit_builtins.brdf._fused import srgb8_rows
 from appedit_builtins.brdf.colour_edits import (
     albedo_operations,
     glossiness_by_power,
@@ -81,6 +82,14 @@ class CookTorranceModel(BRDFModel):
         spec = d * g * schlick(cos_d, f0) / (4.0 * np.maximum(ci * co, 1e-12))
         rho = kd / np.pi + ks * spec[..., None]
         return np.where(above[..., None], rho, 0.0)
+
+    def srgb8_rows(self, params, wi, wo, intensity: float, exposure: float) -> np.ndarray:
+        """``shading.srgb8(shading.radiance(...))`` of rows of local directions (N, 3),
+        compiled and fused (``_cook_torrance_jit``, run by ``_fused``): what a
+        texture pass shades."""
+        from appedit_builtins.brdf._cook_torrance_jit import cook_torrance_srgb8
+
+        return srgb8_rows(cook_torrance_srgb8, params, wi, wo, intensity, exposure)
 
     def edit_operations(self):
         return (glossiness_by_power("rough", -1.0), *albedo_operations())
