@@ -12,21 +12,13 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
+
+from appedit_builtins.brdf._srgb_jit import srgb_byte
 
 PI = math.pi
 DIELECTRIC_F0 = 0.04
 MIN_ALPHA = 1e-3
-F32 = np.float32
-EXPOSURE_LOW = F32(0.0031308)  # where the sRGB curve turns from linear to the power
-SLOPE = F32(12.92)
-GAIN = F32(1.055)
-OFFSET = F32(0.055)
-GAMMA = F32(1 / 2.4)
-LEVELS = F32(255)
-ZERO = F32(0.0)
-ONE = F32(1.0)
 
 
 @njit(cache=True, nogil=True)
@@ -60,7 +52,4 @@ def metallic_roughness_srgb8(params, wi, wo, intensity, exposure, out):
             diffuse = ((1.0 - (f0 + (1.0 - f0) * wi5)) * (1.0 - (f0 + (1.0 - f0) * wo5))
                        * (base * (1.0 - metal)) / PI)
             rho = diffuse + (f0 + (1.0 - f0) * wd5) * spec
-            x = F32(rho * light) * exposure
-            x = min(max(x, ZERO), ONE)
-            v = x * SLOPE if x <= EXPOSURE_LOW else GAIN * x ** GAMMA - OFFSET
-            out[i, c] = np.uint8(np.rint(v * LEVELS))
+            out[i, c] = srgb_byte(rho * light, exposure)

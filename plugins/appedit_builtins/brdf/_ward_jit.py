@@ -12,19 +12,11 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
+from appedit_builtins.brdf._srgb_jit import srgb_byte
+
 PI = math.pi
-F32 = np.float32
-EXPOSURE_LOW = F32(0.0031308)  # where the sRGB curve turns from linear to the power
-SLOPE = F32(12.92)
-GAIN = F32(1.055)
-OFFSET = F32(0.055)
-GAMMA = F32(1 / 2.4)
-LEVELS = F32(255)
-ZERO = F32(0.0)
-ONE = F32(1.0)
 
 
 @njit(cache=True, nogil=True)
@@ -46,7 +38,4 @@ def ward_srgb8(params, wi, wo, intensity, exposure, out):  # out[i] = srgb8(radi
         light = iz * intensity
         for c in range(3):
             rho = params[i, c] / PI + params[i, 3 + c] * lobe
-            x = F32(rho * light) * exposure
-            x = min(max(x, ZERO), ONE)
-            v = x * SLOPE if x <= EXPOSURE_LOW else GAIN * x ** GAMMA - OFFSET
-            out[i, c] = np.uint8(np.rint(v * LEVELS))
+            out[i, c] = srgb_byte(rho * light, exposure)
