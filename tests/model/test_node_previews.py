@@ -31,6 +31,15 @@ def _textured_document(seed: int) -> tuple[Document, list[int]]:
     return doc, [a.cid, b.cid]
 
 
+def _texel_shader(doc: Document):
+    """The document's reduction, its node and sample counts, its texel units and a
+    lit shader of them: what every test of the texture passes starts from."""
+    red = doc.propagator.reduction()
+    m, n = red.n_nodes, doc.n_samples
+    units = texel_units(doc.dataset, doc.propagator.distinct().row_of, np.arange(n))
+    return red, m, n, units, lit(TexelShader(doc.model, doc.dataset.params, units, 3.0))
+
+
 def _start(m: int, seed: int) -> np.ndarray:
     return np.random.default_rng(seed).random((2, m)) * 0.2
 
@@ -100,10 +109,7 @@ def test_node_previews_are_kept_per_node_and_equal_a_full_application():
 
 def test_the_texel_shader_reshades_only_the_changed_nodes_units_as_a_full_pass_would():
     doc, cids = _textured_document(6)
-    red = doc.propagator.reduction()
-    m, n = red.n_nodes, doc.n_samples
-    units = texel_units(doc.dataset, doc.propagator.distinct().row_of, np.arange(n))
-    shader = lit(TexelShader(doc.model, doc.dataset.params, units, 3.0))
+    red, m, n, units, shader = _texel_shader(doc)
     doc.set_influence(cids, _start(m, 2), reduction=red)
     shader.update(doc)
     drawn = doc.influence_token
@@ -135,10 +141,7 @@ def test_a_pass_made_off_the_shader_equals_a_full_reshade_and_a_stale_one_is_dro
     from appedit_viz.render.texel_shading import ShownEdits
 
     doc, cids = _textured_document(7)
-    red = doc.propagator.reduction()
-    m, n = red.n_nodes, doc.n_samples
-    units = texel_units(doc.dataset, doc.propagator.distinct().row_of, np.arange(n))
-    shader = lit(TexelShader(doc.model, doc.dataset.params, units, 3.0))
+    red, m, n, units, shader = _texel_shader(doc)
     doc.set_influence(cids, _start(m, 3), reduction=red)
     shader.update(doc)
     assert shader.current
@@ -198,10 +201,7 @@ def test_a_large_pass_hands_over_whole_arrays_that_later_updates_write_safely(mo
     for share in (0, 10**9):  # never replaced, always replaced
         monkeypatch.setattr(texel_shading, "REPLACED_SHARE", share)
         doc, cids = _textured_document(11)
-        red = doc.propagator.reduction()
-        m, n = red.n_nodes, doc.n_samples
-        units = texel_units(doc.dataset, doc.propagator.distinct().row_of, np.arange(n))
-        shader = lit(TexelShader(doc.model, doc.dataset.params, units, 3.0))
+        red, m, n, units, shader = _texel_shader(doc)
         base = shader.base.copy()
         doc.set_influence(cids, _start(m, 5), reduction=red)
         shader.update(doc)

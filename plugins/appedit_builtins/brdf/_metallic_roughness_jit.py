@@ -14,7 +14,7 @@ import math
 
 from numba import njit
 
-from appedit_builtins.brdf._srgb_jit import srgb_byte
+from appedit_builtins.brdf._shading_jit import half_vector, srgb_byte
 
 PI = math.pi
 DIELECTRIC_F0 = 0.04
@@ -29,9 +29,7 @@ def metallic_roughness_srgb8(params, wi, wo, intensity, exposure, out):
         if not (iz > 0.0 and oz > 0.0):  # below the surface: black
             out[i, 0] = out[i, 1] = out[i, 2] = 0
             continue
-        hx, hy, hz = ix + ox, iy + oy, iz + oz
-        length = max(math.sqrt(hx * hx + hy * hy + hz * hz), 1e-12)
-        hx, hy, hz = hx / length, hy / length, hz / length
+        hx, hy, hz = half_vector(ix, iy, iz, ox, oy, oz)
         metal = params[i, 3]
         alpha = max(params[i, 4] ** 2, MIN_ALPHA)
         a2 = alpha * alpha

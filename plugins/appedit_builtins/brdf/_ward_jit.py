@@ -14,7 +14,7 @@ import math
 
 from numba import njit
 
-from appedit_builtins.brdf._srgb_jit import srgb_byte
+from appedit_builtins.brdf._shading_jit import half_vector, srgb_byte
 
 PI = math.pi
 
@@ -27,9 +27,7 @@ def ward_srgb8(params, wi, wo, intensity, exposure, out):  # out[i] = srgb8(radi
         if not (iz > 0.0 and oz > 0.0):  # below the surface: black
             out[i, 0] = out[i, 1] = out[i, 2] = 0
             continue
-        hx, hy, hz = ix + ox, iy + oy, iz + oz
-        length = max(math.sqrt(hx * hx + hy * hy + hz * hz), 1e-12)
-        hz = hz / length
+        hz = half_vector(ix, iy, iz, ox, oy, oz)[2]
         hz2 = min(max(hz * hz, 1e-12), 1.0)
         tan2 = (1.0 - hz2) / hz2
         a2 = params[i, 6] ** 2
