@@ -413,18 +413,10 @@ def cmd_warm_up(args) -> int:
 
 def _warm_shading() -> list[str]:
     """Compile the BRDF models' fused shading passes (``srgb8_rows``); their names."""
-    import numpy as np
-
     from appedit_viz.plugins import REGISTRY, brdf_model
+    from appedit_viz.render.shading import prepare_shading
 
-    ready = []
-    for name in REGISTRY.names("brdf"):
-        model = brdf_model(name)
-        if hasattr(model, "srgb8_rows"):
-            one = np.zeros((1, 3))
-            model.srgb8_rows(model.defaults[None, :], one, one, 1.0, 1.0)
-            ready.append(name)
-    return ready
+    return [name for name in REGISTRY.names("brdf") if prepare_shading(brdf_model(name))]
 
 
 def cmd_headless_demo(args) -> int:

@@ -52,17 +52,28 @@ def _changes(model: BRDFModel, group: str, op: str, value: float) -> bool:
 
 
 def edit_schema(model: BRDFModel) -> list[GroupSchema]:
-    out = []
+    """The groups of ``model`` and the operations each offers (worked out once per model
+    class and layout: trying the operations may import their libraries, which the
+    worker that reads a file does ahead of the panels)."""
+    key = (type(model), model.param_names)
+    if key not in _SCHEMAS:
+        _SCHEMAS[key] = tuple(_group_schema(model, group, cols)
+                              for group, cols in model.groups.items())
+    return list(_SCHEMAS[key])
+
+
+_SCHEMAS: dict[tuple, tuple[GroupSchema, ...]] = {}
+
+
+def _group_schema(model: BRDFModel, group: str, cols: tuple[int, ...]) -> GroupSchema:
     extra = [op for op in operations_of(model) if op not in ("scale", "offset")]
-    for group, cols in model.groups.items():
-        span = float(np.max(model.highs[list(cols)] - model.lows[list(cols)]))
-        ops = [OpSchema("scale", "factor", 1.0, 1 / 16, 16.0),
-               OpSchema("offset", "linear", 0.0, -span, span)]
-        for op in extra:
-            kind = op_kind(model, op)
-            probe = 1.5 if kind == "factor" else 30.0
-            if _changes(model, group, op, probe):
-                ops.append(OpSchema(op, kind, 1.0 if kind == "factor" else 0.0,
-                                    *((1 / 16, 16.0) if kind == "factor" else (-180.0, 180.0))))
-        out.append(GroupSchema(group, tuple(cols), tuple(ops)))
-    return out
+    span = float(np.max(model.highs[list(cols)] - model.lows[list(cols)]))
+    ops = [OpSchema("scale", "factor", 1.0, 1 / 16, 16.0),
+           OpSchema("offset", "linear", 0.0, -span, span)]
+    for op in extra:
+        kind = op_kind(model, op)
+        probe = 1.5 if kind == "factor" else 30.0
+        if _changes(model, group, op, probe):
+            ops.append(OpSchema(op, kind, 1.0 if kind == "factor" else 0.0,
+                                *((1 / 16, 16.0) if kind == "factor" else (-180.0, 180.0))))
+    return GroupSchema(group, tuple(cols), tuple(ops))

@@ -26,6 +26,7 @@ from PyQt6.QtWidgets import (
     QScrollArea,
     QSizePolicy,
 )
+from pyvistaqt import QtInteractor
 
 from appedit_viz.core.atomic import atomic_path, write_text_atomic
 from appedit_viz.core.errors import InputError
@@ -33,6 +34,7 @@ from appedit_viz.materials import save_material
 from appedit_viz.model.autosave import Autosave
 from appedit_viz.model.commands import SetSettings
 from appedit_viz.model.document import Document
+from appedit_viz.model.editschema import edit_schema
 from appedit_viz.model.session import load_session, open_source, save_session
 from appedit_viz.qt.analysis import layouts
 from appedit_viz.qt.analysis.context import GRAPH_SWITCH_POLL_MS
@@ -45,6 +47,7 @@ from appedit_viz.qt.model_view import ModelView
 from appedit_viz.qt.panels import ConstraintPanel, EditPanel, MaterialsPanel
 from appedit_viz.qt.progress_text import show_progress
 from appedit_viz.qt.workers import PropagationController, Worker
+from appedit_viz.render.shading import prepare_shading
 from appedit_viz.render.texel_shading import prepare_texels
 
 SK = QKeySequence.StandardKey
@@ -185,6 +188,23 @@ class MainWindow(QMainWindow):
 
     # -- documents ----------------------------------------------------------------------
     def set_document(self, doc: Document, view_state: dict | None = None) -> None:
+        """Bind ``doc`` to every panel and view; each view draws once, after binding
+        (the views' own render calls while they rebuild are held back: each would
+        be a whole synchronous frame on the GUI thread)."""
+        plotters = [p for p in self.findChildren(QtInteractor) if not p.suppress_rendering]
+        for plotter in plotters:
+            plotter.suppress_rendering = True
+        try:
+            self._bind_document(doc, view_state)
+        finally:
+            for plotter in plotters:
+                plotter.suppress_rendering = False
+                if plotter is self.view.plotter:
+                    self.view.request_render()
+                else:
+                    QTimer.singleShot(0, plotter.render)
+
+    def _bind_document(self, doc: Document, view_state: dict | None) -> None:
         self.controller.cancel_all()
         self.doc = doc
         self.view.set_document(doc)
@@ -261,6 +281,8 @@ class MainWindow(QMainWindow):
                     loaded = (open_source(source), {})
                 progress.check()  # cancelled while the reader ran: the result is dropped
                 prepare_texels(loaded[0])  # a texture's appearances, before it is bound
+                prepare_shading(loaded[0].model)  # its compiled shading, loaded here
+                edit_schema(loaded[0].model)  # the edit panel's operations, tried here
             except InputError as err:  # a reader's one-line error, shown, never raised here
                 return None, err
             progress.check()

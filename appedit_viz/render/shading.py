@@ -88,6 +88,20 @@ def radiance_srgb8(model: BRDFModel, params: np.ndarray, wi: np.ndarray, wo: np.
     return srgb8(radiance(model, params, wi, wo, intensity), exposure)
 
 
+def prepare_shading(model: BRDFModel) -> bool:
+    """Load the model's fused shading pass now (True if it has one) by shading one row.
+
+    A compiled pass is loaded from numba's cache on its first call, which holds the
+    interpreter for a fraction of a second (seconds when it must compile): call this
+    in the worker that reads a file, so the window's first shading does not pay it.
+    """
+    if getattr(model, "srgb8_rows", None) is None:
+        return False
+    up = np.array([[0.0, 0.0, 1.0]])
+    radiance_srgb8(model, np.asarray(model.defaults, dtype=np.float64)[None, :], up, up)
+    return True
+
+
 def srgb8(linear: np.ndarray, exposure: float = 1.0) -> np.ndarray:
     """Clip to [0, 1] after exposure, apply the sRGB transfer curve, quantise."""
     x = np.clip(np.asarray(linear, dtype=np.float32) * np.float32(exposure), 0.0, 1.0)
