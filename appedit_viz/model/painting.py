@@ -14,8 +14,9 @@ or solver settings stops every job first and then switches to a cached graph
 preview only once the last one was handled, so previews never queue up
 behind a busy GUI thread. A stroke's solve gives the cores to the views once
 it has sent its first preview: it waits until a view reports that preview drawn
-(``Document.events.drawn``), at most FRAME_WAIT_SECONDS, so the texture pass and
-frame that show it do not share two cores with the solve's threads.
+(``Document.events.drawn``), at most FRAME_WAIT_SECONDS from when the GUI thread
+applied it, so the texture pass and frame that show it do not share two cores
+with the solve's threads.
 
 The timer and the job runner are injected, so this runs the same under the
 GUI (``qt/workers.py`` passes QTimer and QThread adapters) and in tests (a
@@ -43,7 +44,7 @@ from appedit_viz.model.events import Signal
 DEBOUNCE_SECONDS = 0.03  # requests other than a stroke's end closer than this make one solve
 PREVIEW_SECONDS = 0.1  # at most one preview of a running solve per interval
 PREVIEW_TOLERANCE = 1 / 512  # a preview re-sends a sample whose influence moved more
-FRAME_WAIT_SECONDS = 0.2  # a solve waits at most this long for its first preview's frame
+FRAME_WAIT_SECONDS = 0.2  # a solve waits this long for its first preview's frame once applied
 CANCEL_POLL_SECONDS = 0.005  # how often that wait looks for a cancel
 
 JobFunction = Callable[[Progress, Callable[[Any], None]], Any]  # (progress, emit_preview)
@@ -179,13 +180,24 @@ def preview_start(doc: Document, cids: list[int], reduction: Reduction | None
 
 
 def wait_until_drawn(drawn: threading.Event, progress: Progress,
-                     seconds: float | None = None) -> bool:
+                     seconds: float | None = None,
+                     applied_at: Callable[[], float | None] | None = None) -> bool:
     """Block the solve's thread until ``drawn`` is set, ``progress`` is cancelled or
     ``seconds`` (None: FRAME_WAIT_SECONDS) passed; whether it was drawn. The solve's
-    kernels are idle meanwhile, so the cores go to the texture pass and the frame."""
-    deadline = time.perf_counter() + (FRAME_WAIT_SECONDS if seconds is None else seconds)
+    kernels are idle meanwhile, so the cores go to the texture pass and the frame.
+
+    ``applied_at``: when the GUI thread applied the preview (perf_counter), None until
+    then. The bound then counts from that moment, since a preview may wait in the GUI
+    thread's queue before its pass and frame even begin; the whole wait stays within
+    twice the bound.
+    """
+    bound = FRAME_WAIT_SECONDS if seconds is None else seconds
+    start = time.perf_counter()
     while not progress.cancelled:
-        left = deadline - time.perf_counter()
+        since = None if applied_at is None else applied_at()
+        if since is None:
+            since = start if applied_at is None else start + bound
+        left = min(since + bound, start + 2 * bound) - time.perf_counter()
         if left <= 0:
             break
         if drawn.wait(min(left, CANCEL_POLL_SECONDS)):
@@ -373,6 +385,7 @@ class PaintScheduler:
         free = threading.Event()  # no preview is on its way: the next one may be sent
         free.set()
         drawn = threading.Event()  # the first preview is on screen (or no view will say)
+        applied_at: list[float | None] = [None]  # when the GUI thread applied that preview
         wait_for_frame = self.views_report_frames
         reduction = solve_reduction(doc.propagator)
         start, width = preview_start(doc, request.cids, reduction)  # never written in place
@@ -389,7 +402,7 @@ class PaintScheduler:
                     emit_preview((it, *shown.update(values)))
                     if first[0]:
                         first[0] = False
-                        wait_until_drawn(drawn, progress)
+                        wait_until_drawn(drawn, progress, applied_at=lambda: applied_at[0])
             return run_solve(doc.propagator, request, progress, preview=preview)
 
         def show(payload) -> None:
@@ -397,6 +410,8 @@ class PaintScheduler:
                 it, values, rows = payload
                 applied = self._preview(doc, request, values, rows, base[0], reduction)
                 base[0] = doc.influence_token if applied else None
+                if applied_at[0] is None:
+                    applied_at[0] = time.perf_counter()
             finally:
                 free.set()
                 if wait_for_frame and not drawn.is_set():

@@ -532,3 +532,32 @@ def test_a_preview_is_sent_without_a_copy_and_never_written_after():
     third[:, 4] = 0.1
     last, rows = diff.update(third)
     assert rows.tolist() == [4] and later[0, 4] == 0.5 and last[0, 4] == 0.1
+
+
+def test_the_frame_wait_counts_from_the_preview_applied_and_stays_bounded():
+    """A preview waits in the GUI thread's queue before its pass and frame begin: the
+    bound counts from when it was applied, and never exceeds twice the bound in all."""
+    import threading
+    import time
+
+    from appedit_viz.core.progress import Progress
+    from appedit_viz.model.painting import wait_until_drawn
+
+    bound = 0.15
+    drawn = threading.Event()
+    applied: list[float | None] = [None]
+    t0 = time.perf_counter()
+    timer = threading.Timer(0.1, lambda: applied.__setitem__(0, time.perf_counter()))
+    timer.start()
+    assert not wait_until_drawn(drawn, Progress(), bound, applied_at=lambda: applied[0])
+    assert time.perf_counter() - t0 >= 0.1 + bound - 0.005  # not 0.15 from the call
+    timer.join()
+
+    t0 = time.perf_counter()  # never applied (a GUI thread stuck): twice the bound
+    assert not wait_until_drawn(drawn, Progress(), bound, applied_at=lambda: None)
+    assert 2 * bound - 0.005 <= time.perf_counter() - t0 < 2 * bound + 1.0
+
+    drawn.set()  # drawn: no wait at all
+    t0 = time.perf_counter()
+    assert wait_until_drawn(drawn, Progress(), bound, applied_at=lambda: None)
+    assert time.perf_counter() - t0 < 0.1
