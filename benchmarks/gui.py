@@ -41,6 +41,7 @@ from a loaded machine can be read against it.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import statistics
 import subprocess
@@ -61,6 +62,8 @@ CPU_OF_STALLS: dict[str, list[tuple[float, float]]] = {}  # kind -> (in the long
 RELEASE_STEPS: list[dict] = []  # ``timeline`` of each timed release
 OLD_RELEASE_STEPS: list[dict] = []  # and of each release the previous way (the baseline)
 LAST_MARKS: dict = {}  # the last timed release's marks
+RUNQ_OF_STALLS: dict[str, list[float]] = {}  # kind -> GUI thread's run-queue wait in the longest
+WORKER_STAGES: list[tuple[float, str]] = []  # (perf_counter, "stage: message") the jobs reported
 
 
 def speed_gauge(runs: int = 7) -> float:
@@ -94,26 +97,41 @@ class LatencyProbe:
         # a stall with little of it was the machine's load (the thread waited), not work
         self.cpu: list[float] = []
         self.worst_cpu = 0.0
-        self._last = self._last_cpu = None
+        # the GUI thread's seconds waiting for a core (runnable, not running) in the longest
+        # stall (Linux): near its length, the cores were taken; near 0, it waited for the
+        # GIL (or slept), which no amount of free CPU would shorten
+        self.worst_runq = 0.0
+        self._schedstat = _open_schedstat()
+        self._last = self._last_cpu = self._last_runq = None
 
     def start(self) -> None:
         self.lateness.clear()
         self.long.clear()
         self.cpu.clear()
+        self.long_runq: list[float] = []  # run-queue wait of each stall in ``long``
         self._last, self._last_cpu = time.perf_counter(), time.thread_time()
+        self._last_runq = self._runq()
         self.timer.start()
 
+    def _runq(self) -> float:
+        if self._schedstat is None:
+            return 0.0
+        self._schedstat.seek(0)
+        return int(self._schedstat.read().split()[1]) / 1e9
+
     def _tick(self) -> None:
-        now, cpu = time.perf_counter(), time.thread_time()
+        now, cpu, runq = time.perf_counter(), time.thread_time(), self._runq()
         late = max(now - self._last - PROBE_MS / 1000, 0.0)
         if late > max(self.lateness, default=0.0):
             self.worst = (self._last, now)
             self.worst_cpu = cpu - self._last_cpu
+            self.worst_runq = runq - self._last_runq
         if late >= LONG_STALL:
             self.long.append((self._last, now))
+            self.long_runq.append(runq - self._last_runq)
         self.lateness.append(late)
         self.cpu.append(cpu - self._last_cpu)
-        self._last, self._last_cpu = now, cpu
+        self._last, self._last_cpu, self._last_runq = now, cpu, runq
 
     def culprits(self, top: int = 6) -> str:
         """The traced GUI-thread slices (``--trace``) that ran during the longest stall."""
@@ -130,13 +148,15 @@ class LatencyProbe:
         from appedit_viz.model.tracing import TRACE
 
         lines = []
-        for start, end in self.long:
+        for (start, end), runq in zip(self.long, self.long_runq, strict=True):
             traced = sorted(TRACE.during(start, end), key=lambda s: -s.seconds)[:top]
             names = "; ".join(f"{s.name} {s.seconds * 1000:.0f} ms (cpu {s.cpu * 1000:.0f})"
                               for s in traced) or "none traced"
             gap = "" if SAMPLER is None else (
                 f" [GIL held up to {SAMPLER.longest_gap(start, end) * 1000:.0f} ms]")
-            lines.append(f"    {(end - start - PROBE_MS / 1000) * 1000:.0f} ms: {names}{gap}")
+            lines.append(f"    {(end - start - PROBE_MS / 1000) * 1000:.0f} ms"
+                         f" (waiting for a core {runq * 1000:.0f}; jobs in"
+                         f" {worker_stages(start, end)}): {names}{gap}")
             if SAMPLER is not None:
                 for seconds, cpu, stack in SAMPLER.hot_stacks(start, end, top=3, depth=5,
                                                               keep=_not_the_benchmark):
@@ -147,7 +167,45 @@ class LatencyProbe:
     def stop(self) -> float:
         self.timer.stop()
         CPU_OF_STALLS.setdefault(self.kind, []).append((self.worst_cpu, max(self.cpu, default=0.0)))
+        RUNQ_OF_STALLS.setdefault(self.kind, []).append(self.worst_runq)
         return max(self.lateness, default=0.0)
+
+
+def _open_schedstat():
+    """The calling thread's scheduler statistics (Linux), or None elsewhere."""
+    try:
+        return open("/proc/thread-self/schedstat")  # noqa: SIM115 (read at every tick)
+    except OSError:
+        return None
+
+
+def worker_stages(start: float, end: float) -> str:
+    """The stages the jobs reported (``WORKER_STAGES``, on their threads) that were
+    under way in [start, end]: the last one before ``start`` and all reported inside."""
+    before = [s for t, s in WORKER_STAGES if t <= start][-1:]
+    inside = [s for t, s in WORKER_STAGES if start < t <= end]
+    names = list(dict.fromkeys(before + inside))
+    return " > ".join(names[:4]) + (" > ..." if len(names) > 4 else "") or "none reported"
+
+
+def log_worker_stages(win) -> None:
+    """Every job's progress reports also go to ``WORKER_STAGES``, timed on its own thread
+    (not when the GUI thread gets to them). The runner's class is patched: the timed
+    releases patch and restore the instance's ``start``."""
+    runner_class = type(win.controller.scheduler.runner)
+    start = runner_class.start
+
+    def logged_start(self, fn, handlers):
+        def job(progress, emit_preview):
+            report = progress._callback
+
+            def logged(stage, fraction, message):
+                WORKER_STAGES.append((time.perf_counter(), f"{stage}: {message[:40]}"))
+                report(stage, fraction, message)
+            progress._callback = logged
+            return fn(progress, emit_preview)
+        return start(self, job, handlers)
+    runner_class.start = logged_start
 
 
 def _not_the_benchmark(path: str) -> bool:
@@ -592,20 +650,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--release-only", action="store_true",
                         help="skip the launch, graph-rebuild and idle measurements (the "
                              "strokes, and so the solves, are the full run's while alpha is 0)")
+    parser.add_argument("--rebuild-only", action="store_true",
+                        help="only the graph-rebuild stalls, after one stroke (quick A/Bs)")
     args = parser.parse_args(argv)
+    if args.rebuild_only:
+        return rebuild_only(args)
     if args.trace:
-        from appedit_viz.model.tracing import TRACE
-
-        TRACE.enable(0.0, record_from=0.0005)
-        global SAMPLER
-        from appedit_viz.model.tracing import StackSampler
-
-        SAMPLER = StackSampler()
-        SAMPLER.start()
+        _start_sampler()
     full = not args.release_only
     gauge0 = speed_gauge()
     shown = [window_shown_seconds() for _ in range(args.repeats)] if full else []
     app, win = open_window(args.size)
+    log_worker_stages(win)
     n = win.doc.n_samples
     probe = LatencyProbe()
     path = drag_path(win)
@@ -703,6 +759,81 @@ def main(argv: list[str] | None = None) -> int:
     win.controller.wait()
     win.close()
     return 0
+
+
+def rebuild_only(args) -> int:
+    """``--rebuild-only``: one painted constraint, then the rebuild stalls of each repeat."""
+    if args.trace:
+        _start_sampler()
+    gauge0 = speed_gauge()
+    app, win = open_window(args.size)
+    log_worker_stages(win)
+    probe = LatencyProbe()
+    win.view.set_radius(12.0)
+    win.doc.add_constraint(edits=COLOUR_EDIT)
+    fed_drag(app, win, drag_path(win))
+    wait_until(app, lambda: win.controller.solve_count > 0 and win.idle())
+    rebuilds, old_rebuilds = [], []
+    for k in range(args.repeats):
+        alphas = (0.05 * (2 * k + 1), 0.05 * (2 * k + 2))
+        for baseline in (k % 2 == 1, k % 2 == 0):  # alternating which goes first
+            probe.kind = "rebuild, previous way" if baseline else "rebuild"
+            with previous_rebuild() if baseline else contextlib.nullcontext():
+                stall = rebuild_stall(app, win, probe, alphas[baseline])
+            (old_rebuilds if baseline else rebuilds).append(stall)
+            if args.trace:
+                print(f"{probe.kind} stall {stall * 1000:.0f} ms: {probe.culprits()}")
+                print(probe.long_stalls())
+    gauge1 = speed_gauge()
+    med = statistics.median
+    print(f"GUI benchmark (rebuild only), medians of {args.repeats} "
+          f"(patches demo {args.size} x {args.size}, {win.doc.n_samples} samples)")
+    print(f"  longest stall during a graph rebuild  {med(rebuilds) * 1000:6.0f} ms   "
+          f"previous way {med(old_rebuilds) * 1000:.0f} ms "
+          f"({med(rebuilds) / med(old_rebuilds):.2f} x); each (new/previous): "
+          + ", ".join(f"{a * 1000:.0f}/{b * 1000:.0f}" for a, b in zip(rebuilds, old_rebuilds,
+                                                                       strict=True)))
+    _print_stall_cpu()
+    print(f"  machine gauge (numpy workload, start / end) {gauge0 * 1000:.1f} / "
+          f"{gauge1 * 1000:.1f} ms")
+    win.controller.cancel_all()
+    win.controller.wait()
+    win.close()
+    return 0
+
+
+def previous_rebuild():
+    """Context manager: a rebuild the previous way, as the in-process baseline of
+    ``--rebuild-only``: the jobs' threads at the GUI thread's priority."""
+    from appedit_viz.core import threads
+
+    @contextlib.contextmanager
+    def patched():
+        saved = threads.WORKER_NICE
+        threads.WORKER_NICE = 0
+        try:
+            yield
+        finally:
+            threads.WORKER_NICE = saved
+
+    return patched()
+
+
+def _start_sampler() -> None:
+    from appedit_viz.model.tracing import TRACE, StackSampler
+
+    global SAMPLER
+    TRACE.enable(0.0, record_from=0.0005)
+    SAMPLER = StackSampler()
+    SAMPLER.start()
+
+
+def _print_stall_cpu() -> None:
+    med = statistics.median
+    for kind in CPU_OF_STALLS:
+        worst, _most = zip(*CPU_OF_STALLS[kind], strict=True)
+        print(f"  {kind}: GUI-thread CPU in the longest stall {med(worst) * 1000:.0f} ms, "
+              f"waiting for a core {med(RUNQ_OF_STALLS[kind]) * 1000:.0f} ms")
 
 
 def _plotters(win):

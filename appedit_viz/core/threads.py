@@ -1,8 +1,11 @@
-"""Thread limits shared by the numeric stages."""
+"""Thread limits and priorities shared by the numeric stages and the job threads."""
 
 from __future__ import annotations
 
 import contextlib
+import os
+import sys
+import threading
 
 _BLAS = None
 
@@ -23,3 +26,31 @@ def one_blas_thread():
     if _BLAS is None:
         _BLAS = ThreadpoolController()
     return _BLAS.limit(limits=1, user_api="blas")
+
+
+WORKER_NICE = 10  # niceness of background job threads (0: as the GUI thread)
+
+
+def lower_thread_priority(nice: int | None = None) -> bool:
+    """Give the calling thread, and every thread it starts from now on (Linux threads
+    inherit their creator's niceness), niceness ``nice`` (default ``WORKER_NICE``).
+
+    A background job's threads then yield a core to the GUI thread (and the renderer's
+    threads it drives) whenever that one has work, instead of sharing the cores with it
+    evenly; with nothing else to run they run as fast as before. On Linux niceness is
+    per thread (``setpriority`` on the thread's id); elsewhere, or without permission,
+    nothing changes and False is returned. It is never raised again: an unprivileged
+    thread cannot lower its niceness, so it is only used on threads that stay
+    background threads (a job's own, and the pools it starts).
+    """
+    nice = WORKER_NICE if nice is None else nice
+    if nice <= 0 or not sys.platform.startswith("linux"):
+        return False
+    try:
+        tid = threading.get_native_id()
+        if os.getpriority(os.PRIO_PROCESS, tid) >= nice:
+            return True
+        os.setpriority(os.PRIO_PROCESS, tid, nice)
+    except OSError:
+        return False
+    return True

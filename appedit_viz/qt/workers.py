@@ -1,7 +1,9 @@
 """Long jobs off the GUI thread: the thread and timer plumbing of the painting Logic.
 
 A ``Worker`` runs one function in a QThread with a core ``Progress``; its
-reports and previews reach the GUI thread as queued signals. Cancel sets the
+reports and previews reach the GUI thread as queued signals. Its thread, and
+the threads it starts, run at a lower priority (``threads.WORKER_NICE``), so
+the event loop is never kept waiting for a core by the jobs it started. Cancel sets the
 Progress flag; the core raises ``Cancelled`` at its next check and nothing in
 the document changes. When to build and when to solve is decided by the
 Qt-free ``PaintScheduler`` (model/painting.py); ``PropagationController``
@@ -19,6 +21,7 @@ from PyQt6.QtCore import QObject, QThread, QTimer, pyqtSignal
 
 from appedit_viz.core.errors import Cancelled
 from appedit_viz.core.progress import Progress
+from appedit_viz.core.threads import lower_thread_priority
 from appedit_viz.model.document import Document
 from appedit_viz.model.painting import JobFunction, JobHandlers, PaintScheduler
 from appedit_viz.model.tracing import traced
@@ -39,6 +42,7 @@ class Worker(QThread):
         self.control = Progress(lambda s, f, m: self.progress.emit(s, f, m))
 
     def run(self) -> None:
+        lower_thread_priority()  # the GUI thread gets a core first whenever it has work
         try:
             result = self._fn(self.control, self.preview.emit)
         except Cancelled:
