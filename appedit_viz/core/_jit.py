@@ -312,3 +312,140 @@ def copy_columns(values, shown, columns):  # shown[:, columns] = values[:, colum
         for k in range(columns.shape[0]):
             i = columns[k]
             shown[q, i] = values[q, i]
+
+
+# -- graph set-up: the walks scipy's and pyamg's compiled code makes holding the GIL ----
+@njit(cache=True, nogil=True)
+def row_degrees(indptr, indices, degree):  # entries of each row, its diagonal counted twice
+    for i in range(degree.shape[0]):
+        d = indptr[i + 1] - indptr[i]
+        for k in range(indptr[i], indptr[i + 1]):
+            if indices[k] == i:
+                d += 1
+                break
+        degree[i] = d
+
+
+@njit(cache=True, nogil=True)
+def cuthill_mckee(indptr, indices, degree, seeds, order):
+    # order = breadth-first walks of a symmetric pattern, each from the first unvisited
+    # node of ``seeds``; the nodes one node adds come in index order, then sorted by
+    # degree (stable); returns how many nodes were placed
+    n = degree.shape[0]
+    visited = np.zeros(n, dtype=np.bool_)
+    count = 0
+    for s in range(n):
+        seed = seeds[s]
+        if visited[seed]:
+            continue
+        visited[seed] = True
+        order[count] = seed
+        count += 1
+        head = count - 1
+        while head < count:
+            i = order[head]
+            head += 1
+            first = count
+            for k in range(indptr[i], indptr[i + 1]):
+                j = indices[k]
+                if not visited[j]:
+                    visited[j] = True
+                    order[count] = j
+                    count += 1
+            for a in range(first + 1, count):
+                v = order[a]
+                d = degree[v]
+                b = a
+                while b > first and degree[order[b - 1]] > d:
+                    order[b] = order[b - 1]
+                    b -= 1
+                order[b] = v
+        if count == n:
+            break
+    return count
+
+
+@njit(cache=True, nogil=True)
+def component_labels(indptr, indices, labels):
+    # labels[i] = connected component of node i in a symmetric pattern, numbered in order
+    # of each component's first node; returns the number of components
+    n = labels.shape[0]
+    labels[:] = -1
+    queue = np.empty(n, dtype=np.int64)
+    count = 0
+    for s in range(n):
+        if labels[s] >= 0:
+            continue
+        labels[s] = count
+        queue[0] = s
+        head, tail = 0, 1
+        while head < tail:
+            i = queue[head]
+            head += 1
+            for k in range(indptr[i], indptr[i + 1]):
+                j = indices[k]
+                if labels[j] < 0:
+                    labels[j] = count
+                    queue[tail] = j
+                    tail += 1
+        count += 1
+    return count
+
+
+@njit(cache=True, nogil=True)
+def standard_aggregates(indptr, indices, x, roots):
+    # Standard aggregation of a symmetric pattern (Vanek, Mandel & Brezina), as pyamg's:
+    # 1) a node whose neighbours are all free forms an aggregate with them; 2) a node
+    # still free joins a neighbour's aggregate of pass 1; 3) the rest start aggregates
+    # with their free neighbours. x[i] = aggregate of node i (-1: isolated), roots[a] =
+    # the node that started aggregate a; returns the number of aggregates
+    n = x.shape[0]
+    x[:] = 0
+    next_aggregate = 1
+    for i in range(n):
+        if x[i] != 0:
+            continue
+        has_neighbours = False
+        all_free = True
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            if j != i:
+                has_neighbours = True
+                if x[j] != 0:
+                    all_free = False
+                    break
+        if not has_neighbours:
+            x[i] = -n
+        elif all_free:
+            x[i] = next_aggregate
+            roots[next_aggregate - 1] = i
+            for k in range(indptr[i], indptr[i + 1]):
+                x[indices[k]] = next_aggregate
+            next_aggregate += 1
+    for i in range(n):
+        if x[i] != 0:
+            continue
+        for k in range(indptr[i], indptr[i + 1]):
+            xj = x[indices[k]]
+            if xj > 0:
+                x[i] = -xj
+                break
+    next_aggregate -= 1
+    for i in range(n):
+        xi = x[i]
+        if xi != 0:
+            if xi > 0:
+                x[i] = xi - 1
+            elif xi == -n:
+                x[i] = -1
+            else:
+                x[i] = -xi - 1
+            continue
+        x[i] = next_aggregate
+        roots[next_aggregate] = i
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            if x[j] == 0:
+                x[j] = next_aggregate
+        next_aggregate += 1
+    return next_aggregate

@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components
 
 from appedit_viz.core.duplicates import copies_hint, copy_counts
+from appedit_viz.core.kernels import component_labels
 from appedit_viz.core.knn import search
 from appedit_viz.core.progress import Progress, as_progress
 
@@ -169,16 +169,10 @@ def components_of(symmetric: sp.csr_matrix) -> tuple[int, np.ndarray]:
     """Connected components of a graph with a symmetric pattern, labelled in order of
     each component's first node (as scipy labels undirected components).
 
-    On a symmetric pattern the strongly connected components are the connected
-    ones, and scipy finds them without the transpose its undirected search forms.
+    A compiled breadth-first walk that releases the GIL (``kernels.component_labels``):
+    scipy's holds it throughout, which stalls the GUI thread behind a rebuild.
     """
-    n_comp, labels = connected_components(symmetric, directed=True, connection="strong")
-    if n_comp > 1:
-        _, first = np.unique(labels, return_index=True)
-        rank = np.empty(n_comp, dtype=labels.dtype)
-        rank[np.argsort(first)] = np.arange(n_comp, dtype=labels.dtype)
-        labels = rank[labels]
-    return int(n_comp), labels
+    return component_labels(symmetric)
 
 
 def graph_health(idx, dist, degree, labels, n_comp) -> dict:

@@ -74,6 +74,9 @@ def _warm_fused(_jit, eye: sp.csr_matrix, block: np.ndarray, column: np.ndarray)
     _jit.spmm(ptr, idx, eye.data, block, block.copy(), True)
     _jit.spmm_jacobi_dot(ptr, idx, eye.data, block, block.copy(), block, block, column.copy())
     add_in_pattern(eye.copy(), column.copy(), eye)  # a stroke's coarse terms (32-bit pattern)
+    reverse_cuthill_mckee(eye)  # the set-up's walks (32-bit patterns)
+    standard_aggregates(eye)
+    component_labels(eye)
 
 
 def add_in_pattern(matrix: sp.csr_matrix, l1: np.ndarray, term: sp.csr_matrix) -> bool:
@@ -382,3 +385,39 @@ class CompiledOperator:
 
     def diagonal(self) -> np.ndarray:
         return self.matrix.diagonal()
+
+
+# -- graph set-up without the GIL ---------------------------------------------------------
+# scipy's reverse Cuthill-McKee and connected components and pyamg's aggregation are
+# compiled too, but hold the GIL for their whole walk (tens of ms at 240k nodes), so
+# the GUI thread stalls behind a rebuild's worker; these make the same walks without it.
+def reverse_cuthill_mckee(matrix: sp.csr_matrix) -> np.ndarray:
+    """scipy's ``reverse_cuthill_mckee(matrix, symmetric_mode=True)``, the same
+    permutation (its seeds: nodes by ``np.argsort`` of the same degrees), GIL released
+    for the walk. ``matrix``: CSR with a symmetric pattern."""
+    indptr, indices = matrix.indptr, matrix.indices
+    degree = np.empty(matrix.shape[0], dtype=indices.dtype)
+    kernels = jit()
+    kernels.row_degrees(indptr, indices, degree)
+    order = np.zeros(matrix.shape[0], dtype=indices.dtype)
+    kernels.cuthill_mckee(indptr, indices, degree, np.argsort(degree), order)
+    return order[::-1]
+
+
+def component_labels(matrix: sp.csr_matrix) -> tuple[int, np.ndarray]:
+    """Connected components of a symmetric pattern: their number and each node's label
+    (int32), numbered in order of each component's first node."""
+    labels = np.empty(matrix.shape[0], dtype=np.int32)
+    count = jit().component_labels(matrix.indptr, matrix.indices, labels)
+    return int(count), labels
+
+
+def standard_aggregates(matrix: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray, int]:
+    """pyamg's standard aggregation of a symmetric pattern (its ``amg_core`` walk):
+    each node's aggregate (-1: isolated), the node that started each aggregate, and
+    their number. Index arrays in the type of ``matrix.indptr``, as pyamg's."""
+    n = matrix.shape[0]
+    labels = np.empty(n, dtype=matrix.indptr.dtype)
+    roots = np.empty(n, dtype=matrix.indptr.dtype)
+    count = jit().standard_aggregates(matrix.indptr, matrix.indices, labels, roots)
+    return labels, roots[:count], int(count)

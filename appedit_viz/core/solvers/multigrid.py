@@ -26,7 +26,6 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 from scipy.linalg import lapack, pinvh
-from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from appedit_viz.core.kernels import (
     CompiledOperator,
@@ -35,6 +34,8 @@ from appedit_viz.core.kernels import (
     compiled,
     gather_rows_transposed,
     jacobi_plus_product,
+    reverse_cuthill_mckee,
+    standard_aggregates,
 )
 from appedit_viz.core.progress import Progress, as_progress
 from appedit_viz.core.solvers.interactive import (
@@ -74,14 +75,13 @@ def smoothed_aggregation(lap: sp.csr_matrix, max_coarse: int
 
     pyamg's own pieces (symmetric strength, standard aggregation, fitted
     constant candidates, one weighted-Jacobi smoothing step of P), as its
-    ``smoothed_aggregation_solver`` with our settings, but assembled here:
+    ``smoothed_aggregation_solver`` with our settings, but assembled here
+    (the aggregation by ``aggregation``, without the GIL):
     that solver also forms Galerkin products of the shifted matrix, which are
     not the Laplacians a stroke needs, and estimates rho(D^-1 A) by Arnoldi
     per level, where a few power steps suffice for the smoother's weight.
     """
-    from pyamg.aggregation.aggregate import standard_aggregation
     from pyamg.aggregation.tentative import fit_candidates
-    from pyamg.strength import symmetric_strength_of_connection
 
     prolongators: list[sp.csr_matrix] = []
     laplacians: list[sp.csr_matrix] = []
@@ -91,8 +91,7 @@ def smoothed_aggregation(lap: sp.csr_matrix, max_coarse: int
         diag = current.diagonal()
         shift = AGGREGATION_SHIFT * max(float(diag.mean()), 1e-12)
         shifted = (current + sp.diags(np.full(current.shape[0], shift))).tocsr()
-        strength = symmetric_strength_of_connection(shifted, theta=0.0)
-        aggregates, _ = standard_aggregation(strength)
+        aggregates = aggregation(shifted)
         if aggregates.shape[1] >= current.shape[0]:  # nothing left to aggregate
             break
         tentative, candidates = fit_candidates(aggregates, candidates)
@@ -105,6 +104,26 @@ def smoothed_aggregation(lap: sp.csr_matrix, max_coarse: int
         prolongators.append(p)
         laplacians.append(current)
     return prolongators, laplacians
+
+
+def aggregation(matrix: sp.csr_matrix) -> sp.csr_array:
+    """pyamg's ``standard_aggregation(symmetric_strength_of_connection(matrix, 0.0))``:
+    the same aggregation operator (nodes x aggregates, int32 ones; isolated nodes in
+    none), its walk compiled without the GIL (``kernels.standard_aggregates``).
+
+    At ``theta = 0`` the strength keeps every stored entry, and the aggregation reads
+    only the pattern, so the strength matrix itself is never formed.
+    """
+    n = matrix.shape[0]
+    labels, _roots, count = standard_aggregates(matrix)
+    if count == 0:
+        return sp.csr_array((n, 1), dtype=np.int32)
+    if labels.min() == -1:  # isolated nodes: rows without an entry
+        rows_ = np.flatnonzero(labels != -1).astype(labels.dtype)
+        return sp.coo_array((np.ones(len(rows_), dtype=np.int32), (rows_, labels[rows_])),
+                            shape=(n, count)).tocsr()
+    return sp.csr_array((np.ones(n, dtype=np.int32), labels,
+                         np.arange(n + 1, dtype=labels.dtype)), shape=(n, count))
 
 
 def _jacobi_radius(a: sp.csr_matrix, diag: np.ndarray, steps: int = 15) -> float:
@@ -340,7 +359,7 @@ class LaplacianMultigrid:
         prog.report("multigrid set-up", 0.0, "compiling the solver kernels (once per machine)")
         compiled()
         prog.report("multigrid set-up", 0.05, "ordering the graph for locality")
-        self.perm = (reverse_cuthill_mckee(lap, symmetric_mode=True).astype(np.int64)
+        self.perm = (reverse_cuthill_mckee(lap).astype(np.int64)
                      if reorder else np.arange(n))
         lap = lap[self.perm][:, self.perm].tocsr()
         lap.sort_indices()
