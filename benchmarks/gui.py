@@ -652,7 +652,14 @@ def main(argv: list[str] | None = None) -> int:
                              "strokes, and so the solves, are the full run's while alpha is 0)")
     parser.add_argument("--rebuild-only", action="store_true",
                         help="only the graph-rebuild stalls, after one stroke (quick A/Bs)")
+    parser.add_argument("--worker-nice", type=int, default=None,
+                        help="niceness of the jobs' threads (default: the application's, "
+                             "threads.WORKER_NICE; 0: as the GUI thread, the previous way)")
     args = parser.parse_args(argv)
+    if args.worker_nice is not None:
+        from appedit_viz.core import threads
+
+        threads.WORKER_NICE = args.worker_nice
     if args.rebuild_only:
         return rebuild_only(args)
     if args.trace:
@@ -804,17 +811,43 @@ def rebuild_only(args) -> int:
 
 def previous_rebuild():
     """Context manager: a rebuild the previous way, as the in-process baseline of
-    ``--rebuild-only``: the jobs' threads at the GUI thread's priority."""
-    from appedit_viz.core import threads
+    ``--rebuild-only``: the jobs' threads at the GUI thread's priority, and the graph
+    set-up's walks by scipy and pyamg (which hold the GIL throughout)."""
+    from pyamg.aggregation.aggregate import standard_aggregation
+    from pyamg.strength import symmetric_strength_of_connection
+    from scipy.sparse.csgraph import connected_components, reverse_cuthill_mckee
+
+    from appedit_viz.core import graph, threads
+    from appedit_viz.core.solvers import multigrid
+
+    def scipy_components(symmetric):
+        n_comp, labels = connected_components(symmetric, directed=True, connection="strong")
+        if n_comp > 1:
+            _, first = np.unique(labels, return_index=True)
+            rank = np.empty(n_comp, dtype=labels.dtype)
+            rank[np.argsort(first)] = np.arange(n_comp, dtype=labels.dtype)
+            labels = rank[labels]
+        return int(n_comp), labels
+
+    previous = {
+        (threads, "WORKER_NICE"): 0,
+        (graph, "component_labels"): scipy_components,
+        (multigrid, "reverse_cuthill_mckee"):
+            lambda a: reverse_cuthill_mckee(a, symmetric_mode=True),
+        (multigrid, "aggregation"):
+            lambda a: standard_aggregation(symmetric_strength_of_connection(a, 0.0))[0],
+    }
 
     @contextlib.contextmanager
     def patched():
-        saved = threads.WORKER_NICE
-        threads.WORKER_NICE = 0
+        saved = {key: getattr(*key) for key in previous}
+        for (module, name), value in previous.items():
+            setattr(module, name, value)
         try:
             yield
         finally:
-            threads.WORKER_NICE = saved
+            for (module, name), value in saved.items():
+                setattr(module, name, value)
 
     return patched()
 
