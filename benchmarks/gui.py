@@ -32,8 +32,18 @@ times (medians reported):
 of the release; the drags, and so the solves, are the full run's). The GUI
 thread's CPU time in the longest stall is printed next to it: on a loaded
 machine a stall with little of it is the thread waiting for a core, not work.
-``--trace`` names, for each stall of at least 30 ms, the traced slices in it and
-where a stack sampler found the GUI thread (untraced work included). The
+On Linux each stall is also split by the GUI thread's run-queue wait in it
+(/proc/thread-self/schedstat): the time it was runnable but had no core. "Less
+its wait for a core" is what remains (its own work, the GIL, the display), the
+figure to compare across machine loads.
+``--rebuild-only`` measures only the rebuild stalls (one stroke first), each
+repeat also the previous way (``previous_rebuild``: the jobs' threads at the GUI
+thread's priority, the set-up's walks by scipy and pyamg), in alternating order;
+``--worker-nice N`` runs everything with the jobs' threads at niceness N (0: the
+previous way) for back-to-back A/Bs of the whole run.
+``--trace`` names, for each stall of at least 30 ms, the traced slices in it, the
+stages the jobs reported meanwhile (timed on their own threads), and where a stack
+sampler found the GUI thread (untraced work included). The
 machine-speed gauge is the median of a fixed numpy workload, so numbers
 from a loaded machine can be read against it.
 """
@@ -63,6 +73,7 @@ RELEASE_STEPS: list[dict] = []  # ``timeline`` of each timed release
 OLD_RELEASE_STEPS: list[dict] = []  # and of each release the previous way (the baseline)
 LAST_MARKS: dict = {}  # the last timed release's marks
 RUNQ_OF_STALLS: dict[str, list[float]] = {}  # kind -> GUI thread's run-queue wait in the longest
+OWN_STALLS: dict[str, list[float]] = {}  # kind -> longest stall less its run-queue wait
 WORKER_STAGES: list[tuple[float, str]] = []  # (perf_counter, "stage: message") the jobs reported
 
 
@@ -105,10 +116,14 @@ class LatencyProbe:
         self._last = self._last_cpu = self._last_runq = None
 
     def start(self) -> None:
+        self.worst_own = 0.0
         self.lateness.clear()
         self.long.clear()
         self.cpu.clear()
         self.long_runq: list[float] = []  # run-queue wait of each stall in ``long``
+        # the longest stall less the run-queue wait in it: what a loaded machine does not
+        # explain (work, the GIL, the display), comparable across machine loads
+        self.worst_own = 0.0
         self._last, self._last_cpu = time.perf_counter(), time.thread_time()
         self._last_runq = self._runq()
         self.timer.start()
@@ -126,6 +141,7 @@ class LatencyProbe:
             self.worst = (self._last, now)
             self.worst_cpu = cpu - self._last_cpu
             self.worst_runq = runq - self._last_runq
+        self.worst_own = max(self.worst_own, late - (runq - self._last_runq))
         if late >= LONG_STALL:
             self.long.append((self._last, now))
             self.long_runq.append(runq - self._last_runq)
@@ -168,6 +184,7 @@ class LatencyProbe:
         self.timer.stop()
         CPU_OF_STALLS.setdefault(self.kind, []).append((self.worst_cpu, max(self.cpu, default=0.0)))
         RUNQ_OF_STALLS.setdefault(self.kind, []).append(self.worst_runq)
+        OWN_STALLS.setdefault(self.kind, []).append(self.worst_own)
         return max(self.lateness, default=0.0)
 
 
@@ -755,6 +772,10 @@ def main(argv: list[str] | None = None) -> int:
             rows.append((f"GUI-thread CPU in the longest {kind} stall",
                          f"{med(worst) * 1000:.0f} ms",
                          f"most between two probe ticks {med(most) * 1000:.0f} ms"))
+            rows.append((f"  longest {kind} stall less its wait for a core",
+                         f"{med(OWN_STALLS[kind]) * 1000:.0f} ms",
+                         f"waiting for a core in the longest "
+                         f"{med(RUNQ_OF_STALLS[kind]) * 1000:.0f} ms"))
     rows.append(("view pixels a stroke's first preview changed", f"{first_px}",
                  f"> 0; the finished solve {final_px}"))
     rows.append(("machine gauge (numpy workload, start / end)",
@@ -866,7 +887,9 @@ def _print_stall_cpu() -> None:
     for kind in CPU_OF_STALLS:
         worst, _most = zip(*CPU_OF_STALLS[kind], strict=True)
         print(f"  {kind}: GUI-thread CPU in the longest stall {med(worst) * 1000:.0f} ms, "
-              f"waiting for a core {med(RUNQ_OF_STALLS[kind]) * 1000:.0f} ms")
+              f"waiting for a core {med(RUNQ_OF_STALLS[kind]) * 1000:.0f} ms; longest stall "
+              f"less its wait for a core {med(OWN_STALLS[kind]) * 1000:.0f} ms (each: "
+              + ", ".join(f"{s * 1000:.0f}" for s in OWN_STALLS[kind]) + ")")
 
 
 def _plotters(win):
