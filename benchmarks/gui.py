@@ -669,6 +669,9 @@ def main(argv: list[str] | None = None) -> int:
                              "strokes, and so the solves, are the full run's while alpha is 0)")
     parser.add_argument("--rebuild-only", action="store_true",
                         help="only the graph-rebuild stalls, after one stroke (quick A/Bs)")
+    parser.add_argument("--headless-rebuild", action="store_true",
+                        help="no window: per stage of a rebuild in a worker thread, the "
+                             "longest stall of a ticking main thread (GIL holders)")
     parser.add_argument("--worker-nice", type=int, default=None,
                         help="niceness of the jobs' threads (default: the application's, "
                              "threads.WORKER_NICE; 0: as the GUI thread, the previous way)")
@@ -677,6 +680,8 @@ def main(argv: list[str] | None = None) -> int:
         from appedit_viz.core import threads
 
         threads.WORKER_NICE = args.worker_nice
+    if args.headless_rebuild:
+        return headless_rebuild(args)
     if args.rebuild_only:
         return rebuild_only(args)
     if args.trace:
@@ -871,6 +876,77 @@ def previous_rebuild():
                 setattr(module, name, value)
 
     return patched()
+
+
+def headless_rebuild(args) -> int:
+    """``--headless-rebuild``: no window, no display. The document's graph and solver
+    set-up (``Propagator.prepare``) rebuilt at new alphas in a job thread (niceness as
+    a ``Worker``'s), new way and previous way (``previous_rebuild``) alternating, while
+    the main thread ticks every 2 ms; per stage the jobs reported, the longest tick gap
+    less the main thread's run-queue wait in it: the GIL held by the job (or memory
+    stalls), not the machine's load."""
+    import threading
+    from dataclasses import replace
+
+    from appedit_builtins.demos.patches import make_patches
+    from appedit_viz.core.interchange import write_npz
+    from appedit_viz.core.threads import lower_thread_priority
+    from appedit_viz.model.session import open_source
+
+    gauge0 = speed_gauge()
+    path = Path(tempfile.mkdtemp(prefix="appedit-rebuild-")) / "patches.npz"
+    write_npz(path, make_patches(size=args.size, seed=3, count=12))
+    doc = open_source(str(path))
+    prop = doc.propagator
+    prop.prepare()
+    schedstat = _open_schedstat()
+
+    def runq() -> float:
+        if schedstat is None:
+            return 0.0
+        schedstat.seek(0)
+        return int(schedstat.read().split()[1]) / 1e9
+
+    results: dict[str, list[dict[str, float]]] = {"new": [], "previous": []}
+    for k in range(args.repeats):
+        alphas = (0.05 * (2 * k + 1), 0.05 * (2 * k + 2))
+        for baseline in (k % 2 == 1, k % 2 == 0):
+            stage = ["start"]
+            g = prop.settings.graph
+            prop.settings = replace(prop.settings,
+                                    graph=replace(g, alpha=round(alphas[baseline], 4)))
+
+            def job(stage=stage):
+                lower_thread_priority()
+                prop.prepare(lambda s, _f, m, stage=stage: stage.__setitem__(0, s))
+
+            worst: dict[str, float] = {}
+            with previous_rebuild() if baseline else contextlib.nullcontext():
+                thread = threading.Thread(target=job)
+                last, last_q = time.perf_counter(), runq()
+                thread.start()
+                while thread.is_alive():
+                    time.sleep(0.002)
+                    now, q = time.perf_counter(), runq()
+                    own = now - last - 0.002 - (q - last_q)
+                    worst[stage[0]] = max(worst.get(stage[0], 0.0), own)
+                    last, last_q = now, q
+                thread.join()
+            results["previous" if baseline else "new"].append(worst)
+    med = statistics.median
+    print(f"headless rebuild, medians of {args.repeats} ({doc.n_samples} samples): longest "
+          "main-thread stall less its wait for a core, per stage the job reported (ms)")
+    stages = list(dict.fromkeys(s for way in results.values() for r in way for s in r))
+    for name in stages:
+        new = med(r.get(name, 0.0) for r in results["new"]) * 1000
+        old = med(r.get(name, 0.0) for r in results["previous"]) * 1000
+        print(f"  {name:20s} {new:7.1f}   previous way {old:7.1f}")
+    for way, runs in results.items():
+        print(f"  any stage, {way:8s} {med(max(r.values()) for r in runs) * 1000:7.1f}  (each: "
+              + ", ".join(f"{max(r.values()) * 1000:.0f}" for r in runs) + ")")
+    print(f"  machine gauge (numpy workload, start / end) {gauge0 * 1000:.1f} / "
+          f"{speed_gauge() * 1000:.1f} ms")
+    return 0
 
 
 def _start_sampler() -> None:
