@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import functools
 import os
+import threading
 from collections.abc import Callable
 
 import numpy as np
@@ -95,17 +96,31 @@ def add_in_pattern(matrix: sp.csr_matrix, l1: np.ndarray, term: sp.csr_matrix) -
 
 
 SPLIT_NNZ = 200_000  # products with more entries run over two row halves, one in a helper
-_HELPER = None
+_HELPERS: dict[int, object] = {}  # the callers' niceness -> its pool of one helper thread
 
 
 def _helper():
-    """The one helper thread of the split products (a pool of one, started once)."""
-    global _HELPER
-    if _HELPER is None:
+    """The helper thread of the split products for the calling thread's priority (a
+    pool of one, started once per niceness: its thread is started by the first caller
+    and so inherits that caller's niceness). A job's half products then never take a
+    core from the GUI thread, and the GUI thread's never wait behind a job's."""
+    key = _niceness()
+    pool = _HELPERS.get(key)
+    if pool is None:
         from concurrent.futures import ThreadPoolExecutor
 
-        _HELPER = ThreadPoolExecutor(1, thread_name_prefix="spmm")
-    return _HELPER
+        pool = _HELPERS.setdefault(key, ThreadPoolExecutor(1, thread_name_prefix="spmm"))
+    return pool
+
+
+def _niceness() -> int:
+    """The calling thread's niceness on Linux (per thread there), else 0."""
+    if not hasattr(os, "getpriority") or not hasattr(threading, "get_native_id"):
+        return 0
+    try:
+        return os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+    except OSError:
+        return 0
 
 
 def block_product(matrix: sp.csr_matrix, x: np.ndarray, out: np.ndarray | None = None,

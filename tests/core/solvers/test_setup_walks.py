@@ -156,3 +156,33 @@ def test_lower_thread_priority_holds_for_the_thread_and_those_it_starts():
     assert seen["lowered"] and seen["job"] == max(WORKER_NICE, before)
     assert seen["child"] == seen["job"]
     assert os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) == before
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="per-thread niceness")
+def test_split_products_run_their_second_half_at_the_callers_priority():
+    """A job's half products never run on the GUI thread's helper, nor the GUI thread's
+    on a job's (lowered) helper; the products agree with scipy's either way."""
+    rng = np.random.default_rng(5)
+    matrix = sp.random(4000, 4000, density=kernels.SPLIT_NNZ * 1.5 / 4000**2,
+                       random_state=5, format="csr")
+    x = rng.normal(size=(4000, 3))
+    seen = {}
+
+    def helper_niceness():
+        return os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+
+    def job():
+        lower_thread_priority()
+        seen["job product"] = kernels.block_product(matrix, x)
+        seen["job helper"] = kernels._helper().submit(helper_niceness).result()
+
+    seen["own product"] = kernels.block_product(matrix, x)
+    seen["own helper"] = kernels._helper().submit(helper_niceness).result()
+    t = threading.Thread(target=job)
+    t.start()
+    t.join()
+    own = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+    assert seen["own helper"] == own
+    assert seen["job helper"] == max(WORKER_NICE, own)
+    for name in ("own product", "job product"):
+        np.testing.assert_allclose(seen[name], matrix @ x, rtol=1e-12, atol=1e-12)
