@@ -39,9 +39,9 @@ def lower_thread_priority(nice: int | None = None) -> bool:
     threads it drives) whenever that one has work, instead of sharing the cores with it
     evenly; with nothing else to run they run as fast as before. On Linux niceness is
     per thread (``setpriority`` on the thread's id); elsewhere, or without permission,
-    nothing changes and False is returned. It is never raised again: an unprivileged
-    thread cannot lower its niceness, so it is only used on threads that stay
-    background threads (a job's own, and the pools it starts).
+    nothing changes and False is returned. An unprivileged thread can never take its
+    priority back, so only threads that stay background threads call this (a job's
+    own, and the pools it starts); a thread already at least as nice is left alone.
     """
     nice = WORKER_NICE if nice is None else nice
     if nice <= 0 or not sys.platform.startswith("linux"):
