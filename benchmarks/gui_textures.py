@@ -210,6 +210,7 @@ def stroke_to_preview(app, win, path: np.ndarray, probe: LatencyProbe
               f" preview applied -> frame: {slice_timeline('influence', 'frame')}",
               file=sys.stderr)
         print(f"  texture passes: {pass_timeline(win, marks)}", file=sys.stderr)
+        print(f"  the solve's frame waits: {wait_timeline(marks)}", file=sys.stderr)
     after = view_image(win)
     h = before.shape[0]
     x, y = path[len(path) // 2]
@@ -261,11 +262,44 @@ def pass_timeline(win, marks: dict) -> str:
         if t0 <= at <= t1 + 0.001:
             changed = np.empty(0, dtype=np.int64) if done.changed is None else done.changed
             sizes = np.bincount(done.shader.units.unit_of, minlength=done.shader.units.n_units)
-            stages = " ".join(f"{k} {v * 1000:.0f}" for k, v in done.stages.items())
-            rows.append(f"+{(at - t0) * 1000:.0f} units {units:,} changed {len(changed):,}"
+            stages = dict(done.stages)
+            started = stages.pop("started", done.created)
+            cpu = stages.pop("cpu", float("nan"))
+            system = stages.pop("system", float("nan"))
+            faults = stages.pop("faults", 0)
+            spans = " ".join(f"{k} {v * 1000:.0f}" for k, v in stages.items())
+            rows.append(f"begun +{(done.created - t0) * 1000:.0f} ran +{(started - t0) * 1000:.0f}"
+                        f" done +{(at - t0) * 1000:.0f}: units {units:,} changed {len(changed):,}"
                         f" ({int(sizes[changed].sum()):,} texels) written"
-                        f" {done.written:,} ({stages} ms)")
+                        f" {done.written:,} ({spans} ms; thread cpu {cpu * 1000:.0f} ms, of it"
+                        f" system {system * 1000:.0f} ms, {faults:,} page faults)")
     return "; ".join(rows) or "none"
+
+
+FRAME_WAITS: list[tuple[float, float, bool]] = []  # (began, ended, drawn) of the solve's waits
+
+
+def record_frame_waits() -> None:
+    """Keep when each solve waited for its first preview's frame and whether it was drawn
+    (``model.painting.wait_until_drawn``), for the trace."""
+    from appedit_viz.model import painting
+
+    wait = painting.wait_until_drawn
+
+    def recorded(*args, **kwargs) -> bool:
+        began = time.perf_counter()
+        drawn = wait(*args, **kwargs)
+        FRAME_WAITS.append((began, time.perf_counter(), drawn))
+        return drawn
+
+    painting.wait_until_drawn = recorded
+
+
+def wait_timeline(marks: dict) -> str:
+    t0 = marks["released"]
+    return "; ".join(f"+{(a - t0) * 1000:.0f} to +{(b - t0) * 1000:.0f} ms"
+                     f" ({'drawn' if d else 'not drawn'})"
+                     for a, b, d in FRAME_WAITS if a >= t0) or "none"
 
 
 def bench_set(name: str, repeats: int, made: Path, shots: Path | None,
@@ -393,6 +427,7 @@ def main(argv: list[str] | None = None) -> int:
 
         TRACE.enable(0.0, record_from=0.0005)
         TRACE_RELEASES = True
+        record_frame_waits()
     shots = Path(args.screenshots) if args.screenshots else None
     if shots is not None:
         shots.mkdir(parents=True, exist_ok=True)

@@ -131,7 +131,7 @@ class ModelView(QWidget):
         self._pass_worker: Worker | None = None  # the texture pass running, if any
         self._full_worker: Worker | None = None  # a texture's full re-shade running, if any
         # (finished at, units, the pass) of the last texture passes, for benchmarks' traces
-        self.pass_log: deque[tuple[float, int, UnitPass]] = deque(maxlen=16)
+        self.pass_log: deque[tuple[float, int, UnitPass]] = deque(maxlen=64)
         self._closed = False
         self._pass_workers: list[Worker] = []  # started and maybe still running
         self._generation = 0  # moves on with every full re-shade: older passes are stale
@@ -595,10 +595,11 @@ class ModelView(QWidget):
         if worker is not None and (sip.isdeleted(self) or worker is not self._pass_worker):
             return  # a pass of a previous scene, or of a view already closed
         self._pass_worker = None
-        self.pass_log.append((time.perf_counter(), len(done.units), done))
         shader = self._texels_of
         changed = (shader.apply_pass(done)
                    if generation == self._generation and done.shader is shader else None)
+        # the log holds no row arrays: a pass's would stay mapped while it is logged
+        self.pass_log.append((time.perf_counter(), len(done.units), done.released()))
         if changed is None:
             if generation == self._generation and done.shader is shader:
                 self._queue[done.units] = True  # the shader moved on: shaded again

@@ -36,6 +36,11 @@ from appedit_viz.core.edits import Constraint, EditPlan, parse_edit
 from appedit_viz.core.reduction import distinct_rows
 from appedit_viz.render.shading import Shader
 
+try:
+    import resource  # a thread's own usage (Unix)
+except ImportError:  # pragma: no cover - Windows
+    resource = None
+
 DENSE_KEYS_PER_TEXEL = 4  # combine (row, normal) keys through a table up to this size
 
 
@@ -275,7 +280,8 @@ class TexelShader:
         plan = EditPlan(self.model, [Constraint(str(c.cid), np.empty(0, dtype=np.int64),
                                                 parse_edit(self.model, c.edits))
                                      for c in doc.constraints])
-        return plan.apply(base, u)
+        # some units' rows are a gathered copy already: edited in place, not copied again
+        return plan.apply(base, u, out=None if units is None else base)
 
     def update(self, doc, units: np.ndarray | None = None) -> np.ndarray:
         """Re-edit and re-shade: every unit (``units`` None), or only ``units``, the ones
@@ -332,17 +338,23 @@ class TexelShader:
         (``UnitPass.run``) and be applied here with ``apply_pass``. Needs ``current``."""
         if shown.influence_reduction is not None:
             self.unit_nodes(shown.influence_reduction)  # cached now, read by the worker
+        spare, self._spare = getattr(self, "_spare", None), None  # the pass's alone now
         return UnitPass(self, np.asarray(units, dtype=np.int64), shown, self.revision,
                         self.shader.row_shading(), self.shader._params, self.unit_rgb.copy(),
-                        self._params)
+                        self._params, spare)
 
     def apply_pass(self, done: UnitPass) -> np.ndarray | None:
         """Keep what ``done`` shaded; the units whose colour changed, or None if this
         shader changed since the pass began (light, view, a full update): then its
         colours are stale and nothing is kept."""
+        if done.shader is self and getattr(self, "_spare", None) is None:
+            self._spare = done.spare  # unless replaced below: the pass is done with them
         if done.shader is not self or done.revision != self.revision or done.changed is None:
             return None
         if done.displayed is not None:  # a large pass: its arrays replace these whole
+            # the replaced pair is written by the next large pass, not allocated afresh:
+            # no reader is left (one pass at a time; a split reading them is then stale)
+            self._spare = (self._params, self.shader._params)
             self._params = done.displayed
             self.shader.store_all(done.shaded, done.table)
             self.unit_rgb = self.shader.rgb
@@ -401,13 +413,16 @@ class FullPass:
 REPLACED_SHARE = 4
 
 
-def _with_rows(base: np.ndarray, rows: np.ndarray | slice, values: np.ndarray) -> np.ndarray:
-    """A new array equal to ``base`` with ``rows`` set to ``values`` (``base`` is kept)."""
-    if isinstance(rows, slice):
-        return np.array(values, dtype=base.dtype)
-    out = base.copy()
-    out[rows] = values
-    return out
+def _with_rows(base: np.ndarray, rows: np.ndarray | slice, values: np.ndarray,
+               into: np.ndarray | None = None) -> np.ndarray:
+    """An array equal to ``base`` with ``rows`` set to ``values`` (``base`` is kept):
+    ``into`` if it fits (a spare buffer, its pages already mapped), else a new one."""
+    if into is None or into.shape != base.shape or into.dtype != base.dtype:
+        into = np.empty_like(base)
+    if not isinstance(rows, slice):
+        np.copyto(into, base)
+    into[rows] = values
+    return into
 
 
 class UnitPass:
@@ -418,9 +433,12 @@ class UnitPass:
 
     def __init__(self, shader: TexelShader, units: np.ndarray, shown: ShownEdits,
                  revision: int, shading, kept: np.ndarray, table: np.ndarray,
-                 displayed: np.ndarray):
+                 displayed: np.ndarray, spare: tuple[np.ndarray, np.ndarray] | None = None):
         self.shader, self.units, self.shown, self.revision = shader, units, shown, revision
         self._shading, self._kept, self._displayed = shading, kept, displayed
+        # two (U, P) buffers no one else reads, for ``displayed`` and ``shaded``: fresh
+        # arrays of this size are mapped page by page, which costs more than the pass
+        self.spare = spare
         self.table = table  # (U, 3) every unit's colour, this pass's units updated by ``run``
         # A large pass's replacements of the shader's displayed and shaded (U, P)
         # parameters, built here so that keeping them costs the GUI thread no row writes.
@@ -433,16 +451,28 @@ class UnitPass:
         self.words: np.ndarray | None = None  # the texels gathered, when asked for
         self.written = 0  # texels ``run`` wrote into the buffer
         self.stages: dict[str, float] = {}  # perf_counter seconds of each stage of ``run``
+        self.created = time.perf_counter()  # begun on the GUI thread (``run`` may wait)
 
     def run(self, out: np.ndarray | None = None, gather: bool = False) -> UnitPass:
         """Re-edit and re-shade the units whose parameters changed, then, if a colour
         changed or ``gather`` asks for it, gather every texel from the colours into
         ``out`` (the texture's (n,) RGBA words; ``words`` is left None otherwise)."""
-        t0 = time.perf_counter()
+        clock = _StageClock()
+        self._run_some(clock)
+        if out is not None and (gather or self.changed.size):
+            np.take(rgba_words(self.table), self.shader.units.unit_of, out=out)
+            self.words, self.written = out, len(out)
+        clock.mark("gather")
+        self.stages = clock.stages
+        return self
+
+    def _run_some(self, clock: _StageClock) -> None:
+        """The queued units edited; those whose parameters differ re-shaded."""
         units = self.units
         every = units.size == self.shader.units.n_units  # ascending: then every unit
         rows = slice(None) if every else units  # slices copy nothing
         self.params = params = self.shader.unit_params(self.shown, None if every else units)
+        clock.mark("edit")
         self.differs = (params != self._kept[rows]).any(axis=1)
         if self.differs.all():
             self.moved, moved, fresh = units, rows, params
@@ -450,18 +480,57 @@ class UnitPass:
             self.moved = moved = units[self.differs]
             fresh = params[self.differs]
         before = self.table[moved].copy()
+        clock.mark("compare")
         if len(self.moved):
             self.table[moved] = self._shading.srgb(moved, fresh)
         self.changed = self.moved[(self.table[moved] != before).any(axis=1)]
+        clock.mark("shade")
         if units.size * REPLACED_SHARE >= self.shader.units.n_units:
-            self.displayed = _with_rows(self._displayed, rows, params)
-            self.shaded = _with_rows(self._kept, moved, fresh)
-        t1 = time.perf_counter()
-        if out is not None and (gather or self.changed.size):
-            np.take(rgba_words(self.table), self.shader.units.unit_of, out=out)
-            self.words, self.written = out, len(out)
-        self.stages = {"shade": t1 - t0, "gather": time.perf_counter() - t1}
+            into = self.spare or (None, None)
+            self.displayed = _with_rows(self._displayed, rows, params, into[0])
+            self.shaded = _with_rows(self._kept, moved, fresh, into[1])
+        clock.mark("arrays")
+
+
+    def released(self) -> UnitPass:
+        """This pass without its row arrays (kept by the shader or garbage now): what a
+        log of passes may hold without holding their memory."""
+        self.params = self.differs = self.moved = self.table = None
+        self.displayed = self.shaded = self._kept = self._displayed = self.spare = None
+        self.shown = None
         return self
+
+
+class _StageClock:
+    """Wall seconds of consecutive stages, and of the whole: when it started and the
+    calling thread's CPU seconds (a pass's traces tell waiting from working)."""
+
+    def __init__(self):
+        self.started = self._last = time.perf_counter()
+        self._usage = _thread_usage()
+        self._last_faults = self._usage[2]
+        self.stages: dict[str, float] = {}
+
+    def mark(self, name: str) -> None:
+        now = time.perf_counter()
+        self.stages[name] = now - self._last
+        usage = _thread_usage()
+        self.stages["cpu"] = usage[0] - self._usage[0]
+        self.stages["system"] = usage[1] - self._usage[1]
+        self.stages["faults"] = usage[2] - self._usage[2]
+        self.stages[f"{name} faults"] = usage[2] - self._last_faults
+        self._last_faults = usage[2]
+        self.stages["started"] = self.started
+        self._last = now
+
+
+def _thread_usage() -> tuple[float, float, int]:
+    """(CPU s, of it in the kernel s, page faults) of the calling thread so far."""
+    who = getattr(resource, "RUSAGE_THREAD", None)
+    if who is None:  # not Linux: the CPU only
+        return time.thread_time(), 0.0, 0
+    u = resource.getrusage(who)
+    return u.ru_utime + u.ru_stime, u.ru_stime, u.ru_minflt + u.ru_majflt
 
 
 class UnitColours:

@@ -70,6 +70,8 @@ class InfluenceView(QWidget):
         # (node of each displayed texel, as index words) of the texture drawn per node
         self._node_words: tuple | None = None
         self._last_refresh = -np.inf
+        self._frames_reported, self._drawn_token = False, -1
+        self._after_frame: int | None = None
         self._own_camera = vtk.vtkCamera()
         self._press = None
         self._build_controls()
@@ -152,6 +154,9 @@ class InfluenceView(QWidget):
         for sig in (doc.events.active, doc.events.constraints):
             sig.connect(self._on_doc)
         doc.events.influence.connect(self._on_influence)
+        doc.events.drawn.connect(self._on_drawn)
+        self._frames_reported, self._drawn_token = False, -1  # of this document's views
+        self._after_frame: int | None = None  # a preview's token held for its frame
         doc.selection.changed.connect(self.highlight)
         self.apply_camera_link()
         if not self.params.camera_link:
@@ -163,10 +168,26 @@ class InfluenceView(QWidget):
 
     def _on_influence(self, final: bool) -> None:
         """Results at once; a solve's previews at most every PREVIEW_SECONDS (each costs a
-        frame of this view, and the model view shows every preview)."""
+        frame of this view, and the model view shows every preview), and, where a view
+        reports its frames, only once that preview is drawn there (or PREVIEW_SECONDS
+        passed): the model view's texture pass and frame of a stroke's first preview
+        then have the cores and the GUI thread to themselves."""
         if final:
+            self._after_frame = None
             self._refresh_timer.start(0)
         elif not self._refresh_timer.isActive():
+            wait = self._last_refresh + PREVIEW_SECONDS - time.perf_counter()
+            doc = self.ctx.doc
+            if self._frames_reported and doc.influence_token > self._drawn_token:
+                self._after_frame = doc.influence_token
+                wait = max(wait, PREVIEW_SECONDS)
+            self._refresh_timer.start(max(int(wait * 1000), 0))
+
+    def _on_drawn(self, token: int) -> None:
+        """A view drew the influences of ``token``: a preview held for it is drawn here."""
+        self._frames_reported, self._drawn_token = True, token
+        if self._after_frame is not None and token >= self._after_frame:
+            self._after_frame = None
             wait = self._last_refresh + PREVIEW_SECONDS - time.perf_counter()
             self._refresh_timer.start(max(int(wait * 1000), 0))
 
