@@ -228,3 +228,59 @@ def test_a_large_pass_hands_over_whole_arrays_that_later_updates_write_safely(mo
         np.testing.assert_array_equal(shader.base, base)  # the base is never written
         results[share] = shader.unit_rgb.copy()
     np.testing.assert_array_equal(results[0], results[10**9])
+
+
+def test_large_passes_write_the_pair_they_replaced_and_equal_a_fresh_shading():
+    """A large pass writes the shader's new parameter arrays into the pair the previous
+    one replaced (no fresh (U, P) arrays, whose pages a window maps anew every pass):
+    the colours still equal a fresh shading (every unit, or the units a partial pass
+    touches), the kept arrays never alias, the base is never written, and a dropped
+    pass gives its pair back."""
+    from appedit_viz.render.texel_shading import ShownEdits
+
+    doc, cids = _textured_document(13)
+    red, m, n, units, shader = _texel_shader(doc)
+    base = shader.base.copy()
+    doc.set_influence(cids, _start(m, 5), reduction=red)
+    shader.update(doc)
+    rng = np.random.default_rng(2)
+    steps = _node_steps(m, 5, 13)
+    for k, step in enumerate(steps[:4]):
+        doc.set_influence(cids, step, doc.mask_revision, final=False, reduction=red)
+        queued = (np.arange(units.n_units) if k % 2 == 0
+                  else np.flatnonzero(rng.random(units.n_units) < 0.6))
+        replaced = (shader._params, shader.shader._params)
+        job = shader.begin_pass(queued, ShownEdits.of(doc))
+        spare = job.spare
+        assert shader.apply_pass(job.run()) is not None
+        assert job.displayed is shader._params and job.shaded is shader.shader._params
+        if k > 0:  # the pair the previous pass replaced, written again
+            assert spare[0] is shader._params and spare[1] is shader.shader._params
+        assert shader._spare[0] is replaced[0] and shader._spare[1] is replaced[1]
+        kept = [shader._params, shader.shader._params, *shader._spare]
+        assert not any(np.shares_memory(a, b) for i, a in enumerate(kept) for b in kept[i + 1:])
+        expected = lit(TexelShader(doc.model, doc.dataset.params, units, 3.0))
+        expected.update(doc)
+        np.testing.assert_array_equal(shader.unit_rgb[queued], expected.unit_rgb[queued])
+        np.testing.assert_array_equal(shader._params[queued], expected._params[queued])
+        np.testing.assert_array_equal(shader.unit_params(doc, queued),
+                                      expected.unit_params(doc)[queued])
+        np.testing.assert_array_equal(shader.base, base)  # edited in place: a gathered copy
+    # every unit shaded now: equal to a fresh shading everywhere
+    doc.set_influence(cids, steps[4], doc.mask_revision, final=False, reduction=red)
+    assert shader.apply_pass(shader.begin_pass(np.arange(units.n_units),
+                                               ShownEdits.of(doc)).run()) is not None
+    expected = lit(TexelShader(doc.model, doc.dataset.params, units, 3.0))
+    expected.update(doc)
+    np.testing.assert_array_equal(shader.unit_rgb, expected.unit_rgb)
+    # a pass dropped (the light moved meanwhile) gives its pair back, unread
+    pair = shader._spare
+    job = shader.begin_pass(np.arange(units.n_units), ShownEdits.of(doc))
+    assert shader._spare is None and job.spare is pair
+    shader.set_light(np.array([0.3, -0.2, 0.9]))
+    assert shader.apply_pass(job.run()) is None
+    assert shader._spare is pair
+    # released for a log, a pass holds no row array
+    done = job.released()
+    assert all(getattr(done, name) is None for name in
+               ("params", "displayed", "shaded", "table", "spare", "_kept", "_displayed"))

@@ -290,3 +290,61 @@ def test_light_moves_re_shade_every_unit_in_a_worker_and_the_latest_light_wins(
         assert (np.abs(after.astype(int) - before).max(axis=1) > 3).mean() > 0.9
     finally:
         close_window(win)
+
+
+def test_the_heatmap_draws_a_preview_after_the_model_view_drew_it(qtbot, opened, monkeypatch):
+    """Where the model view reports its frames, the influence view redraws a solve's
+    preview only once the model view drew that preview (or FRAME_HOLD_SECONDS passed), so
+    the first preview's texture pass and frame run first; a result is drawn at once."""
+    import time
+
+    from appedit_viz.qt.analysis import influence_view
+
+    win = opened
+    view, doc = win.view, win.doc
+    iv = win.findChild(influence_view.InfluenceView)
+    c = doc.add_constraint(edits={"kd": {"scale": [0.5, 0.5, 0.5]}})
+    doc.set_active(doc.index_of(c.cid))
+    qtbot.waitUntil(lambda: win.idle() and not view.shading_pending(), timeout=30000)
+    qtbot.wait(300)
+    order: list[tuple[str, int, float]] = []
+    doc.events.drawn.connect(lambda token: order.append(("drawn", token, time.perf_counter())))
+    label = iv._label  # every redraw ends there (the timer holds the bound refresh)
+
+    def logged(*args) -> None:
+        order.append(("heatmap", doc.influence_token, time.perf_counter()))
+        label(*args)
+
+    iv._label = logged
+    red = doc.influence_reduction
+    m = red.n_nodes if red is not None else doc.n_samples
+
+    def preview(value: float) -> tuple[int, float]:
+        assert doc.set_influence([c.cid], np.full((1, m), value), doc.mask_revision,
+                                 final=False, reduction=red)
+        token, sent = doc.influence_token, time.perf_counter()
+        qtbot.waitUntil(lambda: any(k == "heatmap" and t == token for k, t, _ in order),
+                        timeout=10000)
+        return token, sent
+
+    monkeypatch.setattr(influence_view, "FRAME_HOLD_SECONDS", 3.0)  # only a frame releases it
+    token, sent = preview(0.25)
+    shown = next(i for i, (k, t, _) in enumerate(order) if k == "heatmap" and t == token)
+    assert any(k == "drawn" and t >= token for k, t, _ in order[:shown]), order
+    assert order[shown][2] - sent < 2.0, order
+    if red is not None:
+        np.testing.assert_array_equal(iv._values[0], np.full(m, 0.25))
+    # no frame reported: the preview is drawn once FRAME_HOLD_SECONDS passed, not before
+    monkeypatch.setattr(influence_view, "FRAME_HOLD_SECONDS", 0.4)
+    monkeypatch.setattr(view, "_report_drawn", lambda: None)
+    qtbot.wait(500)
+    token, sent = preview(0.5)
+    at = next(a for k, t, a in order if k == "heatmap" and t == token)
+    assert at - sent >= 0.4 - 0.02
+    # a result is drawn at once
+    qtbot.wait(500)
+    order.clear()
+    assert doc.set_influence([c.cid], np.full((1, m), 0.75), doc.mask_revision, reduction=red)
+    sent = time.perf_counter()
+    qtbot.waitUntil(lambda: any(k == "heatmap" for k, _t, _a in order), timeout=10000)
+    assert order[-1][2] - sent < 0.4

@@ -38,6 +38,7 @@ from appedit_viz.render.geometry import SurfaceGeometry, geometry_for, up_axis
 from appedit_viz.render.picking import project
 
 PREVIEW_SECONDS = 0.25  # a running solve's previews are drawn at most this often
+FRAME_HOLD_SECONDS = 0.25  # a preview waits at most this long for the model view's frame
 
 MIN_VIEW_SIZE = (220, 160)  # pixels
 CLICK_PIXELS = 4  # a press and release closer than this is a click, not a drag
@@ -70,8 +71,10 @@ class InfluenceView(QWidget):
         # (node of each displayed texel, as index words) of the texture drawn per node
         self._node_words: tuple | None = None
         self._last_refresh = -np.inf
-        self._frames_reported, self._drawn_token = False, -1
+        # a preview's token held for the model view's frame (_on_drawn); the document
+        # whose views reported frames, and the last token they reported drawn
         self._after_frame: int | None = None
+        self._frames_of, self._frames_reported, self._drawn_token = None, False, -1
         self._own_camera = vtk.vtkCamera()
         self._press = None
         self._build_controls()
@@ -154,9 +157,10 @@ class InfluenceView(QWidget):
         for sig in (doc.events.active, doc.events.constraints):
             sig.connect(self._on_doc)
         doc.events.influence.connect(self._on_influence)
-        doc.events.drawn.connect(self._on_drawn)
-        self._frames_reported, self._drawn_token = False, -1  # of this document's views
-        self._after_frame: int | None = None  # a preview's token held for its frame
+        if doc is not self._frames_of:  # what this document's views reported drawn
+            doc.events.drawn.connect(self._on_drawn)
+            self._frames_of, self._frames_reported, self._drawn_token = doc, False, -1
+            self._after_frame = None
         doc.selection.changed.connect(self.highlight)
         self.apply_camera_link()
         if not self.params.camera_link:
@@ -169,7 +173,7 @@ class InfluenceView(QWidget):
     def _on_influence(self, final: bool) -> None:
         """Results at once; a solve's previews at most every PREVIEW_SECONDS (each costs a
         frame of this view, and the model view shows every preview), and, where a view
-        reports its frames, only once that preview is drawn there (or PREVIEW_SECONDS
+        reports its frames, only once that preview is drawn there (or FRAME_HOLD_SECONDS
         passed): the model view's texture pass and frame of a stroke's first preview
         then have the cores and the GUI thread to themselves."""
         if final:
@@ -180,7 +184,7 @@ class InfluenceView(QWidget):
             doc = self.ctx.doc
             if self._frames_reported and doc.influence_token > self._drawn_token:
                 self._after_frame = doc.influence_token
-                wait = max(wait, PREVIEW_SECONDS)
+                wait = max(wait, FRAME_HOLD_SECONDS)
             self._refresh_timer.start(max(int(wait * 1000), 0))
 
     def _on_drawn(self, token: int) -> None:
