@@ -267,11 +267,14 @@ def pass_timeline(win, marks: dict) -> str:
             cpu = stages.pop("cpu", float("nan"))
             system = stages.pop("system", float("nan"))
             faults = stages.pop("faults", 0)
+            per_stage = {k: stages.pop(k) for k in list(stages) if k.endswith(" faults")}
             spans = " ".join(f"{k} {v * 1000:.0f}" for k, v in stages.items())
+            spans += " ms; page faults " + " ".join(f"{k[:-7]} {v:,}"
+                                                    for k, v in per_stage.items())
             rows.append(f"begun +{(done.created - t0) * 1000:.0f} ran +{(started - t0) * 1000:.0f}"
                         f" done +{(at - t0) * 1000:.0f}: units {units:,} changed {len(changed):,}"
                         f" ({int(sizes[changed].sum()):,} texels) written"
-                        f" {done.written:,} ({spans} ms; thread cpu {cpu * 1000:.0f} ms, of it"
+                        f" {done.written:,} ({spans}; thread cpu {cpu * 1000:.0f} ms, of it"
                         f" system {system * 1000:.0f} ms, {faults:,} page faults)")
     return "; ".join(rows) or "none"
 
@@ -302,8 +305,87 @@ def wait_timeline(marks: dict) -> str:
                      for a, b, d in FRAME_WAITS if a >= t0) or "none"
 
 
+def previous_way():
+    """Context manager: a texture's passes and heatmap as before the buffer reuse (the
+    in-process baseline of ``--ab``): every large pass allocates its (U, P) arrays, a
+    subset's rows are edited into a second copy, the pass log holds whole passes, and
+    the influence view draws a preview without waiting for the model view's frame."""
+    import contextlib
+
+    from appedit_viz.core.edits import Constraint, EditPlan, parse_edit
+    from appedit_viz.qt.analysis.influence_view import InfluenceView
+    from appedit_viz.render.texel_shading import TexelShader, UnitPass
+
+    def unit_params(self, doc, units=None):
+        base = self.base if units is None else self.base[units]
+        u = (None if doc.show_original or not doc.constraints
+             else self.unit_influences(doc, units))
+        if u is None:
+            return base
+        plan = EditPlan(self.model, [Constraint(str(c.cid), np.empty(0, dtype=np.int64),
+                                                parse_edit(self.model, c.edits))
+                                     for c in doc.constraints])
+        return plan.apply(base, u)
+
+    apply_pass = TexelShader.apply_pass
+
+    def apply_unspared(self, done):
+        kept = apply_pass(self, done)
+        self._spare = None
+        return kept
+
+    @contextlib.contextmanager
+    def patched():
+        saved = (TexelShader.unit_params, TexelShader.apply_pass, UnitPass.released,
+                 InfluenceView._on_drawn)
+        TexelShader.unit_params, TexelShader.apply_pass = unit_params, apply_unspared
+        UnitPass.released = lambda self: self
+        InfluenceView._on_drawn = lambda self, token: setattr(self, "_frames_reported", False)
+        try:
+            yield
+        finally:
+            (TexelShader.unit_params, TexelShader.apply_pass, UnitPass.released,
+             InfluenceView._on_drawn) = saved
+
+    return patched()
+
+
+def ab_strokes(app, win, probe: LatencyProbe, strokes: int) -> dict:
+    """``strokes`` more strokes in the open window, alternating the new way and the
+    previous way (``previous_way``): per way, the medians of release -> first preview
+    frame and of the first large pass's worker-thread CPU and page faults."""
+    import contextlib
+    from collections import deque
+
+    from appedit_viz.qt.analysis.influence_view import InfluenceView
+
+    rows: dict[str, list] = {"new": [], "previous": []}
+    maxlen = win.view.pass_log.maxlen
+    for i in range(strokes):
+        way = "previous" if i % 2 else "new"
+        for w in app.allWidgets():  # what the window's heatmap knows, either way
+            if isinstance(w, InfluenceView):
+                w._frames_reported = way == "new"
+        # the previous way's log held its last 16 passes whole; the new one releases them
+        log = win.view.pass_log
+        if way == "new":
+            for _at, _n, done in log:
+                done.released()
+        win.view.pass_log = deque(log, maxlen=16 if way == "previous" else maxlen)
+        with previous_way() if way == "previous" else contextlib.nullcontext():
+            preview, *_ = stroke_to_preview(app, win, stroke_path(win, 1 + i % 5), probe)
+        t0, t1 = LAST_MARKS["released"], LAST_MARKS["frame"]
+        large = [d for at, n, d in win.view.pass_log if t0 <= at <= t1 + 0.001 and n > 16384]
+        stages = large[0].stages if large else {}
+        rows[way].append((preview, stages.get("cpu", float("nan")), stages.get("faults", 0)))
+        spin(app, 0.3)
+    med = statistics.median
+    return {way: tuple(med(r[k] for r in got) for k in range(3)) + (len(got),)
+            for way, got in rows.items() if got}
+
+
 def bench_set(name: str, repeats: int, made: Path, shots: Path | None,
-              per_appearance: bool = True) -> dict:
+              per_appearance: bool = True, ab: int = 0) -> dict:
     from appedit_viz.qt.model_view import ModelView
 
     ModelView.per_appearance = per_appearance
@@ -335,6 +417,7 @@ def bench_set(name: str, repeats: int, made: Path, shots: Path | None,
             rebuilds.append(new)
             old_rebuilds.append(old)
     idle = [idle_cpu(app) for _ in range(repeats)]
+    ab_result = ab_strokes(app, win, probe, ab) if ab else {}
     result = {
         "name": name, "folder": str(folder), "texels": win.doc.n_samples,
         "nodes": getattr(win.doc.graph(), "nodes", win.doc.graph()).n_samples,
@@ -346,6 +429,7 @@ def bench_set(name: str, repeats: int, made: Path, shots: Path | None,
         "light_stalls": lights,
         "pixel_spread": spreads,
         "stroke_change": changes,
+        "ab": ab_result,
     }
     win.controller.cancel_all()
     win.controller.wait()
@@ -399,6 +483,21 @@ def table(results: list[dict], repeats: int, gauges: tuple[float, float],
             lines.append(f"| {b['name']} | {paint_b:.2f} | {paint_r / paint_b:.2f} x "
                          f"| {prev_b:.3f} | {prev_r / prev_b:.2f} x "
                          f"| {b['solve_stalls'][0] * 1000:.0f} |")
+    with_ab = [r for r in results if r.get("ab")]
+    if with_ab:
+        lines += ["", "In-process A/B (``--ab``): more strokes in the same window, alternating "
+                  "the new way and the previous way (``previous_way``), medians:", "",
+                  "| set | way | strokes | release -> first preview frame s "
+                  "| first large pass: worker CPU ms | its page faults |",
+                  "|---|---|---|---|---|---|"]
+        for r in with_ab:
+            for way, (preview, cpu, faults, count) in r["ab"].items():
+                lines.append(f"| {r['name']} | {way} | {count} | {preview:.3f} "
+                             f"| {cpu * 1000:.0f} | {faults:,.0f} |")
+            new, old = r["ab"].get("new"), r["ab"].get("previous")
+            if new and old:
+                lines.append(f"| {r['name']} | ratio | | {new[0] / old[0]:.2f} x "
+                             f"| {new[1] / old[1]:.2f} x | |")
     lines += ["", "Stage seconds of the last open (propagator timings):"]
     for r in results:
         marks = ", ".join(f"{k} {v:.2f}" for k, v in r["opens"][-1].marks.items())
@@ -417,6 +516,10 @@ def main(argv: list[str] | None = None) -> int:
                              "its own (ModelView.per_appearance = False), for the ratio")
     parser.add_argument("--screenshots", help="write window grabs after open and stroke here")
     parser.add_argument("--out", help="also write the table here")
+    parser.add_argument("--ab", type=int, default=0, metavar="STROKES",
+                        help="after the repeats, this many more strokes per set alternating "
+                             "the new way and the previous way of the texture passes and "
+                             "heatmap (an in-process A/B)")
     parser.add_argument("--trace", action="store_true",
                         help="print the traced GUI-thread slices between each stroke's first "
                              "preview and its frame")
@@ -434,7 +537,7 @@ def main(argv: list[str] | None = None) -> int:
     gauge0 = speed_gauge()
     results, baselines = [], []
     for name in args.sets:
-        results.append(bench_set(name, args.repeats, Path(args.made), shots))
+        results.append(bench_set(name, args.repeats, Path(args.made), shots, ab=args.ab))
         print(f"{name}: paintable {[round(o.paintable, 2) for o in results[-1]['opens']]} s, "
               f"preview {[round(p, 3) for p in results[-1]['previews']]} s", file=sys.stderr)
         if name in args.baseline_sets:
