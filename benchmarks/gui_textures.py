@@ -351,7 +351,7 @@ def previous_way():
 
 
 def ab_strokes(app, win, probe: LatencyProbe, strokes: int) -> dict:
-    """``strokes`` more strokes in the open window, alternating the new way and the
+    """``strokes`` strokes in the open window, alternating the new way and the
     previous way (``previous_way``): per way, the medians of release -> first preview
     frame and of the first large pass's worker-thread CPU and page faults."""
     import contextlib
@@ -411,13 +411,18 @@ def bench_set(name: str, repeats: int, made: Path, shots: Path | None,
         changes.append(change)
         if shots is not None and k == 0:
             win.screenshot(shots / f"{folder.name}{tag}-stroke.png")
+        # before the light and graph move; large sets only: a later stroke on a 1K set may
+        # show its influences without a new frame (no colour changed), which
+        # ``timed_release`` would wait for
+        if ab and k == repeats - 1 and win.doc.n_samples > REBUILD_MAX_TEXELS:
+            ab_result = ab_strokes(app, win, probe, ab)
         lights.append(light_drag(app, win, probe))
         if win.doc.n_samples <= REBUILD_MAX_TEXELS:  # issue 18's stall targets are at 1K
             new, old = rebuild_stalls(app, win, probe, (0.05, 0.1), k)
             rebuilds.append(new)
             old_rebuilds.append(old)
     idle = [idle_cpu(app) for _ in range(repeats)]
-    ab_result = ab_strokes(app, win, probe, ab) if ab else {}
+    ab_result = {}
     result = {
         "name": name, "folder": str(folder), "texels": win.doc.n_samples,
         "nodes": getattr(win.doc.graph(), "nodes", win.doc.graph()).n_samples,
@@ -485,7 +490,8 @@ def table(results: list[dict], repeats: int, gauges: tuple[float, float],
                          f"| {b['solve_stalls'][0] * 1000:.0f} |")
     with_ab = [r for r in results if r.get("ab")]
     if with_ab:
-        lines += ["", "In-process A/B (``--ab``): more strokes in the same window, alternating "
+        lines += ["", "In-process A/B (``--ab``): after the last repeat's stroke, more "
+                  "strokes in the same window alternating "
                   "the new way and the previous way (``previous_way``), medians:", "",
                   "| set | way | strokes | release -> first preview frame s "
                   "| first large pass: worker CPU ms | its page faults |",
@@ -517,7 +523,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--screenshots", help="write window grabs after open and stroke here")
     parser.add_argument("--out", help="also write the table here")
     parser.add_argument("--ab", type=int, default=0, metavar="STROKES",
-                        help="after the repeats, this many more strokes per set alternating "
+                        help="on sets above 1.1 M texels, after the last repeat's stroke, "
+                             "this many more strokes alternating "
                              "the new way and the previous way of the texture passes and "
                              "heatmap (an in-process A/B)")
     parser.add_argument("--trace", action="store_true",
