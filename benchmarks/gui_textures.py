@@ -395,6 +395,7 @@ def bench_set(name: str, repeats: int, made: Path, shots: Path | None,
     probe = LatencyProbe()
     opens, previews, solve_stalls, rebuilds, changes, spreads = [], [], [], [], [], []
     old_rebuilds = []
+    ab_result: dict = {}
     first_influences, lights = [], []
     for k in range(repeats):
         opens.append(open_set(app, win, folder, probe))
@@ -422,7 +423,6 @@ def bench_set(name: str, repeats: int, made: Path, shots: Path | None,
             rebuilds.append(new)
             old_rebuilds.append(old)
     idle = [idle_cpu(app) for _ in range(repeats)]
-    ab_result = {}
     result = {
         "name": name, "folder": str(folder), "texels": win.doc.n_samples,
         "nodes": getattr(win.doc.graph(), "nodes", win.doc.graph()).n_samples,
