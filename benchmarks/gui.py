@@ -32,8 +32,18 @@ times (medians reported):
 of the release; the drags, and so the solves, are the full run's). The GUI
 thread's CPU time in the longest stall is printed next to it: on a loaded
 machine a stall with little of it is the thread waiting for a core, not work.
-``--trace`` names, for each stall of at least 30 ms, the traced slices in it and
-where a stack sampler found the GUI thread (untraced work included). The
+On Linux each stall is also split by the GUI thread's run-queue wait in it
+(/proc/thread-self/schedstat): the time it was runnable but had no core. "Less
+its wait for a core" is what remains (its own work, the GIL, the display), the
+figure to compare across machine loads.
+``--rebuild-only`` measures only the rebuild stalls (one stroke first), each
+repeat also the previous way (``previous_rebuild``: the jobs' threads at the GUI
+thread's priority, the set-up's walks by scipy and pyamg), in alternating order;
+``--worker-nice N`` runs everything with the jobs' threads at niceness N (0: the
+previous way) for back-to-back A/Bs of the whole run.
+``--trace`` names, for each stall of at least 30 ms, the traced slices in it, the
+stages the jobs reported meanwhile (timed on their own threads), and where a stack
+sampler found the GUI thread (untraced work included). The
 machine-speed gauge is the median of a fixed numpy workload, so numbers
 from a loaded machine can be read against it.
 """
@@ -41,6 +51,7 @@ from a loaded machine can be read against it.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import statistics
 import subprocess
@@ -61,6 +72,9 @@ CPU_OF_STALLS: dict[str, list[tuple[float, float]]] = {}  # kind -> (in the long
 RELEASE_STEPS: list[dict] = []  # ``timeline`` of each timed release
 OLD_RELEASE_STEPS: list[dict] = []  # and of each release the previous way (the baseline)
 LAST_MARKS: dict = {}  # the last timed release's marks
+RUNQ_OF_STALLS: dict[str, list[float]] = {}  # kind -> GUI thread's run-queue wait in the longest
+OWN_STALLS: dict[str, list[float]] = {}  # kind -> longest stall less its run-queue wait
+WORKER_STAGES: list[tuple[float, str]] = []  # (perf_counter, "stage: message") the jobs reported
 
 
 def speed_gauge(runs: int = 7) -> float:
@@ -94,26 +108,46 @@ class LatencyProbe:
         # a stall with little of it was the machine's load (the thread waited), not work
         self.cpu: list[float] = []
         self.worst_cpu = 0.0
-        self._last = self._last_cpu = None
+        # the GUI thread's seconds waiting for a core (runnable, not running) in the longest
+        # stall (Linux): near its length, the cores were taken; near 0, it waited for the
+        # GIL (or slept), which no amount of free CPU would shorten
+        self.worst_runq = 0.0
+        self._schedstat = _open_schedstat()
+        self._last = self._last_cpu = self._last_runq = None
 
     def start(self) -> None:
+        self.worst_own = 0.0
         self.lateness.clear()
         self.long.clear()
         self.cpu.clear()
+        self.long_runq: list[float] = []  # run-queue wait of each stall in ``long``
+        # the longest stall less the run-queue wait in it: what a loaded machine does not
+        # explain (work, the GIL, the display), comparable across machine loads
+        self.worst_own = 0.0
         self._last, self._last_cpu = time.perf_counter(), time.thread_time()
+        self._last_runq = self._runq()
         self.timer.start()
 
+    def _runq(self) -> float:
+        if self._schedstat is None:
+            return 0.0
+        self._schedstat.seek(0)
+        return int(self._schedstat.read().split()[1]) / 1e9
+
     def _tick(self) -> None:
-        now, cpu = time.perf_counter(), time.thread_time()
+        now, cpu, runq = time.perf_counter(), time.thread_time(), self._runq()
         late = max(now - self._last - PROBE_MS / 1000, 0.0)
         if late > max(self.lateness, default=0.0):
             self.worst = (self._last, now)
             self.worst_cpu = cpu - self._last_cpu
+            self.worst_runq = runq - self._last_runq
+        self.worst_own = max(self.worst_own, late - (runq - self._last_runq))
         if late >= LONG_STALL:
             self.long.append((self._last, now))
+            self.long_runq.append(runq - self._last_runq)
         self.lateness.append(late)
         self.cpu.append(cpu - self._last_cpu)
-        self._last, self._last_cpu = now, cpu
+        self._last, self._last_cpu, self._last_runq = now, cpu, runq
 
     def culprits(self, top: int = 6) -> str:
         """The traced GUI-thread slices (``--trace``) that ran during the longest stall."""
@@ -130,13 +164,15 @@ class LatencyProbe:
         from appedit_viz.model.tracing import TRACE
 
         lines = []
-        for start, end in self.long:
+        for (start, end), runq in zip(self.long, self.long_runq, strict=True):
             traced = sorted(TRACE.during(start, end), key=lambda s: -s.seconds)[:top]
             names = "; ".join(f"{s.name} {s.seconds * 1000:.0f} ms (cpu {s.cpu * 1000:.0f})"
                               for s in traced) or "none traced"
             gap = "" if SAMPLER is None else (
                 f" [GIL held up to {SAMPLER.longest_gap(start, end) * 1000:.0f} ms]")
-            lines.append(f"    {(end - start - PROBE_MS / 1000) * 1000:.0f} ms: {names}{gap}")
+            lines.append(f"    {(end - start - PROBE_MS / 1000) * 1000:.0f} ms"
+                         f" (waiting for a core {runq * 1000:.0f}; jobs in"
+                         f" {worker_stages(start, end)}): {names}{gap}")
             if SAMPLER is not None:
                 for seconds, cpu, stack in SAMPLER.hot_stacks(start, end, top=3, depth=5,
                                                               keep=_not_the_benchmark):
@@ -147,7 +183,46 @@ class LatencyProbe:
     def stop(self) -> float:
         self.timer.stop()
         CPU_OF_STALLS.setdefault(self.kind, []).append((self.worst_cpu, max(self.cpu, default=0.0)))
+        RUNQ_OF_STALLS.setdefault(self.kind, []).append(self.worst_runq)
+        OWN_STALLS.setdefault(self.kind, []).append(self.worst_own)
         return max(self.lateness, default=0.0)
+
+
+def _open_schedstat():
+    """The calling thread's scheduler statistics (Linux), or None elsewhere."""
+    try:
+        return open("/proc/thread-self/schedstat")  # noqa: SIM115 (read at every tick)
+    except OSError:
+        return None
+
+
+def worker_stages(start: float, end: float) -> str:
+    """The stages the jobs reported (``WORKER_STAGES``, on their threads) that were
+    under way in [start, end]: the last one before ``start`` and all reported inside."""
+    before = [s for t, s in WORKER_STAGES if t <= start][-1:]
+    inside = [s for t, s in WORKER_STAGES if start < t <= end]
+    names = list(dict.fromkeys(before + inside))
+    return " > ".join(names[:4]) + (" > ..." if len(names) > 4 else "") or "none reported"
+
+
+def log_worker_stages(win) -> None:
+    """Every job's progress reports also go to ``WORKER_STAGES``, timed on its own thread
+    (not when the GUI thread gets to them). The runner's class is patched: the timed
+    releases patch and restore the instance's ``start``."""
+    runner_class = type(win.controller.scheduler.runner)
+    start = runner_class.start
+
+    def logged_start(self, fn, handlers):
+        def job(progress, emit_preview):
+            report = progress._callback
+
+            def logged(stage, fraction, message):
+                WORKER_STAGES.append((time.perf_counter(), f"{stage}: {message[:40]}"))
+                report(stage, fraction, message)
+            progress._callback = logged
+            return fn(progress, emit_preview)
+        return start(self, job, handlers)
+    runner_class.start = logged_start
 
 
 def _not_the_benchmark(path: str) -> bool:
@@ -592,20 +667,30 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--release-only", action="store_true",
                         help="skip the launch, graph-rebuild and idle measurements (the "
                              "strokes, and so the solves, are the full run's while alpha is 0)")
+    parser.add_argument("--rebuild-only", action="store_true",
+                        help="only the graph-rebuild stalls, after one stroke (quick A/Bs)")
+    parser.add_argument("--headless-rebuild", action="store_true",
+                        help="no window: per stage of a rebuild in a worker thread, the "
+                             "longest stall of a ticking main thread (GIL holders)")
+    parser.add_argument("--worker-nice", type=int, default=None,
+                        help="niceness of the jobs' threads (default: the application's, "
+                             "threads.WORKER_NICE; 0: as the GUI thread, the previous way)")
     args = parser.parse_args(argv)
+    if args.worker_nice is not None:
+        from appedit_viz.core import threads
+
+        threads.WORKER_NICE = args.worker_nice
+    if args.headless_rebuild:
+        return headless_rebuild(args)
+    if args.rebuild_only:
+        return rebuild_only(args)
     if args.trace:
-        from appedit_viz.model.tracing import TRACE
-
-        TRACE.enable(0.0, record_from=0.0005)
-        global SAMPLER
-        from appedit_viz.model.tracing import StackSampler
-
-        SAMPLER = StackSampler()
-        SAMPLER.start()
+        _start_sampler()
     full = not args.release_only
     gauge0 = speed_gauge()
     shown = [window_shown_seconds() for _ in range(args.repeats)] if full else []
     app, win = open_window(args.size)
+    log_worker_stages(win)
     n = win.doc.n_samples
     probe = LatencyProbe()
     path = drag_path(win)
@@ -692,6 +777,10 @@ def main(argv: list[str] | None = None) -> int:
             rows.append((f"GUI-thread CPU in the longest {kind} stall",
                          f"{med(worst) * 1000:.0f} ms",
                          f"most between two probe ticks {med(most) * 1000:.0f} ms"))
+            rows.append((f"  longest {kind} stall less its wait for a core",
+                         f"{med(OWN_STALLS[kind]) * 1000:.0f} ms",
+                         f"waiting for a core in the longest "
+                         f"{med(RUNQ_OF_STALLS[kind]) * 1000:.0f} ms"))
     rows.append(("view pixels a stroke's first preview changed", f"{first_px}",
                  f"> 0; the finished solve {final_px}"))
     rows.append(("machine gauge (numpy workload, start / end)",
@@ -703,6 +792,180 @@ def main(argv: list[str] | None = None) -> int:
     win.controller.wait()
     win.close()
     return 0
+
+
+def rebuild_only(args) -> int:
+    """``--rebuild-only``: one painted constraint, then the rebuild stalls of each repeat."""
+    if args.trace:
+        _start_sampler()
+    gauge0 = speed_gauge()
+    app, win = open_window(args.size)
+    log_worker_stages(win)
+    probe = LatencyProbe()
+    win.view.set_radius(12.0)
+    win.doc.add_constraint(edits=COLOUR_EDIT)
+    fed_drag(app, win, drag_path(win))
+    wait_until(app, lambda: win.controller.solve_count > 0 and win.idle())
+    rebuilds, old_rebuilds = [], []
+    for k in range(args.repeats):
+        alphas = (0.05 * (2 * k + 1), 0.05 * (2 * k + 2))
+        for baseline in (k % 2 == 1, k % 2 == 0):  # alternating which goes first
+            probe.kind = "rebuild, previous way" if baseline else "rebuild"
+            with previous_rebuild() if baseline else contextlib.nullcontext():
+                stall = rebuild_stall(app, win, probe, alphas[baseline])
+            (old_rebuilds if baseline else rebuilds).append(stall)
+            if args.trace:
+                print(f"{probe.kind} stall {stall * 1000:.0f} ms: {probe.culprits()}")
+                print(probe.long_stalls())
+    gauge1 = speed_gauge()
+    med = statistics.median
+    print(f"GUI benchmark (rebuild only), medians of {args.repeats} "
+          f"(patches demo {args.size} x {args.size}, {win.doc.n_samples} samples)")
+    print(f"  longest stall during a graph rebuild  {med(rebuilds) * 1000:6.0f} ms   "
+          f"previous way {med(old_rebuilds) * 1000:.0f} ms "
+          f"({med(rebuilds) / med(old_rebuilds):.2f} x); each (new/previous): "
+          + ", ".join(f"{a * 1000:.0f}/{b * 1000:.0f}" for a, b in zip(rebuilds, old_rebuilds,
+                                                                       strict=True)))
+    _print_stall_cpu()
+    print(f"  machine gauge (numpy workload, start / end) {gauge0 * 1000:.1f} / "
+          f"{gauge1 * 1000:.1f} ms")
+    win.controller.cancel_all()
+    win.controller.wait()
+    win.close()
+    return 0
+
+
+def previous_rebuild():
+    """Context manager: a rebuild the previous way, as the in-process baseline of
+    ``--rebuild-only``: the jobs' threads at the GUI thread's priority, and the graph
+    set-up's walks by scipy and pyamg (which hold the GIL throughout)."""
+    from pyamg.aggregation.aggregate import standard_aggregation
+    from pyamg.strength import symmetric_strength_of_connection
+    from scipy.sparse.csgraph import connected_components, reverse_cuthill_mckee
+
+    from appedit_viz.core import graph, threads
+    from appedit_viz.core.solvers import multigrid
+
+    def scipy_components(symmetric):
+        n_comp, labels = connected_components(symmetric, directed=True, connection="strong")
+        if n_comp > 1:
+            _, first = np.unique(labels, return_index=True)
+            rank = np.empty(n_comp, dtype=labels.dtype)
+            rank[np.argsort(first)] = np.arange(n_comp, dtype=labels.dtype)
+            labels = rank[labels]
+        return int(n_comp), labels
+
+    previous = {
+        (threads, "WORKER_NICE"): 0,
+        (graph, "component_labels"): scipy_components,
+        (multigrid, "reverse_cuthill_mckee"):
+            lambda a: reverse_cuthill_mckee(a, symmetric_mode=True),
+        (multigrid, "aggregation"):
+            lambda a: standard_aggregation(symmetric_strength_of_connection(a, 0.0))[0],
+    }
+
+    @contextlib.contextmanager
+    def patched():
+        saved = {key: getattr(*key) for key in previous}
+        for (module, name), value in previous.items():
+            setattr(module, name, value)
+        try:
+            yield
+        finally:
+            for (module, name), value in saved.items():
+                setattr(module, name, value)
+
+    return patched()
+
+
+def headless_rebuild(args) -> int:
+    """``--headless-rebuild``: no window, no display. The document's graph and solver
+    set-up (``Propagator.prepare``) rebuilt at new alphas in a job thread (niceness as
+    a ``Worker``'s), new way and previous way (``previous_rebuild``) alternating, while
+    the main thread ticks every 2 ms; per stage the jobs reported, the longest tick gap
+    less the main thread's run-queue wait in it: the GIL held by the job (or memory
+    stalls), not the machine's load."""
+    import threading
+    from dataclasses import replace
+
+    from appedit_builtins.demos.patches import make_patches
+    from appedit_viz.core.interchange import write_npz
+    from appedit_viz.core.threads import lower_thread_priority
+    from appedit_viz.model.session import open_source
+
+    gauge0 = speed_gauge()
+    path = Path(tempfile.mkdtemp(prefix="appedit-rebuild-")) / "patches.npz"
+    write_npz(path, make_patches(size=args.size, seed=3, count=12))
+    doc = open_source(str(path))
+    prop = doc.propagator
+    prop.prepare()
+    schedstat = _open_schedstat()
+
+    def runq() -> float:
+        if schedstat is None:
+            return 0.0
+        schedstat.seek(0)
+        return int(schedstat.read().split()[1]) / 1e9
+
+    results: dict[str, list[dict[str, float]]] = {"new": [], "previous": []}
+    for k in range(args.repeats):
+        alphas = (0.05 * (2 * k + 1), 0.05 * (2 * k + 2))
+        for baseline in (k % 2 == 1, k % 2 == 0):
+            stage = ["start"]
+            g = prop.settings.graph
+            prop.settings = replace(prop.settings,
+                                    graph=replace(g, alpha=round(alphas[baseline], 4)))
+
+            def job(stage=stage):
+                lower_thread_priority()
+                prop.prepare(lambda s, _f, m, stage=stage: stage.__setitem__(0, s))
+
+            worst: dict[str, float] = {}
+            with previous_rebuild() if baseline else contextlib.nullcontext():
+                thread = threading.Thread(target=job)
+                last, last_q = time.perf_counter(), runq()
+                thread.start()
+                while thread.is_alive():
+                    time.sleep(0.002)
+                    now, q = time.perf_counter(), runq()
+                    own = now - last - 0.002 - (q - last_q)
+                    worst[stage[0]] = max(worst.get(stage[0], 0.0), own)
+                    last, last_q = now, q
+                thread.join()
+            results["previous" if baseline else "new"].append(worst)
+    med = statistics.median
+    print(f"headless rebuild, medians of {args.repeats} ({doc.n_samples} samples): longest "
+          "main-thread stall less its wait for a core, per stage the job reported (ms)")
+    stages = list(dict.fromkeys(s for way in results.values() for r in way for s in r))
+    for name in stages:
+        new = med(r.get(name, 0.0) for r in results["new"]) * 1000
+        old = med(r.get(name, 0.0) for r in results["previous"]) * 1000
+        print(f"  {name:20s} {new:7.1f}   previous way {old:7.1f}")
+    for way, runs in results.items():
+        print(f"  any stage, {way:8s} {med(max(r.values()) for r in runs) * 1000:7.1f}  (each: "
+              + ", ".join(f"{max(r.values()) * 1000:.0f}" for r in runs) + ")")
+    print(f"  machine gauge (numpy workload, start / end) {gauge0 * 1000:.1f} / "
+          f"{speed_gauge() * 1000:.1f} ms")
+    return 0
+
+
+def _start_sampler() -> None:
+    from appedit_viz.model.tracing import TRACE, StackSampler
+
+    global SAMPLER
+    TRACE.enable(0.0, record_from=0.0005)
+    SAMPLER = StackSampler()
+    SAMPLER.start()
+
+
+def _print_stall_cpu() -> None:
+    med = statistics.median
+    for kind in CPU_OF_STALLS:
+        worst, _most = zip(*CPU_OF_STALLS[kind], strict=True)
+        print(f"  {kind}: GUI-thread CPU in the longest stall {med(worst) * 1000:.0f} ms, "
+              f"waiting for a core {med(RUNQ_OF_STALLS[kind]) * 1000:.0f} ms; longest stall "
+              f"less its wait for a core {med(OWN_STALLS[kind]) * 1000:.0f} ms (each: "
+              + ", ".join(f"{s * 1000:.0f}" for s in OWN_STALLS[kind]) + ")")
 
 
 def _plotters(win):

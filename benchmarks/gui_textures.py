@@ -210,6 +210,7 @@ def stroke_to_preview(app, win, path: np.ndarray, probe: LatencyProbe
               f" preview applied -> frame: {slice_timeline('influence', 'frame')}",
               file=sys.stderr)
         print(f"  texture passes: {pass_timeline(win, marks)}", file=sys.stderr)
+        print(f"  the solve's frame waits: {wait_timeline(marks)}", file=sys.stderr)
     after = view_image(win)
     h = before.shape[0]
     x, y = path[len(path) // 2]
@@ -261,15 +262,130 @@ def pass_timeline(win, marks: dict) -> str:
         if t0 <= at <= t1 + 0.001:
             changed = np.empty(0, dtype=np.int64) if done.changed is None else done.changed
             sizes = np.bincount(done.shader.units.unit_of, minlength=done.shader.units.n_units)
-            stages = " ".join(f"{k} {v * 1000:.0f}" for k, v in done.stages.items())
-            rows.append(f"+{(at - t0) * 1000:.0f} units {units:,} changed {len(changed):,}"
+            stages = dict(done.stages)
+            started = stages.pop("started", done.created)
+            cpu = stages.pop("cpu", float("nan"))
+            system = stages.pop("system", float("nan"))
+            faults = stages.pop("faults", 0)
+            per_stage = {k: stages.pop(k) for k in list(stages) if k.endswith(" faults")}
+            spans = " ".join(f"{k} {v * 1000:.0f}" for k, v in stages.items())
+            spans += " ms; page faults " + " ".join(f"{k[:-7]} {v:,}"
+                                                    for k, v in per_stage.items())
+            rows.append(f"begun +{(done.created - t0) * 1000:.0f} ran +{(started - t0) * 1000:.0f}"
+                        f" done +{(at - t0) * 1000:.0f}: units {units:,} changed {len(changed):,}"
                         f" ({int(sizes[changed].sum()):,} texels) written"
-                        f" {done.written:,} ({stages} ms)")
+                        f" {done.written:,} ({spans}; thread cpu {cpu * 1000:.0f} ms, of it"
+                        f" system {system * 1000:.0f} ms, {faults:,} page faults)")
     return "; ".join(rows) or "none"
 
 
+FRAME_WAITS: list[tuple[float, float, bool]] = []  # (began, ended, drawn) of the solve's waits
+
+
+def record_frame_waits() -> None:
+    """Keep when each solve waited for its first preview's frame and whether it was drawn
+    (``model.painting.wait_until_drawn``), for the trace."""
+    from appedit_viz.model import painting
+
+    wait = painting.wait_until_drawn
+
+    def recorded(*args, **kwargs) -> bool:
+        began = time.perf_counter()
+        drawn = wait(*args, **kwargs)
+        FRAME_WAITS.append((began, time.perf_counter(), drawn))
+        return drawn
+
+    painting.wait_until_drawn = recorded
+
+
+def wait_timeline(marks: dict) -> str:
+    t0 = marks["released"]
+    return "; ".join(f"+{(a - t0) * 1000:.0f} to +{(b - t0) * 1000:.0f} ms"
+                     f" ({'drawn' if d else 'not drawn'})"
+                     for a, b, d in FRAME_WAITS if a >= t0) or "none"
+
+
+def previous_way():
+    """Context manager: a texture's passes and heatmap as before the buffer reuse (the
+    in-process baseline of ``--ab``): every large pass allocates its (U, P) arrays, a
+    subset's rows are edited into a second copy, the pass log holds whole passes, and
+    the influence view draws a preview without waiting for the model view's frame."""
+    import contextlib
+
+    from appedit_viz.core.edits import Constraint, EditPlan, parse_edit
+    from appedit_viz.qt.analysis.influence_view import InfluenceView
+    from appedit_viz.render.texel_shading import TexelShader, UnitPass
+
+    def unit_params(self, doc, units=None):
+        base = self.base if units is None else self.base[units]
+        u = (None if doc.show_original or not doc.constraints
+             else self.unit_influences(doc, units))
+        if u is None:
+            return base
+        plan = EditPlan(self.model, [Constraint(str(c.cid), np.empty(0, dtype=np.int64),
+                                                parse_edit(self.model, c.edits))
+                                     for c in doc.constraints])
+        return plan.apply(base, u)
+
+    apply_pass = TexelShader.apply_pass
+
+    def apply_unspared(self, done):
+        kept = apply_pass(self, done)
+        self._spare = None
+        return kept
+
+    @contextlib.contextmanager
+    def patched():
+        saved = (TexelShader.unit_params, TexelShader.apply_pass, UnitPass.released,
+                 InfluenceView._on_drawn)
+        TexelShader.unit_params, TexelShader.apply_pass = unit_params, apply_unspared
+        UnitPass.released = lambda self: self
+        InfluenceView._on_drawn = lambda self, token: setattr(self, "_frames_reported", False)
+        try:
+            yield
+        finally:
+            (TexelShader.unit_params, TexelShader.apply_pass, UnitPass.released,
+             InfluenceView._on_drawn) = saved
+
+    return patched()
+
+
+def ab_strokes(app, win, probe: LatencyProbe, strokes: int) -> dict:
+    """``strokes`` strokes in the open window, alternating the new way and the
+    previous way (``previous_way``): per way, the medians of release -> first preview
+    frame and of the first large pass's worker-thread CPU and page faults."""
+    import contextlib
+    from collections import deque
+
+    from appedit_viz.qt.analysis.influence_view import InfluenceView
+
+    rows: dict[str, list] = {"new": [], "previous": []}
+    maxlen = win.view.pass_log.maxlen
+    for i in range(strokes):
+        way = "previous" if i % 2 else "new"
+        for w in app.allWidgets():  # what the window's heatmap knows, either way
+            if isinstance(w, InfluenceView):
+                w._frames_reported = way == "new"
+        # the previous way's log held its last 16 passes whole; the new one releases them
+        log = win.view.pass_log
+        if way == "new":
+            for _at, _n, done in log:
+                done.released()
+        win.view.pass_log = deque(log, maxlen=16 if way == "previous" else maxlen)
+        with previous_way() if way == "previous" else contextlib.nullcontext():
+            preview, *_ = stroke_to_preview(app, win, stroke_path(win, 1 + i % 5), probe)
+        t0, t1 = LAST_MARKS["released"], LAST_MARKS["frame"]
+        large = [d for at, n, d in win.view.pass_log if t0 <= at <= t1 + 0.001 and n > 16384]
+        stages = large[0].stages if large else {}
+        rows[way].append((preview, stages.get("cpu", float("nan")), stages.get("faults", 0)))
+        spin(app, 0.3)
+    med = statistics.median
+    return {way: tuple(med(r[k] for r in got) for k in range(3)) + (len(got),)
+            for way, got in rows.items() if got}
+
+
 def bench_set(name: str, repeats: int, made: Path, shots: Path | None,
-              per_appearance: bool = True) -> dict:
+              per_appearance: bool = True, ab: int = 0) -> dict:
     from appedit_viz.qt.model_view import ModelView
 
     ModelView.per_appearance = per_appearance
@@ -279,6 +395,7 @@ def bench_set(name: str, repeats: int, made: Path, shots: Path | None,
     probe = LatencyProbe()
     opens, previews, solve_stalls, rebuilds, changes, spreads = [], [], [], [], [], []
     old_rebuilds = []
+    ab_result: dict = {}
     first_influences, lights = [], []
     for k in range(repeats):
         opens.append(open_set(app, win, folder, probe))
@@ -295,6 +412,11 @@ def bench_set(name: str, repeats: int, made: Path, shots: Path | None,
         changes.append(change)
         if shots is not None and k == 0:
             win.screenshot(shots / f"{folder.name}{tag}-stroke.png")
+        # before the light and graph move; large sets only: a later stroke on a 1K set may
+        # show its influences without a new frame (no colour changed), which
+        # ``timed_release`` would wait for
+        if ab and k == repeats - 1 and win.doc.n_samples > REBUILD_MAX_TEXELS:
+            ab_result = ab_strokes(app, win, probe, ab)
         lights.append(light_drag(app, win, probe))
         if win.doc.n_samples <= REBUILD_MAX_TEXELS:  # issue 18's stall targets are at 1K
             new, old = rebuild_stalls(app, win, probe, (0.05, 0.1), k)
@@ -312,6 +434,7 @@ def bench_set(name: str, repeats: int, made: Path, shots: Path | None,
         "light_stalls": lights,
         "pixel_spread": spreads,
         "stroke_change": changes,
+        "ab": ab_result,
     }
     win.controller.cancel_all()
     win.controller.wait()
@@ -365,6 +488,22 @@ def table(results: list[dict], repeats: int, gauges: tuple[float, float],
             lines.append(f"| {b['name']} | {paint_b:.2f} | {paint_r / paint_b:.2f} x "
                          f"| {prev_b:.3f} | {prev_r / prev_b:.2f} x "
                          f"| {b['solve_stalls'][0] * 1000:.0f} |")
+    with_ab = [r for r in results if r.get("ab")]
+    if with_ab:
+        lines += ["", "In-process A/B (``--ab``): after the last repeat's stroke, more "
+                  "strokes in the same window alternating "
+                  "the new way and the previous way (``previous_way``), medians:", "",
+                  "| set | way | strokes | release -> first preview frame s "
+                  "| first large pass: worker CPU ms | its page faults |",
+                  "|---|---|---|---|---|---|"]
+        for r in with_ab:
+            for way, (preview, cpu, faults, count) in r["ab"].items():
+                lines.append(f"| {r['name']} | {way} | {count} | {preview:.3f} "
+                             f"| {cpu * 1000:.0f} | {faults:,.0f} |")
+            new, old = r["ab"].get("new"), r["ab"].get("previous")
+            if new and old:
+                lines.append(f"| {r['name']} | ratio | | {new[0] / old[0]:.2f} x "
+                             f"| {new[1] / old[1]:.2f} x | |")
     lines += ["", "Stage seconds of the last open (propagator timings):"]
     for r in results:
         marks = ", ".join(f"{k} {v:.2f}" for k, v in r["opens"][-1].marks.items())
@@ -383,6 +522,11 @@ def main(argv: list[str] | None = None) -> int:
                              "its own (ModelView.per_appearance = False), for the ratio")
     parser.add_argument("--screenshots", help="write window grabs after open and stroke here")
     parser.add_argument("--out", help="also write the table here")
+    parser.add_argument("--ab", type=int, default=0, metavar="STROKES",
+                        help="on sets above 1.1 M texels, after the last repeat's stroke, "
+                             "this many more strokes alternating "
+                             "the new way and the previous way of the texture passes and "
+                             "heatmap (an in-process A/B)")
     parser.add_argument("--trace", action="store_true",
                         help="print the traced GUI-thread slices between each stroke's first "
                              "preview and its frame")
@@ -393,13 +537,14 @@ def main(argv: list[str] | None = None) -> int:
 
         TRACE.enable(0.0, record_from=0.0005)
         TRACE_RELEASES = True
+        record_frame_waits()
     shots = Path(args.screenshots) if args.screenshots else None
     if shots is not None:
         shots.mkdir(parents=True, exist_ok=True)
     gauge0 = speed_gauge()
     results, baselines = [], []
     for name in args.sets:
-        results.append(bench_set(name, args.repeats, Path(args.made), shots))
+        results.append(bench_set(name, args.repeats, Path(args.made), shots, ab=args.ab))
         print(f"{name}: paintable {[round(o.paintable, 2) for o in results[-1]['opens']]} s, "
               f"preview {[round(p, 3) for p in results[-1]['previews']]} s", file=sys.stderr)
         if name in args.baseline_sets:
