@@ -618,13 +618,16 @@ def idle_cpu(app, seconds: float = 2.0) -> float:
     is paused meanwhile: it is the benchmark's cost, not the application's)."""
     if SAMPLER is not None:
         SAMPLER.stop()
+    from PyQt6.QtCore import QEventLoop, QTimer
+
     try:
         spin(app, 0.3)
         c0, t0 = time.process_time(), time.perf_counter()
-        end = t0 + seconds
-        while time.perf_counter() < end:  # the event loop, sleeping between events
-            app.processEvents()
-            time.sleep(0.02)
+        # the application's own way of idling: an event loop that sleeps until an event
+        # (a loop of processEvents and sleeps would measure its own polling)
+        loop = QEventLoop()
+        QTimer.singleShot(int(seconds * 1000), loop.quit)
+        loop.exec()
         return (time.process_time() - c0) / (time.perf_counter() - t0)
     finally:
         if SAMPLER is not None:
