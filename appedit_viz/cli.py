@@ -87,6 +87,7 @@ def cmd_propagate(args) -> int:
         if extra:
             check_writable(extra)
     method = method_from_args(args)  # a bad method or setting fails before loading
+    warm = _start_numba()
     t_read = time.perf_counter()
     dataset, model = load_material(args.input)
     edit_file = load_edit_file(args.edits, model, dataset.n_samples)
@@ -107,8 +108,9 @@ def cmd_propagate(args) -> int:
     except InputError as err:
         raise err.with_path(args.input) from None
     finally:
-        if preload is not None:
-            preload.join()
+        for thread in (warm, preload):
+            if thread is not None:
+                thread.join()
     t_write = time.perf_counter()
     save_material(args.out, edited)
     if args.influence:
@@ -123,6 +125,28 @@ def cmd_propagate(args) -> int:
     else:
         print_method_summary(report, args.out)
     return 0
+
+
+def _start_numba():
+    """Import numba and load one solver kernel from its cache in a helper thread while
+    the input is read: numba's import and its first load (its registries, about 0.5 s
+    each) would otherwise land in the features, whose compiled BRDF kernels and the
+    solve's need them. Returns the thread (joined by the caller)."""
+    import threading
+
+    def load() -> None:
+        try:
+            import numpy as np
+
+            from appedit_viz.core import kernels
+
+            kernels.jit().column_dots(np.zeros((1, 1)), np.zeros((1, 1)), np.zeros(1))
+        except Exception:  # noqa: BLE001  (whoever needs the kernels loads them and reports)
+            pass
+
+    thread = threading.Thread(target=load, name="load-numba", daemon=True)
+    thread.start()
+    return thread
 
 
 def _preload_solver(prop, progress):

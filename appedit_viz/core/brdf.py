@@ -187,6 +187,17 @@ class BRDFModel:
         """
         raise NotImplementedError
 
+    def feature_rows(self, params: np.ndarray, wi: np.ndarray, wo: np.ndarray,
+                     root: bool, out: np.ndarray) -> bool:
+        """Optional fast path of the features' raw rows (Eq. 1): fill ``out`` (N, 3S)
+        with ``max(rho, 0) * sqrt(cos theta_i)`` (``root``: ``sqrt(max(rho, 0) *
+        cos theta_i)``) per pair and channel, for directions ``wi``, ``wo`` (S, 3)
+        shared by all samples, and return True. It must equal what ``evaluate``
+        gives within float rounding (``evaluate`` stays the reference; a model's
+        tests compare the two). Default: False, the features then use ``evaluate``.
+        """
+        return False
+
     def __repr__(self) -> str:
         return f"<{type(self).__name__} '{self.name}' {self.n_params} params>"
 

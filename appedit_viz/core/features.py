@@ -74,6 +74,7 @@ def sample_direction_pairs(n: int = DEFAULT_DIRECTIONS, seed: int = DEFAULT_SEED
 def raw_features(
     model: BRDFModel, params: np.ndarray, wi: np.ndarray, wo: np.ndarray,
     transform: str = DEFAULT_TRANSFORM, out: np.ndarray | None = None,
+    compiled: bool = False,
 ):
     """The unreduced feature matrix (N, 3S) for a chunk of samples (Eq. 1).
 
@@ -81,9 +82,15 @@ def raw_features(
     (n, S, 3) temporaries stay in the CPU cache, and each row is the same
     whatever the grouping.
     ``out``, an (N, 3S) float64 array, receives the result if given.
+    ``compiled``: use the model's ``feature_rows`` where it has one (equal to this
+    numpy path within rounding); the default is the plain path the baseline runs.
     """
     if transform not in TRANSFORMS:
         raise ValueError(f"unknown feature transform '{transform}', choose from {TRANSFORMS}")
+    if compiled and len(params) and has_compiled_rows(model):
+        block = np.empty((len(params), 3 * len(wi))) if out is None else out
+        if model.feature_rows(params, wi, wo, transform == "sqrt", block):
+            return block
     step = max(1, EVAL_VALUES // max(len(wi), 1))
     if out is None:
         if len(params) <= step:
@@ -92,6 +99,16 @@ def raw_features(
     for s in range(0, len(params), step):
         out[s : s + step] = _raw_rows(model, params[s : s + step], wi, wo, transform)
     return out
+
+
+def has_compiled_rows(model: BRDFModel) -> bool:
+    """Whether ``model.feature_rows`` mirrors the ``evaluate`` in effect: defined by a
+    model, and not below a subclass that overrides ``evaluate`` (whose kernel would
+    then compute another BRDF)."""
+    mro = type(model).__mro__
+    rows_owner = next(c for c in mro if "feature_rows" in c.__dict__)
+    eval_owner = next(c for c in mro if "evaluate" in c.__dict__)
+    return rows_owner is not BRDFModel and issubclass(rows_owner, eval_owner)
 
 
 def _raw_rows(model: BRDFModel, params: np.ndarray, wi: np.ndarray, wo: np.ndarray,
@@ -128,8 +145,12 @@ def compute_features(
     seed: int = DEFAULT_SEED,
     progress: Progress | None = None,
     transform: str = DEFAULT_TRANSFORM,
+    compiled: bool = True,
 ) -> Features:
-    """Features of every sample, reduced by PCA and normalised (Eq. 2)."""
+    """Features of every sample, reduced by PCA and normalised (Eq. 2).
+
+    ``compiled``: raw rows from the model's compiled ``feature_rows`` where it has
+    one (see ``raw_features``); False evaluates every model through ``evaluate``."""
     if transform not in TRANSFORMS:
         raise ValueError(f"unknown feature transform '{transform}', choose from {TRANSFORMS}")
     prog = as_progress(progress)
@@ -143,7 +164,8 @@ def compute_features(
     # so the workers run ahead across the switch from one to the other.
     total_rows = sum(_length(rows, n) for rows in plan.pca_blocks + plan.rest_blocks)
     evaluated = 0
-    blocks = _raw_blocks(model, params, plan.pca_blocks + plan.rest_blocks, wi, wo, transform)
+    blocks = _raw_blocks(model, params, plan.pca_blocks + plan.rest_blocks, wi, wo, transform,
+                         compiled)
     with one_blas_thread(), contextlib.closing(blocks):  # closing drops queued chunks
         total = np.zeros(dim)
         gram = np.zeros((dim, dim))
@@ -166,13 +188,14 @@ def compute_features(
         # (block - mean) @ basis as block @ basis - mean @ basis: no centred copy of the
         # raw block (its fresh pages cost more than the product).
         shift = mean @ basis
-        if plan.keep:
+        across = np.ascontiguousarray(basis.T)  # basis^T block^T: BLAS is quicker with the
+        if plan.keep:                          # narrow operand first
             for rows, block in zip(plan.pca_blocks, kept, strict=True):
-                vectors[rows] = block @ basis - shift
+                vectors[rows] = (across @ block.T).T - shift
             kept.clear()
         for rows in plan.rest_blocks:
             block = next(blocks)
-            vectors[rows] = block @ basis - shift
+            vectors[rows] = (across @ block.T).T - shift
             evaluated += len(block)
             del block
             prog.report("features", evaluated / total_rows, "projecting")
@@ -241,7 +264,7 @@ def _principal_directions(cov: np.ndarray, d: int) -> tuple[np.ndarray, np.ndarr
 
 def _raw_blocks(
     model: BRDFModel, params: np.ndarray, jobs: list, wi: np.ndarray, wo: np.ndarray,
-    transform: str,
+    transform: str, compiled: bool = False,
 ) -> Iterator[np.ndarray]:
     """``raw_features`` of ``params[rows]`` for each ``rows`` of ``jobs`` (slices or
     index arrays), in order, ``WORKERS`` at a time; a block of parameters is
@@ -255,7 +278,7 @@ def _raw_blocks(
     """
     if WORKERS <= 1 or len(jobs) <= 1:
         for rows in jobs:
-            yield raw_features(model, params[rows], wi, wo, transform)
+            yield raw_features(model, params[rows], wi, wo, transform, compiled=compiled)
         return
     with ThreadPoolExecutor(WORKERS, thread_name_prefix="features") as pool:
         queue: deque = deque()
@@ -266,7 +289,8 @@ def _raw_blocks(
                 # the later stages reuse, not on a worker's (glibc keeps per-thread heaps,
                 # which would otherwise each grow to a block's size).
                 block = np.empty((len(job), 3 * len(wi)))
-                queue.append(pool.submit(raw_features, model, job, wi, wo, transform, block))
+                queue.append(pool.submit(raw_features, model, job, wi, wo, transform, block,
+                                         compiled))
                 del block, job
                 if len(queue) > WORKERS - 1:
                     yield queue.popleft().result()

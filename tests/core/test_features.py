@@ -198,3 +198,62 @@ def test_default_sizes_evaluate_the_covariance_subset_once():
     assert plan.keep and plan.pca_rows == feat.PCA_SAMPLES
     evaluated = np.concatenate([np.arange(65_536)[b] for b in plan.pca_blocks + plan.rest_blocks])
     assert np.array_equal(np.sort(evaluated), np.arange(65_536))
+
+
+def _compiled_models():
+    from appedit_viz.plugins import REGISTRY
+
+    models = [REGISTRY.get("brdf", name)() for name in REGISTRY.names("brdf")]
+    return [m for m in models if feat.has_compiled_rows(m)]
+
+
+def test_the_builtin_curve_and_ward_models_have_compiled_feature_rows():
+    assert {m.name for m in _compiled_models()} >= {"curves", "ward"}
+
+
+@pytest.mark.parametrize("transform", ["linear", "sqrt"])
+@pytest.mark.parametrize("model", _compiled_models(), ids=lambda m: m.name)
+def test_compiled_feature_rows_equal_the_numpy_evaluation(model, transform):
+    """On random valid parameters and random (uniform, not the default) parameters in
+    the schema's ranges: within 1e-6 of the largest value, 1e-9 relative per entry."""
+    rng = np.random.default_rng(7)
+    valid = model.sample_valid(rng, 300)
+    anywhere = rng.uniform(model.lows, model.highs, (300, model.n_params))
+    params = np.vstack([p for p in (valid, anywhere) if p is not None])
+    wi, wo = feat.sample_direction_pairs(64, seed=3)
+    reference = feat.raw_features(model, params, wi, wo, transform)
+    compiled = feat.raw_features(model, params, wi, wo, transform, compiled=True)
+    assert compiled.shape == reference.shape == (len(params), 3 * 64)
+    scale = np.abs(reference).max()
+    assert scale > 0
+    np.testing.assert_allclose(compiled, reference, rtol=1e-9, atol=1e-6 * scale)
+    out = np.full_like(reference, np.nan)  # written in place, every entry
+    assert feat.raw_features(model, params, wi, wo, transform, out, compiled=True) is out
+    np.testing.assert_array_equal(out, compiled)
+
+
+@pytest.mark.parametrize("model", _compiled_models(), ids=lambda m: m.name)
+def test_compiled_features_give_the_numpy_features(model):
+    """The whole Eq. 2 pipeline (subset PCA, projection, scale): the same vectors."""
+    params = model.sample_valid(np.random.default_rng(11), 4000)
+    fast = feat.compute_features(model, params, n_directions=50)
+    plain = feat.compute_features(model, params, n_directions=50, compiled=False)
+    np.testing.assert_allclose(fast.vectors, plain.vectors, rtol=0, atol=1e-5)
+    np.testing.assert_allclose(fast.scale, plain.scale, rtol=1e-9)
+    np.testing.assert_allclose(fast.explained, plain.explained, rtol=1e-9)
+
+
+class _Brighter(WardModel):
+    """A model that changes Ward's ``evaluate``: the inherited kernel is not its BRDF."""
+
+    def evaluate(self, params, wi, wo):
+        return 2.0 * super().evaluate(params, wi, wo)
+
+
+@pytest.mark.parametrize("model", [LafortuneModel(), _Brighter()], ids=["none", "overridden"])
+def test_a_model_without_its_own_compiled_rows_uses_evaluate(model):
+    params = model.sample_valid(np.random.default_rng(2), 50)
+    wi, wo = feat.sample_direction_pairs(16)
+    assert not feat.has_compiled_rows(model)
+    np.testing.assert_array_equal(feat.raw_features(model, params, wi, wo, compiled=True),
+                                  feat.raw_features(model, params, wi, wo))

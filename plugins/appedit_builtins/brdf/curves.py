@@ -141,6 +141,24 @@ class CurveModel(BRDFModel):
         rho = params[:, None, 0:3] / np.pi + params[:, None, 3:6] * (hv * dv)[..., None]
         return np.where(above[..., None], rho, 0.0)
 
+    def feature_rows(self, params, wi, wo, root, out):
+        """Eq. 1's raw rows compiled (``_features_jit.curves_rows``): the angles and
+        the curves' segments once per direction pair, as ``evaluate`` computes them."""
+        from appedit_builtins.brdf._features_jit import curves_rows, eq1_weight
+
+        wi = np.asarray(wi, dtype=np.float64)
+        wo = np.asarray(wo, dtype=np.float64)
+        if wi.ndim != 2 or wo.shape != wi.shape:
+            return False
+        ci, co, h = local_cosines(wi, wo)
+        theta_h = np.arccos(np.clip(h[..., 2], -1.0, 1.0))
+        theta_d = np.arccos(np.clip(np.einsum("...k,...k->...", wi, h), -1.0, 1.0))
+        ih, wh = (np.ascontiguousarray(a[0]) for a in _segments(theta_h, N_H, 1))
+        jd, wd = (np.ascontiguousarray(a[0]) for a in _segments(theta_d, N_D, 1))
+        curves_rows(np.ascontiguousarray(params, dtype=np.float64), H0, D0, ih, wh, jd, wd,
+                    (ci > 0) & (co > 0), eq1_weight(wi, root), bool(root), out)
+        return True
+
     def edit_operations(self):
         return (HalfAngleGlossiness(), *albedo_operations())
 

@@ -49,6 +49,23 @@ class WardModel(BRDFModel):
         rho = kd / np.pi + ks * lobe[..., None]
         return np.where(above[..., None], rho, 0.0)
 
+    def feature_rows(self, params, wi, wo, root, out):
+        """Eq. 1's raw rows compiled (``_features_jit.ward_rows``): tan^2 of the half
+        angle and sqrt(cos_i cos_o) once per direction pair, as ``evaluate`` has them."""
+        from appedit_builtins.brdf._features_jit import eq1_weight, ward_rows
+
+        wi = np.asarray(wi, dtype=np.float64)
+        wo = np.asarray(wo, dtype=np.float64)
+        if wi.ndim != 2 or wo.shape != wi.shape:
+            return False
+        ci, co, h = local_cosines(wi, wo)
+        hz2 = np.clip(h[..., 2] ** 2, 1e-12, 1.0)
+        tan2 = (1.0 - hz2) / hz2
+        root_cos = np.sqrt(np.clip(ci * co, 1e-12, None))
+        ward_rows(np.ascontiguousarray(params, dtype=np.float64), tan2, root_cos,
+                  (ci > 0) & (co > 0), eq1_weight(wi, root), bool(root), out)
+        return True
+
     def srgb8_rows(self, params, wi, wo, intensity: float, exposure: float) -> np.ndarray:
         """``shading.srgb8(shading.radiance(...))`` of rows of local directions (N, 3),
         compiled and fused (``_ward_jit``, run by ``_fused``): what a texture pass
