@@ -432,7 +432,19 @@ def cmd_warm_up(args) -> int:
     shaded = _warm_shading()
     print(f"fused shading of {', '.join(shaded) or 'no model'} ready "
           f"({time.perf_counter() - t0:.1f} s)")
+    t0 = time.perf_counter()
+    featured = _warm_features()
+    print(f"compiled features of {', '.join(featured) or 'no model'} ready "
+          f"({time.perf_counter() - t0:.1f} s)")
     return 0
+
+
+def _warm_features() -> list[str]:
+    """Compile the BRDF models' feature kernels (``feature_rows``); their names."""
+    from appedit_viz.core.features import warm_compiled
+    from appedit_viz.plugins import REGISTRY, brdf_model
+
+    return [name for name in REGISTRY.names("brdf") if warm_compiled(brdf_model(name))]
 
 
 def _warm_shading() -> list[str]:

@@ -111,6 +111,16 @@ def has_compiled_rows(model: BRDFModel) -> bool:
     return rows_owner is not BRDFModel and issubclass(rows_owner, eval_owner)
 
 
+def warm_compiled(model: BRDFModel) -> bool:
+    """Load (on a machine's first run: compile) the model's ``feature_rows`` kernel for
+    the types the features pass; whether the model has one."""
+    if not has_compiled_rows(model):
+        return False
+    wi, wo = sample_direction_pairs(2)
+    raw_features(model, model.defaults[None, :], wi, wo, compiled=True)
+    return True
+
+
 def _raw_rows(model: BRDFModel, params: np.ndarray, wi: np.ndarray, wo: np.ndarray,
               transform: str) -> np.ndarray:
     rho = np.maximum(model.evaluate(params, wi, wo), 0.0)  # (N, S, 3)

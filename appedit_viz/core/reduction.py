@@ -425,15 +425,27 @@ def _node_means(node_of, row_of, row_vectors, counts, weights=None) -> np.ndarra
     if row_of is None and m == len(node_of) and np.array_equal(node_of, np.arange(m)) and (
             weights is None or np.array_equal(weights, counts)):
         return np.asarray(row_vectors, dtype=np.float32)  # every node is one row
-    out = np.empty((m, row_vectors.shape[1]), dtype=np.float64)
+    # A node of one item is that item's vector (its weight is the node's count, and
+    # v * w / w is v exactly), so only the items of shared nodes are summed.
+    row_vectors = np.asarray(row_vectors, dtype=np.float32)
+    alone = np.bincount(node_of, minlength=m)[node_of] == 1
+    out = np.empty((m, row_vectors.shape[1]), dtype=np.float32)
+    single = np.flatnonzero(alone)
+    out[node_of[single]] = row_vectors[single if row_of is None else row_of[single]]
+    shared = np.flatnonzero(~alone)
+    if shared.size == 0:
+        return out
+    nodes = node_of[shared]
     # Feature columns contiguous: bincount then reads each in order, not at a stride.
-    columns = np.array(np.asarray(row_vectors).T, dtype=np.float64, order="C")
-    if row_of is not None:
-        columns = np.take(columns, row_of, axis=1)
+    columns = np.array(row_vectors.T, dtype=np.float64, order="C")
+    columns = np.take(columns, shared if row_of is None else row_of[shared], axis=1)
+    sums = np.empty((m, len(columns)), dtype=np.float64)
     for d in range(len(columns)):
-        values = columns[d] if weights is None else columns[d] * weights
-        out[:, d] = np.bincount(node_of, values, m)
-    return (out / counts[:, None]).astype(np.float32)
+        values = columns[d] if weights is None else columns[d] * weights[shared]
+        sums[:, d] = np.bincount(nodes, values, m)
+    merged = np.unique(nodes)
+    out[merged] = (sums[merged] / counts[merged, None]).astype(np.float32)
+    return out
 
 
 # -- memory ---------------------------------------------------------------------

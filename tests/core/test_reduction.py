@@ -287,3 +287,34 @@ def test_default_tolerance_is_capped_by_the_spacing_of_a_dense_continuum():
     uncapped, du_uncapped = influences(ReductionSettings(tolerance=1e-3, spacing_cap=False))
     assert uncapped.reduction().n_nodes < 0.95 * ds.n_samples  # 1e-3 merges 8 % of the rows
     assert du_uncapped.max() > 0.2  # what the cap prevents
+
+
+@pytest.mark.parametrize("shared", [0, 40, 400])
+def test_node_means_are_the_count_weighted_member_means(shared):
+    """Nodes of one row keep its vector bit for bit; merged nodes average their rows by
+    the samples each stands for (as an explicit loop computes), and the per-sample form
+    (``row_of``) averages over samples."""
+    from appedit_viz.core.reduction import _node_means
+
+    rng = np.random.default_rng(shared)
+    rows = 500
+    vectors = rng.random((rows, 6)).astype(np.float32)
+    labels = np.arange(rows)
+    labels[rng.choice(rows, shared, replace=False)] = rng.integers(0, 20, shared)
+    labels = np.unique(labels, return_inverse=True)[1].ravel()
+    weights = rng.integers(1, 9, rows).astype(np.float64)
+    counts = np.bincount(labels, weights)
+    means = _node_means(labels, None, vectors, counts, weights)
+    for node in range(len(counts)):
+        members = labels == node
+        expected = (vectors[members].astype(np.float64) * weights[members, None]).sum(axis=0)
+        np.testing.assert_allclose(means[node], expected / counts[node], rtol=1e-6)
+    alone = np.bincount(labels)[labels] == 1
+    assert np.array_equal(means[labels[alone]], vectors[alone])
+    samples_row = rng.integers(0, rows, 3000)
+    node_of = np.unique(rng.integers(0, 2500, 3000), return_inverse=True)[1].ravel()
+    counts = np.bincount(node_of).astype(np.float64)
+    means = _node_means(node_of, samples_row, vectors, counts)
+    for node in rng.choice(len(counts), 50, replace=False):
+        expected = vectors[samples_row[node_of == node]].astype(np.float64).mean(axis=0)
+        np.testing.assert_allclose(means[node], expected, rtol=1e-6)
