@@ -311,9 +311,20 @@ class Reduction:
 
     def weight_graph(self, graph: AppearanceGraph) -> AppearanceGraph:
         """Multiply each edge (a, b) by min(n_a, n_b): the member pairs it stands for."""
-        w = graph.weights.tocsr(copy=True)
-        rows = np.repeat(np.arange(w.shape[0]), np.diff(w.indptr))
-        w.data *= np.minimum(self.counts[rows], self.counts[w.indices])
+        heavy = np.flatnonzero(self.counts > 1)  # min(n_a, n_b) > 1 needs both heavy
+        if heavy.size == 0:  # every node one sample: the weights as they are
+            w = graph.weights
+        elif heavy.size * 4 > len(self.counts):
+            w = graph.weights.tocsr(copy=True)
+            rows = np.repeat(np.arange(w.shape[0]), np.diff(w.indptr))
+            w.data *= np.minimum(self.counts[rows], self.counts[w.indices])
+        else:  # few heavy nodes: only their rows' entries
+            w = graph.weights.tocsr(copy=True)
+            lengths = w.indptr[heavy + 1] - w.indptr[heavy]
+            first = np.repeat(w.indptr[heavy] - np.cumsum(lengths) + lengths, lengths)
+            entries = first + np.arange(int(lengths.sum()))
+            rows = np.repeat(heavy, lengths)
+            w.data[entries] *= np.minimum(self.counts[rows], self.counts[w.indices[entries]])
         stats = {**graph.stats, **self.stats()}
         return AppearanceGraph(weights=w, degree=graph.degree, components=graph.components,
                                n_components=graph.n_components, settings=graph.settings,

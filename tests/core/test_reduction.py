@@ -318,3 +318,26 @@ def test_node_means_are_the_count_weighted_member_means(shared):
     for node in rng.choice(len(counts), 50, replace=False):
         expected = vectors[samples_row[node_of == node]].astype(np.float64).mean(axis=0)
         np.testing.assert_allclose(means[node], expected, rtol=1e-6)
+
+
+@pytest.mark.parametrize("heavy_fraction", [0.0, 0.01, 0.5])
+def test_node_graph_edges_weigh_the_smaller_member_count(heavy_fraction):
+    """Edge (a, b) of the node graph is t / max degree * min(n_a, n_b), whether no node,
+    a few or most nodes stand for several samples."""
+    from appedit_viz.core.graph import AppearanceGraph, GraphSettings
+    from appedit_viz.core.reduction import Reduction
+
+    rng = np.random.default_rng(3)
+    n = 2000
+    z = sp.random(n, n, density=0.004, random_state=2, format="csr")
+    z = (z + z.T).tocsr()
+    counts = np.where(rng.random(n) < heavy_fraction, rng.integers(2, 9, n), 1).astype(float)
+    red = Reduction(node_of=np.arange(n), counts=counts, vectors=np.zeros((n, 2), np.float32),
+                    positions=None, times=None, rows=distinct_rows(np.arange(n)),
+                    tolerance=0.0, alpha=0.0)
+    graph = AppearanceGraph(weights=z, degree=np.diff(z.indptr), components=np.zeros(n, int),
+                            n_components=1, settings=GraphSettings())
+    weighted = red.weight_graph(graph).weights
+    dense, expected = weighted.toarray(), z.toarray() * np.minimum.outer(counts, counts)
+    np.testing.assert_array_equal(dense, expected)
+    np.testing.assert_array_equal(z.toarray() != 0, dense != 0)
