@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import contextlib
 from collections import deque
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -170,45 +170,45 @@ def compute_features(
     dim = 3 * n_directions
     chunk = max(1, CHUNK_VALUES // dim)
     plan = _RawPlan.of(n, dim, chunk, seed)
-    # One stream of raw blocks: the covariance rows, then the rows still to project,
-    # so the workers run ahead across the switch from one to the other.
+    # The workers reduce each raw block themselves (its column sums and Gram matrix, or
+    # its projection once the basis is known), so the calling thread only adds them up,
+    # in block order: the same sums as a serial run.
     total_rows = sum(_length(rows, n) for rows in plan.pca_blocks + plan.rest_blocks)
     evaluated = 0
-    blocks = _raw_blocks(model, params, plan.pca_blocks + plan.rest_blocks, wi, wo, transform,
-                         compiled)
-    with one_blas_thread(), contextlib.closing(blocks):  # closing drops queued chunks
+    with one_blas_thread():
         total = np.zeros(dim)
         gram = np.zeros((dim, dim))
         kept: list[np.ndarray] = []
-        for _ in plan.pca_blocks:
-            block = next(blocks)
-            total += block.sum(axis=0)
-            gram += block.T @ block
-            if plan.keep:
-                kept.append(block)
-            evaluated += len(block)
-            del block  # before the next one: WORKERS raw blocks at most, not WORKERS + 1
-            prog.report("features", evaluated / total_rows, "evaluating BRDFs")
+        blocks = _raw_blocks(model, params, plan.pca_blocks, wi, wo, transform, compiled,
+                             _moments)
+        with contextlib.closing(blocks):  # closing drops queued chunks
+            for _ in plan.pca_blocks:
+                block, column_sums, block_gram = next(blocks)
+                total += column_sums
+                gram += block_gram
+                if plan.keep:
+                    kept.append(block)
+                evaluated += len(block)
+                del block  # before the next one: WORKERS raw blocks at most
+                prog.report("features", evaluated / total_rows, "evaluating BRDFs")
         m = plan.pca_rows
         mean = total / m
         cov = gram / m - np.outer(mean, mean)
         basis, explained = _principal_directions(cov, max(1, min(n_components, dim, n)))
 
         vectors = np.empty((n, basis.shape[1]), dtype=np.float64)
-        # (block - mean) @ basis as block @ basis - mean @ basis: no centred copy of the
-        # raw block (its fresh pages cost more than the product).
-        shift = mean @ basis
-        across = np.ascontiguousarray(basis.T)  # basis^T block^T: BLAS is quicker with the
-        if plan.keep:                          # narrow operand first
+        project = _Projection(basis, mean)
+        if plan.keep:
             for rows, block in zip(plan.pca_blocks, kept, strict=True):
-                vectors[rows] = (across @ block.T).T - shift
+                vectors[rows] = project(block)
             kept.clear()
-        for rows in plan.rest_blocks:
-            block = next(blocks)
-            vectors[rows] = (across @ block.T).T - shift
-            evaluated += len(block)
-            del block
-            prog.report("features", evaluated / total_rows, "projecting")
+        blocks = _raw_blocks(model, params, plan.rest_blocks, wi, wo, transform, compiled,
+                             project)
+        with contextlib.closing(blocks):
+            for rows in plan.rest_blocks:
+                vectors[rows] = next(blocks)
+                evaluated += _length(rows, n)
+                prog.report("features", evaluated / total_rows, "projecting")
     scale = estimate_diameter(vectors)
     if scale > 0:
         vectors /= scale
@@ -216,6 +216,24 @@ def compute_features(
         vectors=vectors.astype(np.float32), mean=mean, basis=basis, scale=float(scale or 1.0),
         explained=explained, n_directions=n_directions, seed=seed, transform=transform,
     )
+
+
+def _moments(block: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A covariance block's share: the block, its column sums and its Gram matrix."""
+    return block, block.sum(axis=0), block.T @ block
+
+
+class _Projection:
+    """(block - mean) @ basis, as basis^T block^T - mean @ basis: no centred copy of the
+    raw block (its fresh pages cost more than the product), and BLAS is quicker with
+    the narrow operand first."""
+
+    def __init__(self, basis: np.ndarray, mean: np.ndarray):
+        self.across = np.ascontiguousarray(basis.T)
+        self.shift = mean @ basis
+
+    def __call__(self, block: np.ndarray) -> np.ndarray:
+        return (self.across @ block.T).T - self.shift
 
 
 @dataclass
@@ -274,11 +292,12 @@ def _principal_directions(cov: np.ndarray, d: int) -> tuple[np.ndarray, np.ndarr
 
 def _raw_blocks(
     model: BRDFModel, params: np.ndarray, jobs: list, wi: np.ndarray, wo: np.ndarray,
-    transform: str, compiled: bool = False,
-) -> Iterator[np.ndarray]:
+    transform: str, compiled: bool = False, finish: Callable | None = None,
+) -> Iterator:
     """``raw_features`` of ``params[rows]`` for each ``rows`` of ``jobs`` (slices or
     index arrays), in order, ``WORKERS`` at a time; a block of parameters is
-    gathered only when it is submitted.
+    gathered only when it is submitted. ``finish``, if given, runs on each raw
+    block in its worker, and its result is yielded instead.
 
     At most ``WORKERS`` blocks are being computed, waiting or held by the
     caller (who drops each before asking for the next), so memory stays
@@ -288,7 +307,7 @@ def _raw_blocks(
     """
     if WORKERS <= 1 or len(jobs) <= 1:
         for rows in jobs:
-            yield raw_features(model, params[rows], wi, wo, transform, compiled=compiled)
+            yield _finished(model, params[rows], wi, wo, transform, None, compiled, finish)
         return
     with ThreadPoolExecutor(WORKERS, thread_name_prefix="features") as pool:
         queue: deque = deque()
@@ -299,8 +318,8 @@ def _raw_blocks(
                 # the later stages reuse, not on a worker's (glibc keeps per-thread heaps,
                 # which would otherwise each grow to a block's size).
                 block = np.empty((len(job), 3 * len(wi)))
-                queue.append(pool.submit(raw_features, model, job, wi, wo, transform, block,
-                                         compiled))
+                queue.append(pool.submit(_finished, model, job, wi, wo, transform, block,
+                                         compiled, finish))
                 del block, job
                 if len(queue) > WORKERS - 1:
                     yield queue.popleft().result()
@@ -309,6 +328,12 @@ def _raw_blocks(
         finally:
             for future in queue:
                 future.cancel()
+
+
+def _finished(model, params, wi, wo, transform, out, compiled, finish):
+    """``finish(raw_features(...))``, or the raw block itself without ``finish``."""
+    block = raw_features(model, params, wi, wo, transform, out, compiled)
+    return block if finish is None else finish(block)
 
 
 def _pca_subset(n: int, seed: int) -> np.ndarray | None:
