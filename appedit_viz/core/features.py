@@ -22,13 +22,19 @@ of a percent), and only the other rows are evaluated in the projection pass:
 every sample's BRDFs are evaluated once. Covariance rows too many to keep are
 evaluated again when projecting.
 
-The chunks are evaluated by ``WORKERS`` threads (numpy releases the GIL in
-its array loops, so two chunks really run at once) while the calling thread
-sums and projects them in chunk order: the result is bit-identical to a
-serial run, progress and cancellation stay on the calling thread, and at
-most ``WORKERS`` raw chunks exist at a time. ``BRDFModel.evaluate`` must
-therefore be safe to call from several threads at once (pure numpy on its
-arguments, as the built-in models are).
+The chunks are evaluated by ``WORKERS`` threads (numpy and the compiled
+kernels release the GIL, so two chunks really run at once), each of which also
+reduces its chunk (column sums and Gram matrix, or its projection), while the
+calling thread adds the results in chunk order: the result is bit-identical
+to a serial run, progress and cancellation stay on the calling thread, and at
+most ``WORKERS`` raw chunks exist at a time. ``BRDFModel.evaluate`` (and
+``feature_rows``) must therefore be safe to call from several threads at once
+(pure functions of their arguments, as the built-in models are).
+
+Models with a compiled ``feature_rows`` (curves, Ward) fill the raw chunks
+through it (``compiled=True``, the default of ``compute_features``); it equals
+the numpy ``evaluate`` path within rounding (bit for bit on the curve model),
+which ``raw_features`` keeps as its default and the benchmark's baseline runs.
 """
 
 from __future__ import annotations
