@@ -22,20 +22,26 @@ of a percent), and only the other rows are evaluated in the projection pass:
 every sample's BRDFs are evaluated once. Covariance rows too many to keep are
 evaluated again when projecting.
 
-The chunks are evaluated by ``WORKERS`` threads (numpy releases the GIL in
-its array loops, so two chunks really run at once) while the calling thread
-sums and projects them in chunk order: the result is bit-identical to a
-serial run, progress and cancellation stay on the calling thread, and at
-most ``WORKERS`` raw chunks exist at a time. ``BRDFModel.evaluate`` must
-therefore be safe to call from several threads at once (pure numpy on its
-arguments, as the built-in models are).
+The chunks are evaluated by ``WORKERS`` threads (numpy and the compiled
+kernels release the GIL, so two chunks really run at once), each of which also
+reduces its chunk (column sums and Gram matrix, or its projection), while the
+calling thread adds the results in chunk order: the result is bit-identical
+to a serial run, progress and cancellation stay on the calling thread, and at
+most ``WORKERS`` raw chunks exist at a time. ``BRDFModel.evaluate`` (and
+``feature_rows``) must therefore be safe to call from several threads at once
+(pure functions of their arguments, as the built-in models are).
+
+Models with a compiled ``feature_rows`` (curves, Ward) fill the raw chunks
+through it (``compiled=True``, the default of ``compute_features``); it equals
+the numpy ``evaluate`` path within rounding (bit for bit on the curve model),
+which ``raw_features`` keeps as its default and the benchmark's baseline runs.
 """
 
 from __future__ import annotations
 
 import contextlib
 from collections import deque
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -74,6 +80,7 @@ def sample_direction_pairs(n: int = DEFAULT_DIRECTIONS, seed: int = DEFAULT_SEED
 def raw_features(
     model: BRDFModel, params: np.ndarray, wi: np.ndarray, wo: np.ndarray,
     transform: str = DEFAULT_TRANSFORM, out: np.ndarray | None = None,
+    compiled: bool = False,
 ):
     """The unreduced feature matrix (N, 3S) for a chunk of samples (Eq. 1).
 
@@ -81,9 +88,15 @@ def raw_features(
     (n, S, 3) temporaries stay in the CPU cache, and each row is the same
     whatever the grouping.
     ``out``, an (N, 3S) float64 array, receives the result if given.
+    ``compiled``: use the model's ``feature_rows`` where it has one (equal to this
+    numpy path within rounding); the default is the plain path the baseline runs.
     """
     if transform not in TRANSFORMS:
         raise ValueError(f"unknown feature transform '{transform}', choose from {TRANSFORMS}")
+    if compiled and len(params) and has_compiled_rows(model):
+        block = np.empty((len(params), 3 * len(wi))) if out is None else out
+        if model.feature_rows(params, wi, wo, transform == "sqrt", block):
+            return block
     step = max(1, EVAL_VALUES // max(len(wi), 1))
     if out is None:
         if len(params) <= step:
@@ -92,6 +105,26 @@ def raw_features(
     for s in range(0, len(params), step):
         out[s : s + step] = _raw_rows(model, params[s : s + step], wi, wo, transform)
     return out
+
+
+def has_compiled_rows(model: BRDFModel) -> bool:
+    """Whether ``model.feature_rows`` mirrors the ``evaluate`` in effect: defined by a
+    model, and not below a subclass that overrides ``evaluate`` (whose kernel would
+    then compute another BRDF)."""
+    mro = type(model).__mro__
+    rows_owner = next(c for c in mro if "feature_rows" in c.__dict__)
+    eval_owner = next(c for c in mro if "evaluate" in c.__dict__)
+    return rows_owner is not BRDFModel and issubclass(rows_owner, eval_owner)
+
+
+def warm_compiled(model: BRDFModel) -> bool:
+    """Load (on a machine's first run: compile) the model's ``feature_rows`` kernel for
+    the types the features pass; whether the model has one."""
+    if not has_compiled_rows(model):
+        return False
+    wi, wo = sample_direction_pairs(2)
+    raw_features(model, model.defaults[None, :], wi, wo, compiled=True)
+    return True
 
 
 def _raw_rows(model: BRDFModel, params: np.ndarray, wi: np.ndarray, wo: np.ndarray,
@@ -128,8 +161,12 @@ def compute_features(
     seed: int = DEFAULT_SEED,
     progress: Progress | None = None,
     transform: str = DEFAULT_TRANSFORM,
+    compiled: bool = True,
 ) -> Features:
-    """Features of every sample, reduced by PCA and normalised (Eq. 2)."""
+    """Features of every sample, reduced by PCA and normalised (Eq. 2).
+
+    ``compiled``: raw rows from the model's compiled ``feature_rows`` where it has
+    one (see ``raw_features``); False evaluates every model through ``evaluate``."""
     if transform not in TRANSFORMS:
         raise ValueError(f"unknown feature transform '{transform}', choose from {TRANSFORMS}")
     prog = as_progress(progress)
@@ -139,43 +176,45 @@ def compute_features(
     dim = 3 * n_directions
     chunk = max(1, CHUNK_VALUES // dim)
     plan = _RawPlan.of(n, dim, chunk, seed)
-    # One stream of raw blocks: the covariance rows, then the rows still to project,
-    # so the workers run ahead across the switch from one to the other.
+    # The workers reduce each raw block themselves (its column sums and Gram matrix, or
+    # its projection once the basis is known), so the calling thread only adds them up,
+    # in block order: the same sums as a serial run.
     total_rows = sum(_length(rows, n) for rows in plan.pca_blocks + plan.rest_blocks)
     evaluated = 0
-    blocks = _raw_blocks(model, params, plan.pca_blocks + plan.rest_blocks, wi, wo, transform)
-    with one_blas_thread(), contextlib.closing(blocks):  # closing drops queued chunks
+    with one_blas_thread():
         total = np.zeros(dim)
         gram = np.zeros((dim, dim))
         kept: list[np.ndarray] = []
-        for _ in plan.pca_blocks:
-            block = next(blocks)
-            total += block.sum(axis=0)
-            gram += block.T @ block
-            if plan.keep:
-                kept.append(block)
-            evaluated += len(block)
-            del block  # before the next one: WORKERS raw blocks at most, not WORKERS + 1
-            prog.report("features", evaluated / total_rows, "evaluating BRDFs")
+        blocks = _raw_blocks(model, params, plan.pca_blocks, wi, wo, transform, compiled,
+                             _moments)
+        with contextlib.closing(blocks):  # closing drops queued chunks
+            for _ in plan.pca_blocks:
+                block, column_sums, block_gram = next(blocks)
+                total += column_sums
+                gram += block_gram
+                if plan.keep:
+                    kept.append(block)
+                evaluated += len(block)
+                del block  # before the next one: WORKERS raw blocks at most
+                prog.report("features", evaluated / total_rows, "evaluating BRDFs")
         m = plan.pca_rows
         mean = total / m
         cov = gram / m - np.outer(mean, mean)
         basis, explained = _principal_directions(cov, max(1, min(n_components, dim, n)))
 
         vectors = np.empty((n, basis.shape[1]), dtype=np.float64)
-        # (block - mean) @ basis as block @ basis - mean @ basis: no centred copy of the
-        # raw block (its fresh pages cost more than the product).
-        shift = mean @ basis
+        project = _Projection(basis, mean)
         if plan.keep:
             for rows, block in zip(plan.pca_blocks, kept, strict=True):
-                vectors[rows] = block @ basis - shift
+                vectors[rows] = project(block)
             kept.clear()
-        for rows in plan.rest_blocks:
-            block = next(blocks)
-            vectors[rows] = block @ basis - shift
-            evaluated += len(block)
-            del block
-            prog.report("features", evaluated / total_rows, "projecting")
+        blocks = _raw_blocks(model, params, plan.rest_blocks, wi, wo, transform, compiled,
+                             project)
+        with contextlib.closing(blocks):
+            for rows in plan.rest_blocks:
+                vectors[rows] = next(blocks)
+                evaluated += _length(rows, n)
+                prog.report("features", evaluated / total_rows, "projecting")
     scale = estimate_diameter(vectors)
     if scale > 0:
         vectors /= scale
@@ -183,6 +222,24 @@ def compute_features(
         vectors=vectors.astype(np.float32), mean=mean, basis=basis, scale=float(scale or 1.0),
         explained=explained, n_directions=n_directions, seed=seed, transform=transform,
     )
+
+
+def _moments(block: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A covariance block's share: the block, its column sums and its Gram matrix."""
+    return block, block.sum(axis=0), block.T @ block
+
+
+class _Projection:
+    """(block - mean) @ basis, as basis^T block^T - mean @ basis: no centred copy of the
+    raw block (its fresh pages cost more than the product), and BLAS is quicker with
+    the narrow operand first."""
+
+    def __init__(self, basis: np.ndarray, mean: np.ndarray):
+        self.across = np.ascontiguousarray(basis.T)
+        self.shift = mean @ basis
+
+    def __call__(self, block: np.ndarray) -> np.ndarray:
+        return (self.across @ block.T).T - self.shift
 
 
 @dataclass
@@ -241,11 +298,12 @@ def _principal_directions(cov: np.ndarray, d: int) -> tuple[np.ndarray, np.ndarr
 
 def _raw_blocks(
     model: BRDFModel, params: np.ndarray, jobs: list, wi: np.ndarray, wo: np.ndarray,
-    transform: str,
-) -> Iterator[np.ndarray]:
+    transform: str, compiled: bool = False, finish: Callable | None = None,
+) -> Iterator:
     """``raw_features`` of ``params[rows]`` for each ``rows`` of ``jobs`` (slices or
     index arrays), in order, ``WORKERS`` at a time; a block of parameters is
-    gathered only when it is submitted.
+    gathered only when it is submitted. ``finish``, if given, runs on each raw
+    block in its worker, and its result is yielded instead.
 
     At most ``WORKERS`` blocks are being computed, waiting or held by the
     caller (who drops each before asking for the next), so memory stays
@@ -255,7 +313,7 @@ def _raw_blocks(
     """
     if WORKERS <= 1 or len(jobs) <= 1:
         for rows in jobs:
-            yield raw_features(model, params[rows], wi, wo, transform)
+            yield _finished(model, params[rows], wi, wo, transform, None, compiled, finish)
         return
     with ThreadPoolExecutor(WORKERS, thread_name_prefix="features") as pool:
         queue: deque = deque()
@@ -266,7 +324,8 @@ def _raw_blocks(
                 # the later stages reuse, not on a worker's (glibc keeps per-thread heaps,
                 # which would otherwise each grow to a block's size).
                 block = np.empty((len(job), 3 * len(wi)))
-                queue.append(pool.submit(raw_features, model, job, wi, wo, transform, block))
+                queue.append(pool.submit(_finished, model, job, wi, wo, transform, block,
+                                         compiled, finish))
                 del block, job
                 if len(queue) > WORKERS - 1:
                     yield queue.popleft().result()
@@ -275,6 +334,12 @@ def _raw_blocks(
         finally:
             for future in queue:
                 future.cancel()
+
+
+def _finished(model, params, wi, wo, transform, out, compiled, finish):
+    """``finish(raw_features(...))``, or the raw block itself without ``finish``."""
+    block = raw_features(model, params, wi, wo, transform, out, compiled)
+    return block if finish is None else finish(block)
 
 
 def _pca_subset(n: int, seed: int) -> np.ndarray | None:

@@ -311,9 +311,20 @@ class Reduction:
 
     def weight_graph(self, graph: AppearanceGraph) -> AppearanceGraph:
         """Multiply each edge (a, b) by min(n_a, n_b): the member pairs it stands for."""
-        w = graph.weights.tocsr(copy=True)
-        rows = np.repeat(np.arange(w.shape[0]), np.diff(w.indptr))
-        w.data *= np.minimum(self.counts[rows], self.counts[w.indices])
+        heavy = np.flatnonzero(self.counts > 1)  # min(n_a, n_b) > 1 needs both heavy
+        if heavy.size == 0:  # every node one sample: the weights as they are
+            w = graph.weights
+        elif heavy.size * 4 > len(self.counts):
+            w = graph.weights.tocsr(copy=True)
+            rows = np.repeat(np.arange(w.shape[0]), np.diff(w.indptr))
+            w.data *= np.minimum(self.counts[rows], self.counts[w.indices])
+        else:  # few heavy nodes: only their rows' entries
+            w = graph.weights.tocsr(copy=True)
+            lengths = w.indptr[heavy + 1] - w.indptr[heavy]
+            first = np.repeat(w.indptr[heavy] - np.cumsum(lengths) + lengths, lengths)
+            entries = first + np.arange(int(lengths.sum()))
+            rows = np.repeat(heavy, lengths)
+            w.data[entries] *= np.minimum(self.counts[rows], self.counts[w.indices[entries]])
         stats = {**graph.stats, **self.stats()}
         return AppearanceGraph(weights=w, degree=graph.degree, components=graph.components,
                                n_components=graph.n_components, settings=graph.settings,
@@ -425,15 +436,27 @@ def _node_means(node_of, row_of, row_vectors, counts, weights=None) -> np.ndarra
     if row_of is None and m == len(node_of) and np.array_equal(node_of, np.arange(m)) and (
             weights is None or np.array_equal(weights, counts)):
         return np.asarray(row_vectors, dtype=np.float32)  # every node is one row
-    out = np.empty((m, row_vectors.shape[1]), dtype=np.float64)
+    # A node of one item is that item's vector (its weight is the node's count, and
+    # v * w / w is v exactly), so only the items of shared nodes are summed.
+    row_vectors = np.asarray(row_vectors, dtype=np.float32)
+    alone = np.bincount(node_of, minlength=m)[node_of] == 1
+    out = np.empty((m, row_vectors.shape[1]), dtype=np.float32)
+    single = np.flatnonzero(alone)
+    out[node_of[single]] = row_vectors[single if row_of is None else row_of[single]]
+    shared = np.flatnonzero(~alone)
+    if shared.size == 0:
+        return out
+    nodes = node_of[shared]
     # Feature columns contiguous: bincount then reads each in order, not at a stride.
-    columns = np.array(np.asarray(row_vectors).T, dtype=np.float64, order="C")
-    if row_of is not None:
-        columns = np.take(columns, row_of, axis=1)
+    columns = np.array(row_vectors.T, dtype=np.float64, order="C")
+    columns = np.take(columns, shared if row_of is None else row_of[shared], axis=1)
+    sums = np.empty((m, len(columns)), dtype=np.float64)
     for d in range(len(columns)):
-        values = columns[d] if weights is None else columns[d] * weights
-        out[:, d] = np.bincount(node_of, values, m)
-    return (out / counts[:, None]).astype(np.float32)
+        values = columns[d] if weights is None else columns[d] * weights[shared]
+        sums[:, d] = np.bincount(nodes, values, m)
+    merged = np.unique(nodes)
+    out[merged] = (sums[merged] / counts[merged, None]).astype(np.float32)
+    return out
 
 
 # -- memory ---------------------------------------------------------------------

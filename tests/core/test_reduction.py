@@ -287,3 +287,57 @@ def test_default_tolerance_is_capped_by_the_spacing_of_a_dense_continuum():
     uncapped, du_uncapped = influences(ReductionSettings(tolerance=1e-3, spacing_cap=False))
     assert uncapped.reduction().n_nodes < 0.95 * ds.n_samples  # 1e-3 merges 8 % of the rows
     assert du_uncapped.max() > 0.2  # what the cap prevents
+
+
+@pytest.mark.parametrize("shared", [0, 40, 400])
+def test_node_means_are_the_count_weighted_member_means(shared):
+    """Nodes of one row keep its vector bit for bit; merged nodes average their rows by
+    the samples each stands for (as an explicit loop computes), and the per-sample form
+    (``row_of``) averages over samples."""
+    from appedit_viz.core.reduction import _node_means
+
+    rng = np.random.default_rng(shared)
+    rows = 500
+    vectors = rng.random((rows, 6)).astype(np.float32)
+    labels = np.arange(rows)
+    labels[rng.choice(rows, shared, replace=False)] = rng.integers(0, 20, shared)
+    labels = np.unique(labels, return_inverse=True)[1].ravel()
+    weights = rng.integers(1, 9, rows).astype(np.float64)
+    counts = np.bincount(labels, weights)
+    means = _node_means(labels, None, vectors, counts, weights)
+    for node in range(len(counts)):
+        members = labels == node
+        expected = (vectors[members].astype(np.float64) * weights[members, None]).sum(axis=0)
+        np.testing.assert_allclose(means[node], expected / counts[node], rtol=1e-6)
+    alone = np.bincount(labels)[labels] == 1
+    assert np.array_equal(means[labels[alone]], vectors[alone])
+    samples_row = rng.integers(0, rows, 3000)
+    node_of = np.unique(rng.integers(0, 2500, 3000), return_inverse=True)[1].ravel()
+    counts = np.bincount(node_of).astype(np.float64)
+    means = _node_means(node_of, samples_row, vectors, counts)
+    for node in rng.choice(len(counts), 50, replace=False):
+        expected = vectors[samples_row[node_of == node]].astype(np.float64).mean(axis=0)
+        np.testing.assert_allclose(means[node], expected, rtol=1e-6)
+
+
+@pytest.mark.parametrize("heavy_fraction", [0.0, 0.01, 0.5])
+def test_node_graph_edges_weigh_the_smaller_member_count(heavy_fraction):
+    """Edge (a, b) of the node graph is t / max degree * min(n_a, n_b), whether no node,
+    a few or most nodes stand for several samples."""
+    from appedit_viz.core.graph import AppearanceGraph, GraphSettings
+    from appedit_viz.core.reduction import Reduction
+
+    rng = np.random.default_rng(3)
+    n = 2000
+    z = sp.random(n, n, density=0.004, random_state=2, format="csr")
+    z = (z + z.T).tocsr()
+    counts = np.where(rng.random(n) < heavy_fraction, rng.integers(2, 9, n), 1).astype(float)
+    red = Reduction(node_of=np.arange(n), counts=counts, vectors=np.zeros((n, 2), np.float32),
+                    positions=None, times=None, rows=distinct_rows(np.arange(n)),
+                    tolerance=0.0, alpha=0.0)
+    graph = AppearanceGraph(weights=z, degree=np.diff(z.indptr), components=np.zeros(n, int),
+                            n_components=1, settings=GraphSettings())
+    weighted = red.weight_graph(graph).weights
+    dense, expected = weighted.toarray(), z.toarray() * np.minimum.outer(counts, counts)
+    np.testing.assert_array_equal(dense, expected)
+    np.testing.assert_array_equal(z.toarray() != 0, dense != 0)
