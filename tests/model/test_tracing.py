@@ -100,6 +100,8 @@ def test_the_stack_sampler_names_what_the_thread_ran_with_its_cpu_time():
     sampler = StackSampler(interval=0.002)
     sampler.start()
     try:
+        while not sampler.samples:  # a sample before the loop: its CPU is counted from it
+            time.sleep(0.001)
         t0 = time.perf_counter()
         _busy_python(0.15)
         t1 = time.perf_counter()
