@@ -15,11 +15,12 @@ from __future__ import annotations
 
 import functools
 import os
-import threading
 from collections.abc import Callable
 
 import numpy as np
 import scipy.sparse as sp
+
+from appedit_viz.core.threads import helper_thread
 
 _KERNELS = None
 _WARMED = False
@@ -96,31 +97,11 @@ def add_in_pattern(matrix: sp.csr_matrix, l1: np.ndarray, term: sp.csr_matrix) -
 
 
 SPLIT_NNZ = 200_000  # products with more entries run over two row halves, one in a helper
-_HELPERS: dict[int, object] = {}  # the callers' niceness -> its pool of one helper thread
 
 
 def _helper():
-    """The helper thread of the split products for the calling thread's priority (a
-    pool of one, started once per niceness: its thread is started by the first caller
-    and so inherits that caller's niceness). A job's half products then never take a
-    core from the GUI thread, and the GUI thread's never wait behind a job's."""
-    key = _niceness()
-    pool = _HELPERS.get(key)
-    if pool is None:
-        from concurrent.futures import ThreadPoolExecutor
-
-        pool = _HELPERS.setdefault(key, ThreadPoolExecutor(1, thread_name_prefix="spmm"))
-    return pool
-
-
-def _niceness() -> int:
-    """The calling thread's niceness on Linux (per thread there), else 0."""
-    if not hasattr(os, "getpriority") or not hasattr(threading, "get_native_id"):
-        return 0
-    try:
-        return os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
-    except OSError:
-        return 0
+    """The split products' helper thread for the calling thread's priority."""
+    return helper_thread("spmm")
 
 
 def block_product(matrix: sp.csr_matrix, x: np.ndarray, out: np.ndarray | None = None,

@@ -6,8 +6,10 @@ import contextlib
 import os
 import sys
 import threading
+from concurrent.futures import ThreadPoolExecutor
 
 _BLAS = None
+_HELPERS: dict[tuple[str, int], ThreadPoolExecutor] = {}  # (name, niceness) -> its pool
 
 
 def one_blas_thread():
@@ -54,3 +56,25 @@ def lower_thread_priority(nice: int | None = None) -> bool:
     except OSError:
         return False
     return True
+
+
+def helper_thread(name: str) -> ThreadPoolExecutor:
+    """A pool of one thread named ``name`` for the calling thread's priority, started
+    once per niceness (its thread is started by the first caller and so inherits that
+    caller's niceness): a job's second halves never take a core from the GUI thread,
+    and the GUI thread's never wait behind a lowered job's helper."""
+    key = (name, thread_niceness())
+    pool = _HELPERS.get(key)
+    if pool is None:
+        pool = _HELPERS.setdefault(key, ThreadPoolExecutor(1, thread_name_prefix=name))
+    return pool
+
+
+def thread_niceness() -> int:
+    """The calling thread's niceness on Linux (per thread there), else 0."""
+    if not hasattr(os, "getpriority"):
+        return 0
+    try:
+        return os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+    except OSError:
+        return 0

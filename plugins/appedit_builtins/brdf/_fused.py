@@ -1,28 +1,21 @@
 """Running a model's compiled ``srgb8`` kernel over rows (``srgb8_rows``).
 
 The kernels release the GIL, so many rows are shaded in two halves at once, the
-second in one helper thread: a texture pass in a worker then takes both cores
-for the short time it runs, and the GUI thread stays free.
+second in one helper thread (one per caller priority, ``helper_thread``): a texture
+pass in a worker then takes both cores for the short time it runs, and the GUI
+thread stays free.
 """
 
 from __future__ import annotations
 
 import os
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
+from appedit_viz.core.threads import helper_thread
+
 SPLIT_ROWS = 50_000  # shading more rows than this runs over two halves at once
-_HELPER: ThreadPoolExecutor | None = None
-
-
-def _helper() -> ThreadPoolExecutor:
-    """The one thread that shades second halves (started on first use)."""
-    global _HELPER
-    if _HELPER is None:
-        _HELPER = ThreadPoolExecutor(1, thread_name_prefix="fused-shade")
-    return _HELPER
 
 
 def srgb8_rows(kernel: Callable, params, wi, wo, intensity: float,
@@ -42,7 +35,7 @@ def srgb8_rows(kernel: Callable, params, wi, wo, intensity: float,
     if n < SPLIT_ROWS or (os.cpu_count() or 1) < 2:
         rows(0, n)
         return out
-    half = _helper().submit(rows, n // 2, n)
+    half = helper_thread("fused-shade").submit(rows, n // 2, n)
     try:
         rows(0, n // 2)
     finally:
