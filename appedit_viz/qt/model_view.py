@@ -165,10 +165,9 @@ class ModelView(QWidget):
             self.plotter.remove_actor(self.actor.actor)
         self._frame = doc.frame
         self.geometry = geometry_for(doc.dataset, doc.frame)
-        n = doc.n_samples
-        self._identity = np.array_equal(self.geometry.samples, np.arange(n))
-        self._display_index = np.full(n, -1, dtype=np.int64)
-        self._display_index[self.geometry.samples] = np.arange(self.geometry.n)
+        # a frame's samples are sorted and distinct, so as many as the document's are all
+        self._identity = self.geometry.samples.size == doc.n_samples
+        self._display_rows: np.ndarray | None = None  # made on first use (_display_index)
         # where the displayed parameters may have changed since the shader last saw them
         # (the document's params events); None = anywhere, for a fresh shader
         self._changed_rows: np.ndarray | None = None
@@ -208,6 +207,19 @@ class ModelView(QWidget):
         else:
             self.shader  # noqa: B018 (built now: meshes and points always shade per sample)
         self._update_eye()
+
+    @property
+    def _display_index(self) -> np.ndarray:
+        """Each sample's displayed row, -1 where not shown (one word per sample: made
+        when first needed, not while a file is bound)."""
+        if self._display_rows is None:
+            n, g = self.doc.n_samples, self.geometry
+            if self._identity:
+                self._display_rows = np.arange(n)
+            else:
+                self._display_rows = np.full(n, -1, dtype=np.int64)
+                self._display_rows[g.samples] = np.arange(g.n)
+        return self._display_rows
 
     @property
     def shader(self) -> Shader:

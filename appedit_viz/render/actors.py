@@ -48,7 +48,6 @@ class MaterialActor:
     def __init__(self, plotter: pv.BasePlotter, geometry: SurfaceGeometry):
         self.plotter = plotter
         self.geometry = geometry
-        self._rgb = np.zeros((geometry.n, 3), dtype=np.uint8)
         self._units: _UnitTextures | None = None  # set while shown through units
         if geometry.kind == "grid":
             self.actor = self._add_plane()
@@ -65,20 +64,16 @@ class MaterialActor:
         plane.active_texture_coordinates = np.array([[0, 1], [1, 1], [1, 0], [0, 0]], float)
         self._image = vtk.vtkImageData()
         self._image.SetDimensions(cols, rows, 1)
-        # RGBA: one 4-byte word per texel, the unit a gather writes (alpha is 255; the
-        # actor is forced opaque, so VTK never scans the alpha for translucency)
-        self._texels = np.full((rows * cols, 4), 255, dtype=np.uint8)
-        self._show(self._texels)
+        # per-texel colours, made on first use (``_texel_buffer``): a texture shown
+        # through its units never needs them; until then the plane draws one white texel
+        self._texels: np.ndarray | None = None
         texture = vtk.vtkTexture()
-        texture.SetInputData(self._image)
+        texture.SetInputData(_tiny_image())
         texture.InterpolateOff()
         texture.SetColorModeToDirectScalars()
         self._plane = plane
-        shown = pv.Texture(texture)
-        # pyvista's texture holds its own image (sharing the scalars): the one to swap in
-        self._image = shown.GetInput()
-        self._texture = shown
-        actor = self.plotter.add_mesh(plane, texture=shown, lighting=False,
+        self._texture = pv.Texture(texture)
+        actor = self.plotter.add_mesh(plane, texture=self._texture, lighting=False,
                                       name="material", pickable=False)
         actor.ForceOpaqueOn()
         return actor
@@ -90,7 +85,7 @@ class MaterialActor:
             mesh = pv.PolyData(g.points, faces=faces)
         else:
             mesh = pv.PolyData(g.points)
-        mesh.point_data["rgb"] = self._rgb
+        mesh.point_data["rgb"] = np.zeros((g.n, 3), dtype=np.uint8)
         self._mesh = mesh
         return self.plotter.add_mesh(
             mesh, scalars="rgb", rgb=True, lighting=False, name="material", pickable=False,
@@ -134,13 +129,26 @@ class MaterialActor:
         if self._units is not None:
             self._units.detach(self.actor)
             self._units = None
-            self._texture.SetInputData(self._image)
+            if self._texels is not None:
+                self._texture.SetInputData(self._image)
+
+    def _texel_buffer(self) -> np.ndarray:
+        """The per-texel colours the plane draws when not shown through units: RGBA,
+        one 4-byte word per texel (alpha 255; the actor is forced opaque, so VTK never
+        scans the alpha for translucency), made and attached on first use."""
+        if self._texels is None:
+            rows, cols = self.geometry.grid_shape
+            self._texels = np.full((rows * cols, 4), 255, dtype=np.uint8)
+            self._show(self._texels)
+            if self._units is None:
+                self._texture.SetInputData(self._image)
+        return self._texels
 
     def set_colours(self, rgb: np.ndarray) -> None:
         """Per displayed sample sRGB uint8 (n, 3); updates the VTK data in place."""
         self._drop_units()
         if self.geometry.kind == "grid":
-            self._texels[:, :3] = rgb
+            self._texel_buffer()[:, :3] = rgb
             self.texels_modified()
         else:
             self._mesh.point_data["rgb"][:] = rgb
@@ -152,7 +160,7 @@ class MaterialActor:
         if self._units is not None:
             raise ValueError("a texture shown through units takes labels, not colours")
         if self.geometry.kind == "grid":
-            self._texels[rows, :3] = rgb
+            self._texel_buffer()[rows, :3] = rgb
             self.texels_modified()
         else:
             self._mesh.point_data["rgb"][rows] = rgb
@@ -175,7 +183,7 @@ class MaterialActor:
         if self._units is not None:
             return self._units.texel_rgb()
         if self.geometry.kind == "grid":
-            return self._texels[:, :3].copy()
+            return self._texel_buffer()[:, :3].copy()
         return np.asarray(self._mesh.point_data["rgb"]).copy()
 
 

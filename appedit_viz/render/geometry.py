@@ -9,6 +9,8 @@ placed on a mesh), else +z.
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 
 from appedit_viz.core.dataset import MaterialDataset
@@ -50,6 +52,19 @@ class SurfaceGeometry:
 
 
 def geometry_for(dataset: MaterialDataset, frame: int = 0) -> SurfaceGeometry:
+    """The surface of ``dataset``'s frame ``frame``: one object for the frame last asked
+    for, shared by the views (they only read it), so a 16.7 M-texel texture's samples
+    and texel centres are made once, not once per view."""
+    last = _LAST_FRAME.get(dataset)
+    if last is None or last[0] != frame:
+        last = _LAST_FRAME[dataset] = (frame, _geometry(dataset, frame))
+    return last[1]
+
+
+_LAST_FRAME: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _geometry(dataset: MaterialDataset, frame: int) -> SurfaceGeometry:
     samples = dataset.frame_samples(frame)
     if dataset.grid_shape is not None:
         return _grid(dataset.grid_shape, samples)

@@ -348,3 +348,23 @@ def test_the_heatmap_draws_a_preview_after_the_model_view_drew_it(qtbot, opened,
     sent = time.perf_counter()
     qtbot.waitUntil(lambda: any(k == "heatmap" for k, _t, _a in order), timeout=10000)
     assert order[-1][2] - sent < 0.4
+
+
+def test_a_set_just_opened_shows_its_zero_heatmap_through_its_units(opened):
+    """Before any constraint the heatmap is 0 everywhere: it is drawn through the
+    texture's units with one palette colour, and no per-texel colours are made (at 4K
+    they were a 16.7 M-texel colour map and upload on the GUI thread)."""
+    from appedit_viz.analysis.influence import map_scalars
+    from appedit_viz.qt.analysis import influence_view
+
+    win = opened
+    iv = win.findChild(influence_view.InfluenceView)
+    assert iv.label.text().startswith("no constraint")
+    assert iv.actor.shows_units and iv.actor._texels is None
+    assert win.view.actor._texels is None  # nor in the model view, shown through units
+    p = iv.params
+    zero = map_scalars(np.zeros(1), p.vmin, p.vmax, p.colormap)[0]
+    shown = iv.actor.texel_rgb()
+    assert shown.shape == (SIZE * SIZE, 3)
+    np.testing.assert_array_equal(shown, np.broadcast_to(zero, shown.shape))
+    np.testing.assert_array_equal(iv.values, np.zeros(SIZE * SIZE))

@@ -36,6 +36,7 @@ from appedit_viz.render.actors import MULTI_SAMPLES, MaterialActor
 from appedit_viz.render.camera import home_camera
 from appedit_viz.render.geometry import SurfaceGeometry, geometry_for, up_axis
 from appedit_viz.render.picking import project
+from appedit_viz.render.texel_shading import texel_units
 
 PREVIEW_SECONDS = 0.25  # a running solve's previews are drawn at most this often
 FRAME_HOLD_SECONDS = 0.25  # a preview waits at most this long for the model view's frame
@@ -151,9 +152,8 @@ class InfluenceView(QWidget):
         self._node_words = None
         self._nodes = None  # the shown samples' nodes are the new surface's
         self._overlays_due = True
-        samples = self.geometry.samples
-        self._all_shown = samples.size == doc.n_samples and bool(
-            samples.size == 0 or (samples[0] == 0 and np.all(np.diff(samples) == 1)))
+        # a frame's samples are sorted and distinct: as many as the document's are all
+        self._all_shown = self.geometry.samples.size == doc.n_samples
         for sig in (doc.events.active, doc.events.constraints):
             sig.connect(self._on_doc)
         doc.events.influence.connect(self._on_influence)
@@ -199,8 +199,9 @@ class InfluenceView(QWidget):
     def values(self) -> np.ndarray:
         """The scalars shown, per displayed sample (for tests and tooltips)."""
         if isinstance(self._values, tuple):
-            per_node, nodes = self._values
-            self._values = per_node[nodes]
+            per_node, nodes = self._values  # nodes None: one value on every sample
+            self._values = (np.full(self.geometry.n, per_node[0]) if nodes is None
+                            else per_node[nodes])
         return self._values
 
     def _node_values(self, cid: int) -> np.ndarray | None:
@@ -294,10 +295,13 @@ class InfluenceView(QWidget):
                 self._label(what, lo_hi)
                 return
             u = doc.influence_of(c.cid) if c is not None else None
+            what = f"influence of '{c.name}'" if c is not None and row >= 0 else "no constraint"
+            if u is None and self._show_uniform(0.0):  # nothing solved: 0 on every sample
+                self._label(what, np.zeros(1))
+                return
             self._values = np.zeros(g.n) if u is None else np.asarray(u)[g.samples]
             self.colours = map_scalars(self._values, p.vmin, p.vmax, p.colormap)
             lo_hi = self._values
-            what = f"influence of '{c.name}'" if c is not None and row >= 0 else "no constraint"
         self.actor.set_colours(self.colours)
         self._label(what, lo_hi)
 
@@ -312,6 +316,23 @@ class InfluenceView(QWidget):
         else:
             self.plotter.render()
 
+    def _show_uniform(self, value: float) -> bool:
+        """``value`` on every sample of a texture whose appearances are reduced, drawn
+        through its texel units (the ones its model view draws, made when it was read)
+        with one colour in every palette entry: no per-texel work on the GUI thread, as
+        when a texture set has just been opened. False for other surfaces."""
+        doc, g = self.ctx.doc, self.geometry
+        if g.kind != "grid" or not doc.propagator.reduced:
+            return False
+        units = texel_units(doc.dataset, doc.propagator.distinct().row_of, g.samples)
+        p = self.params
+        colour = map_scalars(np.array([value]), p.vmin, p.vmax, p.colormap)
+        self._values = (np.array([value]), None)
+        self.colours = np.zeros((0, 3), dtype=np.uint8)  # not gathered per sample
+        self.actor.show_units(units.index_words(), np.repeat(colour, units.n_units, axis=0),
+                              None, np.zeros((0, 3)))
+        return True
+
     def _show_node_colours(self, per_node: np.ndarray, shown_nodes: np.ndarray) -> None:
         """Per-node colours onto the surface: a texture is drawn through its texels' nodes
         (``MaterialActor.show_units``: the node colours are its palette, no texel is
@@ -321,6 +342,17 @@ class InfluenceView(QWidget):
             self.actor.set_colours(self.colours)
             return
         self.colours = np.zeros((0, 3), dtype=np.uint8)  # not gathered per sample
+        red = self._nodes[0]
+        if red.alpha == 0.0 and self._all_shown:
+            # each texel unit (a distinct row and normal) lies in one node: the units'
+            # index texture, made when the set was read, with a node colour per unit
+            units = texel_units(self.ctx.doc.dataset, self.ctx.doc.propagator.distinct().row_of,
+                                self.geometry.samples)
+            if self._node_words is None or self._node_words[0] is not red:
+                self._node_words = (red, red.node_of[units.sample])  # each unit's node
+            self.actor.show_units(units.index_words(), per_node[self._node_words[1]], None,
+                                  np.zeros((0, 3)))
+            return
         if self._node_words is None or self._node_words[0] is not shown_nodes:
             words = shown_nodes.astype(np.uint32)  # once per graph: the index texture
             words |= np.uint32(0xFF000000)
