@@ -201,7 +201,7 @@ class MainWindow(QMainWindow):
                 plotter.suppress_rendering = False
                 if plotter is self.view.plotter:
                     self.view.request_render()
-                else:
+                elif plotter.isVisible():  # a hidden one draws when it is shown
                     QTimer.singleShot(0, plotter.render)
 
     def _bind_document(self, doc: Document, view_state: dict | None) -> None:
