@@ -314,11 +314,7 @@ class Reduction:
         heavy = np.flatnonzero(self.counts > 1)  # min(n_a, n_b) > 1 needs both heavy
         if heavy.size == 0:  # every node one sample: the weights as they are
             w = graph.weights
-        elif heavy.size * 4 > len(self.counts):
-            w = graph.weights.tocsr(copy=True)
-            rows = np.repeat(np.arange(w.shape[0]), np.diff(w.indptr))
-            w.data *= np.minimum(self.counts[rows], self.counts[w.indices])
-        else:  # few heavy nodes: only their rows' entries
+        else:  # only the heavy rows' entries
             w = graph.weights.tocsr(copy=True)
             lengths = w.indptr[heavy + 1] - w.indptr[heavy]
             first = np.repeat(w.indptr[heavy] - np.cumsum(lengths) + lengths, lengths)

@@ -48,11 +48,10 @@ def lower_thread_priority(nice: int | None = None) -> bool:
     nice = WORKER_NICE if nice is None else nice
     if nice <= 0 or not sys.platform.startswith("linux"):
         return False
+    if thread_niceness() >= nice:
+        return True
     try:
-        tid = threading.get_native_id()
-        if os.getpriority(os.PRIO_PROCESS, tid) >= nice:
-            return True
-        os.setpriority(os.PRIO_PROCESS, tid, nice)
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), nice)
     except OSError:
         return False
     return True

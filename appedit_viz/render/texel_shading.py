@@ -218,6 +218,8 @@ class TexelShader:
         self.shader = Shader(model, np.zeros((units.n_units, 3)), units.normals, intensity,
                              group=False)
         self.revision = 0
+        # the (U, P) pair a large pass replaced, which the next large pass writes into
+        self._spare: tuple[np.ndarray, np.ndarray] | None = None
 
     @property
     def last_evaluated(self) -> int:
@@ -338,7 +340,7 @@ class TexelShader:
         (``UnitPass.run``) and be applied here with ``apply_pass``. Needs ``current``."""
         if shown.influence_reduction is not None:
             self.unit_nodes(shown.influence_reduction)  # cached now, read by the worker
-        spare, self._spare = getattr(self, "_spare", None), None  # the pass's alone now
+        spare, self._spare = self._spare, None  # the pass's alone now
         return UnitPass(self, np.asarray(units, dtype=np.int64), shown, self.revision,
                         self.shader.row_shading(), self.shader._params, self.unit_rgb.copy(),
                         self._params, spare)
@@ -347,7 +349,7 @@ class TexelShader:
         """Keep what ``done`` shaded; the units whose colour changed, or None if this
         shader changed since the pass began (light, view, a full update): then its
         colours are stale and nothing is kept."""
-        if done.shader is self and getattr(self, "_spare", None) is None:
+        if done.shader is self and self._spare is None:
             self._spare = done.spare  # unless replaced below: the pass is done with them
         if done.shader is not self or done.revision != self.revision or done.changed is None:
             return None
@@ -490,7 +492,6 @@ class UnitPass:
             self.displayed = _with_rows(self._displayed, rows, params, into[0])
             self.shaded = _with_rows(self._kept, moved, fresh, into[1])
         clock.mark("arrays")
-
 
     def released(self) -> UnitPass:
         """This pass without its row arrays (kept by the shader or garbage now): what a

@@ -37,9 +37,9 @@ def curves_rows(params, h0, d0, ih, wh, jd, wd, above, weight, root, out):
         p = params[i]
         for s in range(n_dir):
             base = 3 * s
-            if not above[s]:
+            if not above[s]:  # below the surface: rho is 0, and so is Eq. 1
                 for c in range(3):
-                    out[i, base + c] = _finish(0.0, weight[s], root)
+                    out[i, base + c] = 0.0
                 continue
             a = p[h0 + ih[s]]
             hv = a + wh[s] * (p[h0 + ih[s] + 1] - a)
@@ -59,9 +59,9 @@ def ward_rows(params, tan2, root_cos, above, weight, root, out):
         a2 = p[6] ** 2
         for s in range(n_dir):
             base = 3 * s
-            if not above[s]:
+            if not above[s]:  # below the surface: rho is 0, and so is Eq. 1
                 for c in range(3):
-                    out[i, base + c] = _finish(0.0, weight[s], root)
+                    out[i, base + c] = 0.0
                 continue
             denom = 4.0 * PI * a2 * root_cos[s]
             lobe = math.exp(-tan2[s] / a2) / denom
