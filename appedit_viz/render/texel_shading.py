@@ -379,6 +379,7 @@ class TexelShader:
         parameters then differ, not every unit again."""
         child = TexelShader.__new__(TexelShader)
         child.model, child.units, child.revision = self.model, units, 0
+        child._spare = None  # its arrays are its own size: the parent's spare does not fit
         child.base = self.base[units.parent]
         child.shader = self.shader.gathered(units.parent)
         if hasattr(self, "unit_rgb"):
