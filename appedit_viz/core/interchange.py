@@ -67,10 +67,9 @@ def _load_arrays(path: Path) -> dict[str, np.ndarray]:
         if magic != b"PK\x03\x04":
             kind = "empty" if not magic else "not a zip archive"
             raise InputError(f"not an .npz archive ({kind})", path)
-        with np.load(path, allow_pickle=False) as data:
-            if not isinstance(data, np.lib.npyio.NpzFile):
-                raise InputError("not an .npz archive (a single .npy array)", path)
-            return {k: data[k] for k in data.files}
+        with zipfile.ZipFile(path) as archive, open(path, "rb") as fh:
+            return {_entry_key(info.filename): _read_entry(path, archive, fh, info)
+                    for info in archive.infolist()}
     except InputError:
         raise
     except PermissionError:
@@ -83,6 +82,62 @@ def _load_arrays(path: Path) -> dict[str, np.ndarray]:
     except (zipfile.BadZipFile, OSError, EOFError) as err:
         problem = f"not a readable .npz archive ({type(err).__name__}: {err})"
         raise InputError(problem, path) from None
+
+
+MAP_BYTES = 8 * 2**20  # stored entries at least this large are mapped, not copied
+# POSIX only: Windows cannot replace a file while it is mapped (saving over the input).
+MAP_FILES = os.name == "posix"
+HEADER_READERS = {(1, 0): np.lib.format.read_array_header_1_0,
+                  (2, 0): np.lib.format.read_array_header_2_0}
+
+
+def _entry_key(name: str) -> str:
+    """The array's name, as ``np.load`` gives it."""
+    return name[:-4] if name.endswith(".npy") else name
+
+
+def _read_entry(path: Path, archive: zipfile.ZipFile, fh, info: zipfile.ZipInfo) -> np.ndarray:
+    """One entry: large stored arrays as a private (copy-on-write) map of the file.
+
+    A map costs no copy and no allocation, and its pages come from the page cache
+    while the features read them; writes to it stay in this process, so the input
+    is never changed. Its CRC is checked here (zlib releases the interpreter lock),
+    as zipfile checks a read one. The file must not be truncated in place while
+    the map is in use (a replacement by rename, as every writer here does, is safe).
+    """
+    stored = info.compress_type == zipfile.ZIP_STORED and not info.flag_bits & 0x1
+    if not stored or info.file_size < MAP_BYTES or not MAP_FILES:
+        return _copied(archive, info)
+    start = _data_offset(fh, info)
+    fh.seek(start)
+    version = np.lib.format.read_magic(fh)
+    read_header = HEADER_READERS.get(version)
+    if read_header is None:  # a newer header version: numpy reads it
+        return _copied(archive, info)
+    shape, fortran, dtype = read_header(fh)
+    if dtype.hasobject:
+        raise ValueError("Object arrays cannot be loaded when allow_pickle=False")
+    raw = np.memmap(path, dtype=np.uint8, mode="r", offset=start, shape=(info.file_size,))
+    if zlib.crc32(raw) != info.CRC:
+        raise zipfile.BadZipFile(f"Bad CRC-32 for file {info.filename!r}")
+    return np.memmap(path, dtype=dtype, mode="c", offset=fh.tell(), shape=shape,
+                     order="F" if fortran else "C").view(np.ndarray)
+
+
+def _copied(archive: zipfile.ZipFile, info: zipfile.ZipInfo) -> np.ndarray:
+    with archive.open(info) as entry:
+        return np.lib.format.read_array(entry, allow_pickle=False)
+
+
+def _data_offset(fh, info: zipfile.ZipInfo) -> int:
+    """Where an entry's bytes start: after its local header, name and extra field."""
+    fh.seek(info.header_offset)
+    local = fh.read(30)
+    if len(local) != 30 or local[:4] != b"PK\x03\x04":
+        raise zipfile.BadZipFile(f"bad local header for {info.filename!r}")
+    name_len = int.from_bytes(local[26:28], "little")
+    extra_len = int.from_bytes(local[28:30], "little")
+    return info.header_offset + 30 + name_len + extra_len
 
 
 def dataset_arrays(dataset: MaterialDataset) -> dict[str, np.ndarray]:

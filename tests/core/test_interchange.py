@@ -127,3 +127,50 @@ def test_influence_files_round_trip_compressed(tmp_path):
     with np.load(tmp_path / "i.npz", allow_pickle=False) as data:
         assert np.array_equal(data["influence"], values) and list(data["names"]) == ["a", "b"]
     assert _methods(tmp_path / "i.npz")["influence"] == zipfile.ZIP_DEFLATED
+
+
+@pytest.fixture
+def mapped_file(tmp_path, monkeypatch):
+    """A file whose params entry is stored and large enough to be mapped."""
+    from appedit_viz.core import interchange
+
+    monkeypatch.setattr(interchange, "MAP_BYTES", 4096)
+    arrays = base(2000)
+    arrays["params"] = np.random.default_rng(3).random((2000, 7))
+    return write_raw(tmp_path / "big.npz", **arrays), arrays
+
+
+def _entry(path, name):
+    with zipfile.ZipFile(path) as zf:
+        return zf.getinfo(name + ".npy")
+
+
+def test_a_large_stored_entry_is_mapped_and_the_input_never_changes(mapped_file):
+    path, arrays = mapped_file
+    before = path.read_bytes()
+    path.chmod(0o444)  # inputs may be read-only
+    back = read_npz(path)
+    assert isinstance(back.params.base, np.memmap)  # mapped, not copied
+    assert back.params.tobytes() == arrays["params"].tobytes()
+    back.params[:, 0] = -1.0  # an in-place edit stays in this process
+    assert path.read_bytes() == before
+    assert np.array_equal(read_npz(path).params, arrays["params"])
+
+
+def test_a_damaged_mapped_entry_is_refused_by_its_crc(mapped_file):
+    path, _ = mapped_file
+    info = _entry(path, "params")
+    data = bytearray(path.read_bytes())
+    data[info.header_offset + 200 + 8 * 1000] ^= 0x10  # one bit of one value
+    path.write_bytes(bytes(data))
+    with pytest.raises(InputError, match=r"big\.npz.*CRC") as err:
+        read_npz(path)
+    assert "\n" not in str(err.value)
+
+
+def test_a_truncated_mapped_entry_is_a_one_line_error(mapped_file):
+    path, _ = mapped_file
+    info = _entry(path, "params")
+    path.write_bytes(path.read_bytes()[: info.header_offset + 4000])
+    with pytest.raises(InputError, match=r"big\.npz.*not a readable \.npz"):
+        read_npz(path)
