@@ -24,7 +24,9 @@ from appedit_viz.core.errors import InputError
 
 IMAGE_EXTENSIONS = (".exr", ".png", ".tif", ".tiff", ".tga", ".bmp", ".jpg", ".jpeg")
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
-JPEG_QUALITY = 95  # re-encoded JPEG maps: close to the input, never the input's own bits
+JPEG_MAGIC = b"\xff\xd8"
+JPEG_QUALITY = 100  # re-encoded JPEG maps: unedited texels and channels (an arm map's AO)
+# stay within a few codes of the input (JPEG cannot keep its bits)
 JPEG_SUBSAMPLING = 0  # Pillow's 4:4:4; its default 4:2:0 halves the chroma of edited maps
 
 
@@ -42,17 +44,49 @@ def read_codes(source: Path | bytes, name: Path | str | None = None) -> np.ndarr
             return _read_exr(source if isinstance(source, Path) else blob)
         if _png_bit_depth(blob) == 16:
             return _read_png16(blob)
-        import imageio.v3 as iio
-
-        suffix = Path(label).suffix.lower() if label is not None else ""
-        if suffix in IMAGE_EXTENSIONS:
-            return np.asarray(iio.imread(blob, extension=suffix))
-        return np.asarray(iio.imread(blob))
+        return _read_pillow(blob, Path(label).suffix.lower() if label is not None else "")
     except InputError as err:
         raise err.with_path(label) if label is not None else err from None
     except Exception as err:  # decoders raise many types on truncated or foreign files
         raise InputError(f"cannot be read as an image ({type(err).__name__}: {err})",
                          label) from None
+
+
+def _read_pillow(blob: bytes, suffix: str) -> np.ndarray:
+    """8-bit images through imageio (Pillow), as codes other tools read: a 1-bit map
+    becomes 0/255 (Pillow's booleans store True as 255, not 1) and a CMYK JPEG becomes
+    RGB (JPEG has no alpha: a fourth channel is black ink)."""
+    import imageio.v3 as iio
+
+    kwargs = {"extension": suffix} if suffix in IMAGE_EXTENSIONS else {}
+    data = np.asarray(iio.imread(blob, **kwargs))
+    if data.dtype == bool:
+        return np.where(data, np.uint8(255), np.uint8(0))
+    if data.ndim == 3 and data.shape[2] == 4 and blob[:2] == JPEG_MAGIC:
+        return np.asarray(iio.imread(blob, mode="RGB", **kwargs))
+    return data
+
+
+ORIENTATIONS = {2: "mirrored", 3: "rotated 180", 4: "flipped", 5: "transposed",
+                6: "rotated 90", 7: "transversed", 8: "rotated 270"}
+
+
+def exif_orientation(path: Path) -> str | None:
+    """How a JPEG or TIFF asks viewers to turn it (EXIF Orientation), or None if upright.
+
+    Maps are used as stored, as renderers sample them; a viewer that turns the
+    picture shows it differently, so readers name such files.
+    """
+    if path.suffix.lower() not in (".jpg", ".jpeg", ".tif", ".tiff"):
+        return None
+    import imageio.v3 as iio
+
+    try:
+        with iio.imopen(path, "r", extension=path.suffix.lower()) as image:
+            tag = image.metadata(exclude_applied=False).get("Orientation", 1)
+    except Exception:  # unreadable files are reported when their pixels are read
+        return None
+    return ORIENTATIONS.get(tag)
 
 
 def read_image(source: Path | bytes, name: Path | str | None = None
@@ -68,16 +102,16 @@ def read_stored(source: Path | bytes, name: Path | str | None = None
     ``read_image`` decodes, before any conversion (``code_values`` maps the codes)."""
     label = name if name is not None else source if isinstance(source, Path) else None
     data = _channels(read_codes(source, name), label, False)
-    if data.dtype.kind not in "ub" and not np.isfinite(data).all():
+    if data.dtype.kind != "u" and not np.isfinite(data).all():
         raise InputError("the image has non-finite values", label)
-    return data, data.dtype.kind in "ub"
+    return data, data.dtype.kind == "u"
 
 
 def code_values(dtype: np.dtype, srgb: bool = False) -> np.ndarray:
     """float64 value of every code of an integer ``dtype`` (``normalise``'s division,
     then the sRGB decoding if ``srgb``), for decoding by table look-up."""
     dtype = np.dtype(dtype)
-    top = 1 if dtype.kind == "b" else np.iinfo(dtype).max
+    top = np.iinfo(dtype).max
     values = np.arange(top + 1, dtype=np.float64) / top
     return srgb_to_linear(values) if srgb else values
 
@@ -97,11 +131,10 @@ def normalise(data: np.ndarray, path: Path | str | None = None,
               keep_alpha: bool = False) -> tuple[np.ndarray, bool]:
     """Codes -> float64 (H, W, C); alpha dropped unless ``keep_alpha``."""
     data = _channels(data, path, keep_alpha)
-    coded = data.dtype.kind in "ub"
+    coded = data.dtype.kind == "u"
+    out = data.astype(np.float64)
     if coded:
-        out = data.astype(np.float64) / (1 if data.dtype == bool else np.iinfo(data.dtype).max)
-    else:
-        out = data.astype(np.float64)
+        out /= np.iinfo(data.dtype).max
     if not np.isfinite(out).all():
         raise InputError("the image has non-finite values", path)
     return out, coded
@@ -161,10 +194,15 @@ def encode_codes(codes: np.ndarray, suffix: str) -> bytes:
         return encode_png16(codes)
     import imageio.v3 as iio
 
-    if suffix in (".jpg", ".jpeg"):
-        return iio.imwrite("<bytes>", codes, extension=".jpg", quality=JPEG_QUALITY,
-                           subsampling=JPEG_SUBSAMPLING)
-    return iio.imwrite("<bytes>", codes, extension=suffix)
+    # Pillow always: for ".tif" imageio would pick its bundled tifffile, which fails
+    options = {"quality": JPEG_QUALITY, "subsampling": JPEG_SUBSAMPLING} \
+        if suffix in (".jpg", ".jpeg") else {}
+    try:
+        return iio.imwrite("<bytes>", codes, extension=suffix, plugin="pillow", **options)
+    except (OSError, TypeError, ValueError) as err:  # Pillow: no such mode in this format
+        channels = 1 if codes.ndim == 2 else codes.shape[2]
+        raise InputError(f"a {codes.dtype.itemsize * 8}-bit {channels}-channel {suffix} image "
+                         f"cannot be written (Pillow: {err})") from None
 
 
 PNG16_COMPRESSION = 1  # zlib level: every level is lossless, the fastest keeps writing cheap

@@ -55,15 +55,23 @@ def write_back(out: Path, dataset: MaterialDataset) -> None:
     for material in layout["materials"]:
         c0, c1 = material["columns"]
         _material_edits(maps, material, new[:, c0:c1], old[:, c0:c1])
-    written = maps.changed()
+    written = {name: _encoded(codes, source / name) for name, codes in maps.changed().items()}
     copied = [p for p in sorted(source.iterdir()) if p.is_file() and p.name not in written]
     _check_target(out, {p.name for p in copied} | set(written))
     out.mkdir(parents=True, exist_ok=True)
     for path in copied:
         with atomic_path(out / path.name) as tmp:
             shutil.copyfile(path, tmp)
-    for name, codes in written.items():
-        write_bytes_atomic(out / name, encode_codes(codes, Path(name).suffix))
+    for name, blob in written.items():
+        write_bytes_atomic(out / name, blob)
+
+
+def _encoded(codes: np.ndarray, path: Path) -> bytes:
+    """The edited map in its file's format; every map is encoded before any is written."""
+    try:
+        return encode_codes(codes, path.suffix)
+    except InputError as err:
+        raise err.with_path(path) from None
 
 
 def _source_folder(out: Path, dataset: MaterialDataset) -> Path:

@@ -51,6 +51,7 @@ from pathlib import Path
 import numpy as np
 
 from appedit_builtins.formats._images import (
+    IMAGE_EXTENSIONS,
     encode_codes,
     linear_to_srgb,
     normalise,
@@ -672,16 +673,22 @@ def referenced_files(asset: Asset) -> set[str]:
 
 
 def unused_files(asset: Asset) -> list[str]:
-    """Files beside the asset (and in the folders its images are in) that it never names."""
+    """Images and buffers in the folders of the files the asset names that it never names
+    (a map it was meant to use). A self-contained ``.glb`` names none: the other files of
+    a downloads folder are no part of it."""
     used = {asset.path.name} | referenced_files(asset)
-    folders = {Path(n).parent for n in used}
+    folders = {Path(n).parent for n in used - {asset.path.name}}
     out = []
     for folder in sorted(folders):
         where = asset.path.parent / folder
         if where.is_dir():
             out += [str(folder / p.name) if str(folder) != "." else p.name
-                    for p in sorted(where.iterdir()) if p.is_file()]
+                    for p in sorted(where.iterdir())
+                    if p.is_file() and p.suffix.lower() in ASSET_FILE_SUFFIXES]
     return sorted(n for n in set(out) if n not in used)
+
+
+ASSET_FILE_SUFFIXES = (*IMAGE_EXTENSIONS, ".bin", ".webp", ".ktx2")
 
 
 # -- writing back ------------------------------------------------------------------------------

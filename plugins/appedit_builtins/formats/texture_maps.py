@@ -82,6 +82,7 @@ from appedit_builtins.formats._images import (
     box_downsample,
     code_values,
     encode_png16,
+    exif_orientation,
     png16_codes,
     read_stored,
     write_bytes_atomic,
@@ -112,6 +113,11 @@ ROLE_WORDS = {
                 "ao", "opacity", "alpha", "emission", "emissive", "cavity", "preview", "mask"),
 }
 WORD_ROLE = {w: role for role, words in ROLE_WORDS.items() for w in words}
+DX_WORDS = {"dx", "directx"}  # a normal map in the DirectX convention (green down)
+# role names spelt as two words (Substance Painter's "Base_color"): the first is no part
+# of the material's name
+ROLE_PHRASES = {("base", "color"), ("base", "colour"), ("ambient", "occlusion"),
+                ("mixed", "ao")}
 # the channels of each packed convention: Poly Haven arm, glTF/Unreal ORM (R occlusion,
 # G roughness, B metalness); rma (R roughness, G metalness, B occlusion)
 PACKED_CHANNELS = {w: ("occlusion", "rough", "metal") for w in ROLE_WORDS["packed"]}
@@ -192,7 +198,7 @@ def map_role(path: Path) -> tuple[str | None, str]:
         if role == "packed":
             return role, word
         if role:
-            dx = role == "normal" and (word == "normaldx" or "dx" in words)
+            dx = role == "normal" and (word == "normaldx" or not DX_WORDS.isdisjoint(words))
             return role, "dx" if dx else "gl"
     return None, "gl"
 
@@ -202,7 +208,8 @@ def material_key(path: Path) -> str:
     words = [w for w in re.split(r"[^A-Za-z0-9]+", path.stem) if w]
     for i in range(len(words) - 1, -1, -1):
         if WORD_ROLE.get(words[i].lower()):
-            return "_".join(words[:i])
+            two_words = i > 0 and (words[i - 1].lower(), words[i].lower()) in ROLE_PHRASES
+            return "_".join(words[:i - 1 if two_words else i])
     return path.stem
 
 
@@ -262,7 +269,6 @@ class MapImage:
     def rows(self, start: int, stop: int) -> np.ndarray:
         """(stop - start, W, C) float64 linear values."""
         block = self.data[start:stop]
-        block = block.view(np.uint8) if block.dtype == bool else block  # codes, not a mask
         values = self.lut[block] if self.lut is not None else block.astype(np.float64)
         if self.expand == "rgb" and values.shape[2] == 1:
             return np.repeat(values, 3, axis=2)
@@ -433,7 +439,11 @@ def read_folder(folder: Path, max_size: int | None, model: str | None = None
         extras["material"] = material.reshape(-1)
     ds = grid_dataset(_side_by_side(grids), normal_grid, extras, model)
     unused = sorted(p.name for p in folder.iterdir() if p.is_file() and p.name not in used)
+    turned = {name: exif_orientation(folder / name) for name in sorted(used)}
     ds.metadata.update({"provenance": sources, "unused_files": unused,
+                        "warnings": [f"{name}: its EXIF orientation ({how}) is ignored: maps "
+                                     "are used as stored, as renderers sample them"
+                                     for name, how in turned.items() if how],
                         "maps_source": {"folder": str(folder.resolve()), "model": model,
                                         "max_size": max_size, "shape": list(shapes.pop()),
                                         "materials": layout}})
