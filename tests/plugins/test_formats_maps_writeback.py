@@ -259,7 +259,7 @@ def test_real_sets_round_trip(tmp_path, folder, changed, kept, metal_kept):
     back = fmt.read(tmp_path / "out")
     base_err = srgb_error(back.params[:, :3], target[:, :3]) * 255
     rough_err = np.abs(back.params[:, 4] - target[:, 4]) * 255
-    # JPEG re-encoding at quality 95: about a code in the median, a few at sharp edges
+    # JPEG re-encoding: about a code in the median, a few at sharp edges
     assert np.median(base_err) <= 1.0 + 1e-9 and np.percentile(base_err, 99) <= 6
     assert np.median(rough_err) <= 1.0 + 1e-9 and np.percentile(rough_err, 99) <= 6
     assert np.array_equal(back.params[:, 3], ds.params[:, 3]) == metal_kept

@@ -6,7 +6,7 @@ parameters changed, which are rewritten with the same name, format, bit
 depth, channel count and (for packed maps) channel order; only the changed
 texels get new codes, so the occlusion channel of a packed map, the alpha of
 a base colour and every unedited texel keep their stored values (a JPEG is
-re-encoded as a whole, at quality 95, 4:4:4). Each material of a
+re-encoded as a whole, at quality 100, 4:4:4). Each material of a
 multi-material folder goes back into its own files. A parameter edited where
 no map holds it (metalness without a metalness map) gets a new 16-bit map
 named after its material, ``<material>_Metalness.png``.

@@ -10,13 +10,14 @@ name backwards (``Metal030_1K_Color.jpg``: "color"):
 
 | role      | names                                             | decoded as        |
 |-----------|---------------------------------------------------|-------------------|
-| base      | color, colour, basecolor, albedo, base            | sRGB colour       |
+| base      | color, colour, basecolor, albedo, base (Base_color)| sRGB colour       |
 | diffuse   | diffuse, diff                                     | sRGB colour       |
 | specular  | specular, spec, reflection                        | sRGB colour (F0)  |
 | metal     | metalness, metallic, metal                        | linear            |
 | rough     | roughness, rough                                  | linear            |
 | gloss     | glossiness, gloss (rough = 1 - gloss)             | linear            |
-| normal    | normal, normals, nrm, nor, normalgl, normaldx     | linear, tangent   |
+| normal    | normal, normals, nrm, nor, normalgl, normaldx (dx, | linear, tangent   |
+|           | directx beside them: DirectX)                     |                   |
 | packed    | arm, orm, occlusionroughnessmetallic, rma, ...    | linear, channels  |
 | ignored   | displacement, height, ambientocclusion, ao, ...   |                   |
 
