@@ -247,3 +247,50 @@ def test_png_written_back_opens_in_pillow_with_its_mode(tmp_path):
     stored = iio.imread(src / "leaf_Roughness.png")  # the palette's colours
     np.testing.assert_array_equal(np.asarray(rough)[0], 0)
     np.testing.assert_array_equal(np.asarray(rough.convert("RGB"))[1:], stored[1:])
+
+
+# -- Unity's packed maps (smoothness in alpha) ---------------------------------------------
+
+@pytest.mark.parametrize("word", ["MetallicSmoothness", "MaskMap"])
+def test_unity_packed_maps_hold_metalness_and_smoothness(tmp_path, word):
+    """R metalness, A smoothness; G and B (MaskMap: occlusion, detail mask) are kept."""
+    src, out = tmp_path / "src", tmp_path / "out"
+    src.mkdir()
+    packed = codes((8, 8), 4, 9)
+    save(src / "crate_AlbedoTransparency.png", codes((8, 8), 4, 10))
+    save(src / f"crate_{word}.png", packed)
+    fmt = TextureMapFormat()
+    ds = fmt.read(src)
+    assert ds.model == MR
+    np.testing.assert_array_equal(ds.params[:, METAL], packed[..., 0].reshape(-1) / 255.0)
+    np.testing.assert_allclose(ds.params[:, ROUGH], 1.0 - packed[..., 3].reshape(-1) / 255.0,
+                               atol=1e-15)
+    params = ds.params.copy()
+    params[:8, ROUGH] = 0.25  # the top row
+    fmt.write(out, ds.with_params(params))
+    back = np.asarray(Image.open(out / f"crate_{word}.png"))
+    np.testing.assert_array_equal(back[0, :, 3], np.full(8, 191))  # smoothness 0.75
+    np.testing.assert_array_equal(back[1:], packed[1:])
+    np.testing.assert_array_equal(back[..., :3], packed[..., :3])
+
+
+def test_a_unity_packed_map_without_alpha_is_named(tmp_path):
+    save(tmp_path / "crate_BaseMap.png", codes((4, 4), 3, 11))
+    save(tmp_path / "crate_MetallicSmoothness.png", codes((4, 4), 3, 12))
+    with pytest.raises(InputError) as err:
+        TextureMapFormat().read(tmp_path)
+    assert str(err.value).endswith("crate_MetallicSmoothness.png: a packed "
+                                   "'metallicsmoothness' map needs 4 channels (RGBA), it has 3")
+
+
+def test_a_set_whose_colour_map_is_not_understood_is_refused_not_read_as_frames(tmp_path):
+    """Before, any image without a role word made the folder a one-image-per-frame
+    sequence, so a set named in an unknown way opened as a diffuse-only animation."""
+    from appedit_viz.materials import load_material
+
+    save(tmp_path / "crate_Tint.png", codes((4, 4), 3, 13))
+    save(tmp_path / "crate_Roughness.png", codes((4, 4), 1, 14))
+    with pytest.raises(InputError) as err:
+        load_material(tmp_path)
+    assert "no base colour or diffuse map" in str(err.value)
+    assert str(tmp_path) in str(err.value)

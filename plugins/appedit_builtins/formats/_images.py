@@ -96,12 +96,13 @@ def read_image(source: Path | bytes, name: Path | str | None = None
     return normalise(read_codes(source, name), label)
 
 
-def read_stored(source: Path | bytes, name: Path | str | None = None
-                ) -> tuple[np.ndarray, bool]:
-    """(H, W, C <= 3) as stored (alpha dropped) and whether it is integer-coded: what
-    ``read_image`` decodes, before any conversion (``code_values`` maps the codes)."""
+def read_stored(source: Path | bytes, name: Path | str | None = None,
+                keep_alpha: bool = False) -> tuple[np.ndarray, bool]:
+    """(H, W, C <= 3) as stored (alpha dropped unless ``keep_alpha``) and whether it is
+    integer-coded: what ``read_image`` decodes, before any conversion (``code_values``
+    maps the codes)."""
     label = name if name is not None else source if isinstance(source, Path) else None
-    data = _channels(read_codes(source, name), label, False)
+    data = _channels(read_codes(source, name), label, keep_alpha)
     if data.dtype.kind != "u" and not np.isfinite(data).all():
         raise InputError("the image has non-finite values", label)
     return data, data.dtype.kind == "u"

@@ -160,15 +160,18 @@ def _material_edits(maps: MapCodes, material: dict, new: np.ndarray, old: np.nda
     files = {role: tuple(v) for role, v in material["maps"].items()}
     colour = files.get("base", files.get("diffuse"))[0]
     _store(maps.get, colour, new[..., BASE], old[..., BASE], linear_to_srgb, None, True)
+    packed = PACKED_CHANNELS[files["packed"][1]] if "packed" in files else ()
     for role, column in (("rough", ROUGH), ("metal", METAL)):
         n, o = new[..., column:column + 1], old[..., column:column + 1]
-        if role in files:  # the reader's order: own map, packed channel, gloss
+        # the reader's order: own map, packed channel, own gloss map, packed gloss channel
+        if role in files:
             _store(maps.get, files[role][0], n, o, _same, None)
-        elif "packed" in files:
-            name, word = files["packed"]
-            _store(maps.get, name, n, o, _same, PACKED_CHANNELS[word].index(role))
+        elif role in packed:
+            _store(maps.get, files["packed"][0], n, o, _same, packed.index(role))
         elif role == "rough" and "gloss" in files:
-            _store(maps.get, files["gloss"][0], n, o, lambda v: 1.0 - v, None)
+            _store(maps.get, files["gloss"][0], n, o, _one_minus, None)
+        elif role == "rough" and "gloss" in packed:
+            _store(maps.get, files["packed"][0], n, o, _one_minus, packed.index("gloss"))
         elif (n != o).any():  # no map holds it: a new one for every texel of the material
             stem = material_key(Path(colour))
             name = f"{stem + '_' if stem else ''}{NEW_MAP_WORD[role]}.png"
@@ -178,6 +181,11 @@ def _material_edits(maps: MapCodes, material: dict, new: np.ndarray, old: np.nda
 
 def _same(v: np.ndarray) -> np.ndarray:
     return v
+
+
+def _one_minus(v: np.ndarray) -> np.ndarray:
+    """Roughness as gloss (smoothness)."""
+    return 1.0 - v
 
 
 def _store(get: Callable[..., np.ndarray], name: str, new: np.ndarray, old: np.ndarray,

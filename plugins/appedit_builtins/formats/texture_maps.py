@@ -15,7 +15,7 @@ name backwards (``Metal030_1K_Color.jpg``: "color"):
 | specular  | specular, spec, reflection                        | sRGB colour (F0)  |
 | metal     | metalness, metallic, metal                        | linear            |
 | rough     | roughness, rough                                  | linear            |
-| gloss     | glossiness, gloss (rough = 1 - gloss)             | linear            |
+| gloss     | glossiness, gloss, smoothness (rough = 1 - gloss) | linear            |
 | normal    | normal, normals, nrm, nor, normalgl, normaldx (dx, | linear, tangent   |
 |           | directx beside them: DirectX)                     |                   |
 | packed    | arm, orm, occlusionroughnessmetallic, rma, ...    | linear, channels  |
@@ -37,7 +37,9 @@ normal map becomes ``extras["normals"]`` (OpenGL convention; DX maps flip y).
 
 Packed maps: arm/orm/OcclusionRoughnessMetallic/OcclusionRoughMetal are R
 occlusion, G roughness, B metalness; rma is R roughness, G metalness, B
-occlusion. Colour maps under two or more name prefixes (``Chair_BaseColor.png``,
+occlusion; Unity's MetallicSmoothness is R metalness, A smoothness, its HDRP
+MaskMap R metalness, G occlusion, B detail mask, A smoothness. Colour maps
+under two or more name prefixes (``Chair_BaseColor.png``,
 ``Table_BaseColor.png``) are several materials: their grids sit side by side,
 ``extras["material"]`` says whose each texel is. ``metadata`` names the file
 (and channel) of every parameter and every file that was not used.
@@ -101,15 +103,17 @@ MR_PARAM_NAMES = ("base_r", "base_g", "base_b", "metalness", "roughness")
 SIDECAR = "appedit_maps.json"
 EXACT = "appedit_params.npz"  # float64 copy of what the maps hold, with their sha256
 ROLE_WORDS = {
-    "base": ("basecolor", "basecolour", "color", "colour", "albedo", "base"),
+    "base": ("basecolor", "basecolour", "color", "colour", "albedo", "base", "basemap",
+             "albedotransparency"),
     "diffuse": ("diffuse", "diff"),
     "specular": ("specular", "spec", "reflection"),
     "metal": ("metalness", "metallic", "metal"),
     "rough": ("roughness", "rough"),
-    "gloss": ("glossiness", "gloss"),
+    "gloss": ("glossiness", "gloss", "smoothness"),
     "normal": ("normalgl", "normaldx", "normal", "normals", "nrm", "nor"),
     "packed": ("arm", "orm", "occlusionroughnessmetallic", "occlusionroughmetal",
-               "occlusionroughnessmetalness", "rma", "roughnessmetallicao"),
+               "occlusionroughnessmetalness", "rma", "roughnessmetallicao",
+               "metallicsmoothness", "maskmap"),
     "ignored": ("displacement", "disp", "height", "bump", "ambientocclusion", "occlusion",
                 "ao", "opacity", "alpha", "emission", "emissive", "cavity", "preview", "mask"),
 }
@@ -120,10 +124,15 @@ DX_WORDS = {"dx", "directx"}  # a normal map in the DirectX convention (green do
 ROLE_PHRASES = {("base", "color"), ("base", "colour"), ("ambient", "occlusion"),
                 ("mixed", "ao")}
 # the channels of each packed convention: Poly Haven arm, glTF/Unreal ORM (R occlusion,
-# G roughness, B metalness); rma (R roughness, G metalness, B occlusion)
+# G roughness, B metalness); rma (R roughness, G metalness, B occlusion); Unity's
+# MetallicSmoothness (R metalness, A smoothness) and HDRP MaskMap (R metalness,
+# G occlusion, B detail mask, A smoothness). Channels no parameter owns are kept.
 PACKED_CHANNELS = {w: ("occlusion", "rough", "metal") for w in ROLE_WORDS["packed"]}
 PACKED_CHANNELS.update({"rma": ("rough", "metal", "occlusion"),
-                        "roughnessmetallicao": ("rough", "metal", "occlusion")})
+                        "roughnessmetallicao": ("rough", "metal", "occlusion"),
+                        "metallicsmoothness": ("metal", "unused", "unused", "gloss"),
+                        "maskmap": ("metal", "occlusion", "detail", "gloss")})
+CHANNEL_NAMES = "RGBA"
 COLOUR_ROLES = ("base", "diffuse", "specular")  # sRGB-coded when stored as integers
 SCALAR_ROLES = ("metal", "rough", "gloss", "f0")
 LUMA = np.array([0.2126, 0.7152, 0.0722])  # Rec. 709 / sRGB primaries
@@ -138,7 +147,11 @@ class TextureMapFormat(DatasetFormat):
     can_write = True
 
     def identify(self, path: Path) -> bool:
-        """A map folder, or a new/empty folder to write (frames go to ``sequence``)."""
+        """A map folder, or a new/empty folder to write (frames go to ``sequence``).
+
+        Any map named by a parameter's role claims the folder, so a set whose colour
+        map is named in a way not understood is refused by name (never read as frames).
+        """
         path = Path(path)
         if not path.exists():
             return path.suffix == ""
@@ -146,7 +159,7 @@ class TextureMapFormat(DatasetFormat):
             return False
         if (path / SIDECAR).is_file() or not any(path.iterdir()):
             return True
-        return any(map_role(p)[0] in ("base", "diffuse") for p in image_files(path))
+        return any(map_role(p)[0] not in (None, "ignored") for p in image_files(path))
 
     def read(self, path: Path, **options) -> MaterialDataset:
         _check_options(options, path)
@@ -490,8 +503,8 @@ def _mr_sources(maps: dict[str, tuple[Path, str]], images: dict[str, MapImage]) 
         path, word = maps["packed"]
         for channel, role in enumerate(PACKED_CHANNELS[word]):
             if images.get(role) is None or images[role].path != path:
-                kept = "kept as it is" if role == "occlusion" else "not used"
-                lines.append(f"{path.name} ({'RGB'[channel]}, {role}): {kept}")
+                kept = "not used" if role in ("rough", "metal", "gloss") else "kept as it is"
+                lines.append(f"{path.name} ({CHANNEL_NAMES[channel]}, {role}): {kept}")
     if "metal" not in images:
         lines.append("no metalness map: metalness 0")
     if "rough" not in images and "gloss" not in images:
@@ -501,17 +514,20 @@ def _mr_sources(maps: dict[str, tuple[Path, str]], images: dict[str, MapImage]) 
 
 def _unpack(packed: tuple[Path, str], images: dict[str, MapImage],
             max_size: int | None) -> None:
-    """Roughness and metalness from a packed map's channels (separate maps win)."""
+    """Roughness (or smoothness) and metalness from a packed map's channels; separate
+    maps win, in the order own roughness, packed roughness, own gloss, packed gloss."""
     path, word = packed
-    data, coded = read_stored(path)
-    if data.shape[2] < 3:
-        raise InputError(f"a packed '{word}' map needs 3 channels, it has {data.shape[2]}",
-                         path)
+    channels = PACKED_CHANNELS[word]
+    data, coded = read_stored(path, keep_alpha=len(channels) == 4)
+    if data.shape[2] < len(channels):
+        raise InputError(f"a packed '{word}' map needs {len(channels)} channels "
+                         f"({CHANNEL_NAMES[:len(channels)]}), it has {data.shape[2]}", path)
     lut = code_values(data.dtype, False) if coded else None
-    for channel, role in enumerate(PACKED_CHANNELS[word]):
-        if role in ("rough", "metal") and role not in images:
+    for channel, role in enumerate(channels):
+        wanted = role in ("rough", "metal") or (role == "gloss" and "rough" not in images)
+        if wanted and role not in images:
             images[role] = _map_image(data[:, :, channel:channel + 1], path, lut, "",
-                                      max_size, "RGB"[channel])
+                                      max_size, CHANNEL_NAMES[channel])
 
 
 ROLE_PARAMS = {"base": "kd, ks, f0 (base colour, sRGB)", "diffuse": "kd (sRGB)",
@@ -529,7 +545,7 @@ def _sources(maps: dict[str, tuple[Path, str]], images: dict[str, MapImage]) -> 
         path, word = maps["packed"]
         for channel, role in enumerate(PACKED_CHANNELS[word]):
             if images.get(role) is None or images[role].path != path:
-                lines.append(f"{path.name} ({'RGB'[channel]}, {role}): not used")
+                lines.append(f"{path.name} ({CHANNEL_NAMES[channel]}, {role}): not used")
     if "metal" not in images and metal_flow:
         lines.append("no metalness map: metalness 0 (F0 0.04)")
     if "rough" not in images and "gloss" not in images:
