@@ -46,15 +46,27 @@ def save(path: Path, array: np.ndarray, mode: str | None = None, **options) -> N
     ("chair_Normal_OpenGL.png", "normal", "gl"),
     ("tea_set_01_nor_dx_1k.jpg", "normal", "dx"),  # Poly Haven
     ("tea_set_01_nor_gl_1k.exr", "normal", "gl"),
+    ("Bricks_NRM_1K.jpg", "normal", "gl"),  # Poliigon
 ])
 def test_normal_map_conventions_from_the_name(name, role, convention):
     assert map_role(Path(name)) == (role, convention)
+
+
+@pytest.mark.parametrize(("name", "role"), [
+    ("Bricks_COL_VAR1_1K.jpg", "base"), ("Bricks_REFL_1K.jpg", "specular"),  # Poliigon
+    ("Bricks_GLOSS_1K.jpg", "gloss"), ("crate_Smoothness.png", "gloss"),
+    ("crate_AlbedoTransparency.png", "base"), ("crate_BaseMap.png", "base"),  # Unity
+    ("crate_MetallicSmoothness.png", "packed"), ("crate_MaskMap.png", "packed"),
+])
+def test_export_spellings_are_recognised(name, role):
+    assert map_role(Path(name))[0] == role
 
 
 @pytest.mark.parametrize(("name", "key"), [
     ("chair_Base_color.png", "chair"), ("chair_Roughness.png", "chair"),
     ("Wood_base_colour.jpg", "Wood"), ("rock_Ambient_Occlusion.png", "rock"),
     ("Metal030_1K_Color.jpg", "Metal030_1K"), ("tea_set_01_diff_1k.jpg", "tea_set_01"),
+    ("Bricks_COL_VAR1_1K.jpg", "Bricks"),
 ])
 def test_a_two_word_role_is_no_part_of_the_material_name(name, key):
     assert material_key(Path(name)) == key

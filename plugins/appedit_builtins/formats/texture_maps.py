@@ -10,9 +10,9 @@ name backwards (``Metal030_1K_Color.jpg``: "color"):
 
 | role      | names                                             | decoded as        |
 |-----------|---------------------------------------------------|-------------------|
-| base      | color, colour, basecolor, albedo, base (Base_color)| sRGB colour       |
+| base      | color, colour, col, basecolor, albedo, base, ...  | sRGB colour       |
 | diffuse   | diffuse, diff                                     | sRGB colour       |
-| specular  | specular, spec, reflection                        | sRGB colour (F0)  |
+| specular  | specular, spec, reflection, refl                  | sRGB colour (F0)  |
 | metal     | metalness, metallic, metal                        | linear            |
 | rough     | roughness, rough                                  | linear            |
 | gloss     | glossiness, gloss, smoothness (rough = 1 - gloss) | linear            |
@@ -103,10 +103,10 @@ MR_PARAM_NAMES = ("base_r", "base_g", "base_b", "metalness", "roughness")
 SIDECAR = "appedit_maps.json"
 EXACT = "appedit_params.npz"  # float64 copy of what the maps hold, with their sha256
 ROLE_WORDS = {
-    "base": ("basecolor", "basecolour", "color", "colour", "albedo", "base", "basemap",
-             "albedotransparency"),
+    "base": ("basecolor", "basecolour", "color", "colour", "col", "albedo", "base",
+             "basemap", "albedotransparency"),
     "diffuse": ("diffuse", "diff"),
-    "specular": ("specular", "spec", "reflection"),
+    "specular": ("specular", "spec", "reflection", "refl"),
     "metal": ("metalness", "metallic", "metal"),
     "rough": ("roughness", "rough"),
     "gloss": ("glossiness", "gloss", "smoothness"),
