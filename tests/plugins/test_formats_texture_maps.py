@@ -274,11 +274,16 @@ def test_missing_colour_map_names_the_folder(tmp_path):
         TextureMapFormat().read(tmp_path)
 
 
-def test_mismatched_sizes_name_the_odd_map(tmp_path):
+def test_a_map_of_another_size_is_read_at_the_nearest_texel_and_named(tmp_path):
     write8(tmp_path / "a_color.png", np.zeros((4, 4, 3)))
-    write8(tmp_path / "a_roughness.png", np.zeros((4, 5)))
-    with pytest.raises(InputError, match=r"a_roughness\.png: map is 5x4 but a_color\.png is 4x4"):
-        TextureMapFormat().read(tmp_path)
+    rough = np.arange(2 * 8).reshape(2, 8) * 10  # half the rows, twice the columns
+    write8(tmp_path / "a_roughness.png", rough)
+    ds = TextureMapFormat().read(tmp_path, model="metallic_roughness")
+    assert ds.grid_shape == (4, 4)
+    expected = rough[[0, 0, 1, 1]][:, [1, 3, 5, 7]] / 255.0  # the texel under each centre
+    np.testing.assert_array_equal(ds.params[:, 4].reshape(4, 4), expected)
+    assert ds.metadata["warnings"] == ["a_roughness.png is 8x2, the colour map 4x4: read at "
+                                       "the nearest texel (an edit writes it at 4x4)"]
 
 
 def test_truncated_map_names_the_file(tmp_path):

@@ -306,3 +306,35 @@ def test_a_set_whose_colour_map_is_not_understood_is_refused_not_read_as_frames(
         load_material(tmp_path)
     assert "no base colour or diffuse map" in str(err.value)
     assert str(tmp_path) in str(err.value)
+
+
+# -- maps of different sizes ------------------------------------------------------------------
+
+def test_a_smaller_map_is_copied_unless_edited_then_written_at_the_grid_size(tmp_path):
+    src = tmp_path / "src"
+    src.mkdir()
+    base, rough, metal = codes((8, 8), 3, 15), codes((4, 4), 1, 16), codes((2, 2), 1, 17)
+    save(src / "w_BaseColor.png", base)
+    save(src / "w_Roughness.png", rough)
+    save(src / "w_Metallic.jpg", metal, quality=100)
+    fmt = TextureMapFormat()
+    ds = fmt.read(src)
+    assert ds.grid_shape == (8, 8)
+    up = np.repeat(np.repeat(rough, 2, axis=0), 2, axis=1)  # nearest, factor 2
+    np.testing.assert_array_equal(ds.params[:, ROUGH].reshape(8, 8), up / 255.0)
+    params = ds.params.copy()
+    params[:8, BASE] = 1.0  # only the base colour: the small maps stay as they are
+    fmt.write(tmp_path / "base_only", ds.with_params(params))
+    for name in ("w_Roughness.png", "w_Metallic.jpg"):
+        assert (tmp_path / "base_only" / name).read_bytes() == (src / name).read_bytes()
+    params[:8, ROUGH] = 0.0  # the top row of roughness
+    fmt.write(tmp_path / "rough_too", ds.with_params(params))
+    written = np.asarray(Image.open(tmp_path / "rough_too" / "w_Roughness.png"))
+    assert written.shape == (8, 8)
+    np.testing.assert_array_equal(written[0], 0)
+    np.testing.assert_array_equal(written[1:], up[1:])
+    back = fmt.read(tmp_path / "rough_too")
+    assert back.metadata["warnings"] == ["w_Metallic.jpg is 2x2, the colour map 8x8: read at "
+                                         "the nearest texel (an edit writes it at 8x8)"]
+    np.testing.assert_array_equal(back.params[8:, ROUGH], ds.params[8:, ROUGH])
+    np.testing.assert_array_equal(back.params[:, METAL], ds.params[:, METAL])

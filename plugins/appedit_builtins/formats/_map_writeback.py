@@ -31,6 +31,7 @@ from appedit_builtins.formats.texture_maps import (
     MR_PARAM_NAMES,
     PACKED_CHANNELS,
     material_key,
+    nearest_texels,
     read_folder,
 )
 from appedit_viz.core.atomic import atomic_path
@@ -51,7 +52,7 @@ def write_back(out: Path, dataset: MaterialDataset) -> None:
     rows, cols = dataset.grid_shape
     new = dataset.params.reshape(rows, cols, len(MR_PARAM_NAMES))
     old = original.params.reshape(rows, cols, len(MR_PARAM_NAMES))
-    maps = MapCodes(source, out)
+    maps = MapCodes(source, tuple(layout["shape"]))  # every material's grid (one size)
     for material in layout["materials"]:
         c0, c1 = material["columns"]
         _material_edits(maps, material, new[:, c0:c1], old[:, c0:c1])
@@ -122,8 +123,8 @@ def _check_target(out: Path, names: set[str]) -> None:
 class MapCodes:
     """The stored codes of the maps being edited, read once each."""
 
-    def __init__(self, source: Path, out: Path) -> None:
-        self.source, self.out = source, out
+    def __init__(self, source: Path, grid: tuple[int, int]) -> None:
+        self.source, self.grid = source, grid
         self.codes: dict[str, np.ndarray] = {}
         self.originals: dict[str, np.ndarray] = {}
 
@@ -134,7 +135,11 @@ class MapCodes:
                 raise InputError("edited float (EXR) maps cannot be written back yet; "
                                  "save as .npz or .vtp", self.source / name)
             self.originals[name] = codes
-            self.codes[name] = codes[:, :, None].copy() if codes.ndim == 2 else codes.copy()
+            codes = codes[:, :, None] if codes.ndim == 2 else codes
+            if codes.shape[:2] != self.grid:  # read at the nearest texel: written at the grid's
+                rows, cols = nearest_texels(codes.shape[:2], self.grid)
+                codes = codes[rows][:, cols]
+            self.codes[name] = codes.copy()
         if colour and self.codes[name].shape[2] < 3:  # a grey colour map turns RGB
             grey = self.codes[name]
             self.codes[name] = np.concatenate([np.repeat(grey[:, :, :1], 3, axis=2),

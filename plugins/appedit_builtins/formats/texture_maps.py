@@ -75,7 +75,7 @@ import re
 import zipfile
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -275,6 +275,7 @@ class MapImage:
     channel: str = ""  # the channel of a packed map it came from
     lut: np.ndarray | None = None  # code -> linear value
     expand: str = ""  # "rgb": grey to three channels; "mean": channels to one
+    stored_shape: tuple[int, int] | None = None  # (rows, cols) of the file, if resampled
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -320,6 +321,34 @@ def _check_sizes(images: dict[str, MapImage], folder: Path) -> tuple[int, int]:
             raise InputError(f"map is {img.shape[1]}x{img.shape[0]} but "
                              f"{first.path.name} is {shape[1]}x{shape[0]}", img.path)
     return shape
+
+
+def nearest_texels(shape: tuple[int, int], grid: tuple[int, int]
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """The row of a map of ``shape`` under each grid row's centre, and the column under
+    each grid column's (nearest-neighbour resampling, in integers)."""
+    (height, width), (rows, cols) = shape, grid
+    return ((2 * np.arange(rows) + 1) * height // (2 * rows),
+            (2 * np.arange(cols) + 1) * width // (2 * cols))
+
+
+def _fit_sizes(images: dict[str, MapImage]) -> None:
+    """Maps of another size than the colour map are read at the nearest texel of its grid
+    (sets assembled from several sources mix sizes; renderers sample them so too)."""
+    grid = (images["base"] if "base" in images else images["diffuse"]).shape
+    for role, img in images.items():
+        if img.shape != grid:
+            rows, cols = nearest_texels(img.shape, grid)
+            images[role] = replace(img, data=img.data[rows][:, cols], stored_shape=img.shape)
+
+
+def _resampled(images: dict[str, MapImage]) -> list[str]:
+    """One line per map read at another size than the grid's."""
+    grid = (images["base"] if "base" in images else images["diffuse"]).shape
+    named = {img.path.name: img.stored_shape for img in images.values() if img.stored_shape}
+    return [f"{name} is {shape[1]}x{shape[0]}, the colour map {grid[1]}x{grid[0]}: read at "
+            f"the nearest texel (an edit writes it at {grid[1]}x{grid[0]})"
+            for name, shape in sorted(named.items())]
 
 
 BLOCK_TEXELS = 1 << 16  # texels converted at a time: temporaries stay small, in cache
@@ -370,7 +399,7 @@ def _decode_images(folder: Path, max_size: int | None, files: list[Path] | None 
               if role != "packed"}
     if "packed" in maps:
         _unpack(maps["packed"], images, max_size)
-    _check_sizes(images, folder)
+    _fit_sizes(images)
     return maps, images
 
 
@@ -428,6 +457,7 @@ def read_folder(folder: Path, max_size: int | None, model: str | None = None
             folder)
     model = folder_model(decoded, model, folder)
     grids, normals, sources, used, layout = [], [], [], set(), []
+    warnings = []
     column = 0
     for name, (maps, images) in zip(sets, decoded, strict=True):
         if model == MR_MODEL:
@@ -436,6 +466,7 @@ def read_folder(folder: Path, max_size: int | None, model: str | None = None
             params, lines = _params(images), _sources(maps, images)
         used |= {p.name for p, _ in maps.values()}
         sources += [f"{name}: {line}" if name else line for line in lines]
+        warnings += [f"{name}: {line}" if name else line for line in _resampled(images)]
         grids.append(params)
         normals.append(_normals(maps, images))
         width = params.shape[1]
@@ -454,10 +485,9 @@ def read_folder(folder: Path, max_size: int | None, model: str | None = None
     ds = grid_dataset(_side_by_side(grids), normal_grid, extras, model)
     unused = sorted(p.name for p in folder.iterdir() if p.is_file() and p.name not in used)
     turned = {name: exif_orientation(folder / name) for name in sorted(used)}
-    ds.metadata.update({"provenance": sources, "unused_files": unused,
-                        "warnings": [f"{name}: its EXIF orientation ({how}) is ignored: maps "
-                                     "are used as stored, as renderers sample them"
-                                     for name, how in turned.items() if how],
+    warnings += [f"{name}: its EXIF orientation ({how}) is ignored: maps are used as "
+                 "stored, as renderers sample them" for name, how in turned.items() if how]
+    ds.metadata.update({"provenance": sources, "unused_files": unused, "warnings": warnings,
                         "maps_source": {"folder": str(folder.resolve()), "model": model,
                                         "max_size": max_size, "shape": list(shapes.pop()),
                                         "materials": layout}})
