@@ -338,3 +338,17 @@ def test_a_smaller_map_is_copied_unless_edited_then_written_at_the_grid_size(tmp
                                          "the nearest texel (an edit writes it at 8x8)"]
     np.testing.assert_array_equal(back.params[8:, ROUGH], ds.params[8:, ROUGH])
     np.testing.assert_array_equal(back.params[:, METAL], ds.params[:, METAL])
+
+
+def test_a_ktx2_only_texture_is_named_as_not_read(tmp_path):
+    """KHR_texture_basisu assets (gltf-transform, Sketchfab) give a texture no PNG/JPEG."""
+    src = write_gltf(tmp_path, texture_codes(4))
+    doc = json.loads(src.read_text())
+    doc["images"].append({"uri": "base.ktx2", "mimeType": "image/ktx2"})
+    doc["textures"][0] = {"extensions": {"KHR_texture_basisu": {"source": 2}}}
+    doc["extensionsRequired"] = doc["extensionsUsed"] = ["KHR_texture_basisu"]
+    src.write_text(json.dumps(doc))
+    with pytest.raises(InputError) as err:
+        GltfFormat().read(src)
+    assert str(err.value) == (f"{src}: texture 0 has no PNG or JPEG image source (only "
+                              "KHR_texture_basisu: KTX2, WebP and DDS textures are not read)")

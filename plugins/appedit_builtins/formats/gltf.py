@@ -410,7 +410,10 @@ def _map_ref(asset: Asset, role: str, info: dict) -> MapRef:
         raise InputError(f"a material's {role} texture {t} does not exist", asset.path)
     source = textures[t].get("source")
     if not isinstance(source, int) or not 0 <= source < len(asset.doc.get("images", [])):
-        raise InputError(f"texture {t} has no image source", asset.path)
+        only = sorted(textures[t].get("extensions") or {})
+        raise InputError(f"texture {t} has no PNG or JPEG image source" + (
+            f" (only {', '.join(only)}: KTX2, WebP and DDS textures are not read)"
+            if only else ""), asset.path)
     transform = (info.get("extensions") or {}).get("KHR_texture_transform")
     return MapRef(role, t, source, int(info.get("texCoord", 0)), transform,
                   textures[t].get("sampler"))
