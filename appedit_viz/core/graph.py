@@ -9,6 +9,7 @@ undirected, so a node has degree >= n. Edge weights are
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -73,7 +74,12 @@ class AppearanceGraph:
     def laplacian(self) -> sp.csr_matrix:
         """L = diag(sum_j z_ij) - Z; A adds the paint weights to its diagonal."""
         strength = np.asarray(self.weights.sum(axis=1)).ravel()
-        return (sp.diags(strength) - self.weights).tocsr()
+        lap = (sp.diags(strength) - self.weights).tocsr()
+        if lap.nnz < len(strength) or not strength.all():  # a node without edges
+            with warnings.catch_warnings():  # its diagonal is stored, 0 (solvers write there)
+                warnings.simplefilter("ignore", sp.SparseEfficiencyWarning)
+                lap.setdiag(strength)
+        return lap
 
     def neighbors_of(self, i: int) -> tuple[np.ndarray, np.ndarray]:
         """Neighbour indices of sample i and their edge weights."""
@@ -116,6 +122,8 @@ def build_graph(
     prog = as_progress(progress)
     t0 = time.perf_counter()
     coords = joint_coordinates(features, positions, times, settings.alpha)
+    if len(coords) == 1:  # one appearance (all copies merged into one node): no edges
+        return single_node_graph(settings)
     idx, dist, backend = search(coords, settings.neighbors, settings.knn, settings.seed, prog)
     t_knn = time.perf_counter() - t0
     prog.report("graph", 0.8, "assembling the graph")
@@ -125,6 +133,19 @@ def build_graph(
                        most_copies=most, seconds=time.perf_counter() - t0)
     prog.report("graph", 1.0, "graph ready")
     return graph
+
+
+def single_node_graph(settings: GraphSettings) -> AppearanceGraph:
+    """The graph of one node: no neighbours, so the solve is its data term alone (a
+    constraint painted there reaches all of it, or its share of the paint)."""
+    stats = {"samples": 1, "degree_min": 0, "degree_mean": 0.0, "degree_max": 0,
+             "in_degree_max": 0, "kth_distance_median": 0.0, "kth_distance_p999": 0.0,
+             "components": 1, "smallest_component": 1, "largest_component": 1,
+             "max_degree": 0, "knn_backend": "none", "knn_seconds": 0.0, "distinct": 1,
+             "most_copies": 1, "seconds": 0.0}
+    return AppearanceGraph(weights=sp.csr_matrix((1, 1)), degree=np.zeros(1, dtype=np.int64),
+                           components=np.zeros(1, dtype=np.int64), n_components=1,
+                           settings=settings, stats=stats)
 
 
 def graph_from_neighbors(

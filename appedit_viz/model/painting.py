@@ -222,6 +222,7 @@ class PaintScheduler:
         self.events = SchedulerEvents()
         self.doc: Document | None = None
         self.ready = False  # the graph (and solver set-up) of the current settings exists
+        self.graph_failure: str | None = None  # why the current settings' graph failed
         self.graph_job: Job | None = None
         self.solve_job: Job | None = None
         self.solve_count = 0
@@ -265,13 +266,14 @@ class PaintScheduler:
             """Outcomes of a graph job that was replaced (settings switched) are ignored."""
             return lambda *args: fn(*args) if self.graph_job is handle else None
 
+        self.graph_failure = None
         self.events.busy.emit("features and graph", 0.0)
         self.events.status.emit(f"computing features and graph of {doc.n_samples} samples ...")
         handle = self._start(job, JobHandlers(
             progress=if_current(lambda s, f, m: self.events.busy.emit(stage_text(s, m), f)),
             preview=lambda _p: None,
             done=if_current(self._graph_done),
-            failed=if_current(lambda m: self._stopped(f"graph failed: {m}")),
+            failed=if_current(self._graph_failed),
             cancelled=if_current(lambda: self._stopped(
                 "graph cancelled: painting is kept; use Propagate to compute it")),
         ))
@@ -300,6 +302,15 @@ class PaintScheduler:
         self.events.graph_ready.emit()
         if self._pending or doc.solve_request() is not None:
             self.solve_now()
+
+    def _graph_failed(self, message: str) -> None:
+        self.graph_failure = f"graph failed: {message}"
+        self._stopped(self.graph_failure)
+
+    @property
+    def settled(self) -> bool:
+        """The graph is ready or its build failed: nothing more comes without the user."""
+        return self.ready or self.graph_failure is not None
 
     def _stopped(self, message: str) -> None:
         self.events.busy.emit("", -1.0)

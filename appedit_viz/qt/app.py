@@ -539,7 +539,7 @@ class MainWindow(QMainWindow):
             show_progress(self.progress, stage, fraction)
 
     def idle(self) -> bool:
-        return (self._loading is None and self.controller.ready
+        return (self._loading is None and self.controller.settled
                 and not self.controller.busy_now())
 
     def write_autosave(self, wait: bool = False) -> None:
@@ -694,7 +694,10 @@ def _screenshot_and_exit(app: QApplication, window: MainWindow, out: str,
 
     def finish() -> None:
         window.screenshot(out)
-        result["code"] = 0
+        failure = window.controller.graph_failure
+        if failure:  # the window shows it; the exit status says it too
+            print(f"appedit-viz: {failure}", file=sys.stderr)
+        result["code"] = 1 if failure else 0
         window.close()
         app.exit(0)
 

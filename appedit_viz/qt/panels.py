@@ -317,6 +317,15 @@ class EditPanel(QWidget):
             self._syncing = False
 
 
+def materials_note(count: int, unused, warnings) -> str:
+    """How many materials, the files the reader did not use, and its warnings (a resized
+    map, an ignored EXIF orientation): for one material as for several."""
+    parts = ["one material" if count < 2 else f"{count} materials"]
+    if unused:
+        parts.append("not used: " + ", ".join(map(str, unused)))
+    return "; ".join(parts + [str(w) for w in warnings])
+
+
 class MaterialsPanel(QWidget):
     """The materials a file holds (``metadata["materials"]``), with where their parameters
     came from; choosing one selects its samples in every linked view."""
@@ -345,11 +354,8 @@ class MaterialsPanel(QWidget):
             item = QListWidgetItem(f"{name}  ({count} samples)")
             item.setToolTip("\n".join(s for s in sources if s.startswith(name + ":")))
             self.list.addItem(item)
-        unused = list(meta.get("unused_files") or ()) + list(meta.get("warnings") or ())
-        self.note.setText("one material" if not names else
-                          f"{len(names)} materials" + (f"; {len(unused)} warning(s): "
-                                                       + "; ".join(map(str, unused))
-                                                       if unused else ""))
+        self.note.setText(materials_note(len(names), meta.get("unused_files") or (),
+                                         meta.get("warnings") or ()))
         self.doc = doc
 
     def _select(self, row: int) -> None:

@@ -153,6 +153,14 @@ class PropagationController(QObject):
         return self.scheduler.ready
 
     @property
+    def graph_failure(self) -> str | None:
+        return self.scheduler.graph_failure
+
+    @property
+    def settled(self) -> bool:
+        return self.scheduler.settled
+
+    @property
     def solve_count(self) -> int:
         return self.scheduler.solve_count
 

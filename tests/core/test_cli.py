@@ -230,13 +230,17 @@ def test_a_bad_flag_is_blamed_on_the_flag(tmp_path, material, patches_small):
     assert str(edits) not in r.stderr
 
 
-def test_a_single_sample_is_a_clear_error(tmp_path, patches_small):
+def test_a_single_sample_is_one_node_and_takes_its_edit(tmp_path, patches_small):
     one = tmp_path / "one.npz"
     write_npz(one, MaterialDataset("ward", patches_small.param_names,
                                    patches_small.params[:1], patches_small.positions[:1]))
-    (tmp_path / "e.json").write_text(json.dumps({"constraints": [{"samples": [0]}]}))
+    edit = {"kd": {"scale": 0.5}}
+    (tmp_path / "e.json").write_text(json.dumps({"constraints": [{"samples": [0],
+                                                                  "edit": edit}]}))
     r = run("propagate", one, "--edits", tmp_path / "e.json", "--out", tmp_path / "o.npz")
-    assert r.returncode == 2 and "at least 2 samples" in r.stderr and str(one) in r.stderr
+    assert r.returncode == 0, r.stderr
+    edited = np.load(tmp_path / "o.npz")["params"]
+    np.testing.assert_allclose(edited[0, :3], 0.5 * patches_small.params[0, :3], rtol=1e-9)
 
 
 def test_the_feature_transform_can_be_chosen_and_is_reported(tmp_path, material, patches_small):

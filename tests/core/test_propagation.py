@@ -76,6 +76,31 @@ def test_unpainted_components_keep_their_parameters_exactly():
     assert np.all(inf.values[0][background] == 0)
 
 
+@pytest.mark.parametrize("alpha", [0.0, 0.1])
+def test_one_appearance_is_one_node_and_each_constraint_gets_its_share_of_the_paint(alpha):
+    """A material without textures: every sample one appearance, one node. Its energy
+    is the data term alone, p_c (u_c - 1)^2 + sum of the others' p (u_c)^2."""
+    n = 300
+    ds = make_patches(size=8, seed=0)
+    ds = ds.__class__(ds.model, ds.param_names, np.tile(ds.params[0], (n, 1)),
+                      np.random.default_rng(0).random((n, 3)))
+    model = WardModel()
+    settings = PropagationSettings(graph=GraphSettings(alpha=alpha),
+                                   reduction=ReductionSettings(tolerance=0.0))
+    prop = Propagator(ds, model, settings)
+    darker = parse_edit(model, {"kd": {"scale": 0.5}})
+    edited, inf, report = prop.run([Constraint("dark", np.arange(3), darker)])
+    if alpha == 0.0:
+        assert prop.reduction().n_nodes == 1 and report["components"] == 1
+        assert np.allclose(inf.values, 1.0)  # the whole material takes the edit
+        assert np.allclose(edited.params[:, 0], 0.5 * ds.params[0, 0])
+        _, shares, _ = Propagator(ds, model, settings).run(
+            [Constraint("dark", np.arange(3), darker), Constraint("keep", np.arange(3, 5), {})])
+        assert np.allclose(shares.values[:, 0], [0.6, 0.4], atol=1e-6)
+    else:  # nodes split in space: the edit spreads from the paint, never refused
+        assert inf.values[0, :3].min() > 0.5 and report["unchanged_samples"] == 0
+
+
 def test_changing_edit_values_does_not_resolve(material):
     model = WardModel()
     prop = Propagator(material, model)
