@@ -10,6 +10,8 @@ Read with ``allow_pickle=False``; written atomically.
 from __future__ import annotations
 
 import os
+import struct
+import time
 import zipfile
 import zlib
 from pathlib import Path
@@ -117,11 +119,17 @@ def _read_entry(path: Path, archive: zipfile.ZipFile, fh, info: zipfile.ZipInfo)
     shape, fortran, dtype = read_header(fh)
     if dtype.hasobject:
         raise ValueError("Object arrays cannot be loaded when allow_pickle=False")
-    raw = np.memmap(path, dtype=np.uint8, mode="r", offset=start, shape=(info.file_size,))
-    if zlib.crc32(raw) != info.CRC:
+    entry = np.memmap(path, dtype=np.uint8, mode="c", offset=start, shape=(info.file_size,))
+    if zlib.crc32(entry) != info.CRC:  # reading maps the pages the array then uses
         raise zipfile.BadZipFile(f"Bad CRC-32 for file {info.filename!r}")
-    return np.memmap(path, dtype=dtype, mode="c", offset=fh.tell(), shape=shape,
-                     order="F" if fortran else "C").view(np.ndarray)
+    data = entry[fh.tell() - start:]
+    if data.ctypes.data % dtype.alignment:  # compiled kernels take aligned arrays only
+        return _copied(archive, info)
+    count = int(np.prod(shape)) * dtype.itemsize
+    if data.size < count:
+        raise zipfile.BadZipFile(f"entry {info.filename!r} is shorter than its array")
+    return data[:count].view(dtype).reshape(shape, order="F" if fortran else "C"
+                                            ).view(np.ndarray)
 
 
 def _copied(archive: zipfile.ZipFile, info: zipfile.ZipInfo) -> np.ndarray:
@@ -218,7 +226,25 @@ def _write_zip(fh, arrays: dict[str, np.ndarray], compressed: bool | None) -> No
         for name, value in arrays.items():
             value = np.asanyarray(value)
             deflate = worth_compressing(value) if compressed is None else compressed
-            # ZipFile.open(name, "w") takes the entry's method from these attributes.
-            zf.compression = zipfile.ZIP_DEFLATED if deflate else zipfile.ZIP_STORED
-            with zf.open(name + ".npy", "w", force_zip64=True) as out:  # as np.savez
+            entry = _entry_info(name + ".npy", fh.tell(), deflate)
+            entry._compresslevel = level  # as ZipFile.open(name, "w") sets it
+            with zf.open(entry, "w", force_zip64=True) as out:  # as np.savez
                 np.lib.format.write_array(out, value)
+
+
+ALIGN = 64  # a stored array's data starts at a multiple of this in the file (as .npy pads)
+ALIGN_EXTRA_ID = 0xD935  # the padding extra field of Android's zipalign; readers skip it
+
+
+def _entry_info(name: str, offset: int, deflate: bool) -> zipfile.ZipInfo:
+    """An entry at ``offset``; a stored one padded (an extra field) so that its array's
+    data lands on an ``ALIGN`` boundary: a read can then map it (``_read_entry``)."""
+    info = zipfile.ZipInfo(name, date_time=time.localtime(time.time())[:6])
+    info.compress_type = zipfile.ZIP_DEFLATED if deflate else zipfile.ZIP_STORED
+    if not deflate:
+        name_bytes = len(name.encode("ascii" if name.isascii() else "utf-8"))
+        # local header (30) + name + this field's own 4 + the zip64 field (20), then
+        # the .npy header, whose length numpy pads to a multiple of 64
+        pad = -(offset + 30 + name_bytes + 4 + 20) % ALIGN
+        info.extra = struct.pack("<HH", ALIGN_EXTRA_ID, pad) + bytes(pad)
+    return info

@@ -131,13 +131,16 @@ def test_influence_files_round_trip_compressed(tmp_path):
 
 @pytest.fixture
 def mapped_file(tmp_path, monkeypatch):
-    """A file whose params entry is stored and large enough to be mapped."""
+    """A file of ours whose params entry is stored and large enough to be mapped."""
     from appedit_viz.core import interchange
 
     monkeypatch.setattr(interchange, "MAP_BYTES", 4096)
-    arrays = base(2000)
-    arrays["params"] = np.random.default_rng(3).random((2000, 7))
-    return write_raw(tmp_path / "big.npz", **arrays), arrays
+    arrays = base(6000)  # random and above PROBE_BYTES: stored, not deflated
+    arrays["params"] = np.random.default_rng(3).random((6000, 7))
+    path = tmp_path / "big.npz"
+    write_npz(path, MaterialDataset("ward", tuple(arrays["param_names"]), arrays["params"],
+                                    arrays["positions"]))
+    return path, arrays
 
 
 def _entry(path, name):
@@ -174,3 +177,32 @@ def test_a_truncated_mapped_entry_is_a_one_line_error(mapped_file):
     path.write_bytes(path.read_bytes()[: info.header_offset + 4000])
     with pytest.raises(InputError, match=r"big\.npz.*not a readable \.npz"):
         read_npz(path)
+
+
+def test_stored_arrays_we_write_start_on_64_byte_boundaries(mapped_file):
+    from appedit_viz.core.interchange import _data_offset
+
+    path, _ = mapped_file
+    with zipfile.ZipFile(path) as zf, open(path, "rb") as fh:
+        stored = [i for i in zf.infolist() if i.compress_type == zipfile.ZIP_STORED]
+        assert stored and zf.testzip() is None
+        for info in stored:
+            fh.seek(_data_offset(fh, info))
+            version = np.lib.format.read_magic(fh)
+            np.lib.format.read_array_header_1_0(fh) if version == (1, 0) else \
+                np.lib.format.read_array_header_2_0(fh)
+            assert fh.tell() % 64 == 0, info.filename
+
+
+def test_an_unaligned_stored_array_from_np_savez_is_read_by_copy(tmp_path, monkeypatch):
+    from appedit_viz.core import interchange
+
+    monkeypatch.setattr(interchange, "MAP_BYTES", 4096)
+    arrays = base(2000)
+    arrays["params"] = np.random.default_rng(5).random((2000, 7))
+    for pad in range(8):  # some of these place the data off an 8-byte boundary
+        arrays["x" * (pad + 1)] = np.zeros(1)
+        path = write_raw(tmp_path / f"savez{pad}.npz", **arrays)
+        back = read_npz(path)
+        assert back.params.flags.aligned and back.params.flags.writeable
+        assert np.array_equal(back.params, arrays["params"])
