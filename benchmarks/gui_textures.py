@@ -305,6 +305,64 @@ def wait_timeline(marks: dict) -> str:
                      for a, b, d in FRAME_WAITS if a >= t0) or "none"
 
 
+def serial_pass(self, clock) -> None:
+    """``UnitPass._run_some`` as before the blocked pass: one thread, the queued units
+    edited, compared and shaded as whole arrays, then the new (U, P) arrays copied
+    from the kept ones with the queued rows set (``previous_pass``'s body)."""
+    units = self.units
+    every = units.size == self.shader.units.n_units
+    rows = slice(None) if every else units
+    self.params = params = self.shader.unit_params(self.shown, None if every else units)
+    clock.mark("edit")
+    self.differs = (params != self._kept[rows]).any(axis=1)
+    if self.differs.all():
+        self.moved, moved, fresh = units, rows, params
+    else:
+        self.moved = moved = units[self.differs]
+        fresh = params[self.differs]
+    before = self.table[moved].copy()
+    clock.mark("compare")
+    if len(self.moved):
+        self.table[moved] = self._shading.srgb(moved, fresh)
+    self.changed = self.moved[(self.table[moved] != before).any(axis=1)]
+    clock.mark("shade")
+    from appedit_viz.render import texel_shading
+
+    if units.size * texel_shading.REPLACED_SHARE >= self.shader.units.n_units:
+        into = self.spare or (None, None)
+        self.displayed = _with_rows(self._displayed, rows, params, into[0])
+        self.shaded = _with_rows(self._kept, moved, fresh, into[1])
+    clock.mark("arrays")
+
+
+def _with_rows(base, rows, values, into=None):
+    if into is None or into.shape != base.shape or into.dtype != base.dtype:
+        into = np.empty_like(base)
+    if not isinstance(rows, slice):
+        np.copyto(into, base)
+    into[rows] = values
+    return into
+
+
+def previous_pass():
+    """Context manager: texture passes run ``serial_pass`` (the in-process baseline of
+    the blocked two-thread pass)."""
+    import contextlib
+
+    from appedit_viz.render.texel_shading import UnitPass
+
+    @contextlib.contextmanager
+    def patched():
+        saved = UnitPass._run_some
+        UnitPass._run_some = serial_pass
+        try:
+            yield
+        finally:
+            UnitPass._run_some = saved
+
+    return patched()
+
+
 def previous_way():
     """Context manager: a texture's passes and heatmap as before the buffer reuse (the
     in-process baseline of ``--ab``): every large pass allocates its (U, P) arrays, a

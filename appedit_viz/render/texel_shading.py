@@ -24,6 +24,8 @@ changed meanwhile, so that a stale split is thrown away).
 from __future__ import annotations
 
 import copy
+import itertools
+import os
 import time
 import weakref
 from dataclasses import dataclass, field
@@ -34,6 +36,7 @@ from appedit_viz.core.brdf import BRDFModel
 from appedit_viz.core.dataset import MaterialDataset
 from appedit_viz.core.edits import Constraint, EditPlan, parse_edit
 from appedit_viz.core.reduction import distinct_rows
+from appedit_viz.core.threads import helper_thread
 from appedit_viz.render.shading import Shader
 
 try:
@@ -274,16 +277,32 @@ class TexelShader:
         with each unit's influence. Rows are edited independently, so a part equals
         the same rows of the whole."""
         base = self.base if units is None else self.base[units]
+        # some units' rows are a gathered copy already: edited in place, not copied again
+        return self._edited(doc, base, units, None if units is None else base)
+
+    def edit_plan(self, doc) -> EditPlan | None:
+        """The plan of ``doc``'s edits, or None where the base is displayed (the original
+        shown, or no constraint)."""
         if doc.show_original or not doc.constraints:
+            return None
+        return EditPlan(self.model, [Constraint(str(c.cid), np.empty(0, dtype=np.int64),
+                                                parse_edit(self.model, c.edits))
+                                     for c in doc.constraints])
+
+    def _edited(self, doc, base: np.ndarray, units: np.ndarray | None,
+                out: np.ndarray | None, plan: EditPlan | None = None,
+                planned: bool = False) -> np.ndarray:
+        """``base`` (the rows of ``units``, None: all) edited for ``doc``, into ``out``
+        (None: a copy); ``base`` itself where nothing is edited. ``planned``: ``plan`` is
+        ``edit_plan(doc)`` already (a pass's blocks share one)."""
+        if not planned:
+            plan = self.edit_plan(doc)
+        if plan is None:
             return base
         u = self.unit_influences(doc, units)
         if u is None:
             return base
-        plan = EditPlan(self.model, [Constraint(str(c.cid), np.empty(0, dtype=np.int64),
-                                                parse_edit(self.model, c.edits))
-                                     for c in doc.constraints])
-        # some units' rows are a gathered copy already: edited in place, not copied again
-        return plan.apply(base, u, out=None if units is None else base)
+        return plan.apply(base, u, out=out)
 
     def update(self, doc, units: np.ndarray | None = None) -> np.ndarray:
         """Re-edit and re-shade: every unit (``units`` None), or only ``units``, the ones
@@ -412,20 +431,18 @@ class FullPass:
 
 
 # A pass over at least 1/REPLACED_SHARE of the units builds whole new parameter arrays
-# in its worker; smaller ones are written into the kept arrays row by row.
+# in its worker, in blocks of PASS_BLOCK_UNITS units on two threads; smaller ones are
+# written into the kept arrays row by row.
 REPLACED_SHARE = 4
+PASS_BLOCK_UNITS = 8192
 
 
-def _with_rows(base: np.ndarray, rows: np.ndarray | slice, values: np.ndarray,
-               into: np.ndarray | None = None) -> np.ndarray:
-    """An array equal to ``base`` with ``rows`` set to ``values`` (``base`` is kept):
-    ``into`` if it fits (a spare buffer, its pages already mapped), else a new one."""
-    if into is None or into.shape != base.shape or into.dtype != base.dtype:
-        into = np.empty_like(base)
-    if not isinstance(rows, slice):
-        np.copyto(into, base)
-    into[rows] = values
-    return into
+def _fitting(spare: np.ndarray | None, like: np.ndarray) -> np.ndarray:
+    """``spare`` if it has ``like``'s shape and type (its pages already mapped), else a
+    new array."""
+    if spare is None or spare.shape != like.shape or spare.dtype != like.dtype:
+        return np.empty_like(like)
+    return spare
 
 
 class UnitPass:
@@ -472,6 +489,9 @@ class UnitPass:
     def _run_some(self, clock: _StageClock) -> None:
         """The queued units edited; those whose parameters differ re-shaded."""
         units = self.units
+        if units.size * REPLACED_SHARE >= self.shader.units.n_units and units.size:
+            self._run_blocks(clock)
+            return
         every = units.size == self.shader.units.n_units  # ascending: then every unit
         rows = slice(None) if every else units  # slices copy nothing
         self.params = params = self.shader.unit_params(self.shown, None if every else units)
@@ -488,11 +508,101 @@ class UnitPass:
             self.table[moved] = self._shading.srgb(moved, fresh)
         self.changed = self.moved[(self.table[moved] != before).any(axis=1)]
         clock.mark("shade")
-        if units.size * REPLACED_SHARE >= self.shader.units.n_units:
-            into = self.spare or (None, None)
-            self.displayed = _with_rows(self._displayed, rows, params, into[0])
-            self.shaded = _with_rows(self._kept, moved, fresh, into[1])
-        clock.mark("arrays")
+
+    def _run_blocks(self, clock: _StageClock) -> None:
+        """A large pass: the shader's new displayed and shaded arrays built whole, in
+        blocks of PASS_BLOCK_UNITS consecutive units taken by two threads at once (the
+        worker's and a helper): each block copies its rows of the kept arrays, edits its
+        queued units, re-shades those whose parameters differ and writes them. A block's
+        temporaries stay in cache and are reused, and the solve waits for this pass's
+        frame, so both cores are free. Rows are edited and shaded independently: the
+        result equals one pass over all the units."""
+        n = self.shader.units.n_units
+        into = self.spare or (None, None)
+        self.displayed = _fitting(into[0], self._displayed)
+        self.shaded = _fitting(into[1], self._kept)
+        plan = self.shader.edit_plan(self.shown)
+        starts = np.arange(0, n + PASS_BLOCK_UNITS, PASS_BLOCK_UNITS).clip(max=n)
+        bounds = np.searchsorted(self.units, starts)  # each block's queued units
+        n_blocks = len(starts) - 1
+        done: list[tuple[np.ndarray, np.ndarray] | None] = [None] * n_blocks
+        taken = itertools.count()  # next() is atomic under the GIL: blocks go to who is free
+
+        def work() -> dict[str, float]:
+            spans = dict.fromkeys(("edit", "compare", "shade", "arrays"), 0.0)
+            cpu, system, faults = _thread_usage()
+            while (b := next(taken)) < n_blocks:
+                done[b] = self._block(int(starts[b]), int(starts[b + 1]),
+                                      self.units[bounds[b]:bounds[b + 1]], plan, spans)
+            after = _thread_usage()
+            spans.update(cpu=after[0] - cpu, system=after[1] - system,
+                         faults=after[2] - faults)
+            return spans
+
+        helper = (helper_thread("texel-pass").submit(work)
+                  if n_blocks > 1 and (os.cpu_count() or 1) > 1 else None)
+        try:
+            spans = work()
+        finally:
+            theirs = helper.result() if helper is not None else {}
+        differs = np.concatenate([d for d, _ in done])
+        self.differs = differs
+        self.moved = self.units[differs]
+        self.changed = np.concatenate([c for _, c in done])
+        self.params = None  # in ``displayed``: a large pass is kept whole
+        clock.mark("blocks")
+        # each stage's seconds summed over both threads; the helper's usage added
+        for key in ("edit", "compare", "shade", "arrays"):
+            clock.stages[key] = spans[key] + theirs.get(key, 0.0)
+        for key in ("cpu", "system", "faults"):
+            clock.stages[key] += theirs.get(key, 0)
+        clock.stages["threads"] = 1 + (helper is not None)
+
+    def _block(self, lo: int, hi: int, queued: np.ndarray, plan: EditPlan | None,
+               spans: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
+        """Units ``lo:hi`` of a large pass (``queued`` of them re-edited): (whether each
+        queued unit's parameters differ, the units whose colour changed)."""
+        t0 = time.perf_counter()
+        whole = queued.size == hi - lo  # every row is written below: nothing to copy
+        if not whole:
+            self.displayed[lo:hi] = self._displayed[lo:hi]
+            self.shaded[lo:hi] = self._kept[lo:hi]
+        if queued.size == 0:
+            spans["arrays"] += time.perf_counter() - t0
+            return np.zeros(0, dtype=bool), queued
+        rows = self.shader.base[queued]
+        params = self.shader._edited(self.shown, rows, queued, rows, plan, planned=True)
+        t1 = time.perf_counter()
+        kept = self._kept[lo:hi] if whole else self._kept[queued]
+        differs = (params != kept).any(axis=1)
+        every = bool(differs.all())
+        moved = queued if every else queued[differs]
+        fresh = params if every else params[differs]
+        t2 = time.perf_counter()
+        if moved.size:
+            rgb = self._shading.srgb(moved, fresh)
+            changed = moved[(rgb != self.table[moved]).any(axis=1)]
+            self.table[moved] = rgb
+        else:
+            changed = moved
+        t3 = time.perf_counter()
+        if whole:
+            self.displayed[lo:hi] = params
+            if every:
+                self.shaded[lo:hi] = params
+            else:
+                kept = kept.copy()
+                kept[differs] = fresh
+                self.shaded[lo:hi] = kept
+        else:
+            self.displayed[queued] = params
+            self.shaded[moved] = fresh
+        t4 = time.perf_counter()
+        spans["edit"] += t1 - t0
+        spans["compare"] += t2 - t1
+        spans["shade"] += t3 - t2
+        spans["arrays"] += t4 - t3
+        return differs, changed
 
     def released(self) -> UnitPass:
         """This pass without its row arrays (kept by the shader or garbage now): what a

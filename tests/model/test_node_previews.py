@@ -284,3 +284,49 @@ def test_large_passes_write_the_pair_they_replaced_and_equal_a_fresh_shading():
     done = job.released()
     assert all(getattr(done, name) is None for name in
                ("params", "displayed", "shaded", "table", "spare", "_kept", "_displayed"))
+
+
+def test_a_blocked_pass_on_two_threads_equals_one_pass_and_a_fresh_shading(monkeypatch):
+    """A large pass runs in blocks of consecutive units taken by two threads: with
+    blocks of a few units (some with no queued unit, some wholly queued, some partly),
+    every pass leaves exactly the colours, kept parameters and changed units that the
+    whole-array pass leaves, and equals a fresh shading of the units it touched."""
+    import appedit_viz.render.texel_shading as texel_shading
+    from appedit_viz.render.texel_shading import ShownEdits
+    from benchmarks.gui_textures import previous_pass
+
+    doc, cids = _textured_document(17)
+    red, m, n, units, blocked = _texel_shader(doc)
+    serial = _texel_shader(doc)[4]
+    doc.set_influence(cids, _start(m, 7), reduction=red)
+    blocked.update(doc)
+    serial.update(doc)
+    monkeypatch.setattr(texel_shading, "PASS_BLOCK_UNITS", 5)
+    assert units.n_units > 40 * 5  # many blocks
+    rng = np.random.default_rng(4)
+    for k, step in enumerate(_node_steps(m, 4, 21)):
+        doc.set_influence(cids, step, doc.mask_revision, final=False, reduction=red)
+        if k == 0:
+            queued = np.arange(units.n_units)
+        else:  # whole, partial and empty blocks
+            keep = rng.random(units.n_units) < 0.5
+            keep[:20] = True
+            keep[20:40] = False
+            queued = np.flatnonzero(keep)
+        job = blocked.begin_pass(queued, ShownEdits.of(doc))
+        job.run()
+        assert job.stages["threads"] == 2 and job.params is None
+        with previous_pass():
+            old = serial.begin_pass(queued, ShownEdits.of(doc)).run()
+        np.testing.assert_array_equal(job.changed, old.changed)
+        np.testing.assert_array_equal(job.moved, old.moved)
+        np.testing.assert_array_equal(job.table, old.table)
+        np.testing.assert_array_equal(job.displayed, old.displayed)
+        np.testing.assert_array_equal(job.shaded, old.shaded)
+        assert job.changed.size > 0
+        assert blocked.apply_pass(job) is not None and serial.apply_pass(old) is not None
+        expected = lit(TexelShader(doc.model, doc.dataset.params, units, 3.0))
+        expected.update(doc)
+        np.testing.assert_array_equal(blocked.unit_rgb[queued], expected.unit_rgb[queued])
+        np.testing.assert_array_equal(blocked._params[queued], expected._params[queued])
+        assert not np.shares_memory(blocked._params, blocked.shader._params)
