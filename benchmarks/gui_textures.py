@@ -267,6 +267,7 @@ def pass_timeline(win, marks: dict) -> str:
             cpu = stages.pop("cpu", float("nan"))
             system = stages.pop("system", float("nan"))
             faults = stages.pop("faults", 0)
+            threads = stages.pop("threads", 1)
             per_stage = {k: stages.pop(k) for k in list(stages) if k.endswith(" faults")}
             spans = " ".join(f"{k} {v * 1000:.0f}" for k, v in stages.items())
             spans += " ms; page faults " + " ".join(f"{k[:-7]} {v:,}"
@@ -274,7 +275,8 @@ def pass_timeline(win, marks: dict) -> str:
             rows.append(f"begun +{(done.created - t0) * 1000:.0f} ran +{(started - t0) * 1000:.0f}"
                         f" done +{(at - t0) * 1000:.0f}: units {units:,} changed {len(changed):,}"
                         f" ({int(sizes[changed].sum()):,} texels) written"
-                        f" {done.written:,} ({spans}; thread cpu {cpu * 1000:.0f} ms, of it"
+                        f" {done.written:,} ({spans}; on {threads:.0f} thread(s), their cpu"
+                        f" {cpu * 1000:.0f} ms, of it"
                         f" system {system * 1000:.0f} ms, {faults:,} page faults)")
     return "; ".join(rows) or "none"
 
@@ -364,46 +366,24 @@ def previous_pass():
 
 
 def previous_way():
-    """Context manager: a texture's passes and heatmap as before the buffer reuse (the
-    in-process baseline of ``--ab``): every large pass allocates its (U, P) arrays, a
-    subset's rows are edited into a second copy, the pass log holds whole passes, and
-    the influence view draws a preview without waiting for the model view's frame."""
+    """Context manager: a preview's texture pass as before this change (the in-process
+    baseline of ``--ab``): one thread edits, compares and shades the queued units as
+    whole arrays (``serial_pass``), and the model view starts it from its zero-delay
+    refresh timer, behind whatever the GUI thread has queued, not when the preview is
+    applied."""
     import contextlib
 
-    from appedit_viz.core.edits import Constraint, EditPlan, parse_edit
-    from appedit_viz.qt.analysis.influence_view import InfluenceView
-    from appedit_viz.render.texel_shading import TexelShader, UnitPass
-
-    def unit_params(self, doc, units=None):
-        base = self.base if units is None else self.base[units]
-        u = (None if doc.show_original or not doc.constraints
-             else self.unit_influences(doc, units))
-        if u is None:
-            return base
-        plan = EditPlan(self.model, [Constraint(str(c.cid), np.empty(0, dtype=np.int64),
-                                                parse_edit(self.model, c.edits))
-                                     for c in doc.constraints])
-        return plan.apply(base, u)
-
-    apply_pass = TexelShader.apply_pass
-
-    def apply_unspared(self, done):
-        kept = apply_pass(self, done)
-        self._spare = None
-        return kept
+    from appedit_viz.qt.model_view import ModelView
 
     @contextlib.contextmanager
     def patched():
-        saved = (TexelShader.unit_params, TexelShader.apply_pass, UnitPass.released,
-                 InfluenceView._on_drawn)
-        TexelShader.unit_params, TexelShader.apply_pass = unit_params, apply_unspared
-        UnitPass.released = lambda self: self
-        InfluenceView._on_drawn = lambda self, token: setattr(self, "_frames_reported", False)
+        saved = ModelView._on_influence
+        ModelView._on_influence = lambda self, final=True: self._influence_timer.start()
         try:
-            yield
+            with previous_pass():
+                yield
         finally:
-            (TexelShader.unit_params, TexelShader.apply_pass, UnitPass.released,
-             InfluenceView._on_drawn) = saved
+            ModelView._on_influence = saved
 
     return patched()
 
@@ -413,23 +393,10 @@ def ab_strokes(app, win, probe: LatencyProbe, strokes: int) -> dict:
     previous way (``previous_way``): per way, the medians of release -> first preview
     frame and of the first large pass's worker-thread CPU and page faults."""
     import contextlib
-    from collections import deque
-
-    from appedit_viz.qt.analysis.influence_view import InfluenceView
 
     rows: dict[str, list] = {"new": [], "previous": []}
-    maxlen = win.view.pass_log.maxlen
     for i in range(strokes):
         way = "previous" if i % 2 else "new"
-        for w in app.allWidgets():  # what the window's heatmap knows, either way
-            if isinstance(w, InfluenceView):
-                w._frames_reported = way == "new"
-        # the previous way's log held its last 16 passes whole; the new one releases them
-        log = win.view.pass_log
-        if way == "new":
-            for _at, _n, done in log:
-                done.released()
-        win.view.pass_log = deque(log, maxlen=16 if way == "previous" else maxlen)
         with previous_way() if way == "previous" else contextlib.nullcontext():
             preview, *_ = stroke_to_preview(app, win, stroke_path(win, 1 + i % 5), probe)
         t0, t1 = LAST_MARKS["released"], LAST_MARKS["frame"]

@@ -150,8 +150,7 @@ class ModelView(QWidget):
         for sig in (doc.events.display, doc.events.constraints):
             sig.connect(self._on_change)
         doc.events.edits.connect(self._on_edits)
-        # previews queue up while the view is busy: only the latest is shown, once
-        doc.events.influence.connect(lambda *_: self._influence_timer.start())
+        doc.events.influence.connect(lambda final=True: self._on_influence(final))
         doc.events.samples.connect(self._on_samples)
         doc.events.light.connect(self._on_light)
         self._update_eye()
@@ -335,6 +334,21 @@ class ModelView(QWidget):
         self._texels_of = None  # edits, display, constraints, settings: re-shade every unit
         self._labels_due = True
         self.refresh()
+
+    def _on_influence(self, final: bool = True) -> None:
+        """New influences (a preview or a result). Previews queue up while the view is
+        busy, so only the latest is shown, once (the timer). A solve's preview of a
+        texture drawn through its units, with its lane free, starts the pass now
+        instead: the GUI thread may have a repaint queued (another widget's, the
+        stroke's last frame) that would otherwise run first, and the pass runs in its
+        worker beside it. Results and cleared influences keep the timer, so that the
+        document's other events of the same change are handled first."""
+        if (not final and self.texel_shader is not None and self._units_shown is not None
+                and self._pass_worker is None and self._full_worker is None):
+            self._influence_timer.stop()
+            self.refresh()
+        else:
+            self._influence_timer.start()
 
     def _on_samples(self, *_args) -> None:
         """Painted masks changed: re-tint only the samples whose constraint changed."""

@@ -145,6 +145,8 @@ def prepare_texels(doc) -> None:
     if ds.grid_shape is not None and doc.propagator.reduced:
         texel_units(ds, doc.propagator.distinct().row_of,
                     ds.frame_samples(doc.frame)).index_words()
+        one = np.zeros((1, 1))
+        rows_differ(one, one)  # the pass's compiled comparison, loaded here, not in a pass
 
 
 def uses_texel_units(doc, kind: str) -> bool:
@@ -550,12 +552,10 @@ class UnitPass:
         self.moved = self.units[differs]
         self.changed = np.concatenate([c for _, c in done])
         self.params = None  # in ``displayed``: a large pass is kept whole
+        clock.helped(tuple(theirs.get(key, 0) for key in ("cpu", "system", "faults")))
         clock.mark("blocks")
-        # each stage's seconds summed over both threads; the helper's usage added
-        for key in ("edit", "compare", "shade", "arrays"):
+        for key in ("edit", "compare", "shade", "arrays"):  # summed over both threads
             clock.stages[key] = spans[key] + theirs.get(key, 0.0)
-        for key in ("cpu", "system", "faults"):
-            clock.stages[key] += theirs.get(key, 0)
         clock.stages["threads"] = 1 + (helper is not None)
 
     def _block(self, lo: int, hi: int, queued: np.ndarray, plan: EditPlan | None,
@@ -574,7 +574,7 @@ class UnitPass:
         params = self.shader._edited(self.shown, rows, queued, rows, plan, planned=True)
         t1 = time.perf_counter()
         kept = self._kept[lo:hi] if whole else self._kept[queued]
-        differs = (params != kept).any(axis=1)
+        differs = rows_differ(params, kept)
         every = bool(differs.all())
         moved = queued if every else queued[differs]
         fresh = params if every else params[differs]
@@ -615,18 +615,24 @@ class UnitPass:
 
 class _StageClock:
     """Wall seconds of consecutive stages, and of the whole: when it started and the
-    calling thread's CPU seconds (a pass's traces tell waiting from working)."""
+    CPU seconds of the calling thread and of the helpers it reported (``helped``), so
+    that a pass's traces tell waiting from working."""
 
     def __init__(self):
         self.started = self._last = time.perf_counter()
         self._usage = _thread_usage()
         self._last_faults = self._usage[2]
+        self._helpers = (0.0, 0.0, 0)  # usage of helper threads reported so far
         self.stages: dict[str, float] = {}
+
+    def helped(self, usage: tuple[float, float, int]) -> None:
+        """Add a helper thread's (CPU s, of it in the kernel s, page faults)."""
+        self._helpers = tuple(a + b for a, b in zip(self._helpers, usage, strict=True))
 
     def mark(self, name: str) -> None:
         now = time.perf_counter()
         self.stages[name] = now - self._last
-        usage = _thread_usage()
+        usage = tuple(a + b for a, b in zip(_thread_usage(), self._helpers, strict=True))
         self.stages["cpu"] = usage[0] - self._usage[0]
         self.stages["system"] = usage[1] - self._usage[1]
         self.stages["faults"] = usage[2] - self._usage[2]
@@ -676,6 +682,19 @@ def split_shader(parent: TexelShader, node_of: np.ndarray, samples: np.ndarray,
     if shown is not None:
         child.colours(shown)
     return child
+
+
+def rows_differ(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(k,) bool: ``(a != b).any(axis=1)`` for two (k, P) float64 arrays, compiled and
+    without the GIL (a pass's two threads compare at once, with no (k, P) temporary)."""
+    from appedit_viz.render._pass_jit import rows_differ as kernel
+
+    out = np.empty(len(a), dtype=np.bool_)
+    if a.dtype == b.dtype == np.float64 and a.shape == b.shape:
+        kernel(a, b, out)
+    else:
+        np.any(a != b, axis=1, out=out)
+    return out
 
 
 def gather_rgb(rgb: np.ndarray, index: np.ndarray) -> np.ndarray:

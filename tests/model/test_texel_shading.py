@@ -209,3 +209,23 @@ def test_a_split_made_from_a_snapshot_equals_a_fresh_shading_and_knows_when_it_i
     assert not shown.shows(doc) and shown.constraints[0].edits["kd"]["scale"][0] == 0.5
     parent.set_light(LIGHT * [1, -1, 1])
     assert parent.revision > revision
+
+
+def test_the_pass_compares_rows_as_numpy_does():
+    """``rows_differ`` (the large pass's compiled comparison) is ``(a != b).any(axis=1)``:
+    a NaN differs, -0.0 equals 0.0, one differing column is enough."""
+    from appedit_viz.render.texel_shading import rows_differ
+
+    rng = np.random.default_rng(3)
+    a = rng.random((1000, 7))
+    b = a.copy()
+    changed = rng.random(1000) < 0.3
+    b[changed, rng.integers(0, 7, changed.sum())] += 1e-12
+    b[5:7] = a[5:7]
+    a[5, 2], b[5, 2] = np.nan, np.nan
+    a[6, 0], b[6, 0] = 0.0, -0.0
+    changed[5], changed[6] = True, False
+    want = (a != b).any(axis=1)
+    np.testing.assert_array_equal(want, changed)
+    np.testing.assert_array_equal(rows_differ(a, b), want)
+    np.testing.assert_array_equal(rows_differ(a[::2], b[1::2]), (a[::2] != b[1::2]).any(axis=1))
