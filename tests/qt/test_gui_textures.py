@@ -368,3 +368,40 @@ def test_a_set_just_opened_shows_its_zero_heatmap_through_its_units(opened):
     assert shown.shape == (SIZE * SIZE, 3)
     np.testing.assert_array_equal(shown, np.broadcast_to(zero, shown.shape))
     np.testing.assert_array_equal(iv.values, np.zeros(SIZE * SIZE))
+
+
+def test_a_preview_starts_its_texture_pass_when_applied(qtbot, tmp_path, texture_set,
+                                                        monkeypatch):
+    """A solve's preview of a texture starts the view's pass in its worker while it is
+    applied, not after the GUI thread's queued events (the refresh timer); a result
+    still goes through the timer. Either way the view ends as a fresh shading."""
+    from appedit_viz.qt import model_view
+
+    monkeypatch.setattr(model_view, "PASS_UNITS_AT_ONCE", -1)
+    win = open_in_window(qtbot, tmp_path, texture_set)
+    try:
+        view, doc = win.view, win.doc
+        cid = doc.add_constraint(edits={"kd": {"scale": [0.5, 0.5, 0.5]}}).cid
+        qtbot.waitUntil(lambda: win.idle() and not view.shading_pending(), timeout=30000)
+        red = doc.propagator.reduction()
+        rows = np.linspace(0.0, 1.0, red.n_nodes)[None]
+        started = []
+        doc.events.influence.connect(lambda *_: started.append(view._pass_worker is not None))
+        doc.set_influence([cid], rows, doc.mask_revision, final=False, reduction=red)
+        assert started == [True]  # no event was processed in between
+        assert not view._influence_timer.isActive()
+        qtbot.waitUntil(lambda: not view.shading_pending(), timeout=30000)
+        assert view.shown_token == doc.influence_token
+        doc.set_influence([cid], rows * 0.5, doc.mask_revision, reduction=red)
+        assert started == [True, False] and view._influence_timer.isActive()
+        qtbot.waitUntil(lambda: not view.shading_pending() and view.shown_token
+                        == doc.influence_token, timeout=30000)
+        kept = view.texel_shader.shader
+        fresh = Shader(doc.model, np.zeros((doc.n_samples, 3)), doc.dataset.extras["normals"],
+                       kept.intensity)
+        fresh.set_light(kept.light)
+        fresh.set_eye(kept.eye)
+        np.testing.assert_array_equal(view._base_rgb[np.arange(doc.n_samples)],
+                                      fresh.colours(doc.displayed_params()))
+    finally:
+        close_window(win)
