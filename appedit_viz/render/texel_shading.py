@@ -437,6 +437,7 @@ class FullPass:
 # written into the kept arrays row by row.
 REPLACED_SHARE = 4
 PASS_BLOCK_UNITS = 8192
+HELPED_BLOCKS = 3  # a pass of at least this many blocks shares them with a helper thread
 
 
 def _fitting(spare: np.ndarray | None, like: np.ndarray) -> np.ndarray:
@@ -513,12 +514,12 @@ class UnitPass:
 
     def _run_blocks(self, clock: _StageClock) -> None:
         """A large pass: the shader's new displayed and shaded arrays built whole, in
-        blocks of PASS_BLOCK_UNITS consecutive units taken by two threads at once (the
-        worker's and a helper): each block copies its rows of the kept arrays, edits its
-        queued units, re-shades those whose parameters differ and writes them. A block's
-        temporaries stay in cache and are reused, and the solve waits for this pass's
-        frame, so both cores are free. Rows are edited and shaded independently: the
-        result equals one pass over all the units."""
+        blocks of PASS_BLOCK_UNITS consecutive units, taken by two threads at once from
+        HELPED_BLOCKS blocks on (the worker's and a helper). Each block copies its rows
+        of the kept arrays, edits its queued units, re-shades those whose parameters
+        differ and writes them: its temporaries stay in cache and are reused, and the
+        solve waits for this pass's frame, so both cores are free. Rows are edited and
+        shaded independently: the result equals one pass over all the units."""
         n = self.shader.units.n_units
         into = self.spare or (None, None)
         self.displayed = _fitting(into[0], self._displayed)
@@ -541,8 +542,9 @@ class UnitPass:
                          faults=after[2] - faults)
             return spans
 
+        # a few blocks (a small set's pass, run at once on the GUI thread) are not split
         helper = (helper_thread("texel-pass").submit(work)
-                  if n_blocks > 1 and (os.cpu_count() or 1) > 1 else None)
+                  if n_blocks >= HELPED_BLOCKS and (os.cpu_count() or 1) > 1 else None)
         try:
             spans = work()
         finally:
