@@ -16,3 +16,19 @@ def rows_differ(a, b, out):  # out[i] = (a[i] != b[i]).any(), as numpy compares 
                 differs = True
                 break
         out[i] = differs
+
+
+@njit(cache=True, nogil=True)
+def take_rows(src, index, out):  # out[i] = src[index[i]]
+    for i in range(index.shape[0]):
+        r = index[i]
+        for j in range(src.shape[1]):
+            out[i, j] = src[r, j]
+
+
+@njit(cache=True, nogil=True)
+def put_rows(dst, index, src):  # dst[index[i]] = src[i]
+    for i in range(index.shape[0]):
+        r = index[i]
+        for j in range(src.shape[1]):
+            dst[r, j] = src[i, j]

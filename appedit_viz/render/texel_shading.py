@@ -145,8 +145,9 @@ def prepare_texels(doc) -> None:
     if ds.grid_shape is not None and doc.propagator.reduced:
         texel_units(ds, doc.propagator.distinct().row_of,
                     ds.frame_samples(doc.frame)).index_words()
-        one = np.zeros((1, 1))
-        rows_differ(one, one)  # the pass's compiled comparison, loaded here, not in a pass
+        one, first = np.zeros((1, 1)), np.zeros(1, dtype=np.int64)
+        rows_differ(one, one)  # the pass's compiled kernels, loaded here, not in a pass
+        put_rows(one, first, take_rows(one, first))
 
 
 def uses_texel_units(doc, kind: str) -> bool:
@@ -572,10 +573,10 @@ class UnitPass:
         if queued.size == 0:
             spans["arrays"] += time.perf_counter() - t0
             return np.zeros(0, dtype=bool), queued
-        rows = self.shader.base[queued]
+        rows = take_rows(self.shader.base, queued)
         params = self.shader._edited(self.shown, rows, queued, rows, plan, planned=True)
         t1 = time.perf_counter()
-        kept = self._kept[lo:hi] if whole else self._kept[queued]
+        kept = self._kept[lo:hi] if whole else take_rows(self._kept, queued)
         differs = rows_differ(params, kept)
         every = bool(differs.all())
         moved = queued if every else queued[differs]
@@ -597,8 +598,8 @@ class UnitPass:
                 kept[differs] = fresh
                 self.shaded[lo:hi] = kept
         else:
-            self.displayed[queued] = params
-            self.shaded[moved] = fresh
+            put_rows(self.displayed, queued, params)
+            put_rows(self.shaded, moved, fresh)
         t4 = time.perf_counter()
         spans["edit"] += t1 - t0
         spans["compare"] += t2 - t1
@@ -697,6 +698,30 @@ def rows_differ(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     else:
         np.any(a != b, axis=1, out=out)
     return out
+
+
+def take_rows(a: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """``a[index]`` (a new array) for a C-contiguous (n, P) float64 ``a``, compiled and
+    without the GIL; numpy's gather otherwise."""
+    if not (a.dtype == np.float64 and a.ndim == 2 and a.flags.c_contiguous):
+        return a[index]
+    from appedit_viz.render._pass_jit import take_rows as kernel
+
+    out = np.empty((len(index), a.shape[1]))
+    kernel(a, np.asarray(index, dtype=np.int64), out)
+    return out
+
+
+def put_rows(a: np.ndarray, index: np.ndarray, values: np.ndarray) -> None:
+    """``a[index] = values`` (``index`` without repeats), compiled and without the GIL
+    for (n, P) float64 arrays of one shape; numpy's scatter otherwise."""
+    if not (a.dtype == values.dtype == np.float64 and a.ndim == values.ndim == 2
+            and a.shape[1] == values.shape[1] and len(index) == len(values)):
+        a[index] = values
+        return
+    from appedit_viz.render._pass_jit import put_rows as kernel
+
+    kernel(a, np.asarray(index, dtype=np.int64), values)
 
 
 def gather_rgb(rgb: np.ndarray, index: np.ndarray) -> np.ndarray:

@@ -229,3 +229,20 @@ def test_the_pass_compares_rows_as_numpy_does():
     np.testing.assert_array_equal(want, changed)
     np.testing.assert_array_equal(rows_differ(a, b), want)
     np.testing.assert_array_equal(rows_differ(a[::2], b[1::2]), (a[::2] != b[1::2]).any(axis=1))
+
+
+def test_the_pass_gathers_and_scatters_rows_as_numpy_does():
+    """``take_rows`` / ``put_rows`` (the large pass's compiled row copies) equal numpy's
+    ``a[index]`` and ``a[index] = values``, for contiguous and strided values."""
+    from appedit_viz.render.texel_shading import put_rows, take_rows
+
+    rng = np.random.default_rng(8)
+    a = rng.random((500, 6))
+    index = np.flatnonzero(rng.random(500) < 0.4)
+    np.testing.assert_array_equal(take_rows(a, index), a[index])
+    np.testing.assert_array_equal(take_rows(a[:, :3], index), a[index, :3])  # not contiguous
+    values = rng.random((len(index), 12))[:, ::2]
+    want, got = a.copy(), a.copy()
+    want[index] = values
+    put_rows(got, index, values)
+    np.testing.assert_array_equal(got, want)
