@@ -554,6 +554,17 @@ class ModelView(QWidget):
                               self._shown_labels, self._constraint_colours())
         self._units_shown = shader
         self.request_render()
+        if shader.units.n_units > PASS_UNITS_AT_ONCE and not shader.is_spared:
+            self._start_spare(shader)
+
+    def _start_spare(self, shader: TexelShader) -> None:
+        """The spare pair of a shader whose passes run in a worker, made and its pages
+        written in the texel lane now, so the first stroke's pass does not fault them in."""
+        shader.is_spared = True  # asked for once per shader
+        worker = Worker(lambda _progress, _preview: shader.mapped_pair())
+        worker.done.connect(lambda pair: shader.keep_spare(pair))
+        self._pass_workers = _running(self._pass_workers) + [worker]
+        start_detached(worker, lane="texels")  # never the view's child: it may close first
 
     def _start_full(self, shader: TexelShader) -> None:
         """Every unit re-shaded in a worker (a light or camera move, an edit's value): the

@@ -226,6 +226,8 @@ class TexelShader:
         self.revision = 0
         # the (U, P) pair a large pass replaced, which the next large pass writes into
         self._spare: tuple[np.ndarray, np.ndarray] | None = None
+        self._handed = False  # a pass holds the spare pair (or began without one)
+        self.is_spared = False  # a view asked for a mapped spare pair (``mapped_pair``)
 
     @property
     def last_evaluated(self) -> int:
@@ -357,12 +359,31 @@ class TexelShader:
         self.revision += 1
         return True
 
+    def mapped_pair(self) -> tuple[np.ndarray, np.ndarray]:
+        """Two (U, P) float64 arrays with every page written, for ``keep_spare``: make
+        them in a worker before the first large pass, which would otherwise fault in
+        their pages (tens of ms of kernel time at 4K) while a stroke waits for it."""
+        pair = (np.empty_like(self.base, dtype=np.float64),
+                np.empty_like(self.base, dtype=np.float64))
+        for a in pair:
+            a.fill(0.0)
+        return pair
+
+    def keep_spare(self, pair: tuple[np.ndarray, np.ndarray]) -> bool:
+        """Keep ``pair`` (``mapped_pair``) for the next large pass unless one is kept or
+        handed to a pass already; whether it was kept."""
+        if self._spare is not None or self._handed or pair[0].shape != self.base.shape:
+            return False
+        self._spare = pair
+        return True
+
     def begin_pass(self, units: np.ndarray, shown: ShownEdits) -> UnitPass:
         """A re-shade of ``units`` for the snapshot ``shown``, to run on any thread
         (``UnitPass.run``) and be applied here with ``apply_pass``. Needs ``current``."""
         if shown.influence_reduction is not None:
             self.unit_nodes(shown.influence_reduction)  # cached now, read by the worker
         spare, self._spare = self._spare, None  # the pass's alone now
+        self._handed = True  # a pass gives its pair back (or replaces it) when applied
         return UnitPass(self, np.asarray(units, dtype=np.int64), shown, self.revision,
                         self.shader.row_shading(), self.shader._params, self.unit_rgb.copy(),
                         self._params, spare)
@@ -373,6 +394,8 @@ class TexelShader:
         colours are stale and nothing is kept."""
         if done.shader is self and self._spare is None:
             self._spare = done.spare  # unless replaced below: the pass is done with them
+        if done.shader is self:
+            self._handed = False
         if done.shader is not self or done.revision != self.revision or done.changed is None:
             return None
         if done.displayed is not None:  # a large pass: its arrays replace these whole
@@ -402,6 +425,7 @@ class TexelShader:
         child = TexelShader.__new__(TexelShader)
         child.model, child.units, child.revision = self.model, units, 0
         child._spare = None  # its arrays are its own size: the parent's spare does not fit
+        child._handed = child.is_spared = False
         child.base = self.base[units.parent]
         child.shader = self.shader.gathered(units.parent)
         if hasattr(self, "unit_rgb"):

@@ -330,3 +330,28 @@ def test_a_blocked_pass_on_two_threads_equals_one_pass_and_a_fresh_shading(monke
         np.testing.assert_array_equal(blocked.unit_rgb[queued], expected.unit_rgb[queued])
         np.testing.assert_array_equal(blocked._params[queued], expected._params[queued])
         assert not np.shares_memory(blocked._params, blocked.shader._params)
+
+
+def test_a_mapped_spare_pair_is_written_by_the_first_large_pass():
+    """A pair made ahead (``mapped_pair``, in a worker) is what the first large pass
+    writes its arrays into; it is kept only while no pass holds or replaced a pair, and
+    the colours equal a fresh shading."""
+    from appedit_viz.render.texel_shading import ShownEdits
+
+    doc, cids = _textured_document(19)
+    red, m, n, units, shader = _texel_shader(doc)
+    doc.set_influence(cids, _start(m, 3), reduction=red)
+    shader.update(doc)
+    pair = shader.mapped_pair()
+    assert pair[0].shape == shader.base.shape and not np.shares_memory(*pair)
+    assert shader.keep_spare(pair) and not shader.keep_spare(shader.mapped_pair())
+    doc.set_influence(cids, _node_steps(m, 2, 3)[0], doc.mask_revision, final=False,
+                      reduction=red)
+    job = shader.begin_pass(np.arange(units.n_units), ShownEdits.of(doc))
+    assert job.spare is pair and not shader.keep_spare(shader.mapped_pair())  # handed out
+    assert shader.apply_pass(job.run()) is not None
+    assert shader._params is pair[0] and shader.shader._params is pair[1]
+    expected = lit(TexelShader(doc.model, doc.dataset.params, units, 3.0))
+    expected.update(doc)
+    np.testing.assert_array_equal(shader.unit_rgb, expected.unit_rgb)
+    assert not shader.keep_spare(shader.mapped_pair())  # the replaced pair is kept
