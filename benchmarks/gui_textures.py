@@ -267,6 +267,7 @@ def pass_timeline(win, marks: dict) -> str:
             cpu = stages.pop("cpu", float("nan"))
             system = stages.pop("system", float("nan"))
             faults = stages.pop("faults", 0)
+            threads = stages.pop("threads", 1)
             per_stage = {k: stages.pop(k) for k in list(stages) if k.endswith(" faults")}
             spans = " ".join(f"{k} {v * 1000:.0f}" for k, v in stages.items())
             spans += " ms; page faults " + " ".join(f"{k[:-7]} {v:,}"
@@ -274,7 +275,8 @@ def pass_timeline(win, marks: dict) -> str:
             rows.append(f"begun +{(done.created - t0) * 1000:.0f} ran +{(started - t0) * 1000:.0f}"
                         f" done +{(at - t0) * 1000:.0f}: units {units:,} changed {len(changed):,}"
                         f" ({int(sizes[changed].sum()):,} texels) written"
-                        f" {done.written:,} ({spans}; thread cpu {cpu * 1000:.0f} ms, of it"
+                        f" {done.written:,} ({spans}; on {threads:.0f} thread(s), their cpu"
+                        f" {cpu * 1000:.0f} ms, of it"
                         f" system {system * 1000:.0f} ms, {faults:,} page faults)")
     return "; ".join(rows) or "none"
 
@@ -305,47 +307,83 @@ def wait_timeline(marks: dict) -> str:
                      for a, b, d in FRAME_WAITS if a >= t0) or "none"
 
 
-def previous_way():
-    """Context manager: a texture's passes and heatmap as before the buffer reuse (the
-    in-process baseline of ``--ab``): every large pass allocates its (U, P) arrays, a
-    subset's rows are edited into a second copy, the pass log holds whole passes, and
-    the influence view draws a preview without waiting for the model view's frame."""
+def serial_pass(self, clock) -> None:
+    """``UnitPass._run_some`` as before the blocked pass: one thread, the queued units
+    edited, compared and shaded as whole arrays, then the new (U, P) arrays copied
+    from the kept ones with the queued rows set (``previous_pass``'s body)."""
+    units = self.units
+    every = units.size == self.shader.units.n_units
+    rows = slice(None) if every else units
+    self.params = params = self.shader.unit_params(self.shown, None if every else units)
+    clock.mark("edit")
+    self.differs = (params != self._kept[rows]).any(axis=1)
+    if self.differs.all():
+        self.moved, moved, fresh = units, rows, params
+    else:
+        self.moved = moved = units[self.differs]
+        fresh = params[self.differs]
+    before = self.table[moved].copy()
+    clock.mark("compare")
+    if len(self.moved):
+        self.table[moved] = self._shading.srgb(moved, fresh)
+    self.changed = self.moved[(self.table[moved] != before).any(axis=1)]
+    clock.mark("shade")
+    from appedit_viz.render import texel_shading
+
+    if units.size * texel_shading.REPLACED_SHARE >= self.shader.units.n_units:
+        into = self.spare or (None, None)
+        self.displayed = _with_rows(self._displayed, rows, params, into[0])
+        self.shaded = _with_rows(self._kept, moved, fresh, into[1])
+    clock.mark("arrays")
+
+
+def _with_rows(base, rows, values, into=None):
+    if into is None or into.shape != base.shape or into.dtype != base.dtype:
+        into = np.empty_like(base)
+    if not isinstance(rows, slice):
+        np.copyto(into, base)
+    into[rows] = values
+    return into
+
+
+def previous_pass():
+    """Context manager: texture passes run ``serial_pass`` (the in-process baseline of
+    the blocked two-thread pass)."""
     import contextlib
 
-    from appedit_viz.core.edits import Constraint, EditPlan, parse_edit
-    from appedit_viz.qt.analysis.influence_view import InfluenceView
-    from appedit_viz.render.texel_shading import TexelShader, UnitPass
-
-    def unit_params(self, doc, units=None):
-        base = self.base if units is None else self.base[units]
-        u = (None if doc.show_original or not doc.constraints
-             else self.unit_influences(doc, units))
-        if u is None:
-            return base
-        plan = EditPlan(self.model, [Constraint(str(c.cid), np.empty(0, dtype=np.int64),
-                                                parse_edit(self.model, c.edits))
-                                     for c in doc.constraints])
-        return plan.apply(base, u)
-
-    apply_pass = TexelShader.apply_pass
-
-    def apply_unspared(self, done):
-        kept = apply_pass(self, done)
-        self._spare = None
-        return kept
+    from appedit_viz.render.texel_shading import UnitPass
 
     @contextlib.contextmanager
     def patched():
-        saved = (TexelShader.unit_params, TexelShader.apply_pass, UnitPass.released,
-                 InfluenceView._on_drawn)
-        TexelShader.unit_params, TexelShader.apply_pass = unit_params, apply_unspared
-        UnitPass.released = lambda self: self
-        InfluenceView._on_drawn = lambda self, token: setattr(self, "_frames_reported", False)
+        saved = UnitPass._run_some
+        UnitPass._run_some = serial_pass
         try:
             yield
         finally:
-            (TexelShader.unit_params, TexelShader.apply_pass, UnitPass.released,
-             InfluenceView._on_drawn) = saved
+            UnitPass._run_some = saved
+
+    return patched()
+
+
+def previous_way():
+    """Context manager: a preview's texture pass as before this change (the in-process
+    baseline of ``--ab``): one thread edits, compares and shades the queued units as
+    whole arrays (``serial_pass``), and the model view starts it from its zero-delay
+    refresh timer, behind whatever the GUI thread has queued, not when the preview is
+    applied."""
+    import contextlib
+
+    from appedit_viz.qt.model_view import ModelView
+
+    @contextlib.contextmanager
+    def patched():
+        saved = ModelView._on_influence
+        ModelView._on_influence = lambda self, final=True: self._influence_timer.start()
+        try:
+            with previous_pass():
+                yield
+        finally:
+            ModelView._on_influence = saved
 
     return patched()
 
@@ -355,23 +393,10 @@ def ab_strokes(app, win, probe: LatencyProbe, strokes: int) -> dict:
     previous way (``previous_way``): per way, the medians of release -> first preview
     frame and of the first large pass's worker-thread CPU and page faults."""
     import contextlib
-    from collections import deque
-
-    from appedit_viz.qt.analysis.influence_view import InfluenceView
 
     rows: dict[str, list] = {"new": [], "previous": []}
-    maxlen = win.view.pass_log.maxlen
     for i in range(strokes):
         way = "previous" if i % 2 else "new"
-        for w in app.allWidgets():  # what the window's heatmap knows, either way
-            if isinstance(w, InfluenceView):
-                w._frames_reported = way == "new"
-        # the previous way's log held its last 16 passes whole; the new one releases them
-        log = win.view.pass_log
-        if way == "new":
-            for _at, _n, done in log:
-                done.released()
-        win.view.pass_log = deque(log, maxlen=16 if way == "previous" else maxlen)
         with previous_way() if way == "previous" else contextlib.nullcontext():
             preview, *_ = stroke_to_preview(app, win, stroke_path(win, 1 + i % 5), probe)
         t0, t1 = LAST_MARKS["released"], LAST_MARKS["frame"]

@@ -24,6 +24,8 @@ changed meanwhile, so that a stale split is thrown away).
 from __future__ import annotations
 
 import copy
+import itertools
+import os
 import time
 import weakref
 from dataclasses import dataclass, field
@@ -34,6 +36,7 @@ from appedit_viz.core.brdf import BRDFModel
 from appedit_viz.core.dataset import MaterialDataset
 from appedit_viz.core.edits import Constraint, EditPlan, parse_edit
 from appedit_viz.core.reduction import distinct_rows
+from appedit_viz.core.threads import helper_thread
 from appedit_viz.render.shading import Shader
 
 try:
@@ -142,6 +145,9 @@ def prepare_texels(doc) -> None:
     if ds.grid_shape is not None and doc.propagator.reduced:
         texel_units(ds, doc.propagator.distinct().row_of,
                     ds.frame_samples(doc.frame)).index_words()
+        one, first = np.zeros((1, 1)), np.zeros(1, dtype=np.int64)
+        rows_differ(one, one)  # the pass's compiled kernels, loaded here, not in a pass
+        put_rows(one, first, take_rows(one, first))
 
 
 def uses_texel_units(doc, kind: str) -> bool:
@@ -220,6 +226,8 @@ class TexelShader:
         self.revision = 0
         # the (U, P) pair a large pass replaced, which the next large pass writes into
         self._spare: tuple[np.ndarray, np.ndarray] | None = None
+        self._handed = False  # a pass holds the spare pair (or began without one)
+        self.is_spared = False  # a view asked for a mapped spare pair (``mapped_pair``)
 
     @property
     def last_evaluated(self) -> int:
@@ -274,16 +282,32 @@ class TexelShader:
         with each unit's influence. Rows are edited independently, so a part equals
         the same rows of the whole."""
         base = self.base if units is None else self.base[units]
+        # some units' rows are a gathered copy already: edited in place, not copied again
+        return self._edited(doc, base, units, None if units is None else base)
+
+    def edit_plan(self, doc) -> EditPlan | None:
+        """The plan of ``doc``'s edits, or None where the base is displayed (the original
+        shown, or no constraint)."""
         if doc.show_original or not doc.constraints:
+            return None
+        return EditPlan(self.model, [Constraint(str(c.cid), np.empty(0, dtype=np.int64),
+                                                parse_edit(self.model, c.edits))
+                                     for c in doc.constraints])
+
+    def _edited(self, doc, base: np.ndarray, units: np.ndarray | None,
+                out: np.ndarray | None, plan: EditPlan | None = None,
+                planned: bool = False) -> np.ndarray:
+        """``base`` (the rows of ``units``, None: all) edited for ``doc``, into ``out``
+        (None: a copy); ``base`` itself where nothing is edited. ``planned``: ``plan`` is
+        ``edit_plan(doc)`` already (a pass's blocks share one)."""
+        if not planned:
+            plan = self.edit_plan(doc)
+        if plan is None:
             return base
         u = self.unit_influences(doc, units)
         if u is None:
             return base
-        plan = EditPlan(self.model, [Constraint(str(c.cid), np.empty(0, dtype=np.int64),
-                                                parse_edit(self.model, c.edits))
-                                     for c in doc.constraints])
-        # some units' rows are a gathered copy already: edited in place, not copied again
-        return plan.apply(base, u, out=None if units is None else base)
+        return plan.apply(base, u, out=out)
 
     def update(self, doc, units: np.ndarray | None = None) -> np.ndarray:
         """Re-edit and re-shade: every unit (``units`` None), or only ``units``, the ones
@@ -335,12 +359,31 @@ class TexelShader:
         self.revision += 1
         return True
 
+    def mapped_pair(self) -> tuple[np.ndarray, np.ndarray]:
+        """Two (U, P) float64 arrays with every page written, for ``keep_spare``: make
+        them in a worker before the first large pass, which would otherwise fault in
+        their pages (tens of ms of kernel time at 4K) while a stroke waits for it."""
+        pair = (np.empty_like(self.base, dtype=np.float64),
+                np.empty_like(self.base, dtype=np.float64))
+        for a in pair:
+            a.fill(0.0)
+        return pair
+
+    def keep_spare(self, pair: tuple[np.ndarray, np.ndarray]) -> bool:
+        """Keep ``pair`` (``mapped_pair``) for the next large pass unless one is kept or
+        handed to a pass already; whether it was kept."""
+        if self._spare is not None or self._handed or pair[0].shape != self.base.shape:
+            return False
+        self._spare = pair
+        return True
+
     def begin_pass(self, units: np.ndarray, shown: ShownEdits) -> UnitPass:
         """A re-shade of ``units`` for the snapshot ``shown``, to run on any thread
         (``UnitPass.run``) and be applied here with ``apply_pass``. Needs ``current``."""
         if shown.influence_reduction is not None:
             self.unit_nodes(shown.influence_reduction)  # cached now, read by the worker
         spare, self._spare = self._spare, None  # the pass's alone now
+        self._handed = True  # a pass gives its pair back (or replaces it) when applied
         return UnitPass(self, np.asarray(units, dtype=np.int64), shown, self.revision,
                         self.shader.row_shading(), self.shader._params, self.unit_rgb.copy(),
                         self._params, spare)
@@ -351,6 +394,8 @@ class TexelShader:
         colours are stale and nothing is kept."""
         if done.shader is self and self._spare is None:
             self._spare = done.spare  # unless replaced below: the pass is done with them
+        if done.shader is self:
+            self._handed = False
         if done.shader is not self or done.revision != self.revision or done.changed is None:
             return None
         if done.displayed is not None:  # a large pass: its arrays replace these whole
@@ -380,6 +425,7 @@ class TexelShader:
         child = TexelShader.__new__(TexelShader)
         child.model, child.units, child.revision = self.model, units, 0
         child._spare = None  # its arrays are its own size: the parent's spare does not fit
+        child._handed = child.is_spared = False
         child.base = self.base[units.parent]
         child.shader = self.shader.gathered(units.parent)
         if hasattr(self, "unit_rgb"):
@@ -412,20 +458,19 @@ class FullPass:
 
 
 # A pass over at least 1/REPLACED_SHARE of the units builds whole new parameter arrays
-# in its worker; smaller ones are written into the kept arrays row by row.
+# in its worker, in blocks of PASS_BLOCK_UNITS units on two threads; smaller ones are
+# written into the kept arrays row by row.
 REPLACED_SHARE = 4
+PASS_BLOCK_UNITS = 8192
+HELPED_BLOCKS = 3  # a pass of at least this many blocks shares them with a helper thread
 
 
-def _with_rows(base: np.ndarray, rows: np.ndarray | slice, values: np.ndarray,
-               into: np.ndarray | None = None) -> np.ndarray:
-    """An array equal to ``base`` with ``rows`` set to ``values`` (``base`` is kept):
-    ``into`` if it fits (a spare buffer, its pages already mapped), else a new one."""
-    if into is None or into.shape != base.shape or into.dtype != base.dtype:
-        into = np.empty_like(base)
-    if not isinstance(rows, slice):
-        np.copyto(into, base)
-    into[rows] = values
-    return into
+def _fitting(spare: np.ndarray | None, like: np.ndarray) -> np.ndarray:
+    """``spare`` if it has ``like``'s shape and type (its pages already mapped), else a
+    new array."""
+    if spare is None or spare.shape != like.shape or spare.dtype != like.dtype:
+        return np.empty_like(like)
+    return spare
 
 
 class UnitPass:
@@ -472,6 +517,9 @@ class UnitPass:
     def _run_some(self, clock: _StageClock) -> None:
         """The queued units edited; those whose parameters differ re-shaded."""
         units = self.units
+        if units.size * REPLACED_SHARE >= self.shader.units.n_units and units.size:
+            self._run_blocks(clock)
+            return
         every = units.size == self.shader.units.n_units  # ascending: then every unit
         rows = slice(None) if every else units  # slices copy nothing
         self.params = params = self.shader.unit_params(self.shown, None if every else units)
@@ -488,11 +536,100 @@ class UnitPass:
             self.table[moved] = self._shading.srgb(moved, fresh)
         self.changed = self.moved[(self.table[moved] != before).any(axis=1)]
         clock.mark("shade")
-        if units.size * REPLACED_SHARE >= self.shader.units.n_units:
-            into = self.spare or (None, None)
-            self.displayed = _with_rows(self._displayed, rows, params, into[0])
-            self.shaded = _with_rows(self._kept, moved, fresh, into[1])
-        clock.mark("arrays")
+
+    def _run_blocks(self, clock: _StageClock) -> None:
+        """A large pass: the shader's new displayed and shaded arrays built whole, in
+        blocks of PASS_BLOCK_UNITS consecutive units, taken by two threads at once from
+        HELPED_BLOCKS blocks on (the worker's and a helper). Each block copies its rows
+        of the kept arrays, edits its queued units, re-shades those whose parameters
+        differ and writes them: its temporaries stay in cache and are reused, and the
+        solve waits for this pass's frame, so both cores are free. Rows are edited and
+        shaded independently: the result equals one pass over all the units."""
+        n = self.shader.units.n_units
+        into = self.spare or (None, None)
+        self.displayed = _fitting(into[0], self._displayed)
+        self.shaded = _fitting(into[1], self._kept)
+        plan = self.shader.edit_plan(self.shown)
+        starts = np.arange(0, n + PASS_BLOCK_UNITS, PASS_BLOCK_UNITS).clip(max=n)
+        bounds = np.searchsorted(self.units, starts)  # each block's queued units
+        n_blocks = len(starts) - 1
+        done: list[tuple[np.ndarray, np.ndarray] | None] = [None] * n_blocks
+        taken = itertools.count()  # next() is atomic under the GIL: blocks go to who is free
+
+        def work() -> dict[str, float]:
+            spans = dict.fromkeys(("edit", "compare", "shade", "arrays"), 0.0)
+            cpu, system, faults = _thread_usage()
+            while (b := next(taken)) < n_blocks:
+                done[b] = self._block(int(starts[b]), int(starts[b + 1]),
+                                      self.units[bounds[b]:bounds[b + 1]], plan, spans)
+            after = _thread_usage()
+            spans.update(cpu=after[0] - cpu, system=after[1] - system,
+                         faults=after[2] - faults)
+            return spans
+
+        # a few blocks (a small set's pass, run at once on the GUI thread) are not split
+        helper = (helper_thread("texel-pass").submit(work)
+                  if n_blocks >= HELPED_BLOCKS and (os.cpu_count() or 1) > 1 else None)
+        try:
+            spans = work()
+        finally:
+            theirs = helper.result() if helper is not None else {}
+        differs = np.concatenate([d for d, _ in done])
+        self.differs = differs
+        self.moved = self.units[differs]
+        self.changed = np.concatenate([c for _, c in done])
+        self.params = None  # in ``displayed``: a large pass is kept whole
+        clock.helped(tuple(theirs.get(key, 0) for key in ("cpu", "system", "faults")))
+        clock.mark("blocks")
+        for key in ("edit", "compare", "shade", "arrays"):  # summed over both threads
+            clock.stages[key] = spans[key] + theirs.get(key, 0.0)
+        clock.stages["threads"] = 1 + (helper is not None)
+
+    def _block(self, lo: int, hi: int, queued: np.ndarray, plan: EditPlan | None,
+               spans: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
+        """Units ``lo:hi`` of a large pass (``queued`` of them re-edited): (whether each
+        queued unit's parameters differ, the units whose colour changed)."""
+        t0 = time.perf_counter()
+        whole = queued.size == hi - lo  # every row is written below: nothing to copy
+        if not whole:
+            self.displayed[lo:hi] = self._displayed[lo:hi]
+            self.shaded[lo:hi] = self._kept[lo:hi]
+        if queued.size == 0:
+            spans["arrays"] += time.perf_counter() - t0
+            return np.zeros(0, dtype=bool), queued
+        rows = take_rows(self.shader.base, queued)
+        params = self.shader._edited(self.shown, rows, queued, rows, plan, planned=True)
+        t1 = time.perf_counter()
+        kept = self._kept[lo:hi] if whole else take_rows(self._kept, queued)
+        differs = rows_differ(params, kept)
+        every = bool(differs.all())
+        moved = queued if every else queued[differs]
+        fresh = params if every else params[differs]
+        t2 = time.perf_counter()
+        if moved.size:
+            rgb = self._shading.srgb(moved, fresh)
+            changed = moved[(rgb != self.table[moved]).any(axis=1)]
+            self.table[moved] = rgb
+        else:
+            changed = moved
+        t3 = time.perf_counter()
+        if whole:
+            self.displayed[lo:hi] = params
+            if every:
+                self.shaded[lo:hi] = params
+            else:
+                kept = kept.copy()
+                kept[differs] = fresh
+                self.shaded[lo:hi] = kept
+        else:
+            put_rows(self.displayed, queued, params)
+            put_rows(self.shaded, moved, fresh)
+        t4 = time.perf_counter()
+        spans["edit"] += t1 - t0
+        spans["compare"] += t2 - t1
+        spans["shade"] += t3 - t2
+        spans["arrays"] += t4 - t3
+        return differs, changed
 
     def released(self) -> UnitPass:
         """This pass without its row arrays (kept by the shader or garbage now): what a
@@ -505,18 +642,24 @@ class UnitPass:
 
 class _StageClock:
     """Wall seconds of consecutive stages, and of the whole: when it started and the
-    calling thread's CPU seconds (a pass's traces tell waiting from working)."""
+    CPU seconds of the calling thread and of the helpers it reported (``helped``), so
+    that a pass's traces tell waiting from working."""
 
     def __init__(self):
         self.started = self._last = time.perf_counter()
         self._usage = _thread_usage()
         self._last_faults = self._usage[2]
+        self._helpers = (0.0, 0.0, 0)  # usage of helper threads reported so far
         self.stages: dict[str, float] = {}
+
+    def helped(self, usage: tuple[float, float, int]) -> None:
+        """Add a helper thread's (CPU s, of it in the kernel s, page faults)."""
+        self._helpers = tuple(a + b for a, b in zip(self._helpers, usage, strict=True))
 
     def mark(self, name: str) -> None:
         now = time.perf_counter()
         self.stages[name] = now - self._last
-        usage = _thread_usage()
+        usage = tuple(a + b for a, b in zip(_thread_usage(), self._helpers, strict=True))
         self.stages["cpu"] = usage[0] - self._usage[0]
         self.stages["system"] = usage[1] - self._usage[1]
         self.stages["faults"] = usage[2] - self._usage[2]
@@ -566,6 +709,43 @@ def split_shader(parent: TexelShader, node_of: np.ndarray, samples: np.ndarray,
     if shown is not None:
         child.colours(shown)
     return child
+
+
+def rows_differ(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(k,) bool: ``(a != b).any(axis=1)`` for two (k, P) float64 arrays, compiled and
+    without the GIL (a pass's two threads compare at once, with no (k, P) temporary)."""
+    from appedit_viz.render._pass_jit import rows_differ as kernel
+
+    out = np.empty(len(a), dtype=np.bool_)
+    if a.dtype == b.dtype == np.float64 and a.shape == b.shape:
+        kernel(a, b, out)
+    else:
+        np.any(a != b, axis=1, out=out)
+    return out
+
+
+def take_rows(a: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """``a[index]`` (a new array) for a C-contiguous (n, P) float64 ``a``, compiled and
+    without the GIL; numpy's gather otherwise."""
+    if not (a.dtype == np.float64 and a.ndim == 2 and a.flags.c_contiguous):
+        return a[index]
+    from appedit_viz.render._pass_jit import take_rows as kernel
+
+    out = np.empty((len(index), a.shape[1]))
+    kernel(a, np.asarray(index, dtype=np.int64), out)
+    return out
+
+
+def put_rows(a: np.ndarray, index: np.ndarray, values: np.ndarray) -> None:
+    """``a[index] = values`` (``index`` without repeats), compiled and without the GIL
+    for (n, P) float64 arrays of one shape; numpy's scatter otherwise."""
+    if not (a.dtype == values.dtype == np.float64 and a.ndim == values.ndim == 2
+            and a.shape[1] == values.shape[1] and len(index) == len(values)):
+        a[index] = values
+        return
+    from appedit_viz.render._pass_jit import put_rows as kernel
+
+    kernel(a, np.asarray(index, dtype=np.int64), values)
 
 
 def gather_rgb(rgb: np.ndarray, index: np.ndarray) -> np.ndarray:
