@@ -50,7 +50,7 @@ def _write(path: Path, codes: np.ndarray) -> None:
 
 @pytest.fixture(scope="module")
 def set_2k(tmp_path_factory) -> Path:
-    """A 2K wood-like set: 8-bit colour and roughness PNGs (reads as cook_torrance)."""
+    """A 2K wood-like set: 8-bit colour and roughness PNGs (read as cook_torrance here)."""
     folder = tmp_path_factory.mktemp("set2k")
     _write(folder / "wood_color.png", _smooth_codes(SIZE_2K, SIZE_2K, 3))
     _write(folder / "wood_roughness.png", _smooth_codes(SIZE_2K, SIZE_2K, 1, seed=1))
@@ -71,7 +71,7 @@ def test_reading_a_2k_set_peaks_near_the_size_of_the_dataset(set_2k):
     """The dataset itself (params, positions, uv: 104 bytes a texel, 436 MB) plus the
     stored codes and small blocks: decoding whole maps into float64 (several at
     once, with their sRGB and assembly temporaries) peaked at more than 2x that."""
-    ds, peak = _peak_bytes(lambda: load_material(set_2k)[0])
+    ds, peak = _peak_bytes(lambda: load_material(set_2k, model="cook_torrance")[0])
     dataset_bytes = ds.params.nbytes + ds.positions.nbytes + ds.uv.nbytes
     assert ds.n_samples == SIZE_2K * SIZE_2K and ds.model == "cook_torrance"
     assert dataset_bytes == 104 * ds.n_samples
@@ -124,7 +124,7 @@ def test_an_unedited_written_set_written_again_reproduces_every_map_bit_for_bit(
     src.mkdir()
     _write(src / "t_basecolor.png", _smooth_codes(300, 200, 3))
     _write(src / "t_roughness.png", _smooth_codes(300, 200, 1, seed=5))
-    ds, _ = load_material(src)
+    ds, _ = load_material(src, model="cook_torrance")  # the layout cook_torrance writes
     edited = ds.with_params(EditPlan(_model(ds), [_darken(ds)]).apply(
         ds.params, np.linspace(0, 1, ds.n_samples)[None, :]))
     save_material(tmp_path / "a", edited)

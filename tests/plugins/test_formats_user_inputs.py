@@ -352,3 +352,31 @@ def test_a_ktx2_only_texture_is_named_as_not_read(tmp_path):
         GltfFormat().read(src)
     assert str(err.value) == (f"{src}: texture 0 has no PNG or JPEG image source (only "
                               "KHR_texture_basisu: KTX2, WebP and DDS textures are not read)")
+
+
+def test_a_colour_and_roughness_set_reads_as_metalness_and_is_saved_into_its_own_files(
+        tmp_path):
+    """A dielectric PBR export (no metalness map): metalness 0, and a roughness edit
+    goes back into its own roughness file, the colour file copied byte for byte."""
+    from appedit_viz.core.edits import Constraint, EditPlan, parse_edit
+    from appedit_viz.materials import load_material, save_material
+
+    src = tmp_path / "wood"
+    src.mkdir()
+    rng = np.random.default_rng(4)
+    Image.fromarray(rng.integers(0, 256, (24, 32, 3), dtype=np.uint8)).save(
+        src / "wood_color.png")
+    rough = rng.integers(40, 256, (24, 32), dtype=np.uint8)
+    Image.fromarray(rough).save(src / "wood_roughness.png")
+    ds, model = load_material(src)
+    assert ds.model == "metallic_roughness" and not ds.params[:, 3].any()
+    halve = Constraint("smoother", np.arange(ds.n_samples),
+                       parse_edit(model, {"roughness": {"scale": 0.5}}))
+    edited = ds.with_params(EditPlan(model, [halve]).apply(ds.params,
+                                                           np.ones((1, ds.n_samples))))
+    save_material(tmp_path / "out", edited)
+    out = tmp_path / "out"
+    assert sorted(p.name for p in out.iterdir()) == ["wood_color.png", "wood_roughness.png"]
+    assert (out / "wood_color.png").read_bytes() == (src / "wood_color.png").read_bytes()
+    written = np.asarray(Image.open(out / "wood_roughness.png")).astype(int)
+    assert np.abs(written - rough / 2.0).max() <= 0.5 + 1e-9

@@ -424,13 +424,15 @@ def _normals(maps: dict[str, tuple[Path, str]], images: dict[str, MapImage]
 
 
 def folder_model(decoded: list[tuple[dict, dict]], requested: str | None, folder: Path) -> str:
-    """``metallic_roughness`` when a material has a metalness or packed map and none has a
-    specular map (so a base-colour edit on bare metal changes its reflection), else
-    ``cook_torrance``; the ``model`` option overrides."""
+    """``metallic_roughness`` unless a material has a specular map (the specular
+    workflow, read as ``cook_torrance``); the ``model`` option overrides.
+
+    Base colour, metalness and roughness are what PBR exports hold (a set without a
+    metalness map is a dielectric one), that model writes them back into the folder's
+    own files, and a base-colour edit on bare metal changes its reflection."""
     specular = any("specular" in maps for maps, _ in decoded)
     if requested is None:
-        metal = any("metal" in maps or "packed" in maps for maps, _ in decoded)
-        return MR_MODEL if metal and not specular else MODEL
+        return MODEL if specular else MR_MODEL
     if requested not in (MODEL, MR_MODEL):
         raise InputError(f"model must be {MODEL} or {MR_MODEL}, not {requested!r}", folder)
     if requested == MR_MODEL and specular:
