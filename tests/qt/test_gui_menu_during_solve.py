@@ -52,7 +52,7 @@ def test_the_view_menu_opens_within_the_bound_while_a_solve_runs(qtbot, tmp_path
         # Jacobi-CG: many cheap iterations, so the solve is still running when the click comes
         doc.set_settings(solver="jacobi")
         qtbot.waitUntil(win.idle, timeout=180000)
-        doc.add_constraint(edits={"kd": {"scale": 0.5}})
+        doc.add_constraint(edits={"base_color": {"scale": 0.5}})
         texels = [r * SIZE + c for r, c in [(500, 100), (520, 200), (540, 300), (560, 380)]]
         stroke(qtbot, win, display_of(win, np.asarray(texels))[:, :2])
         sched = win.controller.scheduler

@@ -102,7 +102,7 @@ def test_a_stroke_changes_pixels_in_the_painted_region_only(qtbot, opened):
     inf = doc.influence_of(doc.constraints[0].cid)
     assert inf[texel(400, 100)] > 0.5 and inf[texel(400, 400)] < 0.05
     image0 = grab(win)
-    doc.set_edit(doc.constraints[0].cid, "kd", "scale", [0.5, 0.5, 0.5])
+    doc.set_edit(doc.constraints[0].cid, "base_color", "scale", [0.5, 0.5, 0.5])
     qtbot.waitUntil(win.idle, timeout=60000)
     image1 = grab(win)
     far_left, right = display_of(win, [texel(450, 100), texel(450, 400)])
@@ -128,7 +128,7 @@ def test_passes_made_in_workers_end_as_one_full_shading_and_the_heatmap_as_its_n
         qtbot.waitUntil(lambda: not view.shading_pending(), timeout=30000)
         assert view.actor.shows_units  # drawn through its units: no texel gathered
         view.set_radius(8.0)
-        doc.add_constraint(edits={"kd": {"scale": [0.5, 0.5, 0.5]}})
+        doc.add_constraint(edits={"base_color": {"scale": [0.5, 0.5, 0.5]}})
         ends = display_of(win, [texel(120, 60), texel(120, 180)])
         solves = win.controller.solve_count
         stroke(qtbot, win, [ends[0] + (ends[1] - ends[0]) * t for t in np.linspace(0, 1, 12)])
@@ -220,7 +220,7 @@ def test_a_window_deleted_while_a_pass_runs_in_its_worker_goes_quietly(
 
     monkeypatch.setattr(UnitPass, "run", held)
     doc = win.doc
-    cid = doc.add_constraint(edits={"kd": {"scale": [0.5, 0.5, 0.5]}}).cid
+    cid = doc.add_constraint(edits={"base_color": {"scale": [0.5, 0.5, 0.5]}}).cid
     qtbot.waitUntil(lambda: not view.shading_pending(), timeout=30000)
     red = doc.propagator.reduction()
     rows = np.linspace(0.0, 1.0, red.n_nodes)[None]
@@ -303,7 +303,7 @@ def test_the_heatmap_draws_a_preview_after_the_model_view_drew_it(qtbot, opened,
     win = opened
     view, doc = win.view, win.doc
     iv = win.findChild(influence_view.InfluenceView)
-    c = doc.add_constraint(edits={"kd": {"scale": [0.5, 0.5, 0.5]}})
+    c = doc.add_constraint(edits={"base_color": {"scale": [0.5, 0.5, 0.5]}})
     doc.set_active(doc.index_of(c.cid))
     qtbot.waitUntil(lambda: win.idle() and not view.shading_pending(), timeout=30000)
     qtbot.wait(300)
@@ -381,7 +381,7 @@ def test_a_preview_starts_its_texture_pass_when_applied(qtbot, tmp_path, texture
     win = open_in_window(qtbot, tmp_path, texture_set)
     try:
         view, doc = win.view, win.doc
-        cid = doc.add_constraint(edits={"kd": {"scale": [0.5, 0.5, 0.5]}}).cid
+        cid = doc.add_constraint(edits={"base_color": {"scale": [0.5, 0.5, 0.5]}}).cid
         qtbot.waitUntil(lambda: win.idle() and not view.shading_pending(), timeout=30000)
         red = doc.propagator.reduction()
         rows = np.linspace(0.0, 1.0, red.n_nodes)[None]
