@@ -30,9 +30,10 @@ from appedit_builtins.formats.texture_maps import (
     MR_MODEL,
     MR_PARAM_NAMES,
     PACKED_CHANNELS,
+    DecodedFolder,
+    decode_folder,
     material_key,
     nearest_texels,
-    read_folder,
 )
 from appedit_viz.core.atomic import atomic_path
 from appedit_viz.core.dataset import MaterialDataset
@@ -47,15 +48,19 @@ def write_back(out: Path, dataset: MaterialDataset) -> None:
     out = Path(out)
     source = _source_folder(out, dataset)
     layout = dataset.metadata["maps_source"]
-    original = read_folder(source, layout.get("max_size"), MR_MODEL)
+    original = decode_folder(source, layout.get("max_size"), MR_MODEL, normals=False)
     _check_unchanged(out, source, layout, original, dataset)
     rows, cols = dataset.grid_shape
     new = dataset.params.reshape(rows, cols, len(MR_PARAM_NAMES))
-    old = original.params.reshape(rows, cols, len(MR_PARAM_NAMES))
+    old = original.params
     maps = MapCodes(source, tuple(layout["shape"]))  # every material's grid (one size)
     for material in layout["materials"]:
         c0, c1 = material["columns"]
-        _material_edits(maps, material, new[:, c0:c1], old[:, c0:c1])
+        created = _new_maps(maps, material, new[:, c0:c1], old[:, c0:c1])
+        for r0 in range(0, rows, BLOCK_ROWS):  # temporaries of a block, not of the grid
+            block = slice(r0, r0 + BLOCK_ROWS)
+            _material_edits(maps, material, new[block, c0:c1], old[block, c0:c1], block,
+                            created)
     written = {name: _encoded(codes, source / name) for name, codes in maps.changed().items()}
     copied = [p for p in sorted(source.iterdir()) if p.is_file() and p.name not in written]
     _check_target(out, {p.name for p in copied} | set(written))
@@ -90,12 +95,12 @@ def _source_folder(out: Path, dataset: MaterialDataset) -> Path:
     return folder
 
 
-def _check_unchanged(out: Path, source: Path, layout: dict, original: MaterialDataset,
+def _check_unchanged(out: Path, source: Path, layout: dict, original: DecodedFolder,
                      dataset: MaterialDataset) -> None:
     """The source still decodes to the layout and grid the dataset came with, at full size."""
     now = original.metadata["maps_source"]
     same = (now["materials"] == layout["materials"]
-            and original.grid_shape == tuple(dataset.grid_shape)
+            and original.params.shape[:2] == tuple(dataset.grid_shape)
             and np.array_equal(original.extras.get("material", []),
                                dataset.extras.get("material", [])))
     if not same:
@@ -161,27 +166,48 @@ class MapCodes:
         return out
 
 
-def _material_edits(maps: MapCodes, material: dict, new: np.ndarray, old: np.ndarray) -> None:
+BLOCK_ROWS = 256  # rows of the grid compared and re-coded at a time
+SCALAR_ROLES = (("rough", ROUGH), ("metal", METAL))
+
+
+def _new_maps(maps: MapCodes, material: dict, new: np.ndarray, old: np.ndarray
+              ) -> dict[str, str]:
+    """Role -> new map name, for each parameter edited where no map holds it: a new
+    16-bit map then gets every texel of the material."""
+    files = {role: tuple(v) for role, v in material["maps"].items()}
+    packed = PACKED_CHANNELS[files["packed"][1]] if "packed" in files else ()
+    held = set(files) | set(packed) | ({"rough"} if "gloss" in files or "gloss" in packed
+                                       else set())
+    colour = files.get("base", files.get("diffuse"))[0]
+    created = {}
+    for role, column in SCALAR_ROLES:
+        if role not in held and (new[..., column] != old[..., column]).any():
+            stem = material_key(Path(colour))
+            created[role] = f"{stem + '_' if stem else ''}{NEW_MAP_WORD[role]}.png"
+            maps.new(created[role], new.shape[:2])
+    return created
+
+
+def _material_edits(maps: MapCodes, material: dict, new: np.ndarray, old: np.ndarray,
+                    rows: slice, created: dict[str, str]) -> None:
+    """The edits of one block of ``rows`` of a material into its maps' codes."""
     files = {role: tuple(v) for role, v in material["maps"].items()}
     colour = files.get("base", files.get("diffuse"))[0]
-    _store(maps.get, colour, new[..., BASE], old[..., BASE], linear_to_srgb, None, True)
+    _store(maps.get, colour, new[..., BASE], old[..., BASE], linear_to_srgb, None, rows, True)
     packed = PACKED_CHANNELS[files["packed"][1]] if "packed" in files else ()
-    for role, column in (("rough", ROUGH), ("metal", METAL)):
+    for role, column in SCALAR_ROLES:
         n, o = new[..., column:column + 1], old[..., column:column + 1]
         # the reader's order: own map, packed channel, own gloss map, packed gloss channel
         if role in files:
-            _store(maps.get, files[role][0], n, o, _same, None)
+            _store(maps.get, files[role][0], n, o, _same, None, rows)
         elif role in packed:
-            _store(maps.get, files["packed"][0], n, o, _same, packed.index(role))
+            _store(maps.get, files["packed"][0], n, o, _same, packed.index(role), rows)
         elif role == "rough" and "gloss" in files:
-            _store(maps.get, files["gloss"][0], n, o, _one_minus, None)
+            _store(maps.get, files["gloss"][0], n, o, _one_minus, None, rows)
         elif role == "rough" and "gloss" in packed:
-            _store(maps.get, files["packed"][0], n, o, _one_minus, packed.index("gloss"))
-        elif (n != o).any():  # no map holds it: a new one for every texel of the material
-            stem = material_key(Path(colour))
-            name = f"{stem + '_' if stem else ''}{NEW_MAP_WORD[role]}.png"
-            maps.new(name, n.shape[:2])
-            _store(maps.get, name, n, np.full_like(o, np.nan), _same, None)
+            _store(maps.get, files["packed"][0], n, o, _one_minus, packed.index("gloss"), rows)
+        elif role in created:  # every texel of the new map
+            _store(maps.get, created[role], n, np.full_like(o, np.nan), _same, None, rows)
 
 
 def _same(v: np.ndarray) -> np.ndarray:
@@ -195,16 +221,17 @@ def _one_minus(v: np.ndarray) -> np.ndarray:
 
 def _store(get: Callable[..., np.ndarray], name: str, new: np.ndarray, old: np.ndarray,
            to_stored: Callable[[np.ndarray], np.ndarray], channel: int | None,
-           colour: bool = False) -> None:
+           rows: slice, colour: bool = False) -> None:
     """New codes for the texels whose values changed; every other code stays as stored.
 
     ``channel`` is a packed map's channel; else a scalar goes into every colour
     channel of its map (the reader averages them) and a colour into R, G, B.
+    ``rows``: the block of the map's rows that ``new`` and ``old`` hold.
     """
     changed = (new != old).any(axis=-1)
     if not changed.any():
         return
-    codes = get(name, colour)
+    codes = get(name, colour)[rows]  # a view: the block's codes are written in place
     top = np.iinfo(codes.dtype).max
     values = np.round(np.clip(to_stored(new[changed]), 0.0, 1.0) * top).astype(codes.dtype)
     n_colour = 3 if codes.shape[2] >= 3 else 1

@@ -444,6 +444,27 @@ def read_folder(folder: Path, max_size: int | None, model: str | None = None
                 ) -> MaterialDataset:
     """Decode the maps of one or several materials (side by side in one grid), saying
     which file filled which parameter and which files were not used."""
+    decoded = decode_folder(folder, max_size, model)
+    ds = grid_dataset(decoded.params, decoded.normals, decoded.extras, decoded.model)
+    ds.metadata.update(decoded.metadata)
+    return ds
+
+
+@dataclass
+class DecodedFolder:
+    """A folder's parameters as one (rows, cols, P) grid, before it is a dataset."""
+
+    model: str
+    params: np.ndarray
+    normals: np.ndarray | None
+    extras: dict[str, np.ndarray]
+    metadata: dict
+
+
+def decode_folder(folder: Path, max_size: int | None, model: str | None = None,
+                  normals: bool = True) -> DecodedFolder:
+    """``read_folder``'s decoding: the parameter grid, normals (unless not asked for),
+    the material index and the metadata, without the per-texel positions and uv."""
     sets = material_sets(folder)
     decoded = []
     for name, files in sets.items():
@@ -458,7 +479,7 @@ def read_folder(folder: Path, max_size: int | None, model: str | None = None
             for n, (_, im) in zip(sets, decoded, strict=True)) + "); one grid needs one size",
             folder)
     model = folder_model(decoded, model, folder)
-    grids, normals, sources, used, layout = [], [], [], set(), []
+    grids, normal_maps, sources, used, layout = [], [], [], set(), []
     warnings = []
     column = 0
     for name, (maps, images) in zip(sets, decoded, strict=True):
@@ -470,32 +491,31 @@ def read_folder(folder: Path, max_size: int | None, model: str | None = None
         sources += [f"{name}: {line}" if name else line for line in lines]
         warnings += [f"{name}: {line}" if name else line for line in _resampled(images)]
         grids.append(params)
-        normals.append(_normals(maps, images))
+        normal_maps.append(_normals(maps, images) if normals else None)
         width = params.shape[1]
         layout.append({"name": name, "columns": [column, column + width],
                        "maps": {role: [p.name, conv] for role, (p, conv) in maps.items()}})
         column += width
     normal_grid = None
-    if any(n is not None for n in normals):
+    if any(n is not None for n in normal_maps):
         flat = np.zeros(grids[0].shape[:2] + (3,))
         flat[..., 2] = 1.0
-        normal_grid = _side_by_side([flat if n is None else n for n in normals])
+        normal_grid = _side_by_side([flat if n is None else n for n in normal_maps])
     extras = {}
     if len(grids) > 1:
         material = np.concatenate([np.full(g.shape[:2], k) for k, g in enumerate(grids)], axis=1)
         extras["material"] = material.reshape(-1)
-    ds = grid_dataset(_side_by_side(grids), normal_grid, extras, model)
     unused = sorted(p.name for p in folder.iterdir() if p.is_file() and p.name not in used)
     turned = {name: exif_orientation(folder / name) for name in sorted(used)}
     warnings += [f"{name}: its EXIF orientation ({how}) is ignored: maps are used as "
                  "stored, as renderers sample them" for name, how in turned.items() if how]
-    ds.metadata.update({"provenance": sources, "unused_files": unused, "warnings": warnings,
-                        "maps_source": {"folder": str(folder.resolve()), "model": model,
-                                        "max_size": max_size, "shape": list(shapes.pop()),
-                                        "materials": layout}})
+    metadata = {"provenance": sources, "unused_files": unused, "warnings": warnings,
+                "maps_source": {"folder": str(folder.resolve()), "model": model,
+                                "max_size": max_size, "shape": list(shapes.pop()),
+                                "materials": layout}}
     if len(grids) > 1:
-        ds.metadata["materials"] = list(sets)
-    return ds
+        metadata["materials"] = list(sets)
+    return DecodedFolder(model, _side_by_side(grids), normal_grid, extras, metadata)
 
 
 def _side_by_side(grids: list[np.ndarray]) -> np.ndarray:
