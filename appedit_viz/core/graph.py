@@ -75,7 +75,7 @@ class AppearanceGraph:
         """L = diag(sum_j z_ij) - Z; A adds the paint weights to its diagonal."""
         strength = np.asarray(self.weights.sum(axis=1)).ravel()
         lap = (sp.diags(strength) - self.weights).tocsr()
-        if lap.nnz < len(strength) or not strength.all():  # a node without edges
+        if not strength.all():  # a node without edges
             with warnings.catch_warnings():  # its diagonal is stored, 0 (solvers write there)
                 warnings.simplefilter("ignore", sp.SparseEfficiencyWarning)
                 lap.setdiag(strength)
@@ -122,9 +122,12 @@ def build_graph(
     prog = as_progress(progress)
     t0 = time.perf_counter()
     coords = joint_coordinates(features, positions, times, settings.alpha)
-    if len(coords) == 1:  # one appearance (all copies merged into one node): no edges
-        return single_node_graph(settings)
-    idx, dist, backend = search(coords, settings.neighbors, settings.knn, settings.seed, prog)
+    if len(coords) == 1:  # one appearance (every copy merged into one node): its own
+        # list holds itself alone, so the graph has no edges and the solve is the data term
+        idx, dist, backend = np.zeros((1, 1), np.int64), np.zeros((1, 1), np.float32), "none"
+    else:
+        idx, dist, backend = search(coords, settings.neighbors, settings.knn, settings.seed,
+                                    prog)
     t_knn = time.perf_counter() - t0
     prog.report("graph", 0.8, "assembling the graph")
     graph = graph_from_neighbors(idx, dist, settings)
@@ -133,19 +136,6 @@ def build_graph(
                        most_copies=most, seconds=time.perf_counter() - t0)
     prog.report("graph", 1.0, "graph ready")
     return graph
-
-
-def single_node_graph(settings: GraphSettings) -> AppearanceGraph:
-    """The graph of one node: no neighbours, so the solve is its data term alone (a
-    constraint painted there reaches all of it, or its share of the paint)."""
-    stats = {"samples": 1, "degree_min": 0, "degree_mean": 0.0, "degree_max": 0,
-             "in_degree_max": 0, "kth_distance_median": 0.0, "kth_distance_p999": 0.0,
-             "components": 1, "smallest_component": 1, "largest_component": 1,
-             "max_degree": 0, "knn_backend": "none", "knn_seconds": 0.0, "distinct": 1,
-             "most_copies": 1, "seconds": 0.0}
-    return AppearanceGraph(weights=sp.csr_matrix((1, 1)), degree=np.zeros(1, dtype=np.int64),
-                           components=np.zeros(1, dtype=np.int64), n_components=1,
-                           settings=settings, stats=stats)
 
 
 def graph_from_neighbors(

@@ -14,13 +14,12 @@ core helps (docs/performance.md, "Measurements behind design choices").
 from __future__ import annotations
 
 import functools
-import os
 from collections.abc import Callable
 
 import numpy as np
 import scipy.sparse as sp
 
-from appedit_viz.core.threads import helper_thread
+from appedit_viz.core.threads import helper_thread, usable_cores
 
 _KERNELS = None
 _WARMED = False
@@ -359,8 +358,7 @@ def _in_halves(mid: int, n: int, rows: Callable[[int, int], object]) -> list:
 
 @functools.cache
 def _cores() -> int:
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (
-        os.cpu_count() or 1)
+    return usable_cores()
 
 
 class CompiledOperator:

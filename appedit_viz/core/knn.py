@@ -19,7 +19,6 @@ clusters were where the tree collapsed).
 from __future__ import annotations
 
 import importlib.util
-import os
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -29,6 +28,7 @@ from scipy.spatial import cKDTree
 from appedit_viz.core.choices import KNN_BACKENDS
 from appedit_viz.core.errors import InputError
 from appedit_viz.core.progress import Progress, as_progress
+from appedit_viz.core.threads import usable_cores
 
 BACKENDS = KNN_BACKENDS
 AUTO_EXACT_LIMIT = 60_000
@@ -123,7 +123,7 @@ def _tree_query(points: np.ndarray, k: int, tree: cKDTree | None, eps: float,
     def block(s: int):
         return tree.query(queries[s : s + QUERY_BLOCK], k=k + 1, eps=eps)
 
-    threads = min(_cpu_count(), len(starts))
+    threads = min(usable_cores(), len(starts))
     prog = as_progress(progress)
     out_dist = np.empty((len(points), k + 1))
     out_idx = np.empty((len(points), k + 1), dtype=np.intp)
@@ -147,13 +147,6 @@ def _tree_query(points: np.ndarray, k: int, tree: cKDTree | None, eps: float,
         for s in starts:
             done(s, block(s))
     return out_dist, out_idx
-
-
-def _cpu_count() -> int:
-    """CPUs this process may run on (what scipy's ``workers=-1`` uses)."""
-    if hasattr(os, "sched_getaffinity"):
-        return max(1, len(os.sched_getaffinity(0)))
-    return os.cpu_count() or 1
 
 
 def _descent(points: np.ndarray, k: int, seed: int, prog: Progress,

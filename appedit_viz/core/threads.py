@@ -12,6 +12,14 @@ _BLAS = None
 _HELPERS: dict[tuple[str, int], ThreadPoolExecutor] = {}  # (name, niceness) -> its pool
 
 
+def usable_cores() -> int:
+    """CPUs this process may run on (its affinity where the OS tells it, as scipy's
+    ``workers=-1`` counts them)."""
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return os.cpu_count() or 1
+
+
 def one_blas_thread():
     """A context in which BLAS runs on one thread (process-wide, while it lasts).
 

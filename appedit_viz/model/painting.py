@@ -362,6 +362,7 @@ class PaintScheduler:
 
     def _on_settings(self, change: SettingsChange) -> None:
         if change.graph:
+            self.graph_failure = None  # a failure was of the previous settings' graph
             self.ready = self.doc.propagator.has_graph(self.doc.graph_settings)
             if not self.ready:
                 self.build_graph()

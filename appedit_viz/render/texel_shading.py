@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import copy
 import itertools
-import os
 import time
 import weakref
 from dataclasses import dataclass, field
@@ -36,7 +35,7 @@ from appedit_viz.core.brdf import BRDFModel
 from appedit_viz.core.dataset import MaterialDataset
 from appedit_viz.core.edits import Constraint, EditPlan, parse_edit
 from appedit_viz.core.reduction import distinct_rows
-from appedit_viz.core.threads import helper_thread
+from appedit_viz.core.threads import helper_thread, usable_cores
 from appedit_viz.render.shading import Shader
 
 try:
@@ -362,7 +361,7 @@ class TexelShader:
     def mapped_pair(self) -> tuple[np.ndarray, np.ndarray]:
         """Two (U, P) float64 arrays with every page written, for ``keep_spare``: make
         them in a worker before the first large pass, which would otherwise fault in
-        their pages (tens of ms of kernel time at 4K) while a stroke waits for it."""
+        their pages while a stroke waits for it."""
         pair = (np.empty_like(self.base, dtype=np.float64),
                 np.empty_like(self.base, dtype=np.float64))
         for a in pair:
@@ -567,9 +566,9 @@ class UnitPass:
                          faults=after[2] - faults)
             return spans
 
-        # a few blocks (a small set's pass, run at once on the GUI thread) are not split
+        # a shader of few blocks (a small set's) is not split: the helper would cost more
         helper = (helper_thread("texel-pass").submit(work)
-                  if n_blocks >= HELPED_BLOCKS and (os.cpu_count() or 1) > 1 else None)
+                  if n_blocks >= HELPED_BLOCKS and usable_cores() > 1 else None)
         try:
             spans = work()
         finally:

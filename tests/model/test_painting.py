@@ -342,6 +342,23 @@ def test_switching_back_while_a_graph_builds_takes_the_cached_one(scheduler, run
     assert not scheduler.busy()
 
 
+def test_a_failed_graph_settles_and_is_forgotten_with_its_settings(scheduler, runner, doc):
+    from dataclasses import replace
+
+    jobs = opened(scheduler, runner, doc)
+    first = doc.graph_settings
+    doc.set_settings(graph=replace(first, neighbors=first.neighbors + 2))
+    build = runner.jobs[-1]
+    build.outcome = ("failed", "InputError: no room")  # as a worker reports an exception
+    build.deliver()
+    assert not scheduler.ready and scheduler.settled
+    assert scheduler.graph_failure == "graph failed: InputError: no room"
+    assert scheduler.statuses[-1] == scheduler.graph_failure
+    doc.do_undo()  # the first settings' graph is cached: ready, and the failure was not its
+    assert scheduler.ready and scheduler.graph_failure is None
+    assert len(runner.jobs) == jobs + 1
+
+
 def test_a_new_document_ignores_the_old_one(scheduler, runner, clock, doc, patches):
     from appedit_viz.model.document import Document
 

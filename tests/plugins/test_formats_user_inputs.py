@@ -125,19 +125,21 @@ def test_cmyk_jpeg_colour_map_reads_as_its_rgb(tmp_path):
                                srgb_to_linear(rgb / 255.0), atol=1e-12)
 
 
-def test_exif_orientation_is_named_and_the_map_used_as_stored(tmp_path):
+@pytest.mark.parametrize("suffix, options", [(".jpg", {"quality": 100}), (".tif", {})])
+def test_exif_orientation_is_named_and_the_map_used_as_stored(tmp_path, suffix, options):
     rough = codes((8, 16), 1, 2)
     exif = Image.Exif()
     exif[0x0112] = 6  # "rotate 90 clockwise to view"
     save(tmp_path / "s_BaseColor.png", codes((8, 16), 3, 3))
-    save(tmp_path / "s_Roughness.jpg", rough, quality=100, exif=exif.tobytes())
+    save(tmp_path / f"s_Roughness{suffix}", rough, exif=exif.tobytes(), **options)
     ds = TextureMapFormat().read(tmp_path, model=MR)
     assert ds.grid_shape == (8, 16)
-    stored = np.asarray(Image.open(tmp_path / "s_Roughness.jpg"))
+    # as stored: the JPEG's decoded codes; the TIFF's are lossless (Pillow would turn it)
+    stored = rough if suffix == ".tif" else np.asarray(Image.open(tmp_path / "s_Roughness.jpg"))
     np.testing.assert_array_equal(ds.params[:, ROUGH], stored.reshape(-1) / 255.0)
     assert ds.metadata["warnings"] == [
-        "s_Roughness.jpg: its EXIF orientation (rotated 90) is ignored: maps are used as "
-        "stored, as renderers sample them"]
+        f"s_Roughness{suffix}: its EXIF orientation (rotated 90) is ignored: maps are used "
+        "as stored, as renderers sample them"]
 
 
 # -- writing back through Pillow ---------------------------------------------------------------

@@ -82,7 +82,8 @@ def exif_orientation(path: Path) -> str | None:
     import imageio.v3 as iio
 
     try:
-        with iio.imopen(path, "r", extension=path.suffix.lower()) as image:
+        # Pillow's plugin: imageio's TIFF reader gives no EXIF orientation
+        with iio.imopen(path, "r", plugin="pillow") as image:
             tag = image.metadata(exclude_applied=False).get("Orientation", 1)
     except Exception:  # unreadable files are reported when their pixels are read
         return None

@@ -419,6 +419,14 @@ def _map_ref(asset: Asset, role: str, info: dict) -> MapRef:
                   textures[t].get("sampler"))
 
 
+def _encoded_image(asset: Asset, image: int, codes: np.ndarray, path: Path) -> bytes:
+    """An edited image in its own format; a format that cannot be written names it."""
+    try:
+        return encode_codes(codes, _image_suffix(asset, image))
+    except InputError as err:
+        raise InputError(f"image {image_name(asset, image)}: {err.problem}", path) from None
+
+
 def image_name(asset: Asset, image: int) -> str:
     img = asset.doc["images"][image]
     if img.get("uri") and not img["uri"].startswith("data:"):
@@ -730,7 +738,7 @@ def write_asset(path: Path, dataset: MaterialDataset) -> None:
             _set_factors(doc, group, new, edits.notes)
     for note in edits.notes:
         warnings.warn(f"{path}: {note}", GltfWarning, stacklevel=3)
-    encoded = {i: encode_codes(codes, _image_suffix(asset, i)) for i, codes in edits.codes.items()}
+    encoded = {i: _encoded_image(asset, i, codes, path) for i, codes in edits.codes.items()}
     if path.suffix.lower() == ".glb":
         _write_glb(path, asset, doc, encoded)
     else:
