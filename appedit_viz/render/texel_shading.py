@@ -406,12 +406,11 @@ class TexelShader:
             self.unit_rgb = self.shader.rgb
             self.revision += 1
             return done.changed
-        every = len(done.moved) == self.units.n_units
-        units = slice(None) if len(done.units) == self.units.n_units else done.units
-        moved = slice(None) if every else done.moved
-        self._params[units] = done.params
+        # a small pass (fewer than 1 / REPLACED_SHARE of the units): rows, never all
+        moved = done.moved
+        self._params[done.units] = done.params
         rgb = done.table[moved]
-        self.shader.store_rows(moved, done.params if every else done.params[done.differs], rgb)
+        self.shader.store_rows(moved, done.params[done.differs], rgb)
         if self.unit_rgb is not self.shader.rgb:
             self.unit_rgb[moved] = rgb
         self.revision += 1
@@ -519,13 +518,12 @@ class UnitPass:
         if units.size * REPLACED_SHARE >= self.shader.units.n_units and units.size:
             self._run_blocks(clock)
             return
-        every = units.size == self.shader.units.n_units  # ascending: then every unit
-        rows = slice(None) if every else units  # slices copy nothing
-        self.params = params = self.shader.unit_params(self.shown, None if every else units)
+        # fewer than 1 / REPLACED_SHARE of the units here: rows, never all of them
+        self.params = params = self.shader.unit_params(self.shown, units)
         clock.mark("edit")
-        self.differs = (params != self._kept[rows]).any(axis=1)
+        self.differs = (params != self._kept[units]).any(axis=1)
         if self.differs.all():
-            self.moved, moved, fresh = units, rows, params
+            self.moved, moved, fresh = units, units, params
         else:
             self.moved = moved = units[self.differs]
             fresh = params[self.differs]
