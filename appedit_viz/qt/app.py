@@ -7,6 +7,7 @@ Actions are declared once in ``ACTIONS`` (menus and shortcuts come from it).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sys
 import time
@@ -624,8 +625,23 @@ class MainWindow(QMainWindow):
         self._autosave_timer.stop()
         self.autosave.discard()  # a clean exit leaves nothing to recover
         self.settings.setValue("windowState", self.saveState())
-        self.view.plotter.close()
+        for plotter in self.findChildren(QtInteractor):
+            _release_gl(plotter)
         super().closeEvent(ev)
+
+
+def _release_gl(plotter: QtInteractor) -> None:
+    """Finalize a view while its GL context is current, then drop pyvistaqt's hook on
+    the context's ``destroyed`` signal: that slot is a ``functools.partial``, which
+    PyQt may free before Qt emits ``destroyed`` when the window is deleted (a
+    segfault seen intermittently in the GUI tests). The view is done with its context
+    here, so nothing needs telling that it went."""
+    plotter.close()
+    context = plotter.context()
+    if context is not None:
+        with contextlib.suppress(TypeError, RuntimeError):  # nothing connected
+            context.destroyed.disconnect()
+        plotter._forget_context()  # noqa: SLF001  (what that slot would have done)
 
 
 def _display_name(source: str) -> str:

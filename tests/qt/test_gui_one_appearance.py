@@ -76,3 +76,15 @@ def test_one_materials_unused_files_and_warnings_are_shown(qtbot, tmp_path):
         assert "nearest texel" in note
     finally:
         close_window(win)
+
+
+def test_closing_the_window_releases_every_views_gl_context(qtbot, tmp_path, one_appearance):
+    """Closed views hold no context, and the contexts no pyvistaqt slot (whose partial
+    PyQt may free before the window's deletion emits ``destroyed``)."""
+    from pyvistaqt import QtInteractor
+
+    win = bound_window(qtbot, tmp_path, one_appearance)
+    plotters = win.findChildren(QtInteractor)
+    assert any(p.context() is not None for p in plotters)
+    close_window(win)
+    assert all(p._ctx is None for p in plotters)
